@@ -1,0 +1,115 @@
+"""Typed records that every reader in `ingest/` produces.
+
+Everything is SI at this boundary: seconds, rad/s, m/s², metres. Sides are named ``"left"`` /
+``"right"`` (the paper's side 1 / side 2). Angles are not measured here; `fusion/` derives them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+Side = Literal["left", "right"]
+Segment = Literal["shank", "thigh", "foot", "pelvis", "trunk"]
+SIDE_NUMBER = {"left": 1, "right": 2}  # the paper's index i
+
+
+@dataclass(frozen=True)
+class SubjectInfo:
+    """Who walked: the inputs Eqs. 1–2 need, all optional until the model is run."""
+
+    subject_id: str | None = None
+    sex: Literal["male", "female"] | None = None
+    stature_m: float | None = None
+    mass_kg: float | None = None
+
+
+@dataclass
+class ImuRecording:
+    """One IMU on one segment, on a uniform time grid after ingest's resampling.
+
+    ``gyro_rad_s`` and ``acc_m_s2`` are (n, 3) in the sensor frame; ``ml_axis`` is the sensor axis
+    (0, 1, 2) that is medio-lateral and ``ml_sign`` the sign that makes a positive reading mean the
+    segment rotates forward (flexion of the shank: its distal end moving forward). ``warnings``
+    records what ingest found and fixed (gaps, duplicates, saturation, unit assumptions).
+    """
+
+    topic: str
+    side: Side
+    segment: Segment
+    time_s: np.ndarray
+    gyro_rad_s: np.ndarray
+    acc_m_s2: np.ndarray
+    ml_axis: int = 2
+    ml_sign: float = 1.0
+    long_axis: int = 0
+    long_sign: float = 1.0
+    frame_id: str | None = None
+    source: str | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.time_s.shape[0])
+
+    @property
+    def rate_hz(self) -> float:
+        if self.n_samples < 2:
+            return float("nan")
+        return float((self.n_samples - 1) / (self.time_s[-1] - self.time_s[0]))
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.time_s[-1] - self.time_s[0]) if self.n_samples else 0.0
+
+    @property
+    def sagittal_gyro_rad_s(self) -> np.ndarray:
+        """Angular velocity about the medio-lateral axis, forward rotation positive."""
+        return self.ml_sign * self.gyro_rad_s[:, self.ml_axis]
+
+
+@dataclass
+class KeypointTrack:
+    """Sagittal-plane keypoints over time, in metres, x forward (walking direction), y up.
+
+    ``xy_m`` is (n_frames, n_points, 2); ``confidence`` (n_frames, n_points) in [0, 1] (1 where the
+    source has none); ``mask`` is True where a point is missing or below the confidence threshold
+    (its coordinates are NaN there). ``names`` follow ``"<side>_<point>"`` with point in
+    hip, knee, ankle, heel, toe (e.g. ``"right_knee"``).
+    """
+
+    time_s: np.ndarray
+    names: list[str]
+    xy_m: np.ndarray
+    confidence: np.ndarray
+    mask: np.ndarray
+    source: str | None = None
+    walking_direction: Literal["+x", "-x"] = "+x"
+    scale_m_per_unit: float = 1.0
+    warnings: list[str] = field(default_factory=list)
+
+    def point(self, name: str) -> np.ndarray:
+        """(n_frames, 2) track of one named point (NaN where masked)."""
+        try:
+            return self.xy_m[:, self.names.index(name), :]
+        except ValueError:
+            raise KeyError(f"keypoint {name!r} not in track (has {', '.join(self.names)})") from None
+
+
+@dataclass
+class Recording:
+    """What one file holds: its IMUs and/or keypoints, the subject, and ingest's warnings."""
+
+    path: str
+    imus: list[ImuRecording] = field(default_factory=list)
+    keypoints: KeypointTrack | None = None
+    subject: SubjectInfo = field(default_factory=SubjectInfo)
+    metadata: dict[str, str] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def imu(self, side: Side, segment: Segment = "shank") -> ImuRecording | None:
+        for rec in self.imus:
+            if rec.side == side and rec.segment == segment:
+                return rec
+        return None
