@@ -48,6 +48,11 @@ class ImuRecording:
     frame_id: str | None = None
     source: str | None = None
     warnings: list[str] = field(default_factory=list)
+    # Added by issue 4 (all optional, defaults keep older call sites valid):
+    time_source: str = "unknown"  # "header" (sensor stamp), "log" (MCAP log time), "table", "synthetic"
+    axis_source: str = "default"  # how ml_axis/ml_sign were chosen: "declared", "detected", "default"
+    input_units: dict[str, str] = field(default_factory=dict)  # e.g. {"gyro": "deg/s", "acc": "g"}
+    problems: dict[str, int] = field(default_factory=dict)  # counts: gaps, duplicates, non_monotonic, saturated, ...
 
     @property
     def n_samples(self) -> int:
@@ -107,6 +112,9 @@ class Recording:
     subject: SubjectInfo = field(default_factory=SubjectInfo)
     metadata: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    # Added by issue 4: auxiliary time series that are not IMU data, name -> (time_s, values), e.g.
+    # "right_toe_pressure", "right_heel_pressure" (raw counts) from the Marpino foot-pressure insoles.
+    channels: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     def imu(self, side: Side, segment: Segment = "shank") -> ImuRecording | None:
         for rec in self.imus:

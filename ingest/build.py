@@ -1,0 +1,87 @@
+"""Shared last step of every IMU reader: raw arrays → an `ImuRecording` in SI on a uniform grid,
+with side, segment and axis convention chosen (declared, inferred or detected) and reported."""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import IngestError
+from .records import ImuRecording
+from .sensors import ACC_UNITS, GYRO_UNITS, SensorSpec, detect_long_axis, detect_ml_axis, infer_segment, infer_side
+from .timebase import regularize
+
+
+def build_imu(
+    *,
+    path: str,
+    topic: str,
+    frame_id: str | None,
+    time_s: np.ndarray,
+    gyro: np.ndarray,
+    acc: np.ndarray,
+    gyro_units: str,
+    acc_units: str,
+    spec: SensorSpec | None,
+    time_source: str,
+    rate_hz: float | None = None,
+    units_source: str = "declared by the format",
+    saturation: dict[str, float] | None = None,
+    side: str | None = None,
+    segment: str | None = None,
+) -> ImuRecording:
+    """`gyro`/`acc` are (n, 3) in `gyro_units`/`acc_units`; `spec` the sensor-map entry (or None)."""
+    label = f"{path}: channel {topic}"
+    spec = spec or SensorSpec()
+    gyro_units = spec.gyro_units or gyro_units
+    acc_units = spec.acc_units or acc_units
+    if spec.gyro_units or spec.acc_units:
+        units_source = "declared in the sensor map"
+    side = spec.side or side or infer_side(topic, frame_id)
+    if side is None:
+        raise IngestError(
+            f"{label}: cannot tell which side this IMU is on (topic {topic!r}, frame_id {frame_id!r} name neither "
+            f"left nor right); expected a sensor map entry, e.g. --sensor-map '{{\"{topic}\": {{\"side\": \"left\"}}}}'"
+        )
+    segment = spec.segment or segment or infer_segment(topic, frame_id) or "shank"
+    gyro = np.asarray(gyro, dtype=float).reshape(-1, 3) * GYRO_UNITS[gyro_units]
+    acc = np.asarray(acc, dtype=float).reshape(-1, 3) * ACC_UNITS[acc_units]
+    sat = None
+    if saturation:
+        sat = {"gyro": saturation.get("gyro", 0.0) * GYRO_UNITS[gyro_units], "acc": saturation.get("acc", 0.0) * ACC_UNITS[acc_units]}
+    grid, res, rep = regularize(time_s, {"gyro": gyro, "acc": acc}, rate_hz=rate_hz, label=label, saturation=sat)
+    if grid.size < 2:
+        raise IngestError(f"{label}: only {grid.size} usable sample(s); expected at least 2 to define a sampling rate")
+    warnings = list(rep.warnings)
+    if spec.ml_axis is not None and spec.ml_sign is not None:
+        ml_axis, ml_sign, axis_source = spec.ml_axis, spec.ml_sign, "declared"
+    else:
+        d_axis, d_sign = detect_ml_axis(res["gyro"])
+        ml_axis = spec.ml_axis if spec.ml_axis is not None else d_axis
+        if spec.ml_axis is not None and spec.ml_axis != d_axis:
+            d_sign = detect_ml_axis(res["gyro"][:, [spec.ml_axis] * 3])[1]
+        ml_sign = spec.ml_sign if spec.ml_sign is not None else d_sign
+        axis_source = "detected"
+        if ml_sign < 0:
+            warnings.append(f"{label}: medio-lateral axis {'xyz'[ml_axis]} reads negative for forward rotation (mirrored mounting); using {'+' if ml_sign > 0 else '-'}gyro_{'xyz'[ml_axis]}")
+    if spec.long_axis is not None and spec.long_sign is not None:
+        long_axis, long_sign = spec.long_axis, spec.long_sign
+    else:
+        long_axis, long_sign = detect_long_axis(res["acc"])
+    return ImuRecording(
+        topic=topic,
+        side=side,  # type: ignore[arg-type]
+        segment=segment,  # type: ignore[arg-type]
+        time_s=grid,
+        gyro_rad_s=res["gyro"],
+        acc_m_s2=res["acc"],
+        ml_axis=int(ml_axis),
+        ml_sign=float(ml_sign),
+        long_axis=int(long_axis),
+        long_sign=float(long_sign),
+        frame_id=frame_id,
+        source=path,
+        warnings=warnings,
+        time_source=time_source,
+        axis_source=axis_source,
+        input_units={"gyro": gyro_units, "acc": acc_units, "units_source": units_source},
+        problems=dict(rep.problems, resampled=int(rep.resampled)),
+    )

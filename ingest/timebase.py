@@ -1,0 +1,165 @@
+"""Timestamps → a uniform grid, with every problem found on the way counted and described.
+
+`regularize` is the one place where irregular sensor time stamps are cleaned: duplicates are
+dropped (first sample kept), non-monotonic samples (a stamp earlier than the one before) are
+dropped, gaps longer than 1.5 nominal periods are reported (and bridged by linear interpolation,
+never extrapolated), saturated samples (a channel sitting at its extreme value for consecutive
+samples) are counted, and the cleaned series is linearly resampled onto ``t0 + k / rate_hz``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+GAP_FACTOR = 1.5
+
+
+@dataclass
+class TimebaseReport:
+    """What `regularize` found; ``problems`` holds counts, ``warnings`` human-readable lines."""
+
+    rate_hz: float
+    nominal_rate_hz: float
+    n_input: int
+    n_output: int
+    problems: dict[str, int] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    resampled: bool = False
+
+
+def estimate_rate_hz(t: np.ndarray) -> float:
+    """Nominal sampling rate from the median positive step (robust to gaps and jitter)."""
+    dt = np.diff(np.asarray(t, dtype=float))
+    dt = dt[dt > 0]
+    if dt.size == 0:
+        return float("nan")
+    return float(1.0 / np.median(dt))
+
+
+def count_saturated(values: np.ndarray, *, min_run: int = 3) -> int:
+    """Samples that sit at a channel's extreme value in runs of at least `min_run` samples.
+
+    A clipped sensor repeats its full-scale value; a real signal does not stay exactly at its
+    maximum for several samples. Only extremes that are far from zero count (|v| > 0)."""
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 1:
+        values = values[:, None]
+    total = 0
+    for col in values.T:
+        if col.size < min_run:
+            continue
+        for extreme in (np.nanmax(col), np.nanmin(col)):
+            if not np.isfinite(extreme) or extreme == 0:
+                continue
+            at = col == extreme
+            if at.sum() < min_run:
+                continue
+            # run lengths of True in `at`
+            d = np.diff(np.concatenate(([0], at.view(np.int8), [0])))
+            starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+            runs = ends - starts
+            total += int(runs[runs >= min_run].sum())
+    return total
+
+
+def regularize(
+    t: np.ndarray,
+    values: dict[str, np.ndarray],
+    *,
+    rate_hz: float | None = None,
+    label: str = "",
+    saturation: dict[str, float] | None = None,
+) -> tuple[np.ndarray, dict[str, np.ndarray], TimebaseReport]:
+    """Clean time stamps `t` (s) and resample every array in `values` ((n, ...) each) onto a grid.
+
+    `rate_hz` forces the output rate (default: the nominal rate of the input). `saturation` maps a
+    key of `values` to a known full-scale magnitude (samples with |v| >= it count as saturated);
+    without it, saturation is detected as repeated extreme values. Returns ``(grid, resampled,
+    report)``.
+    """
+    t = np.asarray(t, dtype=float)
+    n_in = int(t.size)
+    where = f"{label}: " if label else ""
+    problems = {"gaps": 0, "duplicates": 0, "non_monotonic": 0, "saturated": 0, "non_finite": 0}
+    warnings: list[str] = []
+    if n_in < 2:
+        rep = TimebaseReport(float("nan"), float("nan"), n_in, n_in, problems, [f"{where}only {n_in} sample(s)"])
+        return t, {k: np.asarray(v, dtype=float) for k, v in values.items()}, rep
+
+    keep = np.isfinite(t)
+    for v in values.values():
+        v = np.asarray(v, dtype=float)
+        keep &= np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)
+    problems["non_finite"] = int(n_in - keep.sum())
+    if problems["non_finite"]:
+        warnings.append(f"{where}{problems['non_finite']} sample(s) with non-finite time or value dropped")
+
+    # Non-monotonic: a stamp not later than the running maximum of the stamps before it.
+    idx = np.flatnonzero(keep)
+    tk = t[idx]
+    running_max = np.maximum.accumulate(tk)
+    prev_max = np.concatenate(([-np.inf], running_max[:-1]))
+    dup = tk == prev_max
+    back = tk < prev_max
+    problems["duplicates"] = int(dup.sum())
+    problems["non_monotonic"] = int(back.sum())
+    if problems["duplicates"]:
+        warnings.append(f"{where}{problems['duplicates']} duplicate time stamp(s) dropped (first sample kept)")
+    if problems["non_monotonic"]:
+        warnings.append(f"{where}{problems['non_monotonic']} non-monotonic time stamp(s) (earlier than the sample before) dropped")
+    idx = idx[~(dup | back)]
+    tc = t[idx]
+    clean = {k: np.asarray(v, dtype=float)[idx] for k, v in values.items()}
+
+    nominal = estimate_rate_hz(tc)
+    out_rate = float(rate_hz) if rate_hz else nominal
+    if not np.isfinite(out_rate) or tc.size < 2:
+        rep = TimebaseReport(float("nan"), nominal, n_in, int(tc.size), problems, warnings + [f"{where}fewer than 2 usable samples"])
+        return tc, clean, rep
+
+    dt = np.diff(tc)
+    gap_mask = dt > GAP_FACTOR / nominal
+    problems["gaps"] = int(gap_mask.sum())
+    if problems["gaps"]:
+        lost = float(np.sum(dt[gap_mask]) - gap_mask.sum() / nominal)
+        longest = float(dt[gap_mask].max())
+        first = float(tc[:-1][gap_mask][0] - tc[0])
+        warnings.append(
+            f"{where}{problems['gaps']} gap(s) in the time stamps (longest {longest:.3f} s, first at "
+            f"{first:.3f} s from the start; about {lost * nominal:.0f} sample(s) missing), bridged by linear interpolation"
+        )
+
+    sat = 0
+    for k, v in clean.items():
+        if saturation and k in saturation and saturation[k]:
+            sat += int(np.sum(np.any(np.abs(v.reshape(v.shape[0], -1)) >= saturation[k], axis=1)))
+        else:
+            sat += count_saturated(v.reshape(v.shape[0], -1))
+    problems["saturated"] = sat
+    if sat:
+        warnings.append(f"{where}{sat} saturated sample value(s) (sensor at full scale); those values are clipped, not true readings")
+
+    n_out = int(np.floor((tc[-1] - tc[0]) * out_rate + 1e-9)) + 1
+    grid = tc[0] + np.arange(n_out) / out_rate
+    jitter = np.max(np.abs((tc - tc[0]) * nominal - np.round((tc - tc[0]) * nominal))) if tc.size else 0.0
+    already_uniform = (
+        n_out == tc.size and abs(out_rate - nominal) <= 1e-9 * nominal and np.allclose(tc, grid, rtol=0, atol=1e-9 * max(1.0, abs(tc[0])))
+    )
+    if already_uniform:
+        grid = tc
+        out = clean
+        resampled = False
+    else:
+        out = {}
+        for k, v in clean.items():
+            flat = v.reshape(v.shape[0], -1)
+            res = np.empty((n_out, flat.shape[1]))
+            for j in range(flat.shape[1]):
+                res[:, j] = np.interp(grid, tc, flat[:, j])
+            out[k] = res.reshape((n_out,) + v.shape[1:])
+        resampled = True
+        if jitter > 0.05:
+            warnings.append(f"{where}irregular sampling (stamps up to {jitter:.2f} periods off a {nominal:.6g} Hz grid); resampled onto a uniform grid")
+    rep = TimebaseReport(out_rate, nominal, n_in, n_out, problems, warnings, resampled)
+    return grid, out, rep
