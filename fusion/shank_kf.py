@@ -1,0 +1,359 @@
+"""Shank sagittal angle and angular velocity from one shank IMU: a linear Kalman filter with a
+gyro-bias state, corrected by the accelerometer's inclination when the shank is quasi-static, and
+the Rauch–Tung–Striebel smoother for offline logs.
+
+State ``x = [φ, ω, b]`` (rad, rad/s, rad/s): φ the shank's absolute sagittal inclination (forward
+rotation positive, i.e. the distal end ahead of the knee: θ_i1 − θ_i2 in the paper's notation,
+zero in the standing neutral posture), ω its rate, b the gyro's bias about the medio-lateral axis.
+
+* process: φ ← φ + Δt·ω; ω a random walk driven by white angular acceleration (continuous-time
+  density ``angular_accel_density``), b a random walk (``bias_walk``);
+* every sample: the sagittal gyro measures ω + b (``gyro_noise_density``);
+* quasi-static samples (|‖a‖ − g| and ‖ω_gyro‖ small): the accelerometer's inclination
+  atan2(a·e_ap, a·e_long) minus the standing mounting offset measures φ (``acc_angle_noise``).
+
+The matrices are those of a filterpy `KalmanFilter` (`ShankKalman.filterpy_filter` builds it); the
+batch pass here is the same arithmetic written on scalars (a test checks it against a per-sample
+filterpy loop and filterpy's `rts_smoother` to 1e-9), about 20× faster than the per-sample loop.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ingest.records import ImuRecording
+
+from ._params import ParamsMixin
+from .errors import FusionError
+
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class ShankKalmanParams(ParamsMixin):
+    """Noise and gating parameters, in physical units.
+
+    Defaults suit a MEMS IMU strapped to the shank in walking (100–200 Hz): gyro white noise
+    0.05 deg/s/√Hz (0.5 deg/s RMS at 100 Hz), angular-acceleration density 3000 deg/s²/√Hz (the
+    rate follows the gyro to well above 20 Hz; shank accelerations reach ~3000 deg/s² at toe-off
+    and heel strike), bias random walk 0.02 deg/s/√s, accelerometer inclination noise 2 deg (it
+    also absorbs the residual linear acceleration of a "quasi-static" shank), quasi-static gate
+    |‖a‖ − g| < 0.5 m/s² and ‖ω‖ < 30 deg/s.
+    """
+
+    gyro_noise_density_deg_s_rthz: float = 0.05
+    angular_accel_density_deg_s2_rthz: float = 3000.0
+    bias_walk_deg_s_rtsec: float = 0.02
+    acc_angle_noise_deg: float = 2.0
+    static_acc_tol_m_s2: float = 0.5
+    static_gyro_deg_s: float = 30.0
+    static_angular_accel_deg_s2: float = 150.0
+    """Quasi-static also needs a small sagittal angular acceleration: a sensor 0.2 m from the
+    rotation centre sees r·α of tangential acceleration, which the ‖a‖ gate cannot see."""
+    gravity_m_s2: float = 9.81
+    initial_angle_sd_deg: float = 10.0
+    initial_rate_sd_deg_s: float = 50.0
+    initial_bias_sd_deg_s: float = 1.0
+    neutral_from_standing: bool = True
+    """Take the accelerometer inclination of the first standing period as the neutral posture
+    (shank angle 0): it removes the sensor's mounting tilt. Off: the sensor's own vertical is 0."""
+    standing_min_s: float = 1.0
+    """Shortest quasi-static run accepted as the standing calibration."""
+
+    def __post_init__(self) -> None:
+        for name in ("gyro_noise_density_deg_s_rthz", "angular_accel_density_deg_s2_rthz", "bias_walk_deg_s_rtsec",
+                     "acc_angle_noise_deg", "static_acc_tol_m_s2", "static_gyro_deg_s", "static_angular_accel_deg_s2", "gravity_m_s2",
+                     "initial_angle_sd_deg", "initial_rate_sd_deg_s", "initial_bias_sd_deg_s", "standing_min_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise FusionError(f"ShankKalmanParams.{name}={value!r}: expected a positive finite number")
+
+
+@dataclass
+class ShankKinematics:
+    """Shank sagittal kinematics over time, in degrees (angle, rate, bias) with their covariance.
+
+    ``covariance_deg`` is (n, 3, 3) over [angle deg, rate deg/s, bias deg/s]; ``static_mask`` marks
+    the samples whose accelerometer inclination corrected the filter.
+    """
+
+    side: str
+    topic: str
+    time_s: np.ndarray
+    angle_deg: np.ndarray
+    rate_deg_s: np.ndarray
+    bias_deg_s: np.ndarray
+    covariance_deg: np.ndarray
+    static_mask: np.ndarray
+    gyro_deg_s: np.ndarray
+    """The bias-uncorrected sagittal gyro (forward rotation positive), for event detection."""
+    mounting_offset_deg: float
+    calibrated_from_standing: bool
+    smoothed: bool
+    params: ShankKalmanParams = field(default_factory=ShankKalmanParams)
+
+    @property
+    def angle_sd_deg(self) -> np.ndarray:
+        return np.sqrt(self.covariance_deg[:, 0, 0])
+
+    @property
+    def rate_sd_deg_s(self) -> np.ndarray:
+        return np.sqrt(self.covariance_deg[:, 1, 1])
+
+    @property
+    def rate_hz(self) -> float:
+        return float((self.time_s.size - 1) / (self.time_s[-1] - self.time_s[0]))
+
+    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """[angle, rate] (deg, deg/s) and their 2×2 covariance, linearly interpolated at `t_s`."""
+        if not (self.time_s[0] <= t_s <= self.time_s[-1]):
+            raise FusionError(f"shank {self.side} ({self.topic}): t={t_s:.3f} s outside the recording "
+                              f"[{self.time_s[0]:.3f}, {self.time_s[-1]:.3f}] s")
+        k = int(np.clip(np.searchsorted(self.time_s, t_s) - 1, 0, self.time_s.size - 2))
+        w = (t_s - self.time_s[k]) / (self.time_s[k + 1] - self.time_s[k])
+        mean = np.array([(1 - w) * self.angle_deg[k] + w * self.angle_deg[k + 1],
+                         (1 - w) * self.rate_deg_s[k] + w * self.rate_deg_s[k + 1]])
+        cov = (1 - w) * self.covariance_deg[k, :2, :2] + w * self.covariance_deg[k + 1, :2, :2]
+        return mean, cov
+
+
+def sensor_axes(imu: ImuRecording) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (sensor frame) of the shank's long axis (pointing up) and anterior axis."""
+    if imu.ml_axis == imu.long_axis or imu.ml_axis not in (0, 1, 2) or imu.long_axis not in (0, 1, 2):
+        raise FusionError(f"IMU {imu.topic!r}: ml_axis={imu.ml_axis} and long_axis={imu.long_axis} must be two different axes in 0, 1, 2")
+    m = np.zeros(3)
+    m[imu.ml_axis] = np.sign(imu.ml_sign) or 1.0
+    u = np.zeros(3)
+    u[imu.long_axis] = np.sign(imu.long_sign) or 1.0
+    # forward rotation about m moves the (upward) long axis backwards: du/dt = ω m×u = −ω e_ap
+    return u, np.cross(u, m)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) of each run of True."""
+    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+class ShankKalman:
+    """Kalman filter + RTS smoother for one shank IMU.
+
+    >>> kin = ShankKalman().fit(imu).result_      # smoothed (offline)
+    >>> kin = ShankKalman().fit(imu, smooth=False).result_   # causal forward pass only
+
+    After `fit`: ``result_`` (`ShankKinematics`), ``filtered_`` (forward pass), ``static_mask_``.
+    """
+
+    def __init__(self, params: ShankKalmanParams | None = None):
+        self.params = params or ShankKalmanParams()
+
+    # ---------------------------------------------------------------- model matrices
+    def matrices(self, dt: float) -> dict[str, np.ndarray]:
+        """F, Q, H_gyro, H_acc, R_gyro, R_acc in SI units (rad, rad/s) for sample interval `dt`."""
+        p = self.params
+        q_a = (p.angular_accel_density_deg_s2_rthz * DEG) ** 2
+        q_b = (p.bias_walk_deg_s_rtsec * DEG) ** 2
+        F = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        Q = np.array([[q_a * dt**3 / 3, q_a * dt**2 / 2, 0.0], [q_a * dt**2 / 2, q_a * dt, 0.0], [0.0, 0.0, q_b * dt]])
+        return {
+            "F": F, "Q": Q,
+            "H_gyro": np.array([[0.0, 1.0, 1.0]]), "H_acc": np.array([[1.0, 0.0, 0.0]]),
+            "R_gyro": np.array([[(p.gyro_noise_density_deg_s_rthz * DEG) ** 2 / dt]]),
+            "R_acc": np.array([[(p.acc_angle_noise_deg * DEG) ** 2]]),
+        }
+
+    def prepare(self, imu: ImuRecording) -> dict:
+        """Validated inputs: dt, sagittal gyro (rad/s), accelerometer angle (rad, NaN where not
+        quasi-static), initial state and covariance, mounting offset."""
+        p = self.params
+        name = f"IMU {imu.topic!r} ({imu.side} {imu.segment})"
+        t = np.asarray(imu.time_s, dtype=float)
+        gyro = np.asarray(imu.gyro_rad_s, dtype=float)
+        acc = np.asarray(imu.acc_m_s2, dtype=float)
+        if t.ndim != 1 or t.size < 10:
+            raise FusionError(f"{name}: expected at least 10 samples, got {t.size}")
+        if gyro.shape != (t.size, 3) or acc.shape != (t.size, 3):
+            raise FusionError(f"{name}: gyro {gyro.shape} and acc {acc.shape} must both be ({t.size}, 3)")
+        if not np.all(np.isfinite(t)):
+            raise FusionError(f"{name}: time_s has non-finite values; expected a uniform time grid")
+        dts = np.diff(t)
+        dt = float(np.median(dts))
+        if not dt > 0 or np.max(np.abs(dts - dt)) > 0.01 * dt:
+            raise FusionError(f"{name}: time_s is not uniform (step {dts.min():.6g}…{dts.max():.6g} s); "
+                              "expected ingest's resampled uniform grid")
+        u, a = sensor_axes(imu)
+        w_sag = imu.sagittal_gyro_rad_s.astype(float)
+        incl = np.arctan2(acc @ a, acc @ u)
+        static = (np.abs(np.linalg.norm(acc, axis=1) - p.gravity_m_s2) < p.static_acc_tol_m_s2) & \
+                 (np.linalg.norm(gyro, axis=1) < p.static_gyro_deg_s * DEG) & np.isfinite(incl) & \
+                 (np.abs(np.gradient(w_sag, dt)) < p.static_angular_accel_deg_s2 * DEG)
+        offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * DEG, False
+        if p.neutral_from_standing:
+            min_len = int(round(p.standing_min_s / dt))
+            for start, stop in _runs(static):
+                if stop - start >= min_len:
+                    offset = float(np.mean(incl[start:stop]))
+                    bias0 = float(np.nanmean(w_sag[start:stop]))
+                    calibrated = True
+                    break
+        z_acc = np.where(static, incl - offset, np.nan)
+        first = np.flatnonzero(np.isfinite(incl))
+        angle0 = float(incl[first[0]] - offset) if first.size else 0.0
+        rate0 = float(w_sag[0] - bias0) if np.isfinite(w_sag[0]) else 0.0
+        x0 = np.array([angle0, rate0, bias0])
+        P0 = np.diag([(p.initial_angle_sd_deg * DEG) ** 2, (p.initial_rate_sd_deg_s * DEG) ** 2, bias0_sd**2])
+        return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "static": static, "x0": x0, "P0": P0,
+                "offset": offset, "calibrated": calibrated}
+
+    def filterpy_filter(self, dt: float, x0: np.ndarray, P0: np.ndarray):
+        """The same filter as a filterpy `KalmanFilter` (dim_z=2: gyro, accelerometer angle)."""
+        from filterpy.kalman import KalmanFilter
+
+        m = self.matrices(dt)
+        kf = KalmanFilter(dim_x=3, dim_z=2)
+        kf.F, kf.Q = m["F"], m["Q"]
+        kf.H = np.vstack([m["H_gyro"], m["H_acc"]])
+        kf.R = np.diag([m["R_gyro"][0, 0], m["R_acc"][0, 0]])
+        kf.x, kf.P = x0.reshape(3, 1).copy(), P0.copy()
+        return kf
+
+    # ---------------------------------------------------------------- batch passes
+    def forward(self, gyro: np.ndarray, z_acc: np.ndarray, dt: float, x0: np.ndarray, P0: np.ndarray):
+        """Forward pass. Returns (xs (n,3), Ps (n,3,3) posterior, Pp (n,3,3) prior); sample 0 is
+        an update of (x0, P0) without a prediction, every later sample a predict + update (a
+        non-finite gyro or accelerometer value skips that update)."""
+        m = self.matrices(dt)
+        Q = m["Q"]
+        q00, q01, q11, q22 = float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]), float(Q[2, 2])
+        rg, ra = float(m["R_gyro"][0, 0]), float(m["R_acc"][0, 0])
+        n = gyro.size
+        out: list[tuple] = []
+        prior: list[tuple] = []
+        push, push_prior = out.append, prior.append
+        x0_, x1, x2 = map(float, x0)
+        p00, p01, p02, p11, p12, p22 = (float(P0[0, 0]), float(P0[0, 1]), float(P0[0, 2]),
+                                        float(P0[1, 1]), float(P0[1, 2]), float(P0[2, 2]))
+        g_list = gyro.tolist()
+        a_list = z_acc.tolist()
+        for k in range(n):
+            if k:
+                x0_ += dt * x1
+                p00 += 2.0 * dt * p01 + dt * dt * p11 + q00
+                p01 += dt * p11 + q01
+                p02 += dt * p12
+                p11 += q11
+                p22 += q22
+            push_prior((p00, p01, p02, p11, p12, p22))
+            g = g_list[k]
+            if g == g:  # gyro: H = [0, 1, 1]
+                h0, h1, h2 = p01 + p02, p11 + p12, p12 + p22
+                s = h1 + h2 + rg
+                y = (g - x1 - x2) / s
+                x0_ += h0 * y
+                x1 += h1 * y
+                x2 += h2 * y
+                p00 -= h0 * h0 / s
+                p01 -= h0 * h1 / s
+                p02 -= h0 * h2 / s
+                p11 -= h1 * h1 / s
+                p12 -= h1 * h2 / s
+                p22 -= h2 * h2 / s
+            z = a_list[k]
+            if z == z:  # accelerometer angle: H = [1, 0, 0]
+                h0, h1, h2 = p00, p01, p02
+                s = p00 + ra
+                y = (z - x0_) / s
+                x0_ += h0 * y
+                x1 += h1 * y
+                x2 += h2 * y
+                p00 -= h0 * h0 / s
+                p01 -= h0 * h1 / s
+                p02 -= h0 * h2 / s
+                p11 -= h1 * h1 / s
+                p12 -= h1 * h2 / s
+                p22 -= h2 * h2 / s
+            push((x0_, x1, x2, p00, p01, p02, p11, p12, p22))
+        arr = np.array(out)
+        return arr[:, :3].copy(), _sym(arr[:, 3:]), _sym(np.array(prior))
+
+    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float):
+        """RTS smoother over a forward pass (same recursion as filterpy's `rts_smoother`)."""
+        n = xs.shape[0]
+        F = self.matrices(dt)["F"]
+        # gains K_k = P_k Fᵀ Pp_{k+1}⁻¹ for all k at once (Pp symmetric ⇒ Kᵀ = Pp⁻¹ F P_k)
+        K = np.swapaxes(np.linalg.solve(Pp[1:], F @ Ps[:-1]), 1, 2)
+        Kl = K.reshape(n - 1, 9).tolist()
+        xl = xs.tolist()
+        Pl = Ps.reshape(n, 9).tolist()
+        Ppl = Pp.reshape(n, 9).tolist()
+        s0, s1, s2 = xl[-1]
+        S = Pl[-1]
+        out_x = [tuple(xl[-1])]
+        out_P = [tuple(S)]
+        push_x, push_P = out_x.append, out_P.append
+        for k in range(n - 2, -1, -1):
+            k00, k01, k02, k10, k11, k12, k20, k21, k22 = Kl[k]
+            a0, a1, a2 = xl[k]
+            d0 = s0 - (a0 + dt * a1)
+            d1 = s1 - a1
+            d2 = s2 - a2
+            s0 = a0 + k00 * d0 + k01 * d1 + k02 * d2
+            s1 = a1 + k10 * d0 + k11 * d1 + k12 * d2
+            s2 = a2 + k20 * d0 + k21 * d1 + k22 * d2
+            pp = Ppl[k + 1]
+            e00, e01, e02 = S[0] - pp[0], S[1] - pp[1], S[2] - pp[2]
+            e11, e12, e22 = S[4] - pp[4], S[5] - pp[5], S[8] - pp[8]
+            # M = K E (E symmetric), then K E Kᵀ = M Kᵀ
+            m00 = k00 * e00 + k01 * e01 + k02 * e02
+            m01 = k00 * e01 + k01 * e11 + k02 * e12
+            m02 = k00 * e02 + k01 * e12 + k02 * e22
+            m10 = k10 * e00 + k11 * e01 + k12 * e02
+            m11 = k10 * e01 + k11 * e11 + k12 * e12
+            m12 = k10 * e02 + k11 * e12 + k12 * e22
+            m20 = k20 * e00 + k21 * e01 + k22 * e02
+            m21 = k20 * e01 + k21 * e11 + k22 * e12
+            m22 = k20 * e02 + k21 * e12 + k22 * e22
+            P = Pl[k]
+            c00 = P[0] + m00 * k00 + m01 * k01 + m02 * k02
+            c01 = P[1] + m00 * k10 + m01 * k11 + m02 * k12
+            c02 = P[2] + m00 * k20 + m01 * k21 + m02 * k22
+            c11 = P[4] + m10 * k10 + m11 * k11 + m12 * k12
+            c12 = P[5] + m10 * k20 + m11 * k21 + m12 * k22
+            c22 = P[8] + m20 * k20 + m21 * k21 + m22 * k22
+            S = (c00, c01, c02, c01, c11, c12, c02, c12, c22)
+            push_x((s0, s1, s2))
+            push_P(S)
+        return np.array(out_x[::-1]), np.array(out_P[::-1]).reshape(n, 3, 3)
+
+    # ---------------------------------------------------------------- the verb
+    def fit(self, imu: ImuRecording, smooth: bool = True) -> "ShankKalman":
+        prep = self.prepare(imu)
+        dt = prep["dt"]
+        xs, Ps, Pp = self.forward(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"])
+        self.filtered_ = self._result(imu, prep, xs, Ps, smoothed=False)
+        if smooth:
+            xsm, Psm = self.smooth(xs, Ps, Pp, dt)
+            self.result_ = self._result(imu, prep, xsm, Psm, smoothed=True)
+        else:
+            self.result_ = self.filtered_
+        self.static_mask_ = prep["static"]
+        return self
+
+    def _result(self, imu, prep, xs, Ps, smoothed: bool) -> ShankKinematics:
+        scale = np.array([1.0, 1.0, 1.0]) / DEG
+        return ShankKinematics(
+            side=imu.side, topic=imu.topic, time_s=prep["time_s"],
+            angle_deg=xs[:, 0] / DEG, rate_deg_s=xs[:, 1] / DEG, bias_deg_s=xs[:, 2] / DEG,
+            covariance_deg=Ps * scale[None, :, None] * scale[None, None, :],
+            static_mask=prep["static"], gyro_deg_s=prep["gyro"] / DEG,
+            mounting_offset_deg=prep["offset"] / DEG, calibrated_from_standing=prep["calibrated"],
+            smoothed=smoothed, params=self.params)
+
+
+def _sym(flat6: np.ndarray) -> np.ndarray:
+    """(n, 6) upper-triangle entries [00, 01, 02, 11, 12, 22] → (n, 3, 3)."""
+    idx = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+    return flat6[:, idx]

@@ -1,0 +1,87 @@
+"""ShankKalman: the batch pass is filterpy's KalmanFilter + rts_smoother to round-off, and it recovers
+the synthetic shank angle, rate and gyro bias within its reported uncertainty."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from filterpy.kalman import rts_smoother
+
+from fusion.errors import FusionError
+from fusion.shank_kf import ShankKalman, ShankKalmanParams
+from ingest.records import ImuRecording
+from test_fusion_helpers import synth_shank
+
+
+def filterpy_loop(kal: ShankKalman, prep: dict):
+    """Per-sample filterpy reference: predict (from sample 1 on) + one update with the rows of H
+    that have a finite measurement."""
+    kf = kal.filterpy_filter(prep["dt"], prep["x0"], prep["P0"])
+    H_full, R_full = kf.H.copy(), kf.R.copy()
+    xs, Ps = [], []
+    for k, (g, a) in enumerate(zip(prep["gyro"], prep["z_acc"])):
+        if k:
+            kf.predict()
+        rows = [i for i, v in enumerate((g, a)) if np.isfinite(v)]
+        if rows:
+            z = np.array([[(g, a)[i]] for i in rows])
+            kf.update(z, R=R_full[np.ix_(rows, rows)], H=H_full[rows])
+        xs.append(kf.x.ravel().copy())
+        Ps.append(kf.P.copy())
+    return np.array(xs), np.array(Ps), kf
+
+
+def test_batch_pass_equals_filterpy_per_sample_loop():
+    imu, _ = synth_shank(n_strides=4, seed=3, standing_s=1.5)
+    kal = ShankKalman()
+    prep = kal.prepare(imu)
+    prep["gyro"][100] = np.nan  # a dropped gyro sample: predict-only there
+    xs_ref, Ps_ref, kf = filterpy_loop(kal, prep)
+    xs, Ps, Pp = kal.forward(prep["gyro"], prep["z_acc"], prep["dt"], prep["x0"], prep["P0"])
+    assert prep["static"].sum() > 100  # the accelerometer update is exercised
+    np.testing.assert_allclose(xs, xs_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(Ps, Ps_ref, rtol=1e-7, atol=1e-15)
+    xsm_ref, Psm_ref, _, _ = rts_smoother(xs_ref.reshape(-1, 3, 1), Ps_ref, [kf.F] * len(xs_ref), [kf.Q] * len(xs_ref))
+    xsm, Psm = kal.smooth(xs, Ps, Pp, prep["dt"])
+    np.testing.assert_allclose(xsm, xsm_ref[:, :, 0], rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(Psm, Psm_ref, rtol=1e-6, atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_recovers_synthetic_angle_rate_and_bias_within_reported_sd(seed):
+    imu, truth = synth_shank(n_strides=25, seed=seed, bias_deg_s=0.8, mount_tilt_deg=3.0)
+    kin = ShankKalman().fit(imu).result_
+    err = kin.angle_deg - truth["angle_deg"]
+    rate_err = kin.rate_deg_s - truth["rate_deg_s"]
+    assert kin.calibrated_from_standing and abs(kin.mounting_offset_deg - 3.0) < 1.0
+    assert np.sqrt(np.mean(err**2)) < 2.0
+    assert np.sqrt(np.mean(rate_err**2)) < 1.0
+    assert abs(kin.bias_deg_s[-1] - 0.8) < 0.1
+    # coverage: the ±2 SD band holds the truth at ≥ 90 % of the samples (angle) / ≥ 93 % (rate)
+    assert np.mean(np.abs(err) < 2 * kin.angle_sd_deg) > 0.90
+    assert np.mean(np.abs(rate_err) < 2 * kin.rate_sd_deg_s) > 0.93
+    # the reported SD is not vacuous
+    assert np.median(kin.angle_sd_deg) < 5.0
+
+
+def test_params_are_data():
+    p = ShankKalmanParams(acc_angle_noise_deg=3.0)
+    assert ShankKalmanParams.from_dict(json.loads(p.to_json())) == p
+    assert "acc_angle_noise_deg=3.0" in repr(p)
+    with pytest.raises(FusionError, match="acc_angle_noise_deg"):
+        ShankKalmanParams(acc_angle_noise_deg=-1)
+    with pytest.raises(FusionError, match="unknown parameter"):
+        ShankKalmanParams.from_dict({"nope": 1})
+
+
+def test_bad_input_names_the_sensor():
+    t = np.arange(50) / 100.0
+    imu = ImuRecording("/imu/left", "left", "shank", t, np.zeros((50, 3)), np.zeros((49, 3)))
+    with pytest.raises(FusionError, match="/imu/left.*acc"):
+        ShankKalman().fit(imu)
+    t2 = t.copy()
+    t2[10:] += 0.05
+    imu = ImuRecording("/imu/left", "left", "shank", t2, np.zeros((50, 3)), np.zeros((50, 3)))
+    with pytest.raises(FusionError, match="not uniform"):
+        ShankKalman().fit(imu)
