@@ -115,6 +115,9 @@ class Recording:
     # Added by issue 4: auxiliary time series that are not IMU data, name -> (time_s, values), e.g.
     # "right_toe_pressure", "right_heel_pressure" (raw counts) from the Marpino foot-pressure insoles.
     channels: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    # Added by issue 4: what part of the file could not be read (truncated tail, corrupt chunks
+    # skipped on request); empty for an intact file. Each entry also appears in `warnings`.
+    damage: list[str] = field(default_factory=list)
 
     def imu(self, side: Side, segment: Segment = "shank") -> ImuRecording | None:
         for rec in self.imus:

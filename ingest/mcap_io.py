@@ -1,0 +1,838 @@
+"""MCAP IMU logs: a streaming, damage-tolerant reader and a writer (ROS 2 CDR, JSON, protobuf).
+
+Reading walks the file record by record (`iter_records`): one record, or one decompressed chunk,
+is in memory at a time, so memory does not grow with the file length (only the decoded IMU
+samples do: 8 doubles per message). Every chunk's CRC is checked (and the data-section CRC when
+the writer stored one); a chunk that fails is never used: by default the read stops with an
+`IngestError`, with ``recover=True`` the chunk is skipped and reported in ``Recording.damage``.
+A file that ends early (a crashed logger, a copy cut short) keeps every complete record before
+the cut; the warning says at which byte the file ends and roughly how many messages were lost.
+
+IMU channels are found by schema (`classify_channel`), never by topic name. The sensor time base
+is chosen by ``time_source``: ``"header"`` (the message's own stamp), ``"log"`` (MCAP log time) or
+``"auto"`` (header stamps where every IMU message has a non-zero one, else log time); the choice
+is recorded in each ImuRecording (``time_source``) and in ``Recording.metadata["time_source"]``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import struct
+import zlib
+from array import array
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+
+from .build import build_imu
+from .errors import IngestError
+from .imu_schema import IMU_JSON_SCHEMA, JSON_SCHEMA_NAME, ROS2_IMU_MSGDEF, ROS2_IMU_NAMES, imu_proto_class
+from .records import Recording
+from .sensors import ACC_UNITS, GYRO_UNITS, SensorSpec, guess_gyro_units, load_sensor_map, lookup
+from .subject import METADATA_NAME, apply_overrides, subject_from_metadata, subject_to_metadata
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX, OP_STATISTICS = 0x07, 0x08, 0x09, 0x0A, 0x0B
+OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
+RECORD_SIZE_LIMIT = 1 << 31
+SENSORS_METADATA_NAME = "ppclmp.sensors"
+_MSG_HEAD = struct.Struct("<HIQQ")
+_OPLEN = struct.Struct("<BQ")
+
+
+# ----------------------------------------------------------------------------------------------
+# Low-level record parsing
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class SchemaRec:
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass
+class ChannelRec:
+    id: int
+    schema_id: int
+    topic: str
+    message_encoding: str
+    metadata: dict[str, str]
+
+
+class _Buf:
+    """Cursor over a bytes-like object with the MCAP primitive readers."""
+
+    __slots__ = ("b", "i")
+
+    def __init__(self, b, i=0):
+        self.b, self.i = b, i
+
+    def u16(self):
+        v = struct.unpack_from("<H", self.b, self.i)[0]; self.i += 2; return v
+
+    def u32(self):
+        v = struct.unpack_from("<I", self.b, self.i)[0]; self.i += 4; return v
+
+    def u64(self):
+        v = struct.unpack_from("<Q", self.b, self.i)[0]; self.i += 8; return v
+
+    def raw(self, n):
+        if self.i + n > len(self.b):
+            raise struct.error("field runs past the end of its record")
+        v = bytes(self.b[self.i : self.i + n]); self.i += n; return v
+
+    def string(self):
+        return self.raw(self.u32()).decode("utf-8")
+
+    def str_map(self):
+        n = self.u32(); end = self.i + n; out = {}
+        while self.i < end:
+            k = self.string(); out[k] = self.string()
+        return out
+
+
+def _parse_schema(body) -> SchemaRec:
+    b = _Buf(body)
+    sid = b.u16(); name = b.string(); enc = b.string(); data = b.raw(b.u32())
+    return SchemaRec(sid, name, enc, data)
+
+
+def _parse_channel(body) -> ChannelRec:
+    b = _Buf(body)
+    cid = b.u16(); sid = b.u16(); topic = b.string(); enc = b.string(); md = b.str_map()
+    return ChannelRec(cid, sid, topic, enc, md)
+
+
+def _parse_metadata(body) -> tuple[str, dict[str, str]]:
+    b = _Buf(body)
+    return b.string(), b.str_map()
+
+
+def _parse_statistics(body) -> dict[int, int]:
+    b = _Buf(body)
+    b.u64(); b.u16(); b.u32(); b.u32(); b.u32(); b.u32(); b.u64(); b.u64()
+    n = b.u32(); end = b.i + n; counts = {}
+    while b.i < end:
+        cid = b.u16(); counts[cid] = b.u64()
+    return counts
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    raise ValueError(f"unsupported chunk compression {compression!r} (expected zstd, lz4 or none)")
+
+
+@dataclass
+class ScanState:
+    """What the record walk has seen so far (shared by the IMU reader and `scan_mcap`)."""
+
+    path: str
+    file_size: int
+    profile: str = ""
+    library: str = ""
+    schemas: dict[int, SchemaRec] = field(default_factory=dict)
+    channels: dict[int, ChannelRec] = field(default_factory=dict)
+    metadata: list[tuple[str, dict[str, str]]] = field(default_factory=list)
+    message_counts: dict[int, int] = field(default_factory=dict)
+    stats_counts: dict[int, int] | None = None
+    n_messages: int = 0
+    message_bytes: int = 0
+    bytes_read: int = 0
+    truncated_at: int | None = None
+    damage: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    n_chunks: int = 0
+    n_bad_chunks: int = 0
+    complete: bool = False
+    first_log_time: int | None = None
+
+
+def iter_records(path: str, state: ScanState, *, recover: bool = False, validate_crcs: bool = True):
+    """Yield ``(channel_id, log_time_ns, data)`` for every readable message, in file order,
+    updating `state` (schemas, channels, metadata, damage). Raises IngestError for a file that is
+    not an MCAP, a corrupt record, or (unless `recover`) a chunk that fails its CRC."""
+    name = path
+    size = state.file_size
+    if size == 0:
+        raise IngestError(f"{name}: empty file (0 bytes); expected an MCAP file starting with the MCAP magic")
+    with open(path, "rb", buffering=1 << 20) as fh:
+        magic = fh.read(8)
+        if magic != MAGIC:
+            if MAGIC.startswith(magic):
+                raise IngestError(f"{name}: file ends inside the MCAP magic ({len(magic)} bytes); nothing to read")
+            raise IngestError(f"{name}: not an MCAP file (starts with {magic[:8]!r}; expected the MCAP magic {MAGIC!r})")
+        pos = 8
+        crc = zlib.crc32(magic) if validate_crcs else None
+        in_data = True
+        while True:
+            head = fh.read(9)
+            if len(head) < 9:
+                if len(head) == 0 and state.complete:
+                    break
+                state.truncated_at = pos
+                break
+            op, length = _OPLEN.unpack(head)
+            if length > RECORD_SIZE_LIMIT or pos + 9 + length > size:
+                if pos + 9 + length > size:
+                    state.truncated_at = pos
+                    break
+                raise IngestError(f"{name}: record at byte {pos} claims {length} bytes (limit {RECORD_SIZE_LIMIT}); corrupt file")
+            if op == 0 or 0x10 <= op < 0x80:
+                raise IngestError(f"{name}: unknown record opcode 0x{op:02x} at byte {pos}; the file is corrupt (expected MCAP records)")
+            body = fh.read(length)
+            if in_data and crc is not None and op != OP_DATA_END:
+                crc = zlib.crc32(body, zlib.crc32(head, crc))
+            rec_pos, pos = pos, pos + 9 + length
+            state.bytes_read = pos
+            try:
+                if op == OP_MESSAGE:
+                    cid, _seq, log_time, _pub = _MSG_HEAD.unpack_from(body, 0)
+                    if state.first_log_time is None:
+                        state.first_log_time = log_time
+                    state.n_messages += 1
+                    state.message_bytes += length
+                    state.message_counts[cid] = state.message_counts.get(cid, 0) + 1
+                    yield cid, log_time, body[22:]
+                elif op == OP_CHUNK:
+                    state.n_chunks += 1
+                    yield from _iter_chunk(body, rec_pos, state, recover=recover, validate_crcs=validate_crcs)
+                elif op == OP_SCHEMA:
+                    s = _parse_schema(body)
+                    state.schemas.setdefault(s.id, s)
+                elif op == OP_CHANNEL:
+                    c = _parse_channel(body)
+                    state.channels.setdefault(c.id, c)
+                elif op == OP_METADATA:
+                    state.metadata.append(_parse_metadata(body))
+                elif op == OP_HEADER:
+                    b = _Buf(body)
+                    state.profile, state.library = b.string(), b.string()
+                elif op == OP_STATISTICS:
+                    state.stats_counts = _parse_statistics(body)
+                elif op == OP_DATA_END:
+                    in_data = False
+                    stored = struct.unpack_from("<I", body, 0)[0] if length >= 4 else 0
+                    if crc is not None and stored != 0 and stored != crc:
+                        msg = (f"{name}: data section CRC mismatch (stored 0x{stored:08x}, computed 0x{crc:08x}); "
+                               f"some record outside the checked chunks is corrupt")
+                        if not recover:
+                            raise IngestError(msg + "; refusing to return possibly wrong data")
+                        state.damage.append(msg)
+                elif op == OP_FOOTER:
+                    state.complete = True
+                    tail = fh.read(8)
+                    if tail != MAGIC:
+                        state.warnings.append(f"{name}: footer not followed by the closing MCAP magic")
+                    break
+            except IngestError:
+                raise
+            except (struct.error, UnicodeDecodeError, IndexError) as exc:
+                raise IngestError(f"{name}: malformed record (opcode 0x{op:02x}) at byte {rec_pos}: {exc}; the file is corrupt") from None
+    if state.truncated_at is not None:
+        lost_bytes = size - state.truncated_at
+        if not in_data:
+            state.damage.append(
+                f"{name}: file is truncated at byte {size}, inside its summary section (record at byte {state.truncated_at}); "
+                f"every message was recovered ({state.n_messages}), only the index/statistics are lost")
+        else:
+            avg = state.message_bytes / state.n_messages if state.n_messages else 0
+            est = f" (about {max(1, round(lost_bytes / avg))} message(s))" if avg else ""
+            state.damage.append(
+                f"{name}: file is truncated at byte {size}: the record starting at byte {state.truncated_at} is incomplete, "
+                f"{lost_bytes} byte(s){est} unreadable and the summary section missing; recovered the {state.n_messages} "
+                f"message(s) before the cut")
+
+
+def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs):
+    name = state.path
+    b = _Buf(body)
+    start, end, usize, ucrc = b.u64(), b.u64(), b.u64(), b.u32()
+    compression = b.string()
+    clen = b.u64()
+    data = body[b.i : b.i + clen]
+
+    def bad(why):
+        state.n_bad_chunks += 1
+        t0 = state.first_log_time if state.first_log_time is not None else start
+        msg = (f"{name}: chunk at byte {rec_pos} (log time {(start - t0) / 1e9:.3f}–{(end - t0) / 1e9:.3f} s after the first "
+               f"message) is corrupt: {why}")
+        if not recover:
+            raise IngestError(msg + "; refusing to return possibly wrong data (use recover=True / inspect to skip it)")
+        state.damage.append(msg + "; chunk skipped")
+
+    if len(data) != clen:
+        return bad(f"its data is {len(data)} bytes, its header says {clen}")
+    try:
+        raw = _decompress(compression, bytes(data), usize)
+    except ValueError as exc:
+        raise IngestError(f"{name}: chunk at byte {rec_pos}: {exc}") from None
+    except Exception as exc:  # zstd / lz4 errors on damaged compressed data
+        return bad(f"{compression} decompression failed ({type(exc).__name__})")
+    if len(raw) != usize:
+        return bad(f"decompressed to {len(raw)} bytes, expected {usize}")
+    if validate_crcs and ucrc != 0:
+        got = zlib.crc32(raw)
+        if got != ucrc:
+            return bad(f"CRC mismatch (stored 0x{ucrc:08x}, computed 0x{got:08x})")
+    mv = memoryview(raw)
+    i, n = 0, len(raw)
+    unpack_oplen, unpack_msg = _OPLEN.unpack_from, _MSG_HEAD.unpack_from
+    counts = state.message_counts
+    while i < n:
+        if i + 9 > n:
+            return bad("a record inside runs past its end")
+        op, length = unpack_oplen(raw, i)
+        j = i + 9
+        if j + length > n:
+            return bad("a record inside runs past its end")
+        if op == OP_MESSAGE:
+            cid, _seq, log_time, _pub = unpack_msg(raw, j)
+            if state.first_log_time is None:
+                state.first_log_time = log_time
+            counts[cid] = counts.get(cid, 0) + 1
+            state.n_messages += 1
+            state.message_bytes += length
+            yield cid, log_time, mv[j + 22 : j + length]
+        elif op == OP_SCHEMA:
+            s = _parse_schema(mv[j : j + length])
+            state.schemas.setdefault(s.id, s)
+        elif op == OP_CHANNEL:
+            c = _parse_channel(mv[j : j + length])
+            state.channels.setdefault(c.id, c)
+        i = j + length
+
+
+# ----------------------------------------------------------------------------------------------
+# IMU channels: classification and decoding
+# ----------------------------------------------------------------------------------------------
+def classify_channel(ch: ChannelRec, schema: SchemaRec | None) -> str | None:
+    """``"ros2"``, ``"json"``, ``"protobuf"`` for an IMU channel, None for any other channel.
+    Raises nothing; `imu_channel_problem` says why an IMU-looking channel cannot be read."""
+    if schema is None:
+        return None
+    if schema.name in ROS2_IMU_NAMES and schema.encoding == "ros2msg" and ch.message_encoding == "cdr":
+        return "ros2"
+    if ch.message_encoding == "json" and schema.encoding == "jsonschema":
+        try:
+            props = json.loads(schema.data.decode("utf-8")).get("properties", {})
+        except (ValueError, UnicodeDecodeError, AttributeError):
+            return None
+        if isinstance(props, dict) and "angular_velocity" in props and "linear_acceleration" in props:
+            return "json"
+    if ch.message_encoding == "protobuf" and schema.encoding == "protobuf":
+        try:
+            from google.protobuf.descriptor_pb2 import FileDescriptorSet
+
+            fds = FileDescriptorSet.FromString(schema.data)
+        except Exception:
+            return None
+        pkg_name = schema.name.rsplit(".", 1)
+        for fd in fds.file:
+            for mt in fd.message_type:
+                full = f"{fd.package}.{mt.name}" if fd.package else mt.name
+                if full == schema.name:
+                    names = {f.name for f in mt.field}
+                    if {"angular_velocity", "linear_acceleration"} <= names:
+                        return "protobuf"
+        del pkg_name
+    return None
+
+
+def imu_channel_problem(ch: ChannelRec, schema: SchemaRec | None) -> str | None:
+    """Why a channel that looks like IMU data cannot be decoded (or None)."""
+    sname = schema.name if schema else ""
+    looks_imu = "imu" in sname.lower() or (schema is None and "imu" in ch.topic.lower())
+    if not looks_imu:
+        return None
+    if schema is None:
+        return f"channel {ch.topic}: has no schema (schema id {ch.schema_id}); expected sensor_msgs/msg/Imu (ros2msg/cdr), ppclmp.Imu JSON or protobuf"
+    if classify_channel(ch, schema) is None:
+        return (f"channel {ch.topic}: schema {sname!r} (schema encoding {schema.encoding!r}, message encoding "
+                f"{ch.message_encoding!r}) is not a readable IMU schema; expected sensor_msgs/msg/Imu with ros2msg/cdr, "
+                f"{JSON_SCHEMA_NAME} with jsonschema/json, or a protobuf message with angular_velocity and linear_acceleration")
+    return None
+
+
+def _cdr_imu_fast(data):
+    """(stamp_ns, frame_id, gx, gy, gz, ax, ay, az) from little-endian CDR sensor_msgs/msg/Imu."""
+    if data[0] != 0 or data[1] != 1:
+        return None
+    sec, nsec, slen = struct.unpack_from("<iII", data, 4)
+    p = 16 + slen  # offsets relative to the buffer start (CDR origin is byte 4)
+    frame = bytes(data[16 : 16 + max(slen - 1, 0)]).decode("utf-8", "replace")
+    p = 4 + ((p - 4 + 7) & ~7)
+    v = struct.unpack_from("<3d9d3d", data, p + 13 * 8)
+    return sec * 1_000_000_000 + nsec, frame, v[0], v[1], v[2], v[12], v[13], v[14]
+
+
+class _ImuDecoder:
+    """Decodes one IMU channel's messages to ``(stamp_ns, frame_id, gx, gy, gz, ax, ay, az)``
+    plus the units each message declares."""
+
+    def __init__(self, kind: str, ch: ChannelRec, schema: SchemaRec, path: str):
+        self.kind, self.ch, self.schema, self.path = kind, ch, schema, path
+        self.gyro_units = ch.metadata.get("gyro_units")
+        self.acc_units = ch.metadata.get("acc_units")
+        self.units_source = "channel metadata" if (self.gyro_units or self.acc_units) else None
+        self._lib = None
+        self._checked = False
+        self._fast = True
+        if kind == "protobuf":
+            from mcap_protobuf.decoder import DecoderFactory
+
+            from mcap.records import Schema
+
+            try:
+                self._lib = DecoderFactory().decoder_for("protobuf", Schema(id=schema.id, name=schema.name, encoding=schema.encoding, data=schema.data))
+            except Exception as exc:
+                raise IngestError(f"{path}: channel {ch.topic}: protobuf schema {schema.name!r} cannot be loaded ({exc})") from None
+
+    def _ros_lib(self):
+        if self._lib is None:
+            from mcap_ros2._dynamic import generate_dynamic
+
+            try:
+                types = generate_dynamic(self.schema.name, self.schema.data.decode())
+            except Exception as exc:
+                raise IngestError(f"{self.path}: channel {self.ch.topic}: ros2msg schema {self.schema.name!r} cannot be parsed ({exc})") from None
+            self._lib = types[self.schema.name]
+        return self._lib
+
+    def decode(self, data):
+        if self.kind == "ros2":
+            out = None
+            if self._fast:
+                try:
+                    out = _cdr_imu_fast(data)
+                except (struct.error, IndexError, ValueError):
+                    out = None
+                if out is not None and self._checked:
+                    return out
+            m = self._ros_lib()(bytes(data))
+            ref = (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m.header.frame_id,
+                   m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z,
+                   m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
+            if not self._checked:  # the fast path must agree with mcap-ros2-support on the first message
+                self._checked = True
+                self._fast = out == ref
+            return ref
+        if self.kind == "json":
+            m = json.loads(bytes(data))
+            ts = m.get("timestamp")
+            stamp = int(ts["sec"]) * 1_000_000_000 + int(ts["nsec"]) if isinstance(ts, dict) else 0
+            g, a = m["angular_velocity"], m["linear_acceleration"]
+            self._units(m.get("gyro_units"), m.get("acc_units"))
+            return (stamp, str(m.get("frame_id") or ""), float(g["x"]), float(g["y"]), float(g["z"]),
+                    float(a["x"]), float(a["y"]), float(a["z"]))
+        m = self._lib(bytes(data))
+        self._units(getattr(m, "gyro_units", "") or None, getattr(m, "acc_units", "") or None)
+        stamp = int(getattr(m, "timestamp_ns", 0) or 0)
+        g, a = m.angular_velocity, m.linear_acceleration
+        return stamp, str(getattr(m, "frame_id", "") or ""), g.x, g.y, g.z, a.x, a.y, a.z
+
+    def _units(self, gu, au):
+        for kind, val, table in (("gyro", gu, GYRO_UNITS), ("acc", au, ACC_UNITS)):
+            if val is None:
+                continue
+            if val not in table:
+                raise ValueError(f"{kind}_units {val!r} (expected one of {', '.join(table)})")
+            cur = getattr(self, f"{kind}_units")
+            if cur is None:
+                setattr(self, f"{kind}_units", val)
+                self.units_source = "message fields"
+            elif cur != val:
+                raise ValueError(f"{kind}_units changes from {cur!r} to {val!r} within the channel")
+
+
+# ----------------------------------------------------------------------------------------------
+# Public: scan and read
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class ChannelSummary:
+    topic: str
+    schema_name: str
+    schema_encoding: str
+    message_encoding: str
+    n_messages: int
+    imu_kind: str | None
+    problem: str | None = None
+
+
+@dataclass
+class McapScan:
+    path: str
+    profile: str
+    library: str
+    channels: list[ChannelSummary]
+    metadata: dict[str, dict[str, str]]
+    n_messages: int
+    n_chunks: int
+    damage: list[str]
+    warnings: list[str]
+
+
+def _mcap_files(path: str) -> list[str]:
+    p = Path(path)
+    if p.is_dir():
+        files = sorted(p.glob("*.mcap"), key=lambda f: (len(f.stem), f.stem))
+        if not files:
+            raise IngestError(f"{path}: directory holds no .mcap file (expected a rosbag2 folder or an .mcap file)")
+        return [str(f) for f in files]
+    return [str(p)]
+
+
+def _open_state(path: str) -> ScanState:
+    try:
+        size = os.path.getsize(path)
+    except OSError as exc:
+        raise IngestError(f"{path}: cannot open ({exc.strerror})") from None
+    return ScanState(path=path, file_size=size)
+
+
+def scan_mcap(path: str | os.PathLike, *, recover: bool = True) -> McapScan:
+    """Every channel of an MCAP file (or rosbag2 folder) with its schema and message count,
+    without decoding messages; damage is reported, not raised, unless nothing can be read."""
+    path = os.fspath(path)
+    channels: dict[tuple[str, str], ChannelSummary] = {}
+    metadata: dict[str, dict[str, str]] = {}
+    damage, warnings, n_msgs, n_chunks = [], [], 0, 0
+    profile = library = ""
+    for f in _mcap_files(path):
+        st = _open_state(f)
+        for _ in iter_records(f, st, recover=recover):
+            pass
+        profile, library = profile or st.profile, library or st.library
+        for cid, ch in st.channels.items():
+            sc = st.schemas.get(ch.schema_id)
+            key = (ch.topic, sc.name if sc else "")
+            cs = channels.get(key)
+            if cs is None:
+                cs = channels[key] = ChannelSummary(ch.topic, sc.name if sc else "", sc.encoding if sc else "", ch.message_encoding, 0,
+                                                    classify_channel(ch, sc), imu_channel_problem(ch, sc))
+            cs.n_messages += st.message_counts.get(cid, 0)
+        for name, md in st.metadata:
+            metadata.setdefault(name, {}).update(md)
+        damage += st.damage
+        warnings += st.warnings
+        n_msgs += st.n_messages
+        n_chunks += st.n_chunks
+    return McapScan(path, profile, library, list(channels.values()), metadata, n_msgs, n_chunks, damage, warnings)
+
+
+def read_mcap(
+    path: str | os.PathLike,
+    *,
+    sensor_map=None,
+    subject_overrides=None,
+    time_source: str = "auto",
+    recover: bool = False,
+    rate_hz: float | None = None,
+) -> Recording:
+    """Read every IMU channel of an MCAP file (or a split rosbag2 folder) into a Recording.
+
+    `sensor_map` (see `ingest.sensors`) maps topic / frame_id to side, segment, axes and units;
+    without it they are inferred, detected and reported. `subject_overrides` replaces subject
+    fields read from the ``subject`` metadata record. `recover` skips corrupt chunks instead of
+    raising (truncated tails are always recovered, with a warning)."""
+    path = os.fspath(path)
+    if time_source not in ("auto", "header", "log"):
+        raise IngestError(f"{path}: time_source {time_source!r} (expected 'auto', 'header' or 'log')")
+    smap = load_sensor_map(sensor_map)
+    files = _mcap_files(path)
+    # per topic: array of [log_s, stamp_ns - base, gx, gy, gz, ax, ay, az]
+    bufs: dict[str, array] = {}
+    frames: dict[str, str] = {}
+    decoders: dict[str, _ImuDecoder] = {}
+    bad_msgs: dict[str, tuple[int, str]] = {}
+    zero_stamps: dict[str, int] = {}
+    other_channels: dict[str, str] = {}
+    problems: list[str] = []
+    metadata_recs: dict[str, dict[str, str]] = {}
+    damage, warnings = [], []
+    base_log = base_stamp = None
+    for f in files:
+        st = _open_state(f)
+        dec_by_cid: dict[int, _ImuDecoder | None] = {}
+        for cid, log_time, data in iter_records(f, st, recover=recover):
+            dec = dec_by_cid.get(cid, False)
+            if dec is False:
+                ch = st.channels.get(cid)
+                if ch is None:
+                    raise IngestError(f"{f}: message on channel id {cid} before (or without) its Channel record; corrupt or non-conforming MCAP")
+                sc = st.schemas.get(ch.schema_id)
+                kind = classify_channel(ch, sc)
+                if kind is None:
+                    dec = None
+                else:
+                    dec = decoders.get(ch.topic) or _ImuDecoder(kind, ch, sc, f)
+                    decoders[ch.topic] = dec
+                    bufs.setdefault(ch.topic, array("d"))
+                dec_by_cid[cid] = dec
+            if dec is None:
+                continue
+            topic = dec.ch.topic
+            try:
+                stamp, frame, gx, gy, gz, ax, ay, az = dec.decode(data)
+            except IngestError:
+                raise
+            except Exception as exc:
+                n, first = bad_msgs.get(topic, (0, f"{type(exc).__name__}: {exc}"))
+                bad_msgs[topic] = (n + 1, first)
+                continue
+            if base_log is None:
+                base_log = log_time
+            if stamp == 0:
+                zero_stamps[topic] = zero_stamps.get(topic, 0) + 1
+            elif base_stamp is None:
+                base_stamp = stamp
+            if topic not in frames:
+                frames[topic] = frame
+            bufs[topic].extend(((log_time - base_log) * 1e-9, float(stamp - (base_stamp or 0)) if stamp else float("nan"), gx, gy, gz, ax, ay, az))
+        damage += st.damage
+        warnings += st.warnings
+        for ch in st.channels.values():
+            sc = st.schemas.get(ch.schema_id)
+            if classify_channel(ch, sc) is None:
+                other_channels[ch.topic] = f"{sc.name if sc else 'no schema'}, {ch.message_encoding}"
+                prob = imu_channel_problem(ch, sc)
+                if prob and prob not in problems:
+                    problems.append(prob)
+        for name, md in st.metadata:
+            metadata_recs.setdefault(name, {}).update(md)
+        if st.stats_counts:
+            for cid, expected in st.stats_counts.items():
+                got = st.message_counts.get(cid, 0)
+                ch = st.channels.get(cid)
+                if got < expected and ch is not None:
+                    damage.append(f"{f}: channel {ch.topic}: {expected - got} of {expected} message(s) could not be read")
+    label = path
+    if problems and not any(len(b) for b in bufs.values()):
+        raise IngestError(f"{label}: {problems[0]}")
+    for topic, (n, first) in bad_msgs.items():
+        total = n + len(bufs.get(topic, ())) // 8
+        msg = f"{label}: channel {topic}: {n} of {total} message(s) could not be decoded (first: {first})"
+        if n == total:
+            raise IngestError(msg + "; expected IMU messages matching the channel's schema")
+        damage.append(msg + "; skipped")
+    nonempty = {t: b for t, b in bufs.items() if len(b)}
+    if not nonempty:
+        if bufs:
+            raise IngestError(f"{label}: IMU channel(s) {', '.join(bufs)} hold no messages; expected IMU samples")
+        found = ", ".join(f"{t} ({s})" for t, s in sorted(other_channels.items())) or "none"
+        extra = f" ({damage[0]})" if damage else ""
+        raise IngestError(f"{label}: no IMU channel (channels found: {found}){extra}; expected a channel with schema "
+                          f"sensor_msgs/msg/Imu (ros2msg/cdr), {JSON_SCHEMA_NAME} (JSON) or a protobuf IMU message")
+    # time base
+    if time_source == "auto":
+        use_header = not any(zero_stamps.get(t) for t in nonempty) and base_stamp is not None
+        chosen = "header" if use_header else "log"
+        why = "auto: every IMU message has a header stamp" if use_header else "auto: header stamps missing (zero), using MCAP log time"
+    else:
+        chosen, why = time_source, "requested"
+        if chosen == "header" and any(zero_stamps.get(t) for t in nonempty):
+            bad = [t for t in nonempty if zero_stamps.get(t)]
+            raise IngestError(f"{label}: channel {bad[0]}: {zero_stamps[bad[0]]} message(s) without a header stamp; time_source='header' needs one in every message (use 'log' or 'auto')")
+    rec = Recording(path=label)
+    md_flat = {}
+    for name, md in metadata_recs.items():
+        for k, v in md.items():
+            md_flat[f"{name}.{k}"] = v
+    rec.metadata.update(md_flat)
+    rec.metadata["time_source"] = f"{chosen} ({why})"
+    rec.metadata["start_time_unix_ns"] = str((base_stamp if chosen == "header" else base_log) or 0)
+    rec.metadata["format"] = "mcap"
+    stored_specs: dict[str, dict] = {}
+    for k, v in metadata_recs.get(SENSORS_METADATA_NAME, {}).items():
+        try:
+            stored_specs[k] = json.loads(v)
+        except ValueError:
+            warnings.append(f"{label}: metadata {SENSORS_METADATA_NAME}.{k} is not JSON; ignored")
+    stored_map = load_sensor_map(stored_specs) if stored_specs else {}
+    for topic, buf in nonempty.items():
+        a = np.frombuffer(buf, dtype=float).reshape(-1, 8)
+        dec = decoders[topic]
+        t = a[:, 0] if chosen == "log" else a[:, 1] * 1e-9
+        spec = lookup(smap, topic, frames.get(topic))
+        stored = lookup(stored_map, topic, frames.get(topic))
+        merged = SensorSpec()
+        for fld in SensorSpec.__dataclass_fields__:
+            v = getattr(spec, fld) if spec and getattr(spec, fld) is not None else (getattr(stored, fld) if stored else None)
+            setattr(merged, fld, v)
+        gyro_units = dec.gyro_units or "rad/s"
+        acc_units = dec.acc_units or "m/s2"
+        units_source = dec.units_source or ("ROS 2 convention (REP 103: rad/s, m/s2)" if dec.kind == "ros2" else f"{JSON_SCHEMA_NAME} default (rad/s, m/s2)")
+        sat = {}
+        for q in ("gyro", "acc"):
+            fs = dec.ch.metadata.get(f"{q}_full_scale")
+            if fs:
+                try:
+                    sat[q] = float(fs)
+                except ValueError:
+                    warnings.append(f"{label}: channel {topic}: {q}_full_scale {fs!r} is not a number; ignored")
+        imu = build_imu(path=label, topic=topic, frame_id=frames.get(topic) or None, time_s=t, gyro=a[:, 2:5], acc=a[:, 5:8],
+                        gyro_units=gyro_units, acc_units=acc_units, spec=merged, time_source=chosen, rate_hz=rate_hz,
+                        units_source=units_source, saturation=sat or None)
+        if (merged.gyro_units is None and dec.gyro_units is None) and guess_gyro_units(a[:, 2:5]) == "deg/s":
+            imu.warnings.append(f"{label}: channel {topic}: gyro values up to {np.nanmax(np.abs(a[:, 2:5])):.0f} look like deg/s, "
+                                f"but the channel declares rad/s (ROS convention); declare gyro_units in the sensor map if so")
+        rec.imus.append(imu)
+        rec.warnings.extend(imu.warnings)
+    rec.warnings = warnings + damage + rec.warnings + problems
+    rec.damage = damage
+    subj = {k.split(".", 1)[1]: v for k, v in md_flat.items() if k.startswith(METADATA_NAME + ".")}
+    rec.subject = apply_overrides(subject_from_metadata(subj, f"{label}: metadata '{METADATA_NAME}'"), subject_overrides)
+    if other_channels:
+        rec.metadata["other_channels"] = ", ".join(sorted(other_channels))
+    return rec
+
+
+# ----------------------------------------------------------------------------------------------
+# Writer
+# ----------------------------------------------------------------------------------------------
+def _cdr_imu_encode(stamp_ns: int, frame_id: str, g, a) -> bytes:
+    fb = frame_id.encode() + b"\x00"
+    head = struct.pack("<4siII", b"\x00\x01\x00\x00", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(fb)) + fb
+    pad = (-(len(head) - 4)) % 8
+    cov = (0.0,) * 9
+    # orientation unknown: quaternion identity with orientation_covariance[0] = -1 (REP 145)
+    return head + b"\x00" * pad + struct.pack("<4d9d3d9d3d9d", 0.0, 0.0, 0.0, 1.0, -1.0, *cov[1:], g[0], g[1], g[2], *cov, a[0], a[1], a[2], *cov)
+
+
+def write_imu_mcap(
+    path: str | os.PathLike,
+    rec: Recording,
+    *,
+    encoding: str = "ros2",
+    compression: str = "zstd",
+    chunk_size: int = 1 << 20,
+    start_time_ns: int = 1_700_000_000 * 1_000_000_000,
+    metadata: dict[str, dict[str, str]] | None = None,
+    gyro_units: str = "rad/s",
+    acc_units: str = "m/s2",
+    write_stamps: bool = True,
+) -> None:
+    """Write `rec`'s IMUs to an MCAP file: ``encoding`` "ros2" (sensor_msgs/msg/Imu, CDR), "json"
+    (ppclmp.Imu) or "protobuf" (ppclmp.Imu). Messages are interleaved in time order; header stamps
+    and log times are ``start_time_ns + time_s``. Subject metadata goes into a ``subject``
+    metadata record, each sensor's side/segment/axes into ``ppclmp.sensors`` (so a read back
+    declares them). JSON/protobuf can store non-SI units (`gyro_units`, `acc_units`), declared in
+    every message; ROS 2 is always rad/s and m/s²."""
+    from mcap.writer import CompressionType, Writer
+
+    if encoding not in ("ros2", "json", "protobuf"):
+        raise IngestError(f"{path}: encoding {encoding!r} (expected ros2, json or protobuf)")
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}.get(compression)
+    if comp is None:
+        raise IngestError(f"{path}: compression {compression!r} (expected zstd, lz4 or none)")
+    if encoding == "ros2" and (gyro_units != "rad/s" or acc_units != "m/s2"):
+        raise IngestError(f"{path}: ROS 2 sensor_msgs/msg/Imu is rad/s and m/s2 by definition (got {gyro_units}, {acc_units})")
+    if not rec.imus:
+        raise IngestError(f"{path}: nothing to write (recording has no IMU)")
+    gk, ak = 1.0 / GYRO_UNITS[gyro_units], 1.0 / ACC_UNITS[acc_units]
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=chunk_size, compression=comp)
+        profile = "ros2" if encoding == "ros2" else ""
+        w.start(profile=profile, library="ppclmp ingest")
+        if encoding == "ros2":
+            sid = w.register_schema("sensor_msgs/msg/Imu", "ros2msg", ROS2_IMU_MSGDEF.encode())
+            menc = "cdr"
+        elif encoding == "json":
+            sid = w.register_schema(JSON_SCHEMA_NAME, "jsonschema", json.dumps(IMU_JSON_SCHEMA).encode())
+            menc = "json"
+        else:
+            from mcap_protobuf.schema import register_schema
+
+            cls = imu_proto_class()
+            sid = register_schema(w, cls)
+            menc = "protobuf"
+        chans = []
+        for imu in rec.imus:
+            cmd = {} if encoding == "ros2" else {"gyro_units": gyro_units, "acc_units": acc_units}
+            chans.append(w.register_channel(imu.topic, menc, sid, metadata=cmd))
+        # time-ordered merge of all sensors
+        streams = []
+        for k, imu in enumerate(rec.imus):
+            tns = start_time_ns + np.round(np.asarray(imu.time_s, dtype=float) * 1e9).astype(np.int64)
+            streams.append((tns, k))
+        all_t = np.concatenate([s[0] for s in streams])
+        all_k = np.concatenate([np.full(s[0].size, s[1]) for s in streams])
+        all_i = np.concatenate([np.arange(s[0].size) for s in streams])
+        order = np.lexsort((all_k, all_t))
+        seqs = [0] * len(rec.imus)
+        frames = [imu.frame_id or imu.topic.strip("/").replace("/", "_") for imu in rec.imus]
+        g_all = [np.asarray(imu.gyro_rad_s, dtype=float) * gk for imu in rec.imus]
+        a_all = [np.asarray(imu.acc_m_s2, dtype=float) * ak for imu in rec.imus]
+        if encoding == "protobuf":
+            cls = imu_proto_class()
+        for o in order:
+            k, i, t = int(all_k[o]), int(all_i[o]), int(all_t[o])
+            g, a = g_all[k][i], a_all[k][i]
+            stamp = t if write_stamps else 0
+            if encoding == "ros2":
+                data = _cdr_imu_encode(stamp, frames[k], g, a)
+            elif encoding == "json":
+                m = {"frame_id": frames[k], "angular_velocity": {"x": float(g[0]), "y": float(g[1]), "z": float(g[2])},
+                     "linear_acceleration": {"x": float(a[0]), "y": float(a[1]), "z": float(a[2])},
+                     "gyro_units": gyro_units, "acc_units": acc_units}
+                if write_stamps:
+                    m["timestamp"] = {"sec": stamp // 1_000_000_000, "nsec": stamp % 1_000_000_000}
+                data = json.dumps(m, separators=(",", ":")).encode()
+            else:
+                m = cls(timestamp_ns=stamp, frame_id=frames[k], gyro_units=gyro_units, acc_units=acc_units)
+                m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = (float(v) for v in g)
+                m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = (float(v) for v in a)
+                data = m.SerializeToString()
+            w.add_message(chans[k], log_time=t, data=data, publish_time=t, sequence=seqs[k])
+            seqs[k] += 1
+        subj = subject_to_metadata(rec.subject)
+        if subj:
+            w.add_metadata(METADATA_NAME, subj)
+        w.add_metadata(SENSORS_METADATA_NAME, {
+            imu.topic: json.dumps({"side": imu.side, "segment": imu.segment, "ml_axis": imu.ml_axis, "ml_sign": imu.ml_sign,
+                                   "long_axis": imu.long_axis, "long_sign": imu.long_sign})
+            for imu in rec.imus})
+        for name, md in (metadata or {}).items():
+            w.add_metadata(name, {str(k): str(v) for k, v in md.items()})
+        w.finish()
+
+
+def iter_decoded(path: str | os.PathLike, *, recover: bool = False):
+    """Yield ``(topic, log_time_ns, message)`` for every message of any channel, decoded with the
+    mcap-ros2-support (ros2msg/cdr), mcap-protobuf-support (protobuf) or json decoders; messages of
+    encodings none of them reads are yielded as raw bytes. For inspection and tests, not speed."""
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory as PbFactory
+    from mcap_ros2.decoder import DecoderFactory as RosFactory
+
+    ros, pb = RosFactory(), PbFactory()
+    for f in _mcap_files(os.fspath(path)):
+        st = _open_state(f)
+        cache: dict[int, object] = {}
+        for cid, log_time, data in iter_records(f, st, recover=recover):
+            ch = st.channels[cid]
+            if cid not in cache:
+                sc = st.schemas.get(ch.schema_id)
+                msc = Schema(id=sc.id, name=sc.name, encoding=sc.encoding, data=sc.data) if sc else None
+                dec = None
+                try:
+                    dec = ros.decoder_for(ch.message_encoding, msc) or pb.decoder_for(ch.message_encoding, msc)
+                except Exception as exc:
+                    raise IngestError(f"{f}: channel {ch.topic}: schema {sc.name if sc else None!r} cannot be loaded ({exc})") from None
+                if dec is None and ch.message_encoding == "json":
+                    dec = lambda b: json.loads(bytes(b))  # noqa: E731
+                cache[cid] = dec
+            dec = cache[cid]
+            yield ch.topic, log_time, (dec(bytes(data)) if dec else bytes(data))
