@@ -271,7 +271,7 @@ def write_trc(path, time_s, names, xyz, *, units="m"):
     out.write("\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(k)) + "\n\n")
     for i in range(n):
         vals = "\t".join("" if not np.isfinite(v) else repr(float(v)) for v in xyz[i].ravel())
-        out.write(f"{i + 1}\t{time_s[i]!r}\t{vals}\n")
+        out.write(f"{i + 1}\t{float(time_s[i])!r}\t{vals}\n")
     Path(path).write_text(out.getvalue())
 
 
