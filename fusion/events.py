@@ -1,0 +1,208 @@
+"""Gait events from the sagittal shank gyro (Salarian et al. 2004 / Aminian et al. 2002 style).
+
+Forward shank rotation is positive (``ImuRecording.sagittal_gyro_rad_s``). Each stride shows one
+large positive mid-swing peak; heel strike is the first local minimum after it (the shank stops
+and reverses at initial contact), toe-off the deepest minimum before it (the shank's fastest
+backward rotation, as the foot leaves the ground).
+
+1. Mid-swing: peaks of the gyro low-passed at ``swing_lowpass_hz`` (zero-phase Butterworth),
+   above ``midswing_min_deg_s`` and at least ``min_peak_distance_ms`` apart.
+2. On the gyro low-passed at ``lowpass_hz``: heel strike = first local minimum below
+   ``hs_max_deg_s`` within ``hs_window_ms`` after the mid-swing peak; toe-off = the minimum below
+   ``to_max_deg_s`` within ``to_window_ms`` before it (and after the previous heel strike). Both
+   are refined to sub-sample time by a parabola through the minimum and its neighbours.
+3. Validity per swing (and so per event): its peak at least ``peak_rel_min`` × the recording's
+   median peak (a weak swing is gait initiation/termination or shuffling), the swing's mean
+   |rotation about the shank's long axis| below ``turn_rate_deg_s`` (turning on the spot shows as
+   shank axial rotation), and the time to the neighbouring mid-swing peaks within
+   ``stride_time_range_s``. Standing has no peaks at all, so it yields no events.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.signal import butter, find_peaks, sosfiltfilt
+
+from ingest.records import ImuRecording
+
+from ._params import ParamsMixin
+from .errors import FusionError
+
+RAD = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class GyroEventParams(ParamsMixin):
+    """Thresholds in deg/s and ms (see the module docstring for where each one acts)."""
+
+    lowpass_hz: float = 15.0
+    swing_lowpass_hz: float = 3.0
+    midswing_min_deg_s: float = 100.0
+    min_peak_distance_ms: float = 500.0
+    hs_window_ms: float = 400.0
+    to_window_ms: float = 600.0
+    hs_max_deg_s: float = -10.0
+    to_max_deg_s: float = -20.0
+    peak_rel_min: float = 0.5
+    turn_rate_deg_s: float = 25.0
+    stride_time_range_s: tuple[float, float] = (0.6, 2.5)
+    hs_offset_ms: float = 0.0
+    """Constant added to every heel-strike time (0: the gyro minimum itself)."""
+    to_offset_ms: float = 0.0
+    """Constant added to every toe-off time (0: the gyro minimum itself)."""
+
+    def __post_init__(self) -> None:
+        for name in ("lowpass_hz", "swing_lowpass_hz", "midswing_min_deg_s", "min_peak_distance_ms", "hs_window_ms",
+                     "to_window_ms", "peak_rel_min", "turn_rate_deg_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise FusionError(f"GyroEventParams.{name}={value!r}: expected a positive finite number")
+        lo, hi = self.stride_time_range_s
+        if not 0 < lo < hi:
+            raise FusionError(f"GyroEventParams.stride_time_range_s={self.stride_time_range_s!r}: expected (min, max) with 0 < min < max seconds")
+        object.__setattr__(self, "stride_time_range_s", (float(lo), float(hi)))
+
+
+@dataclass(frozen=True)
+class GaitEvent:
+    """One event; ``t_s`` on the recording's own clock. ``reason`` says why it is not valid."""
+
+    side: str
+    name: str  # "heel_strike" | "toe_off"
+    t_s: float
+    valid: bool
+    reason: str = ""
+    source: str = "shank_gyro"
+
+    def to_dict(self) -> dict:
+        return {"side": self.side, "name": self.name, "t_s": self.t_s, "valid": self.valid, "reason": self.reason,
+                "source": self.source}
+
+
+@dataclass
+class ShankEvents:
+    """Events of one side: mid-swing peaks and the heel strikes / toe-offs around them."""
+
+    side: str
+    topic: str
+    midswing_t_s: np.ndarray
+    midswing_deg_s: np.ndarray
+    midswing_valid: np.ndarray
+    events: list[GaitEvent]
+    params: GyroEventParams = field(default_factory=GyroEventParams)
+
+    def times(self, name: str, valid_only: bool = True) -> np.ndarray:
+        return np.array([e.t_s for e in self.events if e.name == name and (e.valid or not valid_only)])
+
+    @property
+    def heel_strikes(self) -> np.ndarray:
+        return self.times("heel_strike")
+
+    @property
+    def toe_offs(self) -> np.ndarray:
+        return self.times("toe_off")
+
+
+def lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
+    """Zero-phase Butterworth low-pass (returns x unchanged if the cutoff is at/above Nyquist)."""
+    if cutoff_hz >= 0.45 * rate_hz:
+        return np.asarray(x, dtype=float).copy()
+    sos = butter(order, cutoff_hz, btype="low", fs=rate_hz, output="sos")
+    return sosfiltfilt(sos, x)
+
+
+def _parabolic(x: np.ndarray, i: int) -> float:
+    """Sub-sample offset of the extremum of the parabola through x[i-1], x[i], x[i+1]."""
+    if i <= 0 or i >= x.size - 1:
+        return 0.0
+    a, b, c = x[i - 1], x[i], x[i + 1]
+    den = a - 2 * b + c
+    return float(np.clip(0.5 * (a - c) / den, -0.5, 0.5)) if den != 0 else 0.0
+
+
+class GyroEventDetector:
+    """Detects heel strikes and toe-offs on one shank IMU. ``detect(imu)`` sets ``events_``."""
+
+    def __init__(self, params: GyroEventParams | None = None):
+        self.params = params or GyroEventParams()
+
+    def detect(self, imu: ImuRecording) -> "GyroEventDetector":
+        name = f"IMU {imu.topic!r} ({imu.side} {imu.segment})"
+        if imu.segment != "shank":
+            raise FusionError(f"{name}: gyro event detection needs a shank IMU, got segment {imu.segment!r}")
+        t = np.asarray(imu.time_s, dtype=float)
+        if t.size < 10:
+            raise FusionError(f"{name}: expected at least 10 samples, got {t.size}")
+        gyro = imu.sagittal_gyro_rad_s * RAD
+        finite = np.isfinite(gyro)
+        if not finite.all():  # short gaps: interpolate for filtering (events in gaps are flagged below)
+            if finite.sum() < 10:
+                raise FusionError(f"{name}: sagittal gyro is almost all non-finite; expected rad/s samples")
+            gyro = np.interp(t, t[finite], gyro[finite])
+        axial = np.nan_to_num(imu.long_sign * imu.gyro_rad_s[:, imu.long_axis] * RAD)
+        self.events_ = self.detect_arrays(t, gyro, axial, side=imu.side, topic=imu.topic, finite=finite)
+        return self
+
+    def detect_arrays(self, t: np.ndarray, gyro_deg_s: np.ndarray, axial_deg_s: np.ndarray | None = None, *,
+                      side: str = "right", topic: str = "", finite: np.ndarray | None = None) -> ShankEvents:
+        p = self.params
+        dt = float(np.median(np.diff(t)))
+        fs = 1.0 / dt
+        slow = lowpass(gyro_deg_s, fs, p.swing_lowpass_hz)
+        fast = lowpass(gyro_deg_s, fs, p.lowpass_hz)
+        peaks, _ = find_peaks(slow, height=p.midswing_min_deg_s, distance=max(1, int(p.min_peak_distance_ms / 1000 * fs)))
+        # the 3 Hz peak is a little early/late: take the raw maximum near it as the mid-swing time
+        half = int(0.1 * fs)
+        ms_idx = np.array([max(0, k - half) + int(np.argmax(fast[max(0, k - half):k + half + 1])) for k in peaks], dtype=int)
+        ms_val = fast[ms_idx] if ms_idx.size else np.zeros(0)
+        valid = np.ones(ms_idx.size, dtype=bool)
+        reasons = [""] * ms_idx.size
+        if ms_idx.size:
+            med = float(np.median(ms_val))
+            lo, hi = p.stride_time_range_s
+            for j in range(ms_idx.size):
+                why = []
+                if ms_val[j] < p.peak_rel_min * med:
+                    why.append("weak_swing")
+                gaps = [abs(t[ms_idx[j]] - t[ms_idx[jj]]) for jj in (j - 1, j + 1) if 0 <= jj < ms_idx.size]
+                if not gaps or not any(lo <= g <= hi for g in gaps):
+                    why.append("isolated_swing")
+                if axial_deg_s is not None:
+                    a0, a1 = max(0, ms_idx[j] - int(0.6 * fs)), ms_idx[j] + int(0.6 * fs) + 1
+                    if abs(float(np.mean(axial_deg_s[a0:a1]))) > p.turn_rate_deg_s:
+                        why.append("turning")
+                if why:
+                    valid[j], reasons[j] = False, "+".join(why)
+        events: list[GaitEvent] = []
+        prev_hs = -1
+        for j, k in enumerate(ms_idx):
+            # toe-off: deepest minimum in [k - window, k), after the previous heel strike
+            a = max(0, k - int(p.to_window_ms / 1000 * fs), prev_hs + 1)
+            to_k = None
+            if k - a >= 3:
+                seg = fast[a:k]
+                i = int(np.argmin(seg))
+                if seg[i] < p.to_max_deg_s and 0 < i:
+                    to_k = a + i
+            # heel strike: first local minimum below hs_max after the peak
+            b = min(fast.size - 1, k + int(p.hs_window_ms / 1000 * fs))
+            hs_k = None
+            for i in range(k + 1, b):
+                if fast[i] < p.hs_max_deg_s and fast[i] <= fast[i - 1] and fast[i] < fast[i + 1]:
+                    hs_k = i
+                    break
+            for kind, idx, offset in (("toe_off", to_k, p.to_offset_ms), ("heel_strike", hs_k, p.hs_offset_ms)):
+                if idx is None:
+                    continue
+                ts = float(t[idx] + _parabolic(fast, idx) * dt + offset / 1000.0)
+                ok, why = bool(valid[j]), reasons[j]
+                if finite is not None and not finite[max(0, idx - 1):idx + 2].all():
+                    ok, why = False, "+".join(filter(None, [why, "gyro_gap"]))
+                events.append(GaitEvent(side=side, name=kind, t_s=ts, valid=ok, reason=why))
+            if hs_k is not None:
+                prev_hs = hs_k
+        events.sort(key=lambda e: e.t_s)
+        return ShankEvents(side=side, topic=topic, midswing_t_s=t[ms_idx] if ms_idx.size else np.zeros(0),
+                           midswing_deg_s=ms_val, midswing_valid=valid, events=events, params=p)

@@ -1,0 +1,246 @@
+"""The model's six free initial conditions at right toe-off (Eqs. 15–16), with covariance.
+
+``x = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22]`` (deg, deg/s; `model.state.IC_NAMES` order). Right toe-off
+starts the model's cycle: the right leg trails (its toe leaves the ground), the left leg is in
+front, just after its heel strike.
+
+What the shank IMUs observe (shank inclination = θ_i1 − θ_i2, forward positive):
+
+* right shank → θ21 − θ22 and θ̇21 − θ̇22: only the *difference* of hip and knee; the split
+  between them comes from the prior (source ``"partial"``);
+* left shank → θ11 − θ12 and θ̇11 − θ̇12. The model assumes a straight front knee (Eq. 12,
+  θ12 = 0), but real gait has the front knee flexed ≈ 21° (Winter) at contralateral toe-off.
+  θ12, θ̇12 are treated as nuisance measurements with the `Prior`'s front-knee mean and SD, so
+  θ11 is measured up to that uncertainty (source ``"measured"``). Set the front-knee prior to
+  mean 0 to impose Eq. 12 instead.
+* components no sensor touches come from the prior (source ``"prior"``).
+
+The prior is Winter's normative gait at right toe-off (61.5 % of the stride from right heel
+strike, Winter's vertical GRF < 0.05 BW; the left side shifted by half a stride): θ11 = 15.5°,
+θ21 = −4.9°, θ22 = 44.0°, θ̇11 = −58, θ̇21 = 125, θ̇22 = 298 deg/s (rates for Winter's 1.14 s
+stride), with SDs of 6°, 6°, 8° and 60, 60, 100 deg/s: about Winter's between-subject SD for the
+angles, and for the rates the change over ±3 % of the cycle in toe-off timing.
+
+Measurement noise at each toe-off: the smoother's covariance of [angle, rate] at t0, plus the
+event timing uncertainty ``toe_off_time_sd_ms`` propagated through the shank's rate and angular
+acceleration (a shared, fully correlated error on all four measured numbers, since both shanks are
+read at the same t0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from model.state import IC_NAMES, InitialConditions
+
+from ._params import ParamsMixin
+from .errors import FusionError
+from .shank_kf import ShankKinematics
+
+
+@dataclass(frozen=True)
+class Prior(ParamsMixin):
+    """Gaussian prior on the six initial conditions (Winter normative, see module docstring)."""
+
+    mean: tuple[float, ...] = (15.51, -4.93, 44.03, -58.3, 125.2, 297.9)
+    sd: tuple[float, ...] = (6.0, 6.0, 8.0, 60.0, 60.0, 100.0)
+    front_knee_deg: float = 21.11
+    front_knee_sd_deg: float = 6.0
+    front_knee_rate_deg_s: float = 48.3
+    front_knee_rate_sd_deg_s: float = 80.0
+
+    def __post_init__(self) -> None:
+        if len(self.mean) != 6 or len(self.sd) != 6 or min(self.sd) <= 0:
+            raise FusionError(f"Prior: mean and sd need 6 values each ({', '.join(IC_NAMES)}), sd > 0")
+        object.__setattr__(self, "mean", tuple(map(float, self.mean)))
+        object.__setattr__(self, "sd", tuple(map(float, self.sd)))
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return np.diag(np.square(self.sd))
+
+
+@dataclass(frozen=True)
+class ToeOffParams(ParamsMixin):
+    toe_off_time_sd_ms: float = 40.0
+    """1-SD uncertainty of the detected toe-off time (the shank-gyro detector against foot
+    pressure on Marpino is 25–100 ms early depending on the pressure threshold: docs/validation.md)."""
+    outlier_mad: float = 3.0
+    """Strides further than this many (scaled) MADs from the median are left out of the recording mean."""
+
+
+@dataclass
+class ToeOffEstimate:
+    """One estimate of the initial conditions: ``mean`` (6,) in IC_NAMES order (deg, deg/s),
+    ``covariance`` (6, 6), ``source`` per component ("measured" | "partial" | "prior"),
+    ``t_s`` the toe-off time (None for a recording mean), ``n_strides`` behind it."""
+
+    mean: np.ndarray
+    covariance: np.ndarray
+    source: tuple[str, ...]
+    t_s: float | None = None
+    n_strides: int = 1
+    sensors: tuple[str, ...] = ()
+    uses_prior: bool = True
+    prior: Prior = field(default_factory=Prior)
+
+    @property
+    def sd(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.covariance))
+
+    @property
+    def measured(self) -> np.ndarray:
+        """True where the component is measured (directly, or as part of a measured combination)."""
+        return np.array([s != "prior" for s in self.source])
+
+    def as_initial_conditions(self) -> InitialConditions:
+        return InitialConditions.from_array(self.mean)
+
+    def to_dict(self) -> dict:
+        return {"t_s": self.t_s, "n_strides": self.n_strides, "sensors": list(self.sensors),
+                "mean": dict(zip(IC_NAMES, map(float, self.mean))), "sd": dict(zip(IC_NAMES, map(float, self.sd))),
+                "source": dict(zip(IC_NAMES, self.source)), "covariance": self.covariance.tolist()}
+
+
+def kalman_update(mean, cov, z, R, H):
+    """Posterior of N(mean, cov) after z = H x + v, v ~ N(0, R) (Joseph form)."""
+    S = H @ cov @ H.T + R
+    K = np.linalg.solve(S, H @ cov).T
+    I_KH = np.eye(mean.size) - K @ H
+    return mean + K @ (z - H @ mean), I_KH @ cov @ I_KH.T + K @ R @ K.T
+
+
+def fuse(a: ToeOffEstimate, b: ToeOffEstimate) -> ToeOffEstimate:
+    """Kalman update of estimate `a` by estimate `b` (b read as a direct measurement of all six
+    components). If both used the same prior, b's prior information is taken out first (else the
+    prior would count twice)."""
+    Pb = b.covariance
+    mb = b.mean
+    if a.uses_prior and b.uses_prior:
+        Ib = np.linalg.inv(Pb) - np.linalg.inv(b.prior.covariance)
+        hb = np.linalg.solve(Pb, mb) - np.linalg.solve(b.prior.covariance, np.array(b.prior.mean))
+        w, V = np.linalg.eigh(Ib)
+        w = np.maximum(w, 1e-12)  # prior-only directions: (almost) no information
+        Pb = (V / w) @ V.T
+        mb = Pb @ hb
+    mean, cov = kalman_update(a.mean, a.covariance, mb, Pb, np.eye(6))
+    source = tuple("measured" if "measured" in (sa, sb) else ("partial" if "partial" in (sa, sb) else "prior")
+                   for sa, sb in zip(a.source, b.source))
+    return ToeOffEstimate(mean=mean, covariance=0.5 * (cov + cov.T), source=source, t_s=a.t_s if a.t_s is not None else b.t_s,
+                          n_strides=max(a.n_strides, b.n_strides), sensors=tuple(dict.fromkeys(a.sensors + b.sensors)),
+                          uses_prior=a.uses_prior or b.uses_prior, prior=a.prior)
+
+
+def _shank_measurement(kin: ShankKinematics, t0: float, sd_t: float):
+    """[angle, rate] at t0, its 2×2 covariance, and d/dt of [angle, rate] (for timing error)."""
+    mean, cov = kin.at(t0)
+    h = 0.01
+    lo, hi = max(kin.time_s[0], t0 - h), min(kin.time_s[-1], t0 + h)
+    deriv = (kin.at(hi)[0] - kin.at(lo)[0]) / (hi - lo)
+    return mean, cov, deriv
+
+
+class ToeOffEstimator:
+    """Initial conditions at each right toe-off from smoothed shank kinematics (one or both sides).
+
+    ``estimate(toe_off_times, right=kin_r, left=kin_l)`` sets ``per_stride_`` (list of
+    ToeOffEstimate) and ``recording_`` (the robust recording mean, a ToeOffEstimate).
+    """
+
+    def __init__(self, params: ToeOffParams | None = None, prior: Prior | None = None):
+        self.params = params or ToeOffParams()
+        self.prior = prior or Prior()
+
+    def _model(self, sides: tuple[str, ...]):
+        """Observation rows and per-row offsets/variances for the given shanks."""
+        pr = self.prior
+        H, offset, extra = [], [], []
+        for side in sides:
+            if side == "left":
+                H += [[1, 0, 0, 0, 0, 0], [0, 0, 0, 1, 0, 0]]
+                offset += [-pr.front_knee_deg, -pr.front_knee_rate_deg_s]  # z = θ11 − θ12
+                extra += [pr.front_knee_sd_deg**2, pr.front_knee_rate_sd_deg_s**2]
+            else:
+                H += [[0, 1, -1, 0, 0, 0], [0, 0, 0, 0, 1, -1]]
+                offset += [0.0, 0.0]
+                extra += [0.0, 0.0]
+        H = np.array(H, dtype=float)
+        source = []
+        for j in range(6):
+            col = H[:, j] != 0
+            if not col.any():
+                source.append("prior")
+            elif any(np.count_nonzero(H[i]) == 1 for i in np.flatnonzero(col)):
+                source.append("measured")
+            else:
+                source.append("partial")
+        return H, np.array(offset), np.diag(extra), tuple(source)
+
+    def measure(self, t0: float, kins: dict[str, ShankKinematics]):
+        """Measurement vector z (sensor order), its covariance R (timing included)."""
+        sd_t = self.params.toe_off_time_sd_ms / 1000.0
+        zs, covs, ders = [], [], []
+        for side in kins:
+            m, c, d = _shank_measurement(kins[side], t0, sd_t)
+            zs.append(m)
+            covs.append(c)
+            ders.append(d)
+        z = np.concatenate(zs)
+        R = np.zeros((z.size, z.size))
+        for i, c in enumerate(covs):
+            R[2 * i:2 * i + 2, 2 * i:2 * i + 2] = c
+        J = np.concatenate(ders)
+        R += sd_t**2 * np.outer(J, J)
+        return z, R
+
+    def estimate(self, toe_off_times, right: ShankKinematics | None = None, left: ShankKinematics | None = None) -> "ToeOffEstimator":
+        kins = {k: v for k, v in (("right", right), ("left", left)) if v is not None}
+        if not kins:
+            raise FusionError("initial conditions: no shank kinematics given (expected right= and/or left=)")
+        H, offset, extra, source = self._model(tuple(kins))
+        pm, pc = np.array(self.prior.mean), self.prior.covariance
+        self.per_stride_: list[ToeOffEstimate] = []
+        zs, Rs = [], []
+        for t0 in np.asarray(toe_off_times, dtype=float):
+            if not all(k.time_s[0] <= t0 <= k.time_s[-1] for k in kins.values()):
+                continue
+            z, R = self.measure(float(t0), kins)
+            zs.append(z)
+            Rs.append(R)
+            mean, cov = kalman_update(pm, pc, z - offset, R + extra, H)
+            self.per_stride_.append(ToeOffEstimate(mean, 0.5 * (cov + cov.T), source, t_s=float(t0), sensors=tuple(kins),
+                                                   prior=self.prior))
+        self.measurements_ = np.array(zs)
+        self.recording_ = self._recording(np.array(zs), Rs, H, offset, extra, source, tuple(kins))
+        return self
+
+    def _recording(self, zs, Rs, H, offset, extra, source, sensors) -> ToeOffEstimate:
+        pm, pc = np.array(self.prior.mean), self.prior.covariance
+        if len(zs) == 0:
+            return ToeOffEstimate(pm.copy(), pc.copy(), ("prior",) * 6, n_strides=0, sensors=sensors, prior=self.prior)
+        med = np.median(zs, axis=0)
+        mad = 1.4826 * np.median(np.abs(zs - med), axis=0)
+        keep = np.all(np.abs(zs - med) <= self.params.outlier_mad * np.maximum(mad, 1e-9), axis=1)
+        z = zs[keep]
+        n = len(z)
+        zbar = z.mean(axis=0)
+        scatter = np.cov(z.T, ddof=1).reshape(zbar.size, zbar.size) / n if n > 1 else np.diag(np.diag(Rs[0]))
+        # systematic parts (calibration, timing bias) do not average out: keep the mean per-stride R
+        Rbar = np.mean([R for R, k in zip(Rs, keep) if k], axis=0)
+        mean, cov = kalman_update(pm, pc, zbar - offset, scatter + Rbar + extra, H)
+        return ToeOffEstimate(mean, 0.5 * (cov + cov.T), source, t_s=None, n_strides=n, sensors=sensors, prior=self.prior)
+
+
+def estimate_from_angles(t0: float, time_s: np.ndarray, angles: dict[str, np.ndarray], sds: dict[str, np.ndarray],
+                         rates: dict[str, np.ndarray], rate_sds: dict[str, np.ndarray], toe_off_time_sd_ms: float = 20.0) -> ToeOffEstimate:
+    """All six from joint angles (e.g. keypoints): `angles` keyed "left_hip", "right_hip",
+    "right_knee" (deg) with their SDs, rates (deg/s) and rate SDs, sampled on `time_s`; no prior."""
+    keys = ("left_hip", "right_hip", "right_knee")
+    mean = np.array([np.interp(t0, time_s, angles[k]) for k in keys] + [np.interp(t0, time_s, rates[k]) for k in keys])
+    var = np.array([np.interp(t0, time_s, sds[k]) ** 2 for k in keys] + [np.interp(t0, time_s, rate_sds[k]) ** 2 for k in keys])
+    h = 0.01
+    deriv = np.array([(np.interp(t0 + h, time_s, angles[k]) - np.interp(t0 - h, time_s, angles[k])) / (2 * h) for k in keys] +
+                     [(np.interp(t0 + h, time_s, rates[k]) - np.interp(t0 - h, time_s, rates[k])) / (2 * h) for k in keys])
+    cov = np.diag(var) + (toe_off_time_sd_ms / 1000.0) ** 2 * np.outer(deriv, deriv)
+    return ToeOffEstimate(mean, cov, ("measured",) * 6, t_s=float(t0), sensors=("keypoints",), uses_prior=False)

@@ -1,0 +1,132 @@
+"""Validation computations behind docs/validation.md (the readers and printing live in
+benchmarks/fusion_validation.py; this module takes records and arrays only).
+
+* `marpino_event_errors`: shank-gyro events against foot-pressure events of the same foot.
+* `stride_mean_toe_off`: toe-off/heel strike on a stride-mean shank gyro (Dorschky) against the
+  stride's GRF events.
+* `angle_errors`: RMSE / bias / correlation between two joint-angle curves.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ingest.records import Recording
+
+from .events import GyroEventDetector, GyroEventParams
+from .pressure import PressureEventDetector, PressureEventParams, match_events
+
+
+@dataclass
+class EventErrorRow:
+    file: str
+    group: str
+    side: str
+    name: str
+    errors_ms: np.ndarray
+    missed: int
+    extra: int
+    threshold: float | None = None
+    rejected: str = ""
+
+
+@dataclass
+class EventErrors:
+    rows: list[EventErrorRow] = field(default_factory=list)
+
+    def select(self, name: str, group: str | None = None, side: str | None = None, exclude_file: str | None = None):
+        return [r for r in self.rows if r.name == name and (group is None or r.group == group)
+                and (side is None or r.side == side) and (exclude_file is None or r.file != exclude_file)]
+
+    def errors_ms(self, name: str, group: str | None = None, side: str | None = None) -> np.ndarray:
+        rows = self.select(name, group, side)
+        return np.concatenate([r.errors_ms for r in rows]) if rows else np.zeros(0)
+
+    def n_missed(self, name: str, group: str | None = None) -> int:
+        return sum(r.missed for r in self.select(name, group))
+
+    def n_extra(self, name: str, group: str | None = None) -> int:
+        return sum(r.extra for r in self.select(name, group))
+
+    def leave_one_file_out_ms(self, name: str, group: str | None = None) -> np.ndarray:
+        """Errors after subtracting the median signed error of the *other* files (an offset that
+        could be calibrated on independent data; no file is corrected with its own numbers)."""
+        out = []
+        for f in sorted({r.file for r in self.select(name, group)}):
+            others = np.concatenate([r.errors_ms for r in self.select(name, exclude_file=f)] or [np.zeros(0)])
+            offset = float(np.median(others)) if others.size else 0.0
+            for r in self.select(name, group):
+                if r.file == f:
+                    out.append(r.errors_ms - offset)
+        return np.concatenate(out) if out else np.zeros(0)
+
+
+def group_of(name: str) -> str:
+    low = name.lower()
+    return "young" if low.startswith("young") else "elderly" if low.startswith("elderly") else "other"
+
+
+def marpino_event_errors(recordings: dict[str, Recording], gyro_params: GyroEventParams | None = None,
+                         pressure_params: PressureEventParams | None = None, tolerance_s: float = 0.25,
+                         margin_s: float = 1.0) -> EventErrors:
+    """Gyro events of each shank against the pressure events of the same foot, inside the walking
+    interval [first valid mid-swing − margin, last + margin]. Only valid gyro events are scored;
+    a reference event with no valid gyro event within `tolerance_s` counts as missed."""
+    out = EventErrors()
+    for fname, rec in recordings.items():
+        for side in ("right", "left"):
+            imu = rec.imu(side, "shank")
+            if imu is None or f"{side}_heel_pressure" not in rec.channels:
+                continue
+            ev = GyroEventDetector(gyro_params).detect(imu).events_
+            ms = ev.midswing_t_s[ev.midswing_valid]
+            if ms.size == 0:
+                continue
+            walking = (float(ms[0] - margin_s), float(ms[-1] + margin_s))
+            th, heel = rec.channels[f"{side}_heel_pressure"]
+            tt, toe = rec.channels[f"{side}_toe_pressure"]
+            pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking)
+            for name in ("heel_strike", "toe_off"):
+                if name in pr.rejected_:
+                    out.rows.append(EventErrorRow(fname, group_of(fname), side, name, np.zeros(0), 0, 0, rejected=pr.rejected_[name]))
+                    continue
+                ref = np.array([e.t_s for e in pr.events_ if e.name == name])
+                det = ev.times(name)
+                det = det[(det >= walking[0]) & (det <= walking[1])]
+                err, missed, extra = match_events(det, ref, tolerance_s)
+                out.rows.append(EventErrorRow(fname, group_of(fname), side, name, 1000 * err, missed, extra,
+                                              threshold=pr.thresholds_.get(name)))
+    return out
+
+
+def stride_mean_events(gyro_deg_s: np.ndarray, stride_s: float, params: GyroEventParams | None = None,
+                       repeats: int = 7) -> dict[str, float]:
+    """Heel strike and toe-off (in % of the stride) detected on a stride-mean sagittal shank gyro
+    sampled at len(gyro) points per stride: the stride is tiled `repeats` times and the events of
+    the middle copy are returned."""
+    g = np.asarray(gyro_deg_s, dtype=float)
+    n = g.size
+    t = np.arange(n * repeats) * stride_s / n
+    ev = GyroEventDetector(params).detect_arrays(t, np.tile(g, repeats), None, side="right")
+    mid0, mid1 = (repeats // 2) * stride_s, (repeats // 2 + 1) * stride_s
+    out = {}
+    for name in ("heel_strike", "toe_off"):
+        ts = ev.times(name, valid_only=False)
+        # the event belonging to the middle stride: nearest to that stride's share of the cycle
+        if ts.size:
+            pct = (ts - mid0) / stride_s * 100
+            pct = pct[(pct > -25) & (pct < 100)]
+            out[name] = float(pct[np.argmin(np.abs(pct - (0.0 if name == "heel_strike" else 60.0)))]) if pct.size else float("nan")
+    return out
+
+
+def angle_errors(reference: np.ndarray, estimate: np.ndarray) -> dict[str, float]:
+    """RMSE, mean bias (estimate − reference), RMSE after removing the bias, Pearson r."""
+    ref = np.asarray(reference, dtype=float)
+    est = np.asarray(estimate, dtype=float)
+    ok = np.isfinite(ref) & np.isfinite(est)
+    d = est[ok] - ref[ok]
+    bias = float(np.mean(d))
+    return {"n": int(ok.sum()), "rmse": float(np.sqrt(np.mean(d**2))), "bias": bias,
+            "rmse_unbiased": float(np.sqrt(np.mean((d - bias) ** 2))), "r": float(np.corrcoef(ref[ok], est[ok])[0, 1])}
