@@ -83,6 +83,7 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
     Raw integers are converted with the data set's factors (acc raw/10000·9.81 m/s², gyro
     raw/100 deg/s → rad/s). The sensor x axis is the segment long axis (up); the sagittal axis is
     gyro z, positive forward on the right, mirrored (``ml_sign = -1``) on the left. Each sensor is
+    named ``/imu/<side>_<segment>`` (frame_id ``sensor_<k>``, the data set's sensor number) and
     resampled onto a 100 Hz grid on the shared clock (time 0 = the earliest stamp in the file).
     Foot pressures go to ``Recording.channels`` as ``right_toe_pressure``, ``right_heel_pressure``,
     ``left_toe_pressure``, ``left_heel_pressure`` (raw ADC counts, higher = more load).
@@ -101,8 +102,8 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
         req = [f"Time_{k}"] + [f"{q}_read_{a}_{k}" for q in ("Acc", "Gyro") for a in "xyz"]
         if not all(r in col for r in req):
             continue
-        topic = f"sensor_{k}"
-        spec = lookup(smap, topic, f"{side}_{segment}") or SensorSpec()
+        topic = f"/imu/{side}_{segment}"
+        spec = lookup(smap, topic, f"sensor_{k}") or SensorSpec()
         declared = SensorSpec(side=side, segment=segment, long_axis=0, long_sign=1.0)
         if axes is not None:
             declared.ml_axis, declared.ml_sign = axes
@@ -113,7 +114,7 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
         gyro = np.column_stack([col[f"Gyro_read_{a}_{k}"] for a in "xyz"]) * MARPINO_GYRO_DEG_PER_RAW
         acc = np.column_stack([col[f"Acc_read_{a}_{k}"] for a in "xyz"]) * MARPINO_ACC_PER_RAW
         imu = build_imu(
-            path=path, topic=topic, frame_id=f"{side}_{segment}", time_s=t, gyro=gyro, acc=acc,
+            path=path, topic=topic, frame_id=f"sensor_{k}", time_s=t, gyro=gyro, acc=acc,
             gyro_units="deg/s", acc_units="m/s2", spec=declared, time_source="table",
             rate_hz=MARPINO_RATE_HZ, units_source="Marpino README factors (gyro raw/100 deg/s, acc raw/10000*9.81 m/s2)",
         )

@@ -1,0 +1,62 @@
+"""`ppclmp convert INPUT OUTPUT`: turn a CSV/table (or any readable) IMU recording into a ROS 2 IMU
+MCAP (or JSON / protobuf channels, or the project's IMU CSV), with subject metadata, written
+atomically."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ingest import IngestError, open_recording
+from ingest.mcap_io import write_imu_mcap
+from ingest.table import write_imu_csv
+
+from .atomic import atomic_path
+
+
+def add_common_options(p) -> None:
+    p.add_argument("--sensor-map", metavar="JSON|FILE", help="topic/frame_id -> side, segment, ml_axis, ml_sign, units (JSON text or file)")
+    p.add_argument("--time-source", choices=["auto", "header", "log"], default="auto", help="MCAP time base (default: auto)")
+    p.add_argument("--rate-hz", type=float, help="resample onto this rate (default: the recording's nominal rate)")
+    p.add_argument("--subject-id")
+    p.add_argument("--sex", choices=["male", "female"])
+    p.add_argument("--stature-m", type=float)
+    p.add_argument("--mass-kg", type=float)
+
+
+def common_kwargs(args) -> dict:
+    smap = args.sensor_map
+    if smap and smap.lstrip().startswith("{"):
+        try:
+            smap = json.loads(smap)
+        except json.JSONDecodeError as exc:
+            raise IngestError(f"--sensor-map: not valid JSON ({exc.msg}); expected e.g. '{{\"/imu/l\": {{\"side\": \"left\"}}}}'") from None
+    subj = {k: getattr(args, k) for k in ("subject_id", "sex", "stature_m", "mass_kg") if getattr(args, k) is not None}
+    return {"sensor_map": smap, "subject_overrides": subj or None, "time_source": args.time_source, "rate_hz": args.rate_hz}
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("convert", help="convert a CSV/table IMU recording into a ROS 2 IMU MCAP (with metadata)",
+                              description=__doc__)
+    p.add_argument("input", help="IMU recording: Marpino CSV, ppclmp IMU CSV, or MCAP")
+    p.add_argument("output", help="output .mcap (or .csv for the project's IMU CSV)")
+    p.add_argument("--encoding", choices=["ros2", "json", "protobuf"], default="ros2", help="MCAP message encoding (default ros2)")
+    p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
+    add_common_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    rec = open_recording(args.input, **common_kwargs(args))
+    if not rec.imus:
+        raise IngestError(f"{args.input}: holds no IMU data to convert (keypoint files cannot become an IMU MCAP)")
+    out = Path(args.output)
+    with atomic_path(out) as tmp:
+        if out.suffix.lower() == ".csv":
+            write_imu_csv(tmp, rec)
+        else:
+            write_imu_mcap(tmp, rec, encoding=args.encoding, compression=args.compression,
+                           metadata={"provenance": {"converted_from": str(args.input), "tool": "ppclmp convert"}})
+    print(f"wrote {out}: " + ", ".join(f"{i.topic} ({i.side} {i.segment}, {i.n_samples} samples, {i.rate_hz:.6g} Hz)" for i in rec.imus))
+    for w in rec.warnings:
+        print(f"warning: {w}")
+    return 0
