@@ -22,9 +22,10 @@ stride), with SDs of 6°, 6°, 8° and 60, 60, 100 deg/s: about Winter's between
 angles, and for the rates the change over ±3 % of the cycle in toe-off timing.
 
 Measurement noise at each toe-off: the smoother's covariance of [angle, rate] at t0, plus the
-event timing uncertainty ``toe_off_time_sd_ms`` propagated through the shank's rate and angular
-acceleration (a shared, fully correlated error on all four measured numbers, since both shanks are
-read at the same t0).
+event timing uncertainty ``toe_off_time_sd_ms`` propagated by Gauss–Hermite quadrature through the
+smoothed curves (a shared, correlated error on all measured numbers, since both shanks are read at
+the same t0; quadrature rather than a first-order term because toe-off sits at a gyro minimum,
+where the rate's slope vanishes but its timing error does not).
 """
 from __future__ import annotations
 
@@ -132,13 +133,17 @@ def fuse(a: ToeOffEstimate, b: ToeOffEstimate) -> ToeOffEstimate:
                           uses_prior=a.uses_prior or b.uses_prior, prior=a.prior)
 
 
-def _shank_measurement(kin: ShankKinematics, t0: float, sd_t: float):
-    """[angle, rate] at t0, its 2×2 covariance, and d/dt of [angle, rate] (for timing error)."""
-    mean, cov = kin.at(t0)
-    h = 0.01
-    lo, hi = max(kin.time_s[0], t0 - h), min(kin.time_s[-1], t0 + h)
-    deriv = (kin.at(hi)[0] - kin.at(lo)[0]) / (hi - lo)
-    return mean, cov, deriv
+_GH_NODES, _GH_WEIGHTS = np.polynomial.hermite_e.hermegauss(7)
+_GH_WEIGHTS = _GH_WEIGHTS / _GH_WEIGHTS.sum()
+
+
+def timing_covariance(f, t0: float, sd_t: float) -> np.ndarray:
+    """Second moment about f(t0) of f(t0 + δ), δ ~ N(0, sd_t²), by 7-point Gauss–Hermite: the
+    effect of the event-time uncertainty, curvature included (at a gyro minimum the rate's
+    first derivative is zero but its error is not)."""
+    f0 = np.asarray(f(t0), dtype=float)
+    d = np.array([np.asarray(f(t0 + sd_t * x), dtype=float) - f0 for x in _GH_NODES])
+    return (d * _GH_WEIGHTS[:, None]).T @ d
 
 
 class ToeOffEstimator:
@@ -180,18 +185,18 @@ class ToeOffEstimator:
     def measure(self, t0: float, kins: dict[str, ShankKinematics]):
         """Measurement vector z (sensor order), its covariance R (timing included)."""
         sd_t = self.params.toe_off_time_sd_ms / 1000.0
-        zs, covs, ders = [], [], []
-        for side in kins:
-            m, c, d = _shank_measurement(kins[side], t0, sd_t)
-            zs.append(m)
-            covs.append(c)
-            ders.append(d)
-        z = np.concatenate(zs)
+        lo = max(k.time_s[0] for k in kins.values())
+        hi = min(k.time_s[-1] for k in kins.values())
+
+        def f(t):
+            t = min(max(t, lo), hi)
+            return np.concatenate([kins[side].at(t)[0] for side in kins])
+
+        z = f(t0)
         R = np.zeros((z.size, z.size))
-        for i, c in enumerate(covs):
-            R[2 * i:2 * i + 2, 2 * i:2 * i + 2] = c
-        J = np.concatenate(ders)
-        R += sd_t**2 * np.outer(J, J)
+        for i, side in enumerate(kins):
+            R[2 * i:2 * i + 2, 2 * i:2 * i + 2] = kins[side].at(t0)[1]
+        R += timing_covariance(f, t0, sd_t)
         return z, R
 
     def estimate(self, toe_off_times, right: ShankKinematics | None = None, left: ShankKinematics | None = None) -> "ToeOffEstimator":
@@ -239,8 +244,9 @@ def estimate_from_angles(t0: float, time_s: np.ndarray, angles: dict[str, np.nda
     keys = ("left_hip", "right_hip", "right_knee")
     mean = np.array([np.interp(t0, time_s, angles[k]) for k in keys] + [np.interp(t0, time_s, rates[k]) for k in keys])
     var = np.array([np.interp(t0, time_s, sds[k]) ** 2 for k in keys] + [np.interp(t0, time_s, rate_sds[k]) ** 2 for k in keys])
-    h = 0.01
-    deriv = np.array([(np.interp(t0 + h, time_s, angles[k]) - np.interp(t0 - h, time_s, angles[k])) / (2 * h) for k in keys] +
-                     [(np.interp(t0 + h, time_s, rates[k]) - np.interp(t0 - h, time_s, rates[k])) / (2 * h) for k in keys])
-    cov = np.diag(var) + (toe_off_time_sd_ms / 1000.0) ** 2 * np.outer(deriv, deriv)
+
+    def f(t):
+        return np.array([np.interp(t, time_s, angles[k]) for k in keys] + [np.interp(t, time_s, rates[k]) for k in keys])
+
+    cov = np.diag(var) + timing_covariance(f, t0, toe_off_time_sd_ms / 1000.0)
     return ToeOffEstimate(mean, cov, ("measured",) * 6, t_s=float(t0), sensors=("keypoints",), uses_prior=False)
