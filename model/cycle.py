@@ -1,0 +1,407 @@
+"""One PPCLMP gait cycle (Fig. 1b, Fig. 2): right toe-off → right toe-off.
+
+Phase sequence, each integrated with `scipy.integrate.solve_ivp` (DOP853) and ended by root-finding
+on event functions (heel strike, toe-off, knee and ankle locks, failures):
+
+    t0 right TO ─ left SS + right SW ─ t1 right HS ─ DS (right in front) ─ t2 left TO
+       ─ right SS + left SW ─ t3 left HS ─ DS (right behind) ─ t4 right TO
+
+The state vectors θ_s, θ̇_s (Eqs. 7–8) are carried across phases: angles continuously; at heel
+strike the velocities jump to the closed chain's admissible ones (a plastic impact, documented in
+docs/equations.md), at a knee lock likewise; at toe-off everything is continuous.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .anthropometry import Subject
+from .errors import ModelInputError
+from .initial import toe_off_state
+from .params import MuscleParams
+from .phases import DoubleStance, StanceSwing, foot_points
+from .state import InitialConditions
+
+SIDE_NAME = {1: "left", 2: "right"}
+RTOL, ATOL = 1e-10, 1e-12
+KNEE_EPS = 1e-12
+
+# Machine-readable reasons a cycle is not a valid gait.
+REASONS = {
+    "eq11_no_solution": "Eq. 11 has no foot-on-ground solution for these initial conditions",
+    "toe_stub": "the swing toe hit the ground before heel strike",
+    "landed_behind": "the swing foot landed behind the stance foot",
+    "stance_reversed": "the stance leg stopped and fell back before heel strike",
+    "front_reversed": "the body stopped moving forward during double stance",
+    "trailing_heel_down": "the trailing heel came back down instead of toe-off",
+    "no_heel_strike": "no heel strike within the time limit",
+    "no_toe_off": "no toe-off within the time limit",
+    "chain_singular": "the double-stance chain reached a singular configuration",
+}
+
+
+@dataclass(frozen=True)
+class GaitEvent:
+    name: str  # heel_strike, toe_off, knee_lock, knee_unlock, ankle_lock
+    side: str  # left / right
+    t_s: float
+
+
+@dataclass
+class GaitCycle:
+    """Result of `simulate_cycle` (angles in deg, rates deg/s, accelerations deg/s², Eq. 7 order)."""
+
+    valid: bool
+    reason: str | None
+    detail: str | None
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    ddtheta: np.ndarray
+    hip_xy_m: np.ndarray
+    phase: np.ndarray
+    events: list[GaitEvent]
+    theta0: np.ndarray | None
+    dtheta0: np.ndarray | None
+    step_lengths_m: list[float] = field(default_factory=list)
+    discontinuities: dict[str, float] = field(default_factory=dict)
+    equations: str = "derived"
+
+    @property
+    def complete(self) -> bool:
+        return self.valid
+
+    def _event_time(self, name: str, side: str, nth: int = 0) -> float:
+        times = [e.t_s for e in self.events if e.name == name and e.side == side]
+        return times[nth] if len(times) > nth else math.nan
+
+    @property
+    def error_theta(self) -> np.ndarray:
+        """ε_θ = |θ_s(t0) − θ_s(t4)| (Eq. 9), deg; NaN unless the cycle completed."""
+        if not self.valid:
+            return np.full(6, np.nan)
+        return np.abs(self.theta[0] - self.theta[-1])
+
+    @property
+    def error_dtheta(self) -> np.ndarray:
+        """ε_θ̇ = |θ̇_s(t0) − θ̇_s(t4)| (Eq. 10), deg/s."""
+        if not self.valid:
+            return np.full(6, np.nan)
+        return np.abs(self.dtheta[0] - self.dtheta[-1])
+
+    def global_error(self, f: float = 0.1) -> float:
+        """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17); f < 1 weights posture over speed (§3.1)."""
+        return float(np.linalg.norm(self.error_theta) + f * np.linalg.norm(self.error_dtheta))
+
+    @property
+    def swing_time_s(self) -> float:
+        return self._event_time("heel_strike", "right") - self._event_time("toe_off", "right", 0)
+
+    @property
+    def stance_time_s(self) -> float:
+        return self._event_time("toe_off", "right", 1) - self._event_time("heel_strike", "right")
+
+    @property
+    def cycle_time_s(self) -> float:
+        return self._event_time("toe_off", "right", 1) - self._event_time("toe_off", "right", 0)
+
+    @property
+    def step_length_m(self) -> float:
+        return float(np.mean(self.step_lengths_m)) if len(self.step_lengths_m) == 2 else math.nan
+
+    @property
+    def speed_m_s(self) -> float:
+        if not self.valid:
+            return math.nan
+        return float((self.hip_xy_m[-1, 0] - self.hip_xy_m[0, 0]) / self.cycle_time_s)
+
+    def summary(self, f: float = 0.1) -> dict:
+        """The JSON-able result of `ppclmp simulate --json`."""
+        def num(x):
+            return None if x is None or not np.isfinite(x) else round(float(x), 6)
+        return {
+            "valid": self.valid, "reason": self.reason, "detail": self.detail, "equations": self.equations,
+            "speed_m_s": num(self.speed_m_s), "step_length_m": num(self.step_length_m),
+            "step_lengths_m": [num(s) for s in self.step_lengths_m],
+            "swing_time_s": num(self.swing_time_s), "stance_time_s": num(self.stance_time_s),
+            "cycle_time_s": num(self.cycle_time_s),
+            "error_theta_deg": [num(v) for v in self.error_theta],
+            "error_dtheta_deg_s": [num(v) for v in self.error_dtheta],
+            "global_error": num(self.global_error(f)), "f": f,
+            "theta0_deg": None if self.theta0 is None else [num(v) for v in np.degrees(self.theta0)],
+            "dtheta0_deg_s": None if self.dtheta0 is None else [num(v) for v in np.degrees(self.dtheta0)],
+            "events": [{"name": e.name, "side": e.side, "t_s": num(e.t_s)} for e in self.events],
+            "acceleration_jumps_deg_s2": {k: num(v) for k, v in self.discontinuities.items()},
+        }
+
+
+class _Failure(Exception):
+    def __init__(self, code: str, detail: str | None = None):
+        super().__init__(code)
+        self.code, self.detail = code, detail or REASONS[code]
+
+
+def _event(fun, direction: float, terminal: bool = True):
+    fun.direction, fun.terminal = direction, terminal
+    return fun
+
+
+class _Recorder:
+    """Collects samples of θ, θ̇, θ̈ and the hip across phases on a common output grid."""
+
+    def __init__(self, dt: float):
+        self.dt = dt
+        self.t, self.th, self.dth, self.ddth, self.hip, self.phase = [], [], [], [], [], []
+
+    def add(self, sol, t_end, system, phase_name, hip_of):
+        t0 = sol.t[0]
+        grid = np.arange(math.ceil(t0 / self.dt - 1e-9) * self.dt, t_end, self.dt)
+        ts = np.unique(np.concatenate([[t0], grid[grid > t0], [t_end]]))
+        for t in ts:
+            y = sol.sol(t) if sol.sol is not None else sol.y[:, -1]
+            self.append(t, y, system, phase_name, hip_of)
+
+    def append(self, t, y, system, phase_name, hip_of):
+        th, dth = system.joint_angles(y)
+        f = system.rhs(t, y)
+        n = len(y) // 2
+        _, ddth = system.joint_angles(np.concatenate([f[:n], f[n:]]))
+        self.t.append(t)
+        self.th.append(th)
+        self.dth.append(dth)
+        self.ddth.append(ddth)
+        self.hip.append(hip_of(y))
+        self.phase.append(phase_name)
+
+
+def _integrate(system, y0, t0, t_limit, events):
+    try:
+        return solve_ivp(system.rhs, (t0, t_limit), y0, method="DOP853", rtol=RTOL, atol=ATOL,
+                         events=events, dense_output=True)
+    except np.linalg.LinAlgError:
+        raise _Failure("chain_singular") from None
+
+
+def _first_event(sol, names):
+    """(name, t, y) of the earliest terminal event, or None."""
+    best = None
+    for name, te, ye in zip(names, sol.t_events, sol.y_events):
+        if len(te) and (best is None or te[0] < best[1]):
+            best = (name, float(te[0]), ye[0])
+    return best
+
+
+def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_knee, y, t, t_limit, rec, events_out):
+    """Single stance of `stance_side` + swing of the other leg until the swing heel strikes."""
+    swing_side = 3 - stance_side
+    label = f"{SIDE_NAME[stance_side]} single stance / {SIDE_NAME[swing_side]} swing"
+    knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
+    ankle_locked = abs(y[3]) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS
+    if knee_locked:
+        y = y.copy(); y[2] = 0.0; y[6] = 0.0
+    while True:
+        sys = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, knee_locked, ankle_locked, equations)
+        names, evs = [], []
+        names.append("heel"); evs.append(_event(lambda t, y: sys.swing_points(y)["heel"][1], -1))
+        names.append("toe"); evs.append(_event(lambda t, y: sys.swing_points(y)["toe"][1], -1))
+        names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
+        if not knee_locked:
+            names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
+        elif params.swing_knee_stop == "one_sided":
+            names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
+        if not ankle_locked:
+            direction = 1.0 if y[3] < 0 else -1.0
+            names.append("ankle"); evs.append(_event(lambda t, y: y[3], direction))
+        sol = _integrate(sys, y, t, t_limit, evs)
+        hit = _first_event(sol, names)
+        t_end = hit[1] if hit else float(sol.t[-1])
+        rec.add(sol, t_end, sys, label, lambda yy: sys.hip_xy(yy[0]))
+        if hit is None:
+            raise _Failure("no_heel_strike")
+        name, t, y = hit
+        if name == "heel":
+            pts = sys.swing_points(y)
+            stance_heel, _ = foot_points(body, np.asarray(ankle_xy, float), 0.0)
+            if pts["heel"][0] <= stance_heel[0]:
+                raise _Failure("landed_behind", f"the {SIDE_NAME[swing_side]} heel struck {stance_heel[0] - pts['heel'][0]:.3f} m "
+                                                 f"behind the {SIDE_NAME[stance_side]} heel")
+            events_out.append(GaitEvent("heel_strike", SIDE_NAME[swing_side], t))
+            return sys, y, t
+        if name == "toe":
+            raise _Failure("toe_stub", f"the {SIDE_NAME[swing_side]} toe hit the ground {t - rec_t0(events_out):.3f} s after toe-off")
+        if name == "reverse":
+            raise _Failure("stance_reversed")
+        if name == "knee":
+            y = sys.knee_impact(y)
+            y[2] = 0.0
+            knee_locked = True
+            events_out.append(GaitEvent("knee_lock", SIDE_NAME[swing_side], t))
+        elif name == "unlock":
+            knee_locked = False
+            events_out.append(GaitEvent("knee_unlock", SIDE_NAME[swing_side], t))
+        elif name == "ankle":
+            y = y.copy(); y[3] = 0.0; y[7] = 0.0
+            ankle_locked = True
+            events_out.append(GaitEvent("ankle_lock", SIDE_NAME[swing_side], t))
+
+
+def rec_t0(events):
+    return max(e.t_s for e in events if e.name == "toe_off")
+
+
+def _run_double_stance(body, params, front_side, front_ankle, rear_toe, front_knee, y, t, t_limit, rec, events_out):
+    """Double stance until the trailing leg's toe-off: its toe unloads (normal force reaches 0) or
+    the push-off is spent (the trailing ankle reaches ``push_off_end_deg``), whichever is first."""
+    rear_side = 3 - front_side
+    label = f"double stance, {SIDE_NAME[front_side]} in front"
+    knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0 and \
+        DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, True).free_knee_accel(y) <= 0.0
+    push_end = None if params.push_off_end_deg is None else math.radians(params.push_off_end_deg)
+    push_off = push_end is None or y[3] > push_end
+    while True:
+        sys = DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, knee_locked, push_off)
+        names, evs = [], []
+        names.append("unload"); evs.append(_event(lambda t, y: sys.toe_force(y[:4], y[4:])[1], -1))
+        if push_off and push_end is not None:
+            names.append("push_end"); evs.append(_event(lambda t, y: y[3] - push_end, -1))
+        names.append("heel_down"); evs.append(_event(lambda t, y: y[1] - y[2] + y[3], +1))
+        names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
+        if knee_locked:
+            names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
+        else:
+            names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
+        sol = _integrate(sys, y, t, t_limit, evs)
+        hit = _first_event(sol, names)
+        t_end = hit[1] if hit else float(sol.t[-1])
+        rec.add(sol, t_end, sys, label, lambda yy: sys.points(yy[:4])["hip"])
+        if hit is None:
+            raise _Failure("no_toe_off")
+        name, t, y = hit
+        if name in ("unload", "push_end"):
+            events_out.append(GaitEvent("toe_off", SIDE_NAME[rear_side], t))
+            return sys, y, t
+        if name == "heel_down":
+            raise _Failure("trailing_heel_down")
+        if name == "reverse":
+            raise _Failure("front_reversed")
+        if name == "knee":
+            y = y.copy(); y[2] = 0.0
+            y[4:] = sys.impact(y[:4], y[4:], knee_locked=True)
+            knee_locked = True
+            events_out.append(GaitEvent("knee_lock", SIDE_NAME[rear_side], t))
+        elif name == "unlock":
+            knee_locked = False
+            events_out.append(GaitEvent("knee_unlock", SIDE_NAME[rear_side], t))
+
+
+def _check_inputs(subject, ic, params, equations):
+    if not isinstance(subject, Subject):
+        raise ModelInputError(f"subject: expected model.Subject, got {type(subject).__name__}")
+    if not isinstance(ic, InitialConditions):
+        raise ModelInputError(f"ic: expected model.InitialConditions, got {type(ic).__name__}")
+    if not isinstance(params, MuscleParams):
+        raise ModelInputError(f"params: expected model.MuscleParams, got {type(params).__name__}")
+    if equations not in ("derived", "paper"):
+        raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
+
+
+def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams | None = None,
+                   equations: str = "derived", t_max_s: float = 3.0, dt_out_s: float = 0.001) -> GaitCycle:
+    """Predict one gait cycle from the six free initial conditions at right toe-off.
+
+    Returns a `GaitCycle`; an invalid gait (``valid=False``, ``reason``) is a result, not an error.
+    """
+    params = MuscleParams() if params is None else params
+    _check_inputs(subject, ic, params, equations)
+    if not (t_max_s > 0 and dt_out_s > 0):
+        raise ModelInputError("t_max_s and dt_out_s: expected positive seconds")
+    body = subject.body
+    rec = _Recorder(dt_out_s)
+    events: list[GaitEvent] = []
+    steps: list[float] = []
+    init = toe_off_state(body, ic, equations)
+    if init.theta is None:
+        return _result(False, "eq11_no_solution", init.reason, rec, events, steps, None, None, equations)
+    th, dth = init.theta, init.dtheta
+    events.append(GaitEvent("toe_off", "right", 0.0))
+    # Left (side 1) ankle at the origin, foot flat; the right toe on the ground behind.
+    ankle_xy = np.array([0.0, body.L3])
+    stance_knee = 0.0
+    y = np.array([th[0], th[3], th[4], th[5], dth[0], dth[3], dth[4], dth[5]])
+    t = 0.0
+    stance_side = 1
+    try:
+        for _half in range(2):
+            swing_side = 3 - stance_side
+            ss, y_hs, t = _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_knee, y, t, t_max_s, rec, events)
+            # Heel strike: the swing leg becomes the front leg, knee locked where it is, foot flat.
+            pts = ss.swing_points(y_hs)
+            front_ankle = pts["ankle"]
+            rear_toe = foot_points(body, np.asarray(ankle_xy, float), 0.0)[1]
+            steps.append(float(front_ankle[0] - ankle_xy[0]))
+            front_knee = float(y_hs[2])
+            q = np.array([y_hs[1], y_hs[0], stance_knee, -(y_hs[0] - stance_knee)])
+            dq = np.array([y_hs[5], y_hs[4], 0.0, -y_hs[4]])
+            ds = DoubleStance(body, params, swing_side, front_ankle, rear_toe, front_knee, knee_locked=False)
+            dq_free = ds.impact(q, dq, knee_locked=False)
+            locked = stance_knee <= KNEE_EPS and dq_free[2] < 0.0
+            dq = ds.impact(q, dq, knee_locked=locked) if locked else dq_free
+            y = np.concatenate([q, dq])
+            ds, y, t = _run_double_stance(body, params, swing_side, front_ankle, rear_toe, front_knee, y, t, t_max_s, rec, events)
+            # Toe-off of the trailing leg: the front leg becomes the stance leg, the trailing one swings.
+            ankle_xy, stance_knee, stance_side = front_ankle, front_knee, swing_side
+            # The foot's mass sits at the ankle, so nothing carries its rotation once the toe is off:
+            # the swing ankle starts at rest and its return to neutral takes over (docs/equations.md).
+            y = np.array([y[0], y[1], y[2], y[3], y[4], y[5], y[6], 0.0])
+    except _Failure as failure:
+        return _result(False, failure.code, failure.detail, rec, events, steps, th, dth, equations)
+    return _result(True, None, None, rec, events, steps, th, dth, equations)
+
+
+def _result(valid, reason, detail, rec, events, steps, th0, dth0, equations) -> GaitCycle:
+    deg = np.degrees
+    n = len(rec.t)
+    cyc = GaitCycle(
+        valid=valid, reason=reason, detail=detail,
+        t=np.array(rec.t), theta=deg(np.array(rec.th).reshape(n, 6)), dtheta=deg(np.array(rec.dth).reshape(n, 6)),
+        ddtheta=deg(np.array(rec.ddth).reshape(n, 6)), hip_xy_m=np.array(rec.hip).reshape(n, 2),
+        phase=np.array(rec.phase, dtype=object), events=events, theta0=th0, dtheta0=dth0,
+        step_lengths_m=steps, equations=equations,
+    )
+    cyc.discontinuities = acceleration_jumps(cyc)
+    return cyc
+
+
+def acceleration_jumps(cyc: GaitCycle) -> dict[str, float]:
+    """|Δθ̈| (deg/s²) of the right leg at the instants of Fig. 3: H1 hip at DS→SW (right toe-off,
+    cyclic: end vs start), H2 hip at SW→DS (right heel strike), K1 knee and A1 ankle at SS→DS (left
+    heel strike), K2 knee at the swing knee lock, A2 ankle at the swing ankle lock, A3 ankle at SW→DS."""
+    out: dict[str, float] = {}
+    if len(cyc.t) < 2:
+        return out
+
+    def jump(t_s, col):
+        idx = np.flatnonzero(np.isclose(cyc.t, t_s, rtol=0, atol=1e-12))
+        if len(idx) < 2:
+            return math.nan
+        return float(abs(cyc.ddtheta[idx[-1], col] - cyc.ddtheta[idx[0], col]))
+
+    ev = {(e.name, e.side): e.t_s for e in cyc.events}
+    hs_r, hs_l = ev.get(("heel_strike", "right")), ev.get(("heel_strike", "left"))
+    if cyc.valid:
+        out["H1"] = float(abs(cyc.ddtheta[0, 3] - cyc.ddtheta[-1, 3]))
+    if hs_r is not None:
+        out["H2"] = jump(hs_r, 3)
+        out["A3"] = jump(hs_r, 5)
+    if hs_l is not None:
+        out["K1"] = jump(hs_l, 4)
+        out["A1"] = jump(hs_l, 5)
+    for e in cyc.events:
+        if e.side == "right" and e.name == "knee_lock" and hs_r is not None and e.t_s < hs_r:
+            out["K2"] = jump(e.t_s, 4)
+        if e.side == "right" and e.name == "ankle_lock" and hs_r is not None and e.t_s < hs_r:
+            out["A2"] = jump(e.t_s, 5)
+    return out

@@ -1,0 +1,96 @@
+"""Planar Lagrangian mechanics of serial chains of uniform rods, shared by every phase.
+
+Each phase of the PPCLMP model (§2.2–2.4) is one or two serial chains of links hanging from (or
+standing on) a fixed pivot: a link k of length l_k carries a uniform rod of mass m_k and a point
+mass E_k at its distal end. With a_k the absolute direction of link k (counter-clockwise from +x,
+x forward, y up), Lagrange's equations of such a chain are exactly
+
+    Σ_k C_jk cos(a_j − a_k) ä_k + Σ_k C_jk sin(a_j − a_k) ȧ_k² + G_j cos a_j = Q_j
+
+with C_jk = l_j l_k (m_k/2 + Σ_{n>k} m_n + Σ_{n≥k} E_n) for j < k, C_kk = l_k² (m_k/3 + Σ_{n>k} m_n
++ Σ_{n≥k} E_n), and G_j = g l_j (m_j/2 + Σ_{n>j} m_n + Σ_{n≥j} E_n). A locked joint is a linear
+map a = S q + a0; a closed chain (double stance) adds holonomic constraints solved with Lagrange
+multipliers. Writing all three phases this way means one derivation, tested once by energy
+conservation, instead of three hand-expanded ones.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .anthropometry import G_M_S2
+
+
+@dataclass(frozen=True)
+class Link:
+    length_m: float
+    rod_mass_kg: float = 0.0
+    end_mass_kg: float = 0.0
+
+
+class Chain:
+    """A serial chain of `Link`s from a fixed pivot, in absolute link directions a (rad)."""
+
+    def __init__(self, links: list[Link], pivot_xy: tuple[float, float] = (0.0, 0.0)):
+        self.links = links
+        self.pivot = np.asarray(pivot_xy, dtype=float)
+        n = len(links)
+        l = np.array([k.length_m for k in links])
+        m = np.array([k.rod_mass_kg for k in links])
+        e = np.array([k.end_mass_kg for k in links])
+        beyond = np.array([m[k + 1:].sum() + e[k:].sum() for k in range(n)])
+        C = np.empty((n, n))
+        for j in range(n):
+            for k in range(n):
+                lo, hi = min(j, k), max(j, k)
+                C[j, k] = l[j] * l[k] * ((m[hi] / 3 if lo == hi else m[hi] / 2) + beyond[hi])
+        self.lengths = l
+        self.C = C
+        self.G = G_M_S2 * l * (m / 2 + beyond)
+        self.total_mass = float(m.sum() + e.sum())
+
+    def mass_matrix(self, a: np.ndarray) -> np.ndarray:
+        return self.C * np.cos(a[:, None] - a[None, :])
+
+    def bias(self, a: np.ndarray, da: np.ndarray) -> np.ndarray:
+        """Velocity-product and gravity terms: the left side of Lagrange's equations less M·ä."""
+        return (self.C * np.sin(a[:, None] - a[None, :])) @ (da * da) + self.G * np.cos(a)
+
+    def joints(self, a: np.ndarray) -> np.ndarray:
+        """(n+1, 2) positions of the pivot and every link's distal end."""
+        steps = self.lengths[:, None] * np.stack([np.cos(a), np.sin(a)], axis=1)
+        return self.pivot + np.vstack([np.zeros(2), np.cumsum(steps, axis=0)])
+
+    def end_jacobian(self, a: np.ndarray) -> np.ndarray:
+        """(2, n) d(end point)/da."""
+        return np.stack([-self.lengths * np.sin(a), self.lengths * np.cos(a)])
+
+    def end_accel_bias(self, a: np.ndarray, da: np.ndarray) -> np.ndarray:
+        """The part of the end point's acceleration not proportional to ä: −Σ l_k ȧ_k² e(a_k)."""
+        w = self.lengths * da * da
+        return -np.array([w @ np.cos(a), w @ np.sin(a)])
+
+    def com_accelerations(self, a, da, dda) -> tuple[np.ndarray, np.ndarray]:
+        """Masses and (n_bodies, 2) accelerations of every rod centre and end mass (for contact forces)."""
+        masses, acc = [], []
+        base = np.zeros(2)
+        for k, link in enumerate(self.links):
+            e = np.array([np.cos(a[k]), np.sin(a[k])])
+            en = np.array([-np.sin(a[k]), np.cos(a[k])])
+            step = link.length_m * (dda[k] * en - da[k] ** 2 * e)
+            if link.rod_mass_kg:
+                masses.append(link.rod_mass_kg)
+                acc.append(base + step / 2)
+            base = base + step
+            if link.end_mass_kg:
+                masses.append(link.end_mass_kg)
+                acc.append(base.copy())
+        return np.array(masses), np.array(acc).reshape(-1, 2)
+
+    def kinetic_energy(self, a, da) -> float:
+        return 0.5 * float(da @ self.mass_matrix(a) @ da)
+
+    def potential_energy(self, a) -> float:
+        """Gravity potential relative to the pivot's height."""
+        return float(self.G @ np.sin(a))

@@ -1,0 +1,130 @@
+"""Lumped muscle parameters (§2.1.2, Table 1, Eq. 4) and the settings that make the model walk.
+
+Joint torques are lumped into linear rotational springs, T = −k_ijp·(θ_ij − θ⁰_ijp), with k_ijp in
+Nm/deg for side i, joint j, phase p (1 SS, 2 DS, 3 SW) and a rest angle θ⁰_ijp; the paper's linear
+fits of Winter's torque–angle data imply such an intercept, which Table 1 does not print (Table 1's
+values are `MuscleParams.paper()`, all rest angles 0). The trailing ankle's push-off during DS is a
+constant plantar-flexing torque r_i32·M0 (Eq. 4). See docs/equations.md for every choice.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+
+from .errors import ModelInputError
+
+PHASES = {1: "single stance", 2: "double stance", 3: "swing"}
+JOINTS = {1: "hip", 2: "knee", 3: "ankle"}
+
+
+def _key(side: int, joint: int, phase: int) -> str:
+    if side not in (1, 2) or joint not in JOINTS or phase not in PHASES:
+        raise ModelInputError(f"k_{side}{joint}{phase}: expected side 1|2, joint 1|2|3, phase 1|2|3")
+    return f"{side}{joint}{phase}"
+
+
+def _symmetric(values: dict[tuple[int, int], float]) -> dict[str, float]:
+    return {f"{i}{j}{p}": v for (j, p), v in values.items() for i in (1, 2)}
+
+
+@dataclass(frozen=True)
+class MuscleParams:
+    """Lumped muscle parameters and joint-model settings (all public values in deg, Nm, kg, Hz).
+
+    stiffness_nm_per_deg / rest_deg: keys "ijp" (side, joint, phase), e.g. "213" right hip in swing.
+    assist_nm_per_deg: an assistive device's stiffness added to k_ijp (§3.3), same keys.
+    damping_nms_per_deg: optional viscous joint damping per "ij" (§3.2), default none.
+    push_off_nm_per_kg: r_i32 per side "1"/"2" (Eq. 4), acting at the trailing ankle in DS.
+    push_off_knee_fraction: share of the push-off torque that also flexes the trailing knee (the
+        gastrocnemius crosses both joints); 0 is the paper's pure ankle torque.
+    push_off_end_deg: trailing-ankle angle at which the plantar flexors' push-off is spent; the
+        trailing leg then leaves the ground (toe-off). None: toe-off only when the toe unloads.
+    swing_knee_stop: "lock" (paper, §2.4: locked straight once flexion reaches 0) or "one_sided"
+        (a stop that only prevents hyper-extension).
+    swing_ankle_hz / swing_ankle_damping: the swing ankle's return to neutral (§2.4 gives no
+        equation for it) as a second-order motion of natural frequency f and damping ratio ζ,
+        locked at neutral once it gets there.
+    """
+
+    stiffness_nm_per_deg: dict = field(default_factory=dict)
+    rest_deg: dict = field(default_factory=dict)
+    assist_nm_per_deg: dict = field(default_factory=dict)
+    damping_nms_per_deg: dict = field(default_factory=dict)
+    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 1.5, "2": 1.5})
+    push_off_knee_fraction: float = 0.0
+    push_off_end_deg: float | None = None
+    swing_knee_stop: str = "lock"
+    swing_ankle_hz: float = 2.5
+    swing_ankle_damping: float = 0.7
+
+    def __post_init__(self) -> None:
+        if not self.stiffness_nm_per_deg:
+            object.__setattr__(self, "stiffness_nm_per_deg", DEFAULT_STIFFNESS.copy())
+            if not self.rest_deg:
+                object.__setattr__(self, "rest_deg", DEFAULT_REST.copy())
+        for name in ("stiffness_nm_per_deg", "rest_deg", "assist_nm_per_deg"):
+            for key, value in getattr(self, name).items():
+                if len(key) != 3:
+                    raise ModelInputError(f"{name}[{key!r}]: expected a key 'ijp' (side, joint, phase)")
+                _key(int(key[0]), int(key[1]), int(key[2]))
+                if not math.isfinite(float(value)):
+                    raise ModelInputError(f"{name}[{key!r}]={value!r}: expected a finite number")
+        for key, value in self.push_off_nm_per_kg.items():
+            if key not in ("1", "2") or not math.isfinite(float(value)):
+                raise ModelInputError(f"push_off_nm_per_kg[{key!r}]={value!r}: expected sides '1'/'2' and finite Nm/kg")
+        if self.swing_knee_stop not in ("lock", "one_sided"):
+            raise ModelInputError(f"swing_knee_stop={self.swing_knee_stop!r}: expected 'lock' or 'one_sided'")
+        if not 0.0 <= self.push_off_knee_fraction <= 1.0:
+            raise ModelInputError(f"push_off_knee_fraction={self.push_off_knee_fraction}: expected 0..1")
+        if self.swing_ankle_hz <= 0 or self.swing_ankle_damping <= 0:
+            raise ModelInputError("swing_ankle_hz and swing_ankle_damping: expected positive numbers")
+
+    @classmethod
+    def paper(cls) -> "MuscleParams":
+        """Table 1 exactly: k_i12 = k_i22 = 20, k_i13 = 20, k_i23 = 8 Nm/deg, r_i32 = 1.5 Nm/kg, rest 0."""
+        return cls(
+            stiffness_nm_per_deg=_symmetric({(1, 2): 20.0, (2, 2): 20.0, (1, 3): 20.0, (2, 3): 8.0}),
+            rest_deg=_symmetric({(1, 2): 0.0, (2, 2): 0.0, (1, 3): 0.0, (2, 3): 0.0}),
+            push_off_nm_per_kg={"1": 1.5, "2": 1.5},
+            push_off_knee_fraction=0.0,
+            push_off_end_deg=None,
+            swing_knee_stop="lock",
+        )
+
+    # -- queries used by the phase equations -------------------------------------------------
+    def k(self, side: int, joint: int, phase: int) -> float:
+        """Total stiffness k_ijp + device, in Nm/rad (the integrators work in radians)."""
+        key = _key(side, joint, phase)
+        k = self.stiffness_nm_per_deg.get(key, 0.0) + self.assist_nm_per_deg.get(key, 0.0)
+        return float(k) * 180.0 / math.pi
+
+    def rest_rad(self, side: int, joint: int, phase: int) -> float:
+        return math.radians(float(self.rest_deg.get(_key(side, joint, phase), 0.0)))
+
+    def damping(self, side: int, joint: int) -> float:
+        """Viscous damping in Nm·s/rad."""
+        return float(self.damping_nms_per_deg.get(f"{side}{joint}", 0.0)) * 180.0 / math.pi
+
+    def push_off_nm(self, side: int, mass_kg: float) -> float:
+        """T_i32 = r_i32·M0 (Eq. 4)."""
+        return float(self.push_off_nm_per_kg.get(str(side), 0.0)) * mass_kg
+
+    # -- overrides (pathology, devices: §3.3) ------------------------------------------------
+    def with_stiffness(self, side: int, joint: int, phase: int, k_nm_per_deg: float, rest_deg: float | None = None) -> "MuscleParams":
+        key = _key(side, joint, phase)
+        k = {**self.stiffness_nm_per_deg, key: float(k_nm_per_deg)}
+        rest = dict(self.rest_deg) if rest_deg is None else {**self.rest_deg, key: float(rest_deg)}
+        return replace(self, stiffness_nm_per_deg=k, rest_deg=rest)
+
+    def with_assist(self, side: int, joint: int, phase: int, k_nm_per_deg: float) -> "MuscleParams":
+        key = _key(side, joint, phase)
+        return replace(self, assist_nm_per_deg={**self.assist_nm_per_deg, key: float(k_nm_per_deg)})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# The default ("walking") set: springs fitted to joint torque against joint angle per phase, as
+# the paper describes (§2.1.2), see docs/equations.md §"Why the printed parameters do not walk".
+DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.3, (2, 2): 0.45, (1, 3): 2.2, (2, 3): 0.45})
+DEFAULT_REST = _symmetric({(1, 2): 11.0, (2, 2): 61.0, (1, 3): 18.0, (2, 3): 61.0})
