@@ -235,7 +235,8 @@ def iter_records(path: str, state: ScanState, *, recover: bool = False, validate
                     state.complete = True
                     tail = fh.read(8)
                     if tail != MAGIC:
-                        state.warnings.append(f"{name}: footer not followed by the closing MCAP magic")
+                        state.damage.append(f"{name}: file is truncated or damaged after its footer (closing MCAP magic "
+                                            f"missing); every message was recovered ({state.n_messages})")
                     break
             except IngestError:
                 raise
@@ -275,6 +276,8 @@ def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs):
 
     if len(data) != clen:
         return bad(f"its data is {len(data)} bytes, its header says {clen}")
+    if usize > RECORD_SIZE_LIMIT:
+        return bad(f"implausible uncompressed size {usize} bytes")
     try:
         raw = _decompress(compression, bytes(data), usize)
     except ValueError as exc:
@@ -770,7 +773,10 @@ def write_imu_mcap(
         all_t = np.concatenate([s[0] for s in streams])
         all_k = np.concatenate([np.full(s[0].size, s[1]) for s in streams])
         all_i = np.concatenate([np.arange(s[0].size) for s in streams])
-        order = np.lexsort((all_k, all_t))
+        # merge on each stream's running maximum: sensors interleave in time order, and a sensor's
+        # own (possibly non-monotonic) sample order is kept as it is
+        merge = np.concatenate([np.maximum.accumulate(s[0]) if s[0].size else s[0] for s in streams])
+        order = np.lexsort((all_i, all_k, merge))
         seqs = [0] * len(rec.imus)
         frames = [imu.frame_id or imu.topic.strip("/").replace("/", "_") for imu in rec.imus]
         g_all = [np.asarray(imu.gyro_rad_s, dtype=float) * gk for imu in rec.imus]

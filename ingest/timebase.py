@@ -29,12 +29,30 @@ class TimebaseReport:
 
 
 def estimate_rate_hz(t: np.ndarray) -> float:
-    """Nominal sampling rate from the median positive step (robust to gaps and jitter)."""
-    dt = np.diff(np.asarray(t, dtype=float))
+    """Nominal sampling rate: the median positive step, refined by a least-squares fit of the time
+    stamps against their grid index (robust to jitter and to gaps, which skip indices)."""
+    t = np.asarray(t, dtype=float)
+    dt = np.diff(t)
     dt = dt[dt > 0]
     if dt.size == 0:
         return float("nan")
-    return float(1.0 / np.median(dt))
+    r0 = 1.0 / np.median(dt)
+    steps = np.maximum(np.round(np.diff(t) * r0), 0)  # periods per step: 1, or more across a gap
+    k = np.concatenate(([0.0], np.cumsum(steps)))
+    if t.size >= 3 and np.ptp(k) > 0:
+        slope = np.polyfit(k, t - t[0], 1)[0]
+        if slope > 0 and abs(slope * r0 - 1) < 0.25:
+            return float(1.0 / slope)
+    return float(r0)
+
+
+def output_rate_hz(nominal: float) -> float:
+    """The grid rate used for resampling: the nominal rate, rounded to a whole number of Hz when it
+    is within 1 % of one (device clocks are quoted as 100 or 200 Hz; a 0.3 % clock error does not
+    distort anything, since interpolation follows the stamps)."""
+    if np.isfinite(nominal) and nominal >= 1 and abs(nominal - round(nominal)) <= 0.01 * nominal:
+        return float(round(nominal))
+    return float(nominal)
 
 
 def count_saturated(values: np.ndarray, *, min_run: int = 3) -> int:
@@ -47,7 +65,7 @@ def count_saturated(values: np.ndarray, *, min_run: int = 3) -> int:
         values = values[:, None]
     total = 0
     for col in values.T:
-        if col.size < min_run:
+        if col.size < min_run or np.nanmax(col) == np.nanmin(col):  # a constant channel is not clipping
             continue
         for extreme in (np.nanmax(col), np.nanmin(col)):
             if not np.isfinite(extreme) or extreme == 0:
@@ -113,7 +131,7 @@ def regularize(
     clean = {k: np.asarray(v, dtype=float)[idx] for k, v in values.items()}
 
     nominal = estimate_rate_hz(tc)
-    out_rate = float(rate_hz) if rate_hz else nominal
+    out_rate = float(rate_hz) if rate_hz else output_rate_hz(nominal)
     if not np.isfinite(out_rate) or tc.size < 2:
         rep = TimebaseReport(float("nan"), nominal, n_in, int(tc.size), problems, warnings + [f"{where}fewer than 2 usable samples"])
         return tc, clean, rep

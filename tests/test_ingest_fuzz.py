@@ -1,0 +1,93 @@
+"""Property-based tests: whatever the bytes, the readers either return records or raise IngestError."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ingest import IngestError, open_recording
+from ingest.mcap_io import MAGIC, write_imu_mcap
+from ingest.synthetic import synthesize_walk
+from ingest.timebase import regularize
+
+SETTINGS = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@pytest.fixture(scope="module")
+def small_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fuzz")
+    w = synthesize_walk(n_strides=1, rate_hz=50.0, seed=9, standing_s=0.5)
+    out = {}
+    for enc, comp in (("ros2", "zstd"), ("json", "none"), ("protobuf", "lz4")):
+        p = d / f"{enc}.mcap"
+        try:
+            write_imu_mcap(p, w.recording, encoding=enc, compression=comp, chunk_size=4096)
+        except Exception:  # lz4 may be absent: fall back to no compression
+            write_imu_mcap(p, w.recording, encoding=enc, compression="none", chunk_size=4096)
+        out[enc] = p.read_bytes()
+    return d, out
+
+
+def _read(path, **kw):
+    try:
+        rec = open_recording(path, **kw)
+    except IngestError as exc:
+        msg = str(exc)
+        assert str(path) in msg and "\n" not in msg
+        return None
+    for imu in rec.imus:
+        assert imu.gyro_rad_s.shape == (imu.n_samples, 3) and imu.acc_m_s2.shape == (imu.n_samples, 3)
+        assert np.all(np.diff(imu.time_s) > 0)
+    return rec
+
+
+@SETTINGS
+@given(data=st.binary(max_size=2000), with_magic=st.booleans())
+def test_random_bytes(tmp_path, data, with_magic):
+    p = tmp_path / "random.mcap"
+    p.write_bytes((MAGIC if with_magic else b"") + data)
+    _read(p)
+
+
+@SETTINGS
+@given(enc=st.sampled_from(["ros2", "json", "protobuf"]), frac=st.floats(0.0, 1.0))
+def test_random_truncation(tmp_path, small_files, enc, frac):
+    data = small_files[1][enc]
+    p = tmp_path / "trunc.mcap"
+    p.write_bytes(data[: int(len(data) * frac)])
+    rec = _read(p)
+    if rec is not None and len(data[: int(len(data) * frac)]) < len(data):
+        assert rec.damage
+
+
+@SETTINGS
+@given(enc=st.sampled_from(["ros2", "json", "protobuf"]), flips=st.lists(st.tuples(st.floats(0, 1), st.integers(0, 7)), min_size=1, max_size=4),
+       recover=st.booleans())
+def test_random_bit_flips(tmp_path, small_files, enc, flips, recover):
+    data = bytearray(small_files[1][enc])
+    for pos, bit in flips:
+        data[min(int(pos * len(data)), len(data) - 1)] ^= 1 << bit
+    p = tmp_path / "flip.mcap"
+    p.write_bytes(bytes(data))
+    _read(p, recover=recover)
+
+
+@SETTINGS
+@given(text=st.text(max_size=400))
+def test_random_csv_and_json_text(tmp_path, text):
+    for name in ("r.csv", "r.json", "r.trc"):
+        p = tmp_path / name
+        p.write_text(text)
+        _read(p)
+
+
+@SETTINGS
+@given(t=st.lists(st.one_of(st.floats(-1e3, 1e3), st.just(float("nan"))), min_size=0, max_size=60))
+def test_regularize_never_crashes(t):
+    t = np.array(t, dtype=float)
+    v = np.arange(t.size, dtype=float)
+    grid, out, rep = regularize(t, {"v": v})
+    if grid.size >= 2:
+        assert np.all(np.diff(grid) > 0)
+        assert out["v"].shape[0] == grid.size
