@@ -1,0 +1,160 @@
+"""Computes the fusion tables of docs/validation.md from the real references in ../shared/data
+(and the synthetic coverage check) and prints them as Markdown.
+
+    python3 benchmarks/fusion_validation.py [--data ../shared/data]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from fusion.events import GyroEventParams  # noqa: E402
+from fusion.initial_conditions import ToeOffEstimator  # noqa: E402
+from fusion.joint_angles import joint_angles  # noqa: E402
+from fusion.keypoint_smoother import KeypointSmoother  # noqa: E402
+from fusion.pressure import PressureEventParams  # noqa: E402
+from fusion.shank_kf import ShankKalman  # noqa: E402
+from fusion.validation import angle_errors, marpino_event_errors, stride_mean_events  # noqa: E402
+from model.state import IC_NAMES  # noqa: E402
+
+
+def stats(e):
+    a = np.abs(e)
+    if a.size == 0:
+        return "–", "–", "–"
+    return f"{np.median(a):.0f}", f"{np.percentile(a, 95):.0f}", f"{np.mean(e):+.0f}"
+
+
+def marpino_section(data: Path) -> str:
+    from ingest.table import read_marpino_csv
+
+    recs = {f.stem: read_marpino_csv(f) for f in sorted((data / "marpino_walking_dataset" / "csv").glob("*.csv"))}
+    res = marpino_event_errors(recs)
+    out = ["### Shank-gyro events against foot pressure (Marpino, real 100 Hz shank IMUs, both shanks)", "",
+           "Reference: heel strike = rising edge of the heel insole sensor, toe-off = falling edge of the toe "
+           "sensor, at 20 % of each channel's walking range (`fusion.pressure`). Error = gyro − pressure. "
+           "Only events the detector marks valid are scored; a reference event without a valid gyro event "
+           "within 250 ms is *missed* (mostly the turn in `Additional_LongDistance_7` and weak first/last steps, "
+           "which the detector flags). *LOFO*: after subtracting the median error of the other files (a constant "
+           "offset calibrated without the file's own data).", "",
+           "| walks | event | n | missed | median \\|e\\| ms | p95 \\|e\\| ms | mean e ms | LOFO median \\|e\\| ms | LOFO p95 ms |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for group, label in (("young", "young (2 files)"), ("elderly", "elderly (2 files)"), ("other", "long corridor walk (1 file)"), (None, "**all 5**")):
+        for name in ("heel_strike", "toe_off"):
+            e = res.errors_ms(name, group)
+            lofo = res.leave_one_file_out_ms(name, group)
+            m, p, s = stats(e)
+            lm, lp, _ = stats(lofo)
+            out.append(f"| {label} | {name.replace('_', ' ')} | {e.size} | {res.n_missed(name, group)} | {m} | {p} | {s} | {lm} | {lp} |")
+    out += ["", "Sensitivity to the pressure threshold (all files; median |e| / mean e, ms; n matched):", "",
+            "| threshold (% of range) | heel strike | toe-off |", "|---|---|---|"]
+    for frac in (0.05, 0.10, 0.20, 0.30, 0.50):
+        r = marpino_event_errors(recs, pressure_params=PressureEventParams(threshold_frac=frac))
+        cells = []
+        for name in ("heel_strike", "toe_off"):
+            e = r.errors_ms(name)
+            cells.append(f"{np.median(np.abs(e)):.0f} / {np.mean(e):+.0f} (n={e.size})" if e.size else "–")
+        out.append(f"| {100 * frac:.0f} | {cells[0]} | {cells[1]} |")
+    return "\n".join(out)
+
+
+def dorschky_section(data: Path) -> str:
+    path = data / "biomac_imu2d_dorschky" / "P01_normwalking.csv"
+    d = np.genfromtxt(path, delimiter=",", names=True)
+    stride_s = 1.214
+    gyro = np.rad2deg(d["tibia_r_gyro_z_mean"])
+    ev = stride_mean_events(gyro, stride_s)
+    grf = d["GRF_GRF_y_r_mean"]
+    pct = d["stride_pct"]
+    rows = ["### Toe-off on the Dorschky stride means (real IMU, 1 subject, stride-averaged)", "",
+            "Stride-mean `tibia_r_gyro_z` (100 samples per 1.214 s stride from right heel strike), tiled to a periodic "
+            "signal and run through the same detector. Reference: right heel strike at 0 %, toe-off where the mean "
+            "vertical GRF falls below 0.05 BW (also the 0.01 BW crossing).", "",
+            "| event | reference % | detected % | error ms |", "|---|---|---|---|"]
+    for thr in (0.05, 0.01):
+        i = int(np.flatnonzero((pct > 30) & (grf < thr))[0])
+        ref = float(np.interp(thr, [grf[i], grf[i - 1]], [pct[i], pct[i - 1]]))
+        rows.append(f"| toe-off (GRF < {thr} BW) | {ref:.1f} | {ev['toe_off']:.1f} | {(ev['toe_off'] - ref) / 100 * stride_s * 1000:+.0f} |")
+    hs = ev["heel_strike"]
+    hs = hs - 100 if hs > 50 else hs
+    rows.append(f"| heel strike | 0.0 | {hs:.1f} | {hs / 100 * stride_s * 1000:+.0f} |")
+    return "\n".join(rows)
+
+
+def opencap_section(data: Path) -> str:
+    from ingest.open import open_recording
+
+    rec = open_recording(data / "opencap_walk" / "walk.trc")
+    kp = KeypointSmoother().fit(rec.keypoints).result_
+    ja = joint_angles(kp)
+    mot = np.genfromtxt(data / "opencap_walk" / "walk.mot", skip_header=10, names=True)
+    rows = ["### Joint angles from the OpenCap keypoints against OpenCap's IK angles (real video, 60 Hz)", "",
+            "The 20 triangulated OpenPose keypoints of `walk.trc` (projected on the sagittal X–Y plane by ingest), "
+            "smoothed by `KeypointSmoother` (default parameters), angles by `fusion.joint_angles` (thigh from vertical "
+            "for the hip: no pelvis segment), against `walk.mot` (OpenSim IK of the same session: a model-based estimate "
+            "from the same video, not an independent ground truth). *late*: t ≥ 0.8 s, after the start where the IK "
+            "knee sits clamped at 0°.", "",
+            "| angle | RMSE ° | bias ° | RMSE − bias ° | r | RMSE late ° | r late |", "|---|---|---|---|---|---|---|"]
+    late = kp.time_s >= 0.8
+    for side, s in (("left", "l"), ("right", "r")):
+        for joint, col in (("hip", "hip_flexion"), ("knee", "knee_angle"), ("ankle", "ankle_angle")):
+            ref = np.interp(kp.time_s, mot["time"], mot[f"{col}_{s}"])
+            est = ja.angle_deg[f"{side}_{joint}"]
+            a = angle_errors(ref, est)
+            b = angle_errors(ref[late], est[late])
+            rows.append(f"| {side} {joint} | {a['rmse']:.1f} | {a['bias']:+.1f} | {a['rmse_unbiased']:.1f} | {a['r']:.2f} | {b['rmse']:.1f} | {b['r']:.2f} |")
+    return "\n".join(rows)
+
+
+def synthetic_section() -> str:
+    from fusion.events import GyroEventDetector
+    from ingest.synthetic import synthesize_walk
+
+    z, angle_err, sds = [], [], []
+    for seed in range(20):
+        w = synthesize_walk(n_strides=20, rate_hz=100.0, seed=100 + seed)
+        kins = {s: ShankKalman().fit(w.recording.imu(s)).result_ for s in ("left", "right")}
+        for s in kins:
+            angle_err.append(kins[s].angle_deg - w.truth_shank_angle_deg[s])
+        to = GyroEventDetector().detect(w.recording.imu("right")).events_.toe_offs
+        est = ToeOffEstimator().estimate(to, right=kins["right"], left=kins["left"])
+        tt = np.array([ic["t_s"] for ic in w.truth_initial_conditions])
+        X = w.truth_initial_conditions_array
+        for e in est.per_stride_:
+            j = int(np.argmin(np.abs(tt - e.t_s)))
+            if abs(tt[j] - e.t_s) < 0.15:
+                z.append((e.mean - X[j]) / e.sd)
+                sds.append(e.sd)
+    z = np.array(z)
+    err = np.concatenate(angle_err)
+    cov = np.mean(np.abs(z) < 1.96, axis=0)
+    rows = ["### Initial conditions on synthetic walks with known truth (`ingest.synthetic`, 20 walks × 20 strides, 100 Hz)", "",
+            f"Shank-angle RMSE of the smoothed Kalman filter over all samples: {np.sqrt(np.mean(err ** 2)):.2f}°. "
+            f"Per-stride toe-off estimates from both shanks: {len(z)} strides.", "",
+            "| component | source | median reported SD | coverage of ±1.96 SD (nominal 95 %) | RMS of error/SD |", "|---|---|---|---|---|"]
+    src = est.per_stride_[0].source
+    for i, n in enumerate(IC_NAMES):
+        rows.append(f"| {n} | {src[i]} | {np.median(np.array(sds)[:, i]):.1f} | {100 * cov[i]:.0f} % | {np.sqrt(np.mean(z[:, i] ** 2)):.2f} |")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", default=os.environ.get("PPCLMP_SHARED_DATA", str(REPO.parent / "shared" / "data")))
+    args = ap.parse_args(argv)
+    data = Path(args.data)
+    print(f"<!-- generated by: python3 benchmarks/fusion_validation.py  (gyro params: {GyroEventParams().to_json()}) -->\n")
+    for section in (marpino_section(data), dorschky_section(data), opencap_section(data), synthetic_section()):
+        print(section + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""`ppclmp events RECORDING [--json] [-o FILE]`: detected gait events and strides.
+
+Events come from the shank gyro of every shank IMU (or, for a keypoint-only recording, from the
+heel and toe keypoints). Times are seconds on the recording's own clock (for MCAP: log time / 1e9).
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+from .atomic import write_text_atomic
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("events", help="detect heel strikes, toe-offs and strides in a recording",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("recording", help="MCAP log, IMU/Marpino CSV, or keypoint file (.trc, OpenPose, DLC)")
+    p.add_argument("--json", action="store_true", help="print JSON: {events: [...], strides: [...], summary: {...}}")
+    p.add_argument("-o", "--output", help="write the output to this file (atomically) instead of stdout")
+    p.set_defaults(func=run)
+
+
+def _fmt(x, spec="7.3f"):
+    return "      –" if x is None else format(x, spec)
+
+
+def format_text(res) -> str:
+    lines = [f"{res.path}: {len(res.events)} events ({sum(e.valid for e in res.events)} valid) from {res.source}", "",
+             "side   event        t_s       valid  reason"]
+    for e in res.events:
+        lines.append(f"{e.side:6s} {e.name:11s} {e.t_s:9.3f}  {'yes' if e.valid else 'no ':5s}  {e.reason}")
+    lines += ["", "side   start_s   stride_s stance_s swing_s  stance%  cadence  valid"]
+    for s in res.strides:
+        pct = None if s.stance_s is None else 100 * s.stance_s / s.stride_s
+        lines.append(f"{s.side:6s} {s.start_s:8.3f}  {s.stride_s:7.3f}  {_fmt(s.stance_s)} {_fmt(s.swing_s)}  "
+                     f"{_fmt(pct, '6.1f')}  {s.cadence_steps_min:6.1f}   {'yes' if s.valid else 'no ' + s.reason}")
+    lines += ["", "side   n_valid  stride_s (mean ± SD, CV%)     stance%        cadence (steps/min)"]
+    for side, m in res.summaries.items():
+        lines.append(f"{side:6s} {m.n_valid:3d}/{m.n_strides:<3d} {m.stride_s.mean:6.3f} ± {m.stride_s.sd:5.3f} ({m.stride_s.cv_pct:4.1f}%)   "
+                     f"{m.stance_pct.mean:5.1f} ± {m.stance_pct.sd:4.1f}   {m.cadence_steps_min.mean:6.1f} ± {m.cadence_steps_min.sd:4.1f}")
+    return "\n".join(lines) + "\n"
+
+
+def run(args) -> int:
+    from fusion.recording import detect_events
+    from ingest.open import open_recording
+
+    rec = open_recording(args.recording)
+    res = detect_events(rec)
+    text = json.dumps(res.to_dict(), indent=2, allow_nan=False) + "\n" if args.json else format_text(res)
+    if args.output:
+        write_text_atomic(args.output, text)
+    else:
+        sys.stdout.write(text)
+    return 0
