@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .records import ImuRecording, Recording, SubjectInfo
+from .records import ImuRecording, KeypointTrack, Recording, SubjectInfo
 
 # Winter normal-cadence means, % gait cycle 0, 2, ..., 98 from right heel strike (deg): hip flexion,
 # knee flexion, ankle dorsiflexion (copied from ../shared/data/winter_normative/winter_normal_cadence_2pct.csv).
@@ -307,3 +307,38 @@ def synthesize_walk(
         walking_interval_s=(float(walk.t_walk[0]), float(walk.t_walk[1])), truth_gyro_bias_rad_s=biases,
         truth_misalignment_deg=misal, parameters=params,
     )
+
+
+def synthesize_keypoints(walk: SyntheticWalk, fps: float = 30.0) -> KeypointTrack:
+    """Ground-truth sagittal leg keypoints (metres, x forward, y up) for a synthetic walk, sampled
+    at `fps`: forward kinematics of the truth joint angles with Winter's segment proportions
+    (thigh 0.245·H, shank 0.246·H; heel 0.06·H/1.75 behind and toe 0.15·H/1.75 ahead of the ankle,
+    both 0.04·H/1.75 below it; foot pitch = shank inclination + ankle dorsiflexion). The hip moves
+    at the walk's speed during steady walking (the same weight w(t) as the IMU model)."""
+    p = walk.parameters
+    H = p["stature_m"]
+    t = np.arange(0.0, walk.truth_time_s[-1], 1.0 / fps)
+    th = np.column_stack([np.interp(t, walk.truth_time_s, walk.truth_theta_deg[:, j]) for j in range(6)])
+    lt, ls, f = 0.245 * H, 0.246 * H, H / 1.75
+    # forward speed weight: 0 while standing, 1 while walking (smooth), as in the IMU model
+    w = np.clip(np.interp(t, [p["standing_s"], walk.walking_interval_s[0]], [0.0, 1.0]), 0, 1) * \
+        np.clip(np.interp(t, [walk.walking_interval_s[1], walk.truth_time_s[-1] - p["standing_s"]], [1.0, 0.0]), 0, 1)
+    hip_x = np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t)))) * p["speed_m_s"]
+    names, pts = [], []
+    for side, cols in (("left", (0, 1, 2)), ("right", (3, 4, 5))):
+        h, k, a = (np.deg2rad(th[:, c]) for c in cols)
+        s = h - k
+        hip = np.column_stack([hip_x, np.full(t.size, lt + ls + 0.04 * f)])
+        knee = hip + lt * np.column_stack([np.sin(h), -np.cos(h)])
+        ankle = knee + ls * np.column_stack([np.sin(s), -np.cos(s)])
+        pitch = s + a
+        rot = lambda v: np.column_stack([np.cos(pitch) * v[0] - np.sin(pitch) * v[1], np.sin(pitch) * v[0] + np.cos(pitch) * v[1]])  # noqa: E731
+        heel = ankle + rot((-0.06 * f, -0.04 * f))
+        toe = ankle + rot((0.15 * f, -0.04 * f))
+        for nm, arr in (("hip", hip), ("knee", knee), ("ankle", ankle), ("heel", heel), ("toe", toe)):
+            names.append(f"{side}_{nm}")
+            pts.append(arr)
+    xy = np.stack(pts, axis=1)
+    n = t.size
+    return KeypointTrack(time_s=t, names=names, xy_m=xy, confidence=np.ones((n, len(names))), mask=np.zeros((n, len(names)), bool),
+                         source="synthetic", walking_direction="+x", scale_m_per_unit=1.0)

@@ -63,9 +63,15 @@ def _read_csv_table(path: str) -> tuple[list[str], np.ndarray, dict[str, str]]:
     if not body.strip():
         raise IngestError(f"{path}: CSV has a header but no data rows")
     try:
-        data = np.genfromtxt(io.StringIO(body), delimiter=",", dtype=float, invalid_raise=True)
+        data = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2)
     except ValueError as exc:
-        raise IngestError(f"{path}: malformed CSV row ({str(exc).splitlines()[-1].strip()}); expected {len(names)} numeric columns per row") from None
+        why = str(exc).splitlines()[-1].strip()
+        if "''" not in why:  # anything but an empty cell (a missing value) is malformed
+            raise IngestError(f"{path}: malformed CSV ({why}); expected {len(names)} numeric columns per row") from None
+        try:  # empty cells become NaN: dropped and counted as non-finite samples by the timebase
+            data = np.genfromtxt(io.StringIO(body), delimiter=",", dtype=float, invalid_raise=True)
+        except ValueError as exc2:
+            raise IngestError(f"{path}: malformed CSV row ({str(exc2).splitlines()[-1].strip()}); expected {len(names)} numeric columns per row") from None
     data = np.atleast_2d(data)
     if data.shape[1] != len(names):
         raise IngestError(f"{path}: rows have {data.shape[1]} columns but the header names {len(names)}")
