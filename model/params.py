@@ -50,11 +50,11 @@ class MuscleParams:
     rest_deg: dict = field(default_factory=dict)
     assist_nm_per_deg: dict = field(default_factory=dict)
     damping_nms_per_deg: dict = field(default_factory=dict)
-    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 1.5, "2": 1.5})
+    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 0.93, "2": 0.93})
     push_off_knee_fraction: float = 0.0
-    push_off_end_deg: float | None = None
+    push_off_end_deg: float | None = -15.0
     swing_knee_stop: str = "lock"
-    swing_ankle_hz: float = 2.5
+    swing_ankle_hz: float = 4.0
     swing_ankle_damping: float = 0.7
 
     def __post_init__(self) -> None:
@@ -62,6 +62,8 @@ class MuscleParams:
             object.__setattr__(self, "stiffness_nm_per_deg", DEFAULT_STIFFNESS.copy())
             if not self.rest_deg:
                 object.__setattr__(self, "rest_deg", DEFAULT_REST.copy())
+            if not self.damping_nms_per_deg:
+                object.__setattr__(self, "damping_nms_per_deg", DEFAULT_DAMPING.copy())
         for name in ("stiffness_nm_per_deg", "rest_deg", "assist_nm_per_deg"):
             for key, value in getattr(self, name).items():
                 if len(key) != 3:
@@ -89,6 +91,8 @@ class MuscleParams:
             push_off_knee_fraction=0.0,
             push_off_end_deg=None,
             swing_knee_stop="lock",
+            damping_nms_per_deg={},
+            swing_ankle_hz=2.5,
         )
 
     # -- queries used by the phase equations -------------------------------------------------
@@ -126,5 +130,7 @@ class MuscleParams:
 
 # The default ("walking") set: springs fitted to joint torque against joint angle per phase, as
 # the paper describes (§2.1.2), see docs/equations.md §"Why the printed parameters do not walk".
-DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.3, (2, 2): 0.45, (1, 3): 2.2, (2, 3): 0.45})
-DEFAULT_REST = _symmetric({(1, 2): 11.0, (2, 2): 61.0, (1, 3): 18.0, (2, 3): 61.0})
+DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.3, (2, 2): 0.45, (1, 3): 3.0, (2, 3): 0.45})
+DEFAULT_REST = _symmetric({(1, 2): 11.0, (2, 2): 61.0, (1, 3): 25.0, (2, 3): 61.0})
+# Viscous joint damping (§3.2's viscoelasticity), Nm·s/deg per "ij".
+DEFAULT_DAMPING = {"11": 0.005, "21": 0.005, "12": 0.01, "22": 0.01}

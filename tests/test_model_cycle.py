@@ -1,0 +1,120 @@
+"""The gait cycle: it walks with the default set, events and transitions behave, bad input is an error."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model import InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
+
+SUBJECT = Subject("male", 1.70, 88.0)
+WALKING_IC = InitialConditions(30, -10, 40, -125, 125, 275)  # inside Table 1's valid ranges
+
+
+@pytest.fixture(scope="module")
+def cycle():
+    return simulate_cycle(SUBJECT, WALKING_IC)
+
+
+def test_default_set_walks_inside_the_papers_ranges(cycle):
+    assert cycle.valid, cycle.detail
+    assert 0.87 <= cycle.speed_m_s <= 1.15
+    assert 0.35 <= cycle.step_length_m <= 0.76
+    assert 0.10 <= cycle.swing_time_s <= 0.56
+    assert 0.21 <= cycle.stance_time_s <= 1.1
+    # Snapshot, checked by hand once against the event list: 1.08 m/s, 0.51 m, 0.54 s, 0.82 s.
+    assert cycle.speed_m_s == pytest.approx(1.08, abs=0.01)
+    assert cycle.cycle_time_s == pytest.approx(cycle.swing_time_s + cycle.stance_time_s, abs=1e-12)
+
+
+def test_event_sequence_follows_fig1b(cycle):
+    main = [(e.name, e.side) for e in cycle.events if e.name in ("heel_strike", "toe_off")]
+    assert main == [("toe_off", "right"), ("heel_strike", "right"), ("toe_off", "left"),
+                    ("heel_strike", "left"), ("toe_off", "right")]
+    assert np.all(np.diff([e.t_s for e in cycle.events]) >= 0)
+
+
+def test_state_continuity_across_transitions(cycle):
+    """Angles are continuous at every transition except the front ankle set flat at heel strike;
+    at toe-off rates are continuous too, except the swing ankle's (the massless-foot reset)."""
+    for e in cycle.events:
+        idx = np.flatnonzero(np.isclose(cycle.t, e.t_s, atol=1e-12, rtol=0))
+        if e.name not in ("heel_strike", "toe_off") or len(idx) < 2:
+            continue
+        before, after = idx[0], idx[-1]
+        jump = np.abs(cycle.theta[after] - cycle.theta[before])
+        if e.name == "heel_strike":
+            front_ankle = 5 if e.side == "right" else 2
+            jump[front_ankle] = 0.0
+        assert jump.max() < 1e-9, (e, jump)
+        if e.name == "toe_off":
+            djump = np.abs(cycle.dtheta[after] - cycle.dtheta[before])
+            djump[5 if e.side == "right" else 2] = 0.0
+            assert djump.max() < 1e-6, (e, djump)
+
+
+def test_initial_state_follows_eqs_12_to_16(cycle):
+    th0 = cycle.theta[0]
+    assert th0[0] == pytest.approx(30) and th0[1] == 0 and th0[2] == pytest.approx(-30)
+    assert th0[3] == pytest.approx(-10) and th0[4] == pytest.approx(40)
+
+
+def test_error_vectors_and_global_error(cycle):
+    e_th, e_dth = cycle.error_theta, cycle.error_dtheta
+    assert e_th.shape == (6,) and np.all(e_th >= 0)
+    assert np.allclose(e_th, np.abs(cycle.theta[0] - cycle.theta[-1]))
+    f = 0.1
+    assert cycle.global_error(f) == pytest.approx(np.linalg.norm(e_th) + f * np.linalg.norm(e_dth))
+
+
+def test_acceleration_discontinuities_reported(cycle):
+    assert {"H1", "H2", "K1", "A1", "A3"} <= set(cycle.discontinuities)
+    assert all(v >= 0 for v in cycle.discontinuities.values() if np.isfinite(v))
+
+
+def test_printed_model_does_not_walk():
+    paper = simulate_cycle(SUBJECT, InitialConditions(20, -10, 35, -150, 125, 175), MuscleParams.paper(), equations="paper")
+    assert not paper.valid and paper.reason == "eq11_no_solution"
+    derived = simulate_cycle(SUBJECT, InitialConditions(20, -10, 35, -150, 125, 175), MuscleParams.paper())
+    assert not derived.valid and derived.reason in ("toe_stub", "landed_behind")
+
+
+@pytest.mark.parametrize("ic,reason", [
+    ((5, -10, 45, -100, 75, 125), "eq11_no_solution"),
+    ((5, -5, 25, -100, 75, 125), "toe_stub"),
+    ((15, -5, 25, -100, 75, 125), "stance_reversed"),
+    ((5, -5, 25, -100, 175, 125), "front_reversed"),
+    ((5, -5, 25, -200, 75, 125), "trailing_heel_down"),
+])
+def test_invalid_gaits_are_results(ic, reason):
+    c = simulate_cycle(SUBJECT, InitialConditions(*ic))
+    assert not c.valid and c.reason == reason and c.detail
+    assert np.all(np.isnan(c.error_theta)) and math.isnan(c.speed_m_s)
+
+
+@pytest.mark.parametrize("kwargs,word", [
+    (dict(sex="x", stature_m=1.7, mass_kg=80), "sex"),
+    (dict(sex="male", stature_m=-1.7, mass_kg=80), "stature_m"),
+    (dict(sex="male", stature_m=170, mass_kg=80), "stature_m"),
+    (dict(sex="male", stature_m=1.7, mass_kg=0), "mass_kg"),
+    (dict(sex="male", stature_m=float("nan"), mass_kg=80), "stature_m"),
+])
+def test_bad_subject_is_a_clear_error(kwargs, word):
+    with pytest.raises(ModelInputError, match=word):
+        Subject(**kwargs)
+
+
+def test_bad_initial_conditions_are_a_clear_error():
+    with pytest.raises(ModelInputError, match="theta21"):
+        InitialConditions(20, float("nan"), 35, -150, 125, 175)
+    with pytest.raises(ModelInputError, match="equations"):
+        simulate_cycle(SUBJECT, WALKING_IC, equations="printed")
+
+
+def test_parameter_overrides_and_assist():
+    p = MuscleParams().with_stiffness(2, 3, 2, 0.1).with_assist(2, 3, 2, 0.5)
+    assert p.k(2, 3, 2) == pytest.approx(0.6 * 180 / math.pi)
+    assert MuscleParams.paper().k(1, 1, 3) == pytest.approx(20 * 180 / math.pi)
+    with pytest.raises(ModelInputError):
+        MuscleParams().with_stiffness(3, 1, 2, 1.0)
