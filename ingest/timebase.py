@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import IngestError
+
 GAP_FACTOR = 1.5
 
 
@@ -158,7 +160,13 @@ def regularize(
     if sat:
         warnings.append(f"{where}{sat} saturated sample value(s) (sensor at full scale); those values are clipped, not true readings")
 
-    n_out = int(np.floor((tc[-1] - tc[0]) * out_rate + 1e-9)) + 1
+    span = float(tc[-1] - tc[0])
+    n_est = span * out_rate + 1
+    if not np.isfinite(n_est) or n_est > 20 * tc.size + 1000:
+        raise IngestError(
+            f"{where}{tc.size} samples spread over {span:.6g} s at a nominal {out_rate:.6g} Hz would need {n_est:.3g} grid points: "
+            f"the time stamps are implausible (expected roughly uniform sampling, gaps covering less than 95 % of the span)")
+    n_out = int(np.floor(span * out_rate + 1e-9)) + 1
     grid = tc[0] + np.arange(n_out) / out_rate
     jitter = np.max(np.abs((tc - tc[0]) * nominal - np.round((tc - tc[0]) * nominal))) if tc.size else 0.0
     already_uniform = (

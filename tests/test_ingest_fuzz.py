@@ -87,7 +87,11 @@ def test_random_csv_and_json_text(tmp_path, text):
 def test_regularize_never_crashes(t):
     t = np.array(t, dtype=float)
     v = np.arange(t.size, dtype=float)
-    grid, out, rep = regularize(t, {"v": v})
+    try:
+        grid, out, rep = regularize(t, {"v": v}, label="fuzz")
+    except IngestError as exc:
+        assert "implausible" in str(exc)
+        return
     if grid.size >= 2:
         assert np.all(np.diff(grid) > 0)
         assert out["v"].shape[0] == grid.size
