@@ -1,0 +1,38 @@
+"""`ppclmp simulate` end to end, in-process."""
+from __future__ import annotations
+
+import csv
+import json
+
+from pipeline.cli import main
+
+
+def test_simulate_json_has_the_documented_keys(capsys):
+    assert main(["simulate", "--ic", "30,-10,40,-125,125,275", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("valid", "reason", "speed_m_s", "step_length_m", "swing_time_s", "stance_time_s", "cycle_time_s",
+                "error_theta_deg", "error_dtheta_deg_s", "global_error", "events"):
+        assert key in out
+    assert out["valid"] is True and len(out["error_theta_deg"]) == 6 and len(out["error_dtheta_deg_s"]) == 6
+    assert {"name", "side", "t_s"} <= set(out["events"][0])
+    assert 0.87 <= out["speed_m_s"] <= 1.15
+
+
+def test_simulate_writes_trajectory_csv(tmp_path, capsys):
+    out = tmp_path / "cycle.csv"
+    assert main(["simulate", "--ic", "30,-10,40,-125,125,275", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) > 1000 and float(rows[0]["theta11_deg"]) == 30.0
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_simulate_paper_equations_report_invalid_not_crash(capsys):
+    assert main(["simulate", "--equations", "paper", "--params", "paper", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["valid"] is False and out["reason"] == "eq11_no_solution"
+
+
+def test_simulate_bad_argument_is_one_line_and_exit_2(capsys):
+    assert main(["simulate", "--mass", "-3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "mass_kg" in err[0]
