@@ -13,8 +13,8 @@ zero in the standing neutral posture), ω its rate, b the gyro's bias about the 
   atan2(a·e_ap, a·e_long) minus the standing mounting offset measures φ (``acc_angle_noise``).
 
 The matrices are those of a filterpy `KalmanFilter` (`ShankKalman.filterpy_filter` builds it); the
-batch pass here is the same arithmetic written on scalars (a test checks it against a per-sample
-filterpy loop and filterpy's `rts_smoother` to 1e-9), about 20× faster than the per-sample loop.
+batch pass here is the same arithmetic: the forward pass on Python scalars, the smoother as a blocked numpy scan
+(a test checks both against a per-sample filterpy loop and filterpy's `rts_smoother`).
 """
 from __future__ import annotations
 
@@ -279,54 +279,25 @@ class ShankKalman:
         arr = np.array(out)
         return arr[:, :3].copy(), _sym(arr[:, 3:]), _sym(np.array(prior))
 
-    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float):
-        """RTS smoother over a forward pass (same recursion as filterpy's `rts_smoother`)."""
+    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float, block: int = 64):
+        """RTS smoother over a forward pass: the recursion of filterpy's `rts_smoother`,
+        evaluated as a blocked scan (a test checks it against filterpy to round-off).
+
+        With gains K_k = P_k Fᵀ Pp_{k+1}⁻¹ (data-independent, all at once), the smoother is two
+        backward affine recursions, x̂_k = K_k x̂_{k+1} + (x_k − K_k F x_k) and
+        P̂_k = K_k P̂_{k+1} K_kᵀ + (P_k − K_k Pp_{k+1} K_kᵀ). Maps of this form compose
+        associatively, so they are composed inside blocks of `block` samples (vectorised over the
+        blocks), chained across blocks, then applied: a few numpy passes instead of n Python steps."""
         n = xs.shape[0]
         F = self.matrices(dt)["F"]
-        # gains K_k = P_k Fᵀ Pp_{k+1}⁻¹ for all k at once (Pp symmetric ⇒ Kᵀ = Pp⁻¹ F P_k)
-        K = np.swapaxes(np.linalg.solve(Pp[1:], F @ Ps[:-1]), 1, 2)
-        Kl = K.reshape(n - 1, 9).tolist()
-        xl = xs.tolist()
-        Pl = Ps.reshape(n, 9).tolist()
-        Ppl = Pp.reshape(n, 9).tolist()
-        s0, s1, s2 = xl[-1]
-        S = Pl[-1]
-        out_x = [tuple(xl[-1])]
-        out_P = [tuple(S)]
-        push_x, push_P = out_x.append, out_P.append
-        for k in range(n - 2, -1, -1):
-            k00, k01, k02, k10, k11, k12, k20, k21, k22 = Kl[k]
-            a0, a1, a2 = xl[k]
-            d0 = s0 - (a0 + dt * a1)
-            d1 = s1 - a1
-            d2 = s2 - a2
-            s0 = a0 + k00 * d0 + k01 * d1 + k02 * d2
-            s1 = a1 + k10 * d0 + k11 * d1 + k12 * d2
-            s2 = a2 + k20 * d0 + k21 * d1 + k22 * d2
-            pp = Ppl[k + 1]
-            e00, e01, e02 = S[0] - pp[0], S[1] - pp[1], S[2] - pp[2]
-            e11, e12, e22 = S[4] - pp[4], S[5] - pp[5], S[8] - pp[8]
-            # M = K E (E symmetric), then K E Kᵀ = M Kᵀ
-            m00 = k00 * e00 + k01 * e01 + k02 * e02
-            m01 = k00 * e01 + k01 * e11 + k02 * e12
-            m02 = k00 * e02 + k01 * e12 + k02 * e22
-            m10 = k10 * e00 + k11 * e01 + k12 * e02
-            m11 = k10 * e01 + k11 * e11 + k12 * e12
-            m12 = k10 * e02 + k11 * e12 + k12 * e22
-            m20 = k20 * e00 + k21 * e01 + k22 * e02
-            m21 = k20 * e01 + k21 * e11 + k22 * e12
-            m22 = k20 * e02 + k21 * e12 + k22 * e22
-            P = Pl[k]
-            c00 = P[0] + m00 * k00 + m01 * k01 + m02 * k02
-            c01 = P[1] + m00 * k10 + m01 * k11 + m02 * k12
-            c02 = P[2] + m00 * k20 + m01 * k21 + m02 * k22
-            c11 = P[4] + m10 * k10 + m11 * k11 + m12 * k12
-            c12 = P[5] + m10 * k20 + m11 * k21 + m12 * k22
-            c22 = P[8] + m20 * k20 + m21 * k21 + m22 * k22
-            S = (c00, c01, c02, c01, c11, c12, c02, c12, c22)
-            push_x((s0, s1, s2))
-            push_P(S)
-        return np.array(out_x[::-1]), np.array(out_P[::-1]).reshape(n, 3, 3)
+        K = np.swapaxes(np.linalg.solve(Pp[1:], F @ Ps[:-1]), 1, 2)  # (n-1, 3, 3), Pp symmetric
+        d = xs[:-1] - np.einsum("kij,kj->ki", K, xs[:-1] @ F.T)
+        C = Ps[:-1] - K @ Pp[1:] @ np.swapaxes(K, 1, 2)
+        xsm = np.empty_like(xs)
+        Psm = np.empty_like(Ps)
+        xsm[-1], Psm[-1] = xs[-1], Ps[-1]
+        xsm[:-1], Psm[:-1] = _backward_scan(K, d, C, xs[-1], Ps[-1], block)
+        return xsm, 0.5 * (Psm + np.swapaxes(Psm, 1, 2))
 
     # ---------------------------------------------------------------- the verb
     def fit(self, imu: ImuRecording, smooth: bool = True) -> "ShankKalman":
@@ -351,6 +322,39 @@ class ShankKalman:
             static_mask=prep["static"], gyro_deg_s=prep["gyro"] / DEG,
             mounting_offset_deg=prep["offset"] / DEG, calibrated_from_standing=prep["calibrated"],
             smoothed=smoothed, params=self.params)
+
+
+def _backward_scan(K, d, C, x_last, P_last, block: int):
+    """Solve x_k = K_k x_{k+1} + d_k and P_k = K_k P_{k+1} K_kᵀ + C_k for k = m-1 … 0, with
+    x_m = x_last, P_m = P_last (m = len(K)). Composition of (K1, d1, C1) after (K2, d2, C2):
+    (K1 K2, K1 d2 + d1, K1 C2 K1ᵀ + C1)."""
+    m = K.shape[0]
+    L = max(1, min(block, m))
+    nb = -(-m // L)
+    pad = nb * L - m
+    eye = np.broadcast_to(np.eye(3), (pad, 3, 3))
+    Kb = np.concatenate([K, eye]).reshape(nb, L, 3, 3)
+    db = np.concatenate([d, np.zeros((pad, 3))]).reshape(nb, L, 3)
+    Cb = np.concatenate([C, np.zeros((pad, 3, 3))]).reshape(nb, L, 3, 3)
+    # suffix compositions inside each block: G_i = map_i ∘ map_{i+1} ∘ … ∘ map_{L-1}
+    GK, Gd, GC = np.empty_like(Kb), np.empty_like(db), np.empty_like(Cb)
+    GK[:, -1], Gd[:, -1], GC[:, -1] = Kb[:, -1], db[:, -1], Cb[:, -1]
+    for i in range(L - 2, -1, -1):
+        Ki = Kb[:, i]
+        GK[:, i] = Ki @ GK[:, i + 1]
+        Gd[:, i] = np.einsum("bij,bj->bi", Ki, Gd[:, i + 1]) + db[:, i]
+        GC[:, i] = Ki @ GC[:, i + 1] @ np.swapaxes(Ki, 1, 2) + Cb[:, i]
+    # chain across blocks, last to first: the value entering block j (from block j+1's start)
+    x_in = np.empty((nb, 3))
+    P_in = np.empty((nb, 3, 3))
+    x, P = np.asarray(x_last, dtype=float), np.asarray(P_last, dtype=float)
+    for j in range(nb - 1, -1, -1):
+        x_in[j], P_in[j] = x, P
+        x = GK[j, 0] @ x + Gd[j, 0]
+        P = GK[j, 0] @ P @ GK[j, 0].T + GC[j, 0]
+    xo = np.einsum("blij,bj->bli", GK, x_in) + Gd
+    Po = GK @ P_in[:, None] @ np.swapaxes(GK, 2, 3) + GC
+    return xo.reshape(nb * L, 3)[:m], Po.reshape(nb * L, 3, 3)[:m]
 
 
 def _sym(flat6: np.ndarray) -> np.ndarray:
