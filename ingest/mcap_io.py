@@ -842,3 +842,29 @@ def iter_decoded(path: str | os.PathLike, *, recover: bool = False):
                 cache[cid] = dec
             dec = cache[cid]
             yield ch.topic, log_time, (dec(bytes(data)) if dec else bytes(data))
+
+
+def iter_imu_messages(path: str | os.PathLike, *, recover: bool = False):
+    """Stream the IMU messages of an MCAP file (or rosbag2 folder) without keeping them: yields
+    ``(topic, log_time_ns, stamp_ns, gyro_xyz, acc_xyz)`` in file order, in the units the channel
+    declares (see `read_mcap` for SI conversion, time base and resampling). Memory stays at one
+    chunk, however long the file."""
+    for f in _mcap_files(os.fspath(path)):
+        st = _open_state(f)
+        decs: dict[int, _ImuDecoder | None] = {}
+        for cid, log_time, data in iter_records(f, st, recover=recover):
+            dec = decs.get(cid, False)
+            if dec is False:
+                ch = st.channels.get(cid)
+                if ch is None:
+                    raise IngestError(f"{f}: message on channel id {cid} before (or without) its Channel record; corrupt or non-conforming MCAP")
+                sc = st.schemas.get(ch.schema_id)
+                kind = classify_channel(ch, sc)
+                dec = decs[cid] = _ImuDecoder(kind, ch, sc, f) if kind else None
+            if dec is None:
+                continue
+            try:
+                stamp, _frame, gx, gy, gz, ax, ay, az = dec.decode(data)
+            except Exception:
+                continue
+            yield dec.ch.topic, log_time, stamp, (gx, gy, gz), (ax, ay, az)
