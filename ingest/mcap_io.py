@@ -664,7 +664,9 @@ def read_mcap(
         except ValueError:
             warnings.append(f"{label}: metadata {SENSORS_METADATA_NAME}.{k} is not JSON; ignored")
     stored_map = load_sensor_map(stored_specs) if stored_specs else {}
-    for topic, buf in nonempty.items():
+    for topic in list(nonempty):
+        buf = nonempty.pop(topic)
+        bufs.pop(topic, None)
         a = np.frombuffer(buf, dtype=float).reshape(-1, 8)
         dec = decoders[topic]
         t = a[:, 0] if chosen == "log" else a[:, 1] * 1e-9
@@ -693,6 +695,7 @@ def read_mcap(
                                 f"but the channel declares rad/s (ROS convention); declare gyro_units in the sensor map if so")
         rec.imus.append(imu)
         rec.warnings.extend(imu.warnings)
+        del a, buf, t  # free this sensor's raw buffer before the next one is converted
     rec.warnings = warnings + damage + rec.warnings + problems
     rec.damage = damage
     subj = {k.split(".", 1)[1]: v for k, v in md_flat.items() if k.startswith(METADATA_NAME + ".")}
