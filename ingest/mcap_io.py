@@ -663,7 +663,7 @@ def read_mcap(
             stored_specs[k] = json.loads(v)
         except ValueError:
             warnings.append(f"{label}: metadata {SENSORS_METADATA_NAME}.{k} is not JSON; ignored")
-    stored_map = load_sensor_map(stored_specs) if stored_specs else {}
+    stored_map = load_sensor_map(stored_specs, f"{label}: metadata {SENSORS_METADATA_NAME}") if stored_specs else {}
     for topic in list(nonempty):
         buf = nonempty.pop(topic)
         bufs.pop(topic, None)
@@ -749,7 +749,7 @@ def write_imu_mcap(
         raise IngestError(f"{path}: nothing to write (recording has no IMU)")
     gk, ak = 1.0 / GYRO_UNITS[gyro_units], 1.0 / ACC_UNITS[acc_units]
     with open(path, "wb") as fh:
-        w = Writer(fh, chunk_size=chunk_size, compression=comp)
+        w = Writer(fh, chunk_size=chunk_size, compression=comp, enable_data_crcs=True)
         profile = "ros2" if encoding == "ros2" else ""
         w.start(profile=profile, library="ppclmp ingest")
         if encoding == "ros2":

@@ -81,11 +81,10 @@ def _validate_entry(key: str, entry: dict, where: str) -> SensorSpec:
     return spec
 
 
-def load_sensor_map(sensor_map) -> dict[str, SensorSpec]:
+def load_sensor_map(sensor_map, where: str = "sensor map") -> dict[str, SensorSpec]:
     """Accept None, a dict, or a path to a JSON file; return validated entries."""
     if sensor_map is None:
         return {}
-    where = "sensor map"
     if isinstance(sensor_map, (str, os.PathLike)):
         where = os.fspath(sensor_map)
         try:
