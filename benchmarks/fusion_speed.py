@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--hours", type=float, default=1.0)
     ap.add_argument("--rate", type=float, default=200.0)
-    ap.add_argument("--filterpy-minutes", type=float, default=60.0)
+    ap.add_argument("--filterpy-minutes", type=float, default=120.0)
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     imus = make_log(args.hours, args.rate)
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     el_fp = filterpy_loop(imus, n_fp)
     scale = n / n_fp
     el_fp_full = el_fp * scale if n_fp < n else el_fp
-    note = f" (measured on the first {n_fp / args.rate / 60:.0f} min, ×{scale:.1f})" if n_fp < n else ""
+    note = f" (measured on the first {n_fp / args.rate / 60:.0f} min and scaled ×{scale:.2f})" if n_fp < n else ""
     print(f"per-sample filterpy loop (KalmanFilter predict/update + rts_smoother, same events), both shanks: {el_fp_full:.1f} s{note} "
           f"= {dur / el_fp_full:.0f}× real time")
     print(f"speed-up: {el_fp_full / el:.1f}×")

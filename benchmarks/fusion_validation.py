@@ -28,8 +28,8 @@ from model.state import IC_NAMES  # noqa: E402
 def stats(e):
     a = np.abs(e)
     if a.size == 0:
-        return "–", "–", "–"
-    return f"{np.median(a):.0f}", f"{np.percentile(a, 95):.0f}", f"{np.mean(e):+.0f}"
+        return "–", "–", "–", "–"
+    return f"{np.median(a):.0f}", f"{np.percentile(a, 95):.0f}", f"{np.mean(e):+.0f}", f"{np.mean(a):.0f}"
 
 
 def marpino_section(data: Path) -> str:
@@ -44,15 +44,15 @@ def marpino_section(data: Path) -> str:
            "within 250 ms is *missed* (mostly the turn in `Additional_LongDistance_7` and weak first/last steps, "
            "which the detector flags). *LOFO*: after subtracting the median error of the other files (a constant "
            "offset calibrated without the file's own data).", "",
-           "| walks | event | n | missed | median \\|e\\| ms | p95 \\|e\\| ms | mean e ms | LOFO median \\|e\\| ms | LOFO p95 ms |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "| walks | event | n | missed | median \\|e\\| ms | p95 \\|e\\| ms | MAE ms | mean e ms | LOFO median \\|e\\| ms | LOFO p95 ms |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for group, label in (("young", "young (2 files)"), ("elderly", "elderly (2 files)"), ("other", "long corridor walk (1 file)"), (None, "**all 5**")):
         for name in ("heel_strike", "toe_off"):
             e = res.errors_ms(name, group)
             lofo = res.leave_one_file_out_ms(name, group)
-            m, p, s = stats(e)
-            lm, lp, _ = stats(lofo)
-            out.append(f"| {label} | {name.replace('_', ' ')} | {e.size} | {res.n_missed(name, group)} | {m} | {p} | {s} | {lm} | {lp} |")
+            m, p, s, mae = stats(e)
+            lm, lp, _, _ = stats(lofo)
+            out.append(f"| {label} | {name.replace('_', ' ')} | {e.size} | {res.n_missed(name, group)} | {m} | {p} | {mae} | {s} | {lm} | {lp} |")
     out += ["", "Sensitivity to the pressure threshold (all files; median |e| / mean e, ms; n matched):", "",
             "| threshold (% of range) | heel strike | toe-off |", "|---|---|---|"]
     for frac in (0.05, 0.10, 0.20, 0.30, 0.50):

@@ -147,9 +147,10 @@ class KeypointSmoother:
         if n < 4 or xy.shape[:1] != (n,) or xy.ndim != 3 or xy.shape[2] != 2:
             raise FusionError(f"keypoint track {track.source or ''!r}: xy_m {xy.shape} must be (n_frames ≥ 4, n_points, 2) "
                               f"matching time_s ({n})")
-        dts = np.diff(t)
-        dt = float(np.median(dts))
-        if not dt > 0 or np.max(np.abs(dts - dt)) > 0.05 * dt:
+        dt = float((t[-1] - t[0]) / (n - 1))
+        # uniform up to the rounding of written time stamps (e.g. 1/150 s printed as 0.006/0.007)
+        if not dt > 0 or np.max(np.abs(t - (t[0] + dt * np.arange(n)))) > 0.25 * dt:
+            dts = np.diff(t)
             raise FusionError(f"keypoint track {track.source or ''!r}: frame times are not uniform "
                               f"({dts.min():.4g}…{dts.max():.4g} s); expected a constant frame rate")
         mask = np.asarray(track.mask, dtype=bool) | ~np.all(np.isfinite(xy), axis=2)

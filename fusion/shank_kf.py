@@ -19,6 +19,7 @@ batch pass here is the same arithmetic: the forward pass on Python scalars, the 
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -230,9 +231,9 @@ class ShankKalman:
         q00, q01, q11, q22 = float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]), float(Q[2, 2])
         rg, ra = float(m["R_gyro"][0, 0]), float(m["R_acc"][0, 0])
         n = gyro.size
-        out: list[tuple] = []
-        prior: list[tuple] = []
-        push, push_prior = out.append, prior.append
+        out = array("d")  # flat float buffers: no per-sample objects for the garbage collector to scan
+        prior = array("d")
+        push, push_prior = out.extend, prior.extend
         x0_, x1, x2 = map(float, x0)
         p00, p01, p02, p11, p12, p22 = (float(P0[0, 0]), float(P0[0, 1]), float(P0[0, 2]),
                                         float(P0[1, 1]), float(P0[1, 2]), float(P0[2, 2]))
@@ -276,10 +277,10 @@ class ShankKalman:
                 p12 -= h1 * h2 / s
                 p22 -= h2 * h2 / s
             push((x0_, x1, x2, p00, p01, p02, p11, p12, p22))
-        arr = np.array(out)
-        return arr[:, :3].copy(), _sym(arr[:, 3:]), _sym(np.array(prior))
+        arr = np.frombuffer(out, dtype=float).reshape(n, 9)
+        return arr[:, :3].copy(), _sym(arr[:, 3:]), _sym(np.frombuffer(prior, dtype=float).reshape(n, 6))
 
-    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float, block: int = 64):
+    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float, block: int = 256):
         """RTS smoother over a forward pass: the recursion of filterpy's `rts_smoother`,
         evaluated as a blocked scan (a test checks it against filterpy to round-off).
 
@@ -291,7 +292,7 @@ class ShankKalman:
         n = xs.shape[0]
         F = self.matrices(dt)["F"]
         K = np.swapaxes(np.linalg.solve(Pp[1:], F @ Ps[:-1]), 1, 2)  # (n-1, 3, 3), Pp symmetric
-        d = xs[:-1] - np.einsum("kij,kj->ki", K, xs[:-1] @ F.T)
+        d = xs[:-1] - (K @ (xs[:-1] @ F.T)[:, :, None])[:, :, 0]
         C = Ps[:-1] - K @ Pp[1:] @ np.swapaxes(K, 1, 2)
         xsm = np.empty_like(xs)
         Psm = np.empty_like(Ps)
@@ -342,7 +343,7 @@ def _backward_scan(K, d, C, x_last, P_last, block: int):
     for i in range(L - 2, -1, -1):
         Ki = Kb[:, i]
         GK[:, i] = Ki @ GK[:, i + 1]
-        Gd[:, i] = np.einsum("bij,bj->bi", Ki, Gd[:, i + 1]) + db[:, i]
+        Gd[:, i] = (Ki @ Gd[:, i + 1, :, None])[:, :, 0] + db[:, i]
         GC[:, i] = Ki @ GC[:, i + 1] @ np.swapaxes(Ki, 1, 2) + Cb[:, i]
     # chain across blocks, last to first: the value entering block j (from block j+1's start)
     x_in = np.empty((nb, 3))
@@ -352,7 +353,7 @@ def _backward_scan(K, d, C, x_last, P_last, block: int):
         x_in[j], P_in[j] = x, P
         x = GK[j, 0] @ x + Gd[j, 0]
         P = GK[j, 0] @ P @ GK[j, 0].T + GC[j, 0]
-    xo = np.einsum("blij,bj->bli", GK, x_in) + Gd
+    xo = (GK @ x_in[:, None, :, None])[..., 0] + Gd
     Po = GK @ P_in[:, None] @ np.swapaxes(GK, 2, 3) + GC
     return xo.reshape(nb * L, 3)[:m], Po.reshape(nb * L, 3, 3)[:m]
 
