@@ -255,7 +255,34 @@ def read_trc(path, *, stature_m=None, scale_m_per_unit=None, min_confidence=0.3,
         raise IngestError(f"{path}: TRC Units {units!r} (expected m, mm or cm)")
     track = to_sagittal(t, names, xyz, None, source=path, image_coords=False, vertical_axis=vertical_axis,
                         unit_to_m=_TRC_UNITS[units], min_confidence=min_confidence, direction=direction)
-    return _rec(path, track, "trc", {"trc.DataRate": header.get("DataRate", ""), "trc.Units": units})
+    rec = _rec(path, track, "trc", {"trc.DataRate": header.get("DataRate", ""), "trc.Units": units})
+    session = _opencap_session(path)
+    if session:
+        from .subject import subject_from_metadata
+
+        rec.subject = subject_from_metadata(session, f"{path}: sessionMetadata.yaml")
+        rec.metadata.update({f"opencap.{k}": v for k, v in session.items()})
+    return rec
+
+
+def _opencap_session(trc_path: str) -> dict[str, str]:
+    """Subject fields from an OpenCap ``sessionMetadata.yaml`` beside the TRC file, or in the
+    session folder two levels up (OpenCap's ``MarkerData/`` layout). Only top-level
+    ``key: value`` lines are read (no YAML library needed)."""
+    here = Path(trc_path).resolve().parent
+    for folder in (here, here.parent, here.parent.parent):
+        f = folder / "sessionMetadata.yaml"
+        if f.is_file():
+            out = {}
+            for line in f.read_text(errors="replace").splitlines():
+                if line and not line[0].isspace() and ":" in line:
+                    k, v = line.split(":", 1)
+                    v = v.strip().strip("'\"")
+                    if v:
+                        out[k.strip()] = v
+            keys = {"subjectID": "subject_id", "gender_mf": "sex", "height_m": "stature_m", "mass_kg": "mass_kg"}
+            return {keys[k]: v for k, v in out.items() if k in keys}
+    return {}
 
 
 def write_trc(path, time_s, names, xyz, *, units="m"):

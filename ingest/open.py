@@ -92,6 +92,11 @@ def open_recording(
                           f"ingest.video.track_colored_markers (markers on the leg) or ingest.pose.extract_pose (pip install ppclmp[pose])")
     from . import keypoints as kp
 
+    if fmt != "trc" and "stature_m" not in keypoint_options:  # scale pixel keypoints from a given stature
+        st = subject_overrides.get("stature_m") if isinstance(subject_overrides, dict) else getattr(subject_overrides, "stature_m", None)
+        if st is not None:
+            keypoint_options["stature_m"] = float(st)
+
     readers = {"trc": kp.read_trc, "dlc_csv": kp.read_dlc_csv, "openpose_dir": kp.read_openpose, "keypoint_json": kp.read_keypoint_json}
     rec = readers[fmt](path, **keypoint_options)
     rec.subject = apply_overrides(rec.subject, subject_overrides)

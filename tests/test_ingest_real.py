@@ -101,6 +101,8 @@ def test_opencap_trc(shared_data):
     hip = k.point("right_hip")
     assert 5.0 < hip[-1, 0] - hip[0, 0] < 6.0  # walks about 5.45 m
     assert 0.85 < np.nanmean(hip[:, 1]) < 1.1 and np.nanmin(k.point("right_toe")[:, 1]) < 0.1
+    assert rec.subject.subject_id == "sdu_benchmark" and rec.subject.stature_m == 1.86 and rec.subject.mass_kg == 83.0
+    assert rec.subject.sex == "male"
 
 
 def test_bmc_trc_in_millimetres(shared_data):
