@@ -11,6 +11,7 @@ log length times filterpy on that first part only and scales it (said in the out
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -101,7 +102,8 @@ def main(argv=None) -> int:
     note = f" (measured on the first {n_fp / args.rate / 60:.0f} min and scaled ×{scale:.2f})" if n_fp < n else ""
     print(f"per-sample filterpy loop (KalmanFilter predict/update + rts_smoother, same events), both shanks: {el_fp_full:.1f} s{note} "
           f"= {dur / el_fp_full:.0f}× real time")
-    print(f"speed-up: {el_fp_full / el:.1f}×")
+    print(f"speed-up: {el_fp_full / el:.1f}×  (1-min load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
+          "both timings share the machine with whatever else runs)")
     return 0
 
 
