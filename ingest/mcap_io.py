@@ -38,6 +38,8 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX, OP_STATISTICS = 0x07, 0x08, 0x09, 0x0A, 0x0B
 OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
 RECORD_SIZE_LIMIT = 1 << 31
+_SKIPPED_OPS = frozenset({OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX, OP_METADATA_INDEX, OP_SUMMARY_OFFSET}
+                         | set(range(0x80, 0x100)))
 SENSORS_METADATA_NAME = "ppclmp.sensors"
 _MSG_HEAD = struct.Struct("<HIQQ")
 _OPLEN = struct.Struct("<BQ")
@@ -192,6 +194,20 @@ def iter_records(path: str, state: ScanState, *, recover: bool = False, validate
                 raise IngestError(f"{name}: record at byte {pos} claims {length} bytes (limit {RECORD_SIZE_LIMIT}); corrupt file")
             if op == 0 or 0x10 <= op < 0x80:
                 raise IngestError(f"{name}: unknown record opcode 0x{op:02x} at byte {pos}; the file is corrupt (expected MCAP records)")
+            if op in _SKIPPED_OPS:
+                # records the reader does not need (attachments, indexes): streamed past in pieces,
+                # so a large attachment never sits in memory; still covered by the data CRC
+                if in_data and crc is not None:
+                    crc = zlib.crc32(head, crc)
+                left = length
+                while left:
+                    piece = fh.read(min(left, 1 << 20))
+                    if in_data and crc is not None:
+                        crc = zlib.crc32(piece, crc)
+                    left -= len(piece)
+                pos += 9 + length
+                state.bytes_read = pos
+                continue
             body = fh.read(length)
             if in_data and crc is not None and op != OP_DATA_END:
                 crc = zlib.crc32(body, zlib.crc32(head, crc))

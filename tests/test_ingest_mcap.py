@@ -195,3 +195,26 @@ def test_published_json_schema_file_matches_code():
 
     f = Path(ingest.__file__).parent / "schemas" / "imu.schema.json"
     assert json.loads(f.read_text()) == IMU_JSON_SCHEMA
+
+
+def test_attachments_and_metadata_do_not_disturb(tmp_path, walk):
+    from mcap.writer import Writer
+
+    from ingest.imu_schema import ROS2_IMU_MSGDEF
+    from ingest.mcap_io import _cdr_imu_encode
+
+    p = tmp_path / "att.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh, enable_data_crcs=True)
+        w.start("ros2", "test")
+        w.add_attachment(create_time=0, log_time=0, name="video.mp4", media_type="video/mp4", data=bytes(3 << 20))
+        sid = w.register_schema("sensor_msgs/msg/Imu", "ros2msg", ROS2_IMU_MSGDEF.encode())
+        cid = w.register_channel("/imu/right_shank", "cdr", sid)
+        for i in range(300):
+            t = 10**9 + i * 5_000_000
+            w.add_message(cid, log_time=t, publish_time=t, data=_cdr_imu_encode(t, "right_shank", (0, 0, np.sin(i / 10)), (9.8, 0, 0)))
+        w.add_metadata("subject", {"id": "A1", "height": "181 cm", "weight": "77"})
+        w.finish()
+    rec = read_mcap(p)
+    assert rec.subject == SubjectInfo("A1", None, 1.81, 77.0)
+    assert rec.imus[0].n_samples == 300 and abs(rec.imus[0].rate_hz - 200) < 1e-6 and rec.damage == []
