@@ -155,33 +155,50 @@ def force_plate_section(data: Path) -> str:
 
 def synthetic_section() -> str:
     from fusion.events import GyroEventDetector
+    from fusion.initial_conditions import Prior
     from ingest.synthetic import synthesize_walk
 
-    z, angle_err, sds = [], [], []
+    p0 = Prior()
+    priors = {"Winter prior": p0,
+              "prior shifted +1 SD": Prior(mean=tuple(np.array(p0.mean) + np.array(p0.sd)), sd=p0.sd)}
+    z = {k: [] for k in priors}
+    sds = {k: [] for k in priors}
+    angle_err, shank_z = [], []
     for seed in range(20):
         w = synthesize_walk(n_strides=20, rate_hz=100.0, seed=100 + seed)
         kins = {s: ShankKalman().fit(w.recording.imu(s)).result_ for s in ("left", "right")}
         for s in kins:
             angle_err.append(kins[s].angle_deg - w.truth_shank_angle_deg[s])
         to = GyroEventDetector().detect(w.recording.imu("right")).events_.toe_offs
-        est = ToeOffEstimator().estimate(to, right=kins["right"], left=kins["left"])
         tt = np.array([ic["t_s"] for ic in w.truth_initial_conditions])
         X = w.truth_initial_conditions_array
-        for e in est.per_stride_:
-            j = int(np.argmin(np.abs(tt - e.t_s)))
-            if abs(tt[j] - e.t_s) < 0.15:
-                z.append((e.mean - X[j]) / e.sd)
-                sds.append(e.sd)
-    z = np.array(z)
+        for label, prior in priors.items():
+            est = ToeOffEstimator(prior=prior).estimate(to, right=kins["right"], left=kins["left"])
+            for e in est.per_stride_:
+                j = int(np.argmin(np.abs(tt - e.t_s)))
+                if abs(tt[j] - e.t_s) < 0.15:
+                    z[label].append((e.mean - X[j]) / e.sd)
+                    sds[label].append(e.sd)
+                    if label == "Winter prior":
+                        h = np.array([0, 1, -1, 0, 0, 0.0])
+                        shank_z.append(h @ (e.mean - X[j]) / np.sqrt(h @ e.covariance @ h))
     err = np.concatenate(angle_err)
-    cov = np.mean(np.abs(z) < 1.96, axis=0)
+    n = len(z["Winter prior"])
     rows = ["### Initial conditions on synthetic walks with known truth (`ingest.synthetic`, 20 walks × 20 strides, 100 Hz)", "",
             f"Shank-angle RMSE of the smoothed Kalman filter over all samples: {np.sqrt(np.mean(err ** 2)):.2f}°. "
-            f"Per-stride toe-off estimates from both shanks: {len(z)} strides.", "",
-            "| component | source | median reported SD | coverage of ±1.96 SD (nominal 95 %) | RMS of error/SD |", "|---|---|---|---|---|"]
-    src = est.per_stride_[0].source
-    for i, n in enumerate(IC_NAMES):
-        rows.append(f"| {n} | {src[i]} | {np.median(np.array(sds)[:, i]):.1f} | {100 * cov[i]:.0f} % | {np.sqrt(np.mean(z[:, i] ** 2)):.2f} |")
+            f"Per-stride toe-off estimates from both shanks: {n} strides. Coverage = share of strides whose truth lies "
+            f"within ±1.96 reported SD (nominal 95 %); RMS z = RMS of error/SD (1 = SDs exactly right, < 1 = conservative). "
+            f"The measured right-shank angle θ21 − θ22 alone: coverage {100 * np.mean(np.abs(np.array(shank_z)) < 1.96):.0f} %, "
+            f"RMS z {np.sqrt(np.mean(np.array(shank_z) ** 2)):.2f}.", "",
+            "| component | source | " + " | ".join(f"{k}: median SD / coverage / RMS z" for k in priors) + " |",
+            "|---|---|" + "---|" * len(priors)]
+    src = ("measured", "partial", "partial", "measured", "partial", "partial")
+    for i, name in enumerate(IC_NAMES):
+        cells = []
+        for k in priors:
+            zz, ss = np.array(z[k]), np.array(sds[k])
+            cells.append(f"{np.median(ss[:, i]):.1f} / {100 * np.mean(np.abs(zz[:, i]) < 1.96):.0f} % / {np.sqrt(np.mean(zz[:, i] ** 2)):.2f}")
+        rows.append(f"| {name} | {src[i]} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 
