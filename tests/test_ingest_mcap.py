@@ -218,3 +218,22 @@ def test_attachments_and_metadata_do_not_disturb(tmp_path, walk):
     rec = read_mcap(p)
     assert rec.subject == SubjectInfo("A1", None, 1.81, 77.0)
     assert rec.imus[0].n_samples == 300 and abs(rec.imus[0].rate_hz - 200) < 1e-6 and rec.damage == []
+
+
+def test_streaming_memory_does_not_grow_with_file_length(tmp_path):
+    import tracemalloc
+
+    from ingest.mcap_io import iter_imu_messages
+
+    peaks = []
+    for seconds in (15, 60):
+        n = int(seconds * 200)
+        t = np.arange(n) / 200.0
+        p = tmp_path / f"s{seconds}.mcap"
+        write_imu_mcap(p, _recording(t, np.sin(t)), chunk_size=64 * 1024)
+        tracemalloc.start()
+        count = sum(1 for _ in iter_imu_messages(p))
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        assert count == n
+    assert peaks[1] < 1.3 * peaks[0] + 64 * 1024, peaks  # 4x the file, about the same peak (one chunk)
