@@ -79,3 +79,15 @@ def joint_angles(kp: SmoothedKeypoints, neutral_deg: dict[str, float] | None = N
             rate[key], var[key], rvar[key] = r, v, rv
     return JointAngles(time_s=kp.time_s, angle_deg=ang, rate_deg_s=rate, sd_deg={k: np.sqrt(v) for k, v in var.items()},
                        rate_sd_deg_s={k: np.sqrt(v) for k, v in rvar.items()}, neutral_deg=neutral_deg)
+
+
+def neutral_from_standing(kp: SmoothedKeypoints, t_start_s: float, t_end_s: float,
+                          sides: tuple[str, ...] = ("left", "right")) -> dict[str, float]:
+    """Mean joint angles over a quiet-standing window: pass the result as ``neutral_deg`` to
+    `joint_angles` to measure from the standing neutral posture (paper §2.1.1)."""
+    raw = joint_angles(kp, sides=sides)
+    sel = (raw.time_s >= t_start_s) & (raw.time_s <= t_end_s)
+    if sel.sum() < 2:
+        raise FusionError(f"neutral posture: window [{t_start_s}, {t_end_s}] s holds {int(sel.sum())} frames; "
+                          f"expected a standing period inside [{raw.time_s[0]:.2f}, {raw.time_s[-1]:.2f}] s")
+    return {k: float(np.nanmean(v[sel])) for k, v in raw.angle_deg.items()}

@@ -94,6 +94,18 @@ def test_joint_angles_recover_known_angles(direction):
     assert np.sqrt(np.mean((ja.rate_deg_s["right_knee"][10:-10] - ref_rate[10:-10]) ** 2)) < 20.0  # ≈ 10 % of the 170 deg/s peak, occlusion included
 
 
+def test_neutral_from_standing_zeroes_the_window():
+    from fusion.joint_angles import neutral_from_standing
+
+    track, _ = stick_figure()
+    kp = KeypointSmoother().fit(track).result_
+    neutral = neutral_from_standing(kp, 1.0, 1.5)
+    ja = joint_angles(kp, neutral_deg=neutral)
+    sel = (kp.time_s >= 1.0) & (kp.time_s <= 1.5)
+    for key in neutral:
+        assert abs(np.mean(ja.angle_deg[key][sel])) < 1e-9
+
+
 def test_long_gap_is_not_invented():
     track, _ = stick_figure()
     track.mask[150:200, 0] = True
