@@ -27,15 +27,16 @@ def build_imu(
     saturation: dict[str, float] | None = None,
     side: str | None = None,
     segment: str | None = None,
+    channel_label: str | None = None,
 ) -> ImuRecording:
     """`gyro`/`acc` are (n, 3) in `gyro_units`/`acc_units`; `spec` the sensor-map entry (or None)."""
-    label = f"{path}: channel {topic}"
+    label = f"{path}: channel {channel_label or topic}"
     spec = spec or SensorSpec()
     gyro_units = spec.gyro_units or gyro_units
     acc_units = spec.acc_units or acc_units
     if spec.gyro_units or spec.acc_units:
         units_source = "declared in the sensor map"
-    side = spec.side or side or infer_side(topic, frame_id)
+    side = spec.side or side or (infer_side(frame_id, topic) if channel_label else infer_side(topic, frame_id))
     if side is None:
         raise IngestError(
             f"{label}: cannot tell which side this IMU is on (topic {topic!r}, frame_id {frame_id!r} name neither "

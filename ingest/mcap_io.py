@@ -572,11 +572,11 @@ def read_mcap(
     smap = load_sensor_map(sensor_map)
     files = _mcap_files(path)
     # per topic: array of [log_s, stamp_ns - base, gx, gy, gz, ax, ay, az]
-    bufs: dict[str, array] = {}
-    frames: dict[str, str] = {}
+    bufs: dict[tuple[str, str], array] = {}  # (topic, frame_id) -> samples: one topic may carry several sensors
+    imu_topics: set[str] = set()
     decoders: dict[str, _ImuDecoder] = {}
     bad_msgs: dict[str, tuple[int, str]] = {}
-    zero_stamps: dict[str, int] = {}
+    zero_stamps: dict[tuple[str, str], int] = {}
     other_channels: dict[str, str] = {}
     problems: list[str] = []
     metadata_recs: dict[str, dict[str, str]] = {}
@@ -598,7 +598,7 @@ def read_mcap(
                 else:
                     dec = decoders.get(ch.topic) or _ImuDecoder(kind, ch, sc, f)
                     decoders[ch.topic] = dec
-                    bufs.setdefault(ch.topic, array("d"))
+                    imu_topics.add(ch.topic)
                 dec_by_cid[cid] = dec
             if dec is None:
                 continue
@@ -613,13 +613,15 @@ def read_mcap(
                 continue
             if base_log is None:
                 base_log = log_time
+            key = (topic, frame)
+            buf = bufs.get(key)
+            if buf is None:
+                buf = bufs[key] = array("d")
             if stamp == 0:
-                zero_stamps[topic] = zero_stamps.get(topic, 0) + 1
+                zero_stamps[key] = zero_stamps.get(key, 0) + 1
             elif base_stamp is None:
                 base_stamp = stamp
-            if topic not in frames:
-                frames[topic] = frame
-            bufs[topic].extend(((log_time - base_log) * 1e-9, float(stamp - (base_stamp or 0)) if stamp else float("nan"), gx, gy, gz, ax, ay, az))
+            buf.extend(((log_time - base_log) * 1e-9, float(stamp - (base_stamp or 0)) if stamp else float("nan"), gx, gy, gz, ax, ay, az))
         damage += st.damage
         warnings += st.warnings
         for ch in st.channels.values():
@@ -641,15 +643,15 @@ def read_mcap(
     if problems and not any(len(b) for b in bufs.values()):
         raise IngestError(f"{label}: {problems[0]}")
     for topic, (n, first) in bad_msgs.items():
-        total = n + len(bufs.get(topic, ())) // 8
+        total = n + sum(len(b) for (tp, _), b in bufs.items() if tp == topic) // 8
         msg = f"{label}: channel {topic}: {n} of {total} message(s) could not be decoded (first: {first})"
         if n == total:
             raise IngestError(msg + "; expected IMU messages matching the channel's schema")
         damage.append(msg + "; skipped")
     nonempty = {t: b for t, b in bufs.items() if len(b)}
     if not nonempty:
-        if bufs:
-            raise IngestError(f"{label}: IMU channel(s) {', '.join(bufs)} hold no messages; expected IMU samples")
+        if imu_topics:
+            raise IngestError(f"{label}: IMU channel(s) {', '.join(sorted(imu_topics))} hold no messages; expected IMU samples")
         found = ", ".join(f"{t} ({s})" for t, s in sorted(other_channels.items())) or "none"
         extra = f" ({damage[0]})" if damage else ""
         raise IngestError(f"{label}: no IMU channel (channels found: {found}){extra}; expected a channel with schema "
@@ -663,7 +665,7 @@ def read_mcap(
         chosen, why = time_source, "requested"
         if chosen == "header" and any(zero_stamps.get(t) for t in nonempty):
             bad = [t for t in nonempty if zero_stamps.get(t)]
-            raise IngestError(f"{label}: channel {bad[0]}: {zero_stamps[bad[0]]} message(s) without a header stamp; time_source='header' needs one in every message (use 'log' or 'auto')")
+            raise IngestError(f"{label}: channel {bad[0][0]}: {zero_stamps[bad[0]]} message(s) without a header stamp; time_source='header' needs one in every message (use 'log' or 'auto')")
     rec = Recording(path=label)
     md_flat = {}
     for name, md in metadata_recs.items():
@@ -680,14 +682,20 @@ def read_mcap(
         except ValueError:
             warnings.append(f"{label}: metadata {SENSORS_METADATA_NAME}.{k} is not JSON; ignored")
     stored_map = load_sensor_map(stored_specs, f"{label}: metadata {SENSORS_METADATA_NAME}") if stored_specs else {}
-    for topic in list(nonempty):
-        buf = nonempty.pop(topic)
-        bufs.pop(topic, None)
+    n_frames = {}
+    for tp, _fr in nonempty:
+        n_frames[tp] = n_frames.get(tp, 0) + 1
+    for key in list(nonempty):
+        topic, frame = key
+        buf = nonempty.pop(key)
+        bufs.pop(key, None)
         a = np.frombuffer(buf, dtype=float).reshape(-1, 8)
         dec = decoders[topic]
         t = a[:, 0] if chosen == "log" else a[:, 1] * 1e-9
-        spec = lookup(smap, topic, frames.get(topic))
-        stored = lookup(stored_map, topic, frames.get(topic))
+        shared = n_frames[topic] > 1  # several sensors on one topic: frame_id identifies each
+        names = (frame, topic) if shared else (topic, frame)
+        spec = lookup(smap, *names)
+        stored = lookup(stored_map, *names)
         merged = SensorSpec()
         for fld in SensorSpec.__dataclass_fields__:
             v = getattr(spec, fld) if spec and getattr(spec, fld) is not None else (getattr(stored, fld) if stored else None)
@@ -703,7 +711,7 @@ def read_mcap(
                     sat[q] = float(fs)
                 except ValueError:
                     warnings.append(f"{label}: channel {topic}: {q}_full_scale {fs!r} is not a number; ignored")
-        imu = build_imu(path=label, topic=topic, frame_id=frames.get(topic) or None, time_s=t, gyro=a[:, 2:5], acc=a[:, 5:8],
+        imu = build_imu(path=label, topic=topic, frame_id=frame or None, time_s=t, channel_label=f"{topic} (frame_id {frame})" if shared else None, gyro=a[:, 2:5], acc=a[:, 5:8],
                         gyro_units=gyro_units, acc_units=acc_units, spec=merged, time_source=chosen, rate_hz=rate_hz,
                         units_source=units_source, saturation=sat or None)
         if (merged.gyro_units is None and dec.gyro_units is None) and guess_gyro_units(a[:, 2:5]) == "deg/s":
@@ -780,10 +788,12 @@ def write_imu_mcap(
             cls = imu_proto_class()
             sid = register_schema(w, cls)
             menc = "protobuf"
-        chans = []
-        for imu in rec.imus:
-            cmd = {} if encoding == "ros2" else {"gyro_units": gyro_units, "acc_units": acc_units}
-            chans.append(w.register_channel(imu.topic, menc, sid, metadata=cmd))
+        chans, by_topic = [], {}
+        for imu in rec.imus:  # one channel per topic (several sensors may share one, told apart by frame_id)
+            if imu.topic not in by_topic:
+                cmd = {} if encoding == "ros2" else {"gyro_units": gyro_units, "acc_units": acc_units}
+                by_topic[imu.topic] = w.register_channel(imu.topic, menc, sid, metadata=cmd)
+            chans.append(by_topic[imu.topic])
         # time-ordered merge of all sensors
         streams = []
         for k, imu in enumerate(rec.imus):
@@ -826,7 +836,7 @@ def write_imu_mcap(
         if subj:
             w.add_metadata(METADATA_NAME, subj)
         w.add_metadata(SENSORS_METADATA_NAME, {
-            imu.topic: json.dumps({"side": imu.side, "segment": imu.segment, "ml_axis": imu.ml_axis, "ml_sign": imu.ml_sign,
+            (imu.frame_id if sum(i.topic == imu.topic for i in rec.imus) > 1 and imu.frame_id else imu.topic): json.dumps({"side": imu.side, "segment": imu.segment, "ml_axis": imu.ml_axis, "ml_sign": imu.ml_sign,
                                    "long_axis": imu.long_axis, "long_sign": imu.long_sign})
             for imu in rec.imus})
         for name, md in (metadata or {}).items():

@@ -237,3 +237,18 @@ def test_streaming_memory_does_not_grow_with_file_length(tmp_path):
         tracemalloc.stop()
         assert count == n
     assert peaks[1] < 1.3 * peaks[0] + 64 * 1024, peaks  # 4x the file, about the same peak (one chunk)
+
+
+def test_two_sensors_on_one_topic_are_split_by_frame_id(tmp_path, walk):
+    imus = [ImuRecording("/imu/data", i.side, i.segment, i.time_s, i.gyro_rad_s, i.acc_m_s2, ml_sign=i.ml_sign,
+                         frame_id=f"{i.side}_shank_imu") for i in walk.recording.imus]
+    p = tmp_path / "one_topic.mcap"
+    write_imu_mcap(p, Recording(path="x", imus=imus))
+    rec = read_mcap(p)
+    assert sorted((i.topic, i.frame_id, i.side) for i in rec.imus) == [("/imu/data", "left_shank_imu", "left"),
+                                                                       ("/imu/data", "right_shank_imu", "right")]
+    for src in walk.recording.imus:
+        np.testing.assert_allclose(rec.imu(src.side).gyro_rad_s, src.gyro_rad_s, atol=1e-9)
+    # without the stored sensor metadata, sides come from the frame_ids and axes are detected
+    rec2 = read_mcap(p, sensor_map={"left_shank_imu": {"segment": "shank"}})
+    assert {i.side for i in rec2.imus} == {"left", "right"}
