@@ -28,6 +28,9 @@ from .state import InitialConditions
 SIDE_NAME = {1: "left", 2: "right"}
 RTOL, ATOL = 1e-10, 1e-12
 KNEE_EPS = 1e-12
+# A foot point that starts swing on the ground (the toe always, by Eq. 11; the heel when β = 0)
+# and moves down must count as a contact at t0, not slip through by rounding: events fire at −1 nm.
+GROUND_EPS_M = 1e-9
 
 # Machine-readable reasons a cycle is not a valid gait.
 REASONS = {
@@ -199,20 +202,24 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
     swing_side = 3 - stance_side
     label = f"{SIDE_NAME[stance_side]} single stance / {SIDE_NAME[swing_side]} swing"
     knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
-    ankle_locked = abs(y[3]) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS
+    # The swing ankle: "held" at its toe-off angle (moving with the shank) until the toe has cleared
+    # the ground by params.toe_clearance_m, then "free" (its return to neutral), then "locked" at 0.
+    ankle_mode = "locked" if abs(y[3]) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS else "held"
     if knee_locked:
         y = y.copy(); y[2] = 0.0; y[6] = 0.0
     while True:
-        sys = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, knee_locked, ankle_locked, equations)
+        sys = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, knee_locked, ankle_mode != "free", equations)
         names, evs = [], []
-        names.append("heel"); evs.append(_event(lambda t, y: sys.swing_points(y)["heel"][1], -1))
-        names.append("toe"); evs.append(_event(lambda t, y: sys.swing_points(y)["toe"][1], -1))
+        names.append("heel"); evs.append(_event(lambda t, y: sys.swing_points(y)["heel"][1] + GROUND_EPS_M, -1))
+        names.append("toe"); evs.append(_event(lambda t, y: sys.swing_points(y)["toe"][1] + GROUND_EPS_M, -1))
         names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
         if not knee_locked:
             names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
         elif params.swing_knee_stop == "one_sided":
             names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
-        if not ankle_locked:
+        if ankle_mode == "held":
+            names.append("toe_clear"); evs.append(_event(lambda t, y: sys.swing_points(y)["toe"][1] - params.toe_clearance_m, +1))
+        elif ankle_mode == "free":
             direction = 1.0 if y[3] < 0 else -1.0
             names.append("ankle"); evs.append(_event(lambda t, y: y[3], direction))
         sol = _integrate(sys, y, t, t_limit, evs)
@@ -242,9 +249,11 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
         elif name == "unlock":
             knee_locked = False
             events_out.append(GaitEvent("knee_unlock", SIDE_NAME[swing_side], t))
+        elif name == "toe_clear":
+            ankle_mode = "free"
         elif name == "ankle":
             y = y.copy(); y[3] = 0.0; y[7] = 0.0
-            ankle_locked = True
+            ankle_mode = "locked"
             events_out.append(GaitEvent("ankle_lock", SIDE_NAME[swing_side], t))
 
 

@@ -43,7 +43,10 @@ class MuscleParams:
         (a stop that only prevents hyper-extension).
     swing_ankle_hz / swing_ankle_damping: the swing ankle's return to neutral (§2.4 gives no
         equation for it) as a second-order motion of natural frequency f and damping ratio ζ,
-        locked at neutral once it gets there.
+        locked at neutral once it gets there; the return starts once the toe has risen
+        ``toe_clearance_m`` (until then the ankle keeps its toe-off angle: the foot has no
+        rotational inertia, and turning it toe-down while the toe is on the ground would push
+        the toe into the floor).
     """
 
     stiffness_nm_per_deg: dict = field(default_factory=dict)
@@ -56,6 +59,7 @@ class MuscleParams:
     swing_knee_stop: str = "lock"
     swing_ankle_hz: float = 4.0
     swing_ankle_damping: float = 0.7
+    toe_clearance_m: float = 0.01
 
     def __post_init__(self) -> None:
         if not self.stiffness_nm_per_deg:
