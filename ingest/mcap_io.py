@@ -716,7 +716,14 @@ def read_mcap(
                         units_source=units_source, saturation=sat or None)
         if (merged.gyro_units is None and dec.gyro_units is None) and guess_gyro_units(a[:, 2:5]) == "deg/s":
             imu.warnings.append(f"{label}: channel {topic}: gyro values up to {np.nanmax(np.abs(a[:, 2:5])):.0f} look like deg/s, "
-                                f"but the channel declares rad/s (ROS convention); declare gyro_units in the sensor map if so")
+                                f"but rad/s is {'the ROS convention' if dec.kind == 'ros2' else 'assumed (no units declared)'}; "
+                                f"declare gyro_units in the sensor map if so")
+        if base_stamp is not None and np.isfinite(a[:, 1]).any():
+            # log time minus sensor stamp: transport/logging latency (reported, never applied)
+            lat = (a[:, 0] - a[:, 1] * 1e-9) + (base_log - base_stamp) * 1e-9
+            lat = lat[np.isfinite(lat)]
+            rec.metadata[f"latency_ms.{imu.topic}" + (f"[{frame}]" if shared else "")] = (
+                f"log time - header stamp: median {np.median(lat) * 1e3:.3f} ms, min {lat.min() * 1e3:.3f}, max {lat.max() * 1e3:.3f}")
         rec.imus.append(imu)
         rec.warnings.extend(imu.warnings)
         del a, buf, t  # free this sensor's raw buffer before the next one is converted

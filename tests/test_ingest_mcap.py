@@ -76,16 +76,17 @@ def test_library_written_ros2_file_is_read(tmp_path):
                     "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}, "orientation_covariance": [0.0] * 9,
                     "angular_velocity": {"x": 0.0, "y": 0.0, "z": sgn * (3.0 * max(np.sin(i / 20.0), 0) ** 6 - max(-np.sin(i / 20.0), 0) ** 2)},
                     "angular_velocity_covariance": [0.0] * 9,
-                    "linear_acceleration": {"x": 9.8, "y": 0.0, "z": 0.0}, "linear_acceleration_covariance": [0.0] * 9}, log_time=t + 5)
+                    "linear_acceleration": {"x": 9.8, "y": 0.0, "z": 0.0}, "linear_acceleration_covariance": [0.0] * 9}, log_time=t + 2_000_000)
         w.finish()
     rec = read_mcap(p)
     left, right = rec.imu("left"), rec.imu("right")
     assert left.frame_id == "left_shank" and abs(left.rate_hz - 100.0) < 1e-6
     assert left.axis_source == "detected" and left.ml_sign == -1.0 and right.ml_sign == 1.0
     assert left.sagittal_gyro_rad_s.max() > 2.5 and right.sagittal_gyro_rad_s.max() > 2.5
-    # log time (5 ns later) is available on request
+    # log time (2 ms later) is available on request, and the latency is reported
     rec_log = read_mcap(p, time_source="log")
     assert rec_log.imus[0].time_source == "log"
+    assert rec.metadata["latency_ms./left/imu"].startswith("log time - header stamp: median 2.000 ms")
 
 
 def test_time_source_auto_falls_back_to_log_time(tmp_path, walk):
