@@ -37,6 +37,7 @@ def add_parser(sub) -> None:
     p.add_argument("--f", type=float, default=0.1, help="weight f of the rate error in E (Eq. 17), default 0.1")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="FILE.csv", help="write the trajectory (t, θ, θ̇, θ̈, hip) as CSV")
+    p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording (stick figure + joint angles); open with `rerun FILE.rrd`")
     p.set_defaults(func=run)
 
 
@@ -46,6 +47,9 @@ def run(args) -> int:
     cycle = simulate_cycle(subject, args.ic, params=params, equations=args.equations)
     if args.out:
         write_trajectory_csv(cycle, args.out)
+    if args.rerun:
+        from .rerun_view import save_cycle_rrd  # rerun-sdk loads slowly; only when asked
+        save_cycle_rrd(args.rerun, subject.body, cycle)
     summary = cycle.summary(f=args.f)
     if args.json:
         print(json.dumps(summary))
