@@ -85,6 +85,25 @@ def dorschky_section(data: Path) -> str:
     hs = ev["heel_strike"]
     hs = hs - 100 if hs > 50 else hs
     rows.append(f"| heel strike | 0.0 | {hs:.1f} | {hs / 100 * stride_s * 1000:+.0f} |")
+    # shank angle: the stride-mean tibia gyro integrated (periodic: its stride mean removed) against
+    # the mocap shank inclination = pelvis tilt (integrated pelvis gyro) + hip flexion + knee angle (OpenSim signs)
+    dt = stride_s / gyro.size
+
+    def integrate(rate):
+        r = rate - rate.mean()
+        a = np.concatenate([[0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * dt)])
+        return a - a.mean()
+
+    shank_imu = integrate(gyro)
+    pelvis = integrate(np.rad2deg(d["pelvis_gyro_z_mean"]))
+    shank_mocap = pelvis + np.rad2deg(d["angle_hip_flexion_r_mean"] + d["angle_knee_angle_r_mean"])
+    shank_mocap = shank_mocap - shank_mocap.mean()
+    a = angle_errors(shank_mocap, shank_imu)
+    i_to = int(round(ev["toe_off"]))
+    rows += ["", f"Shank inclination from the same stride-mean gyro (integrated, mean removed) against the mocap shank "
+             f"(pelvis tilt from the integrated pelvis gyro + hip flexion + knee angle): RMSE {a['rmse_unbiased']:.1f}°, "
+             f"r = {a['r']:.3f}, range {np.ptp(shank_imu):.0f}° vs {np.ptp(shank_mocap):.0f}°; at the detected toe-off "
+             f"{shank_imu[i_to]:+.1f}° vs {shank_mocap[i_to]:+.1f}° (about the stride mean)."]
     return "\n".join(rows)
 
 
@@ -110,6 +129,22 @@ def opencap_section(data: Path) -> str:
             a = angle_errors(ref, est)
             b = angle_errors(ref[late], est[late])
             rows.append(f"| {side} {joint} | {a['rmse']:.1f} | {a['bias']:+.1f} | {a['rmse_unbiased']:.1f} | {a['r']:.2f} | {b['rmse']:.1f} | {b['r']:.2f} |")
+    # all six initial conditions from keypoints at each right toe-off (keypoint events), against IK
+    from fusion.initial_conditions import estimate_from_angles
+    from fusion.keypoint_events import KeypointEventDetector
+
+    ev = KeypointEventDetector().detect(kp).events_
+    tos = [e.t_s for e in ev if e.side == "right" and e.name == "toe_off" and e.valid and e.t_s >= 0.8]
+    ik = {"left_hip": mot["hip_flexion_l"], "right_hip": mot["hip_flexion_r"], "right_knee": mot["knee_angle_r"]}
+    rows += ["", "Initial conditions from the keypoints alone (all six measured, `estimate_from_angles`, 20 ms toe-off "
+             "timing SD) at each right toe-off found by the keypoint detector after 0.8 s, against the IK angles "
+             "(rates: IK differentiated) at the same instant; estimate ± SD / IK:", "",
+             "| t0 s | " + " | ".join(IC_NAMES) + " |", "|---|" + "---|" * 6]
+    for t0 in tos:
+        est = estimate_from_angles(t0, ja.time_s, ja.angle_deg, ja.sd_deg, ja.rate_deg_s, ja.rate_sd_deg_s)
+        ref = [np.interp(t0, mot["time"], ik[k]) for k in ("left_hip", "right_hip", "right_knee")]
+        ref += [np.interp(t0, mot["time"], np.gradient(ik[k], mot["time"])) for k in ("left_hip", "right_hip", "right_knee")]
+        rows.append(f"| {t0:.3f} | " + " | ".join(f"{m:.0f} ± {sd:.0f} / {r:.0f}" for m, sd, r in zip(est.mean, est.sd, ref)) + " |")
     return "\n".join(rows)
 
 
