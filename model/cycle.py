@@ -210,15 +210,15 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
     while True:
         sys = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, knee_locked, ankle_mode != "free", equations)
         names, evs = [], []
-        names.append("heel"); evs.append(_event(lambda t, y: sys.swing_points(y)["heel"][1] + GROUND_EPS_M, -1))
-        names.append("toe"); evs.append(_event(lambda t, y: sys.swing_points(y)["toe"][1] + GROUND_EPS_M, -1))
+        names.append("heel"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[0] + GROUND_EPS_M, -1))
+        names.append("toe"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[1] + GROUND_EPS_M, -1))
         names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
         if not knee_locked:
             names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
         elif params.swing_knee_stop == "one_sided":
             names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
         if ankle_mode == "held":
-            names.append("toe_clear"); evs.append(_event(lambda t, y: sys.swing_points(y)["toe"][1] - params.toe_clearance_m, +1))
+            names.append("toe_clear"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[1] - params.toe_clearance_m, +1))
         elif ankle_mode == "free":
             direction = 1.0 if y[3] < 0 else -1.0
             names.append("ankle"); evs.append(_event(lambda t, y: y[3], direction))

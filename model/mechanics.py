@@ -11,7 +11,8 @@ with C_jk = l_j l_k (m_k/2 + Σ_{n>k} m_n + Σ_{n≥k} E_n) for j < k, C_kk = l_
 + Σ_{n≥k} E_n), and G_j = g l_j (m_j/2 + Σ_{n>j} m_n + Σ_{n≥j} E_n). A locked joint is a linear
 map a = S q + a0; a closed chain (double stance) adds holonomic constraints solved with Lagrange
 multipliers. Writing all three phases this way means one derivation, tested once by energy
-conservation, instead of three hand-expanded ones.
+conservation, instead of three hand-expanded ones. The coefficients, mass matrix and bias are
+computed by the compiled kernels of `model.kernels` (the one definition the fast engine shares).
 """
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .anthropometry import G_M_S2
+from . import kernels
+from .anthropometry import G_M_S2  # noqa: F401  (re-exported for callers)
 
 
 @dataclass(frozen=True)
@@ -35,27 +37,34 @@ class Chain:
     def __init__(self, links: list[Link], pivot_xy: tuple[float, float] = (0.0, 0.0)):
         self.links = links
         self.pivot = np.asarray(pivot_xy, dtype=float)
+        l = np.array([k.length_m for k in links], dtype=float)
+        m = np.array([k.rod_mass_kg for k in links], dtype=float)
+        e = np.array([k.end_mass_kg for k in links], dtype=float)
         n = len(links)
-        l = np.array([k.length_m for k in links])
-        m = np.array([k.rod_mass_kg for k in links])
-        e = np.array([k.end_mass_kg for k in links])
-        beyond = np.array([m[k + 1:].sum() + e[k:].sum() for k in range(n)])
-        C = np.empty((n, n))
-        for j in range(n):
-            for k in range(n):
-                lo, hi = min(j, k), max(j, k)
-                C[j, k] = l[j] * l[k] * ((m[hi] / 3 if lo == hi else m[hi] / 2) + beyond[hi])
+        C, G = np.empty(n * n), np.empty(n)
+        kernels.chain_coefficients(l, m, e, C, G)
+        self.n = n
         self.lengths = l
-        self.C = C
-        self.G = G_M_S2 * l * (m / 2 + beyond)
+        self._C_flat = C
+        self.C = C.reshape(n, n)
+        self.G = G
         self.total_mass = float(m.sum() + e.sum())
 
+    def mass_bias(self, a: np.ndarray, da: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mass matrix M_jk = C_jk cos(a_j − a_k) and bias h (velocity-product and gravity terms:
+        the left side of Lagrange's equations less M·ä), from the shared kernel."""
+        n = self.n
+        M, h = np.empty(n * n), np.empty(n)
+        kernels.chain_mass_bias(self._C_flat, self.G, n, np.ascontiguousarray(a, dtype=float),
+                                np.ascontiguousarray(da, dtype=float), M, h)
+        return M.reshape(n, n), h
+
     def mass_matrix(self, a: np.ndarray) -> np.ndarray:
-        return self.C * np.cos(a[:, None] - a[None, :])
+        return self.mass_bias(a, np.zeros(self.n))[0]
 
     def bias(self, a: np.ndarray, da: np.ndarray) -> np.ndarray:
         """Velocity-product and gravity terms: the left side of Lagrange's equations less M·ä."""
-        return (self.C * np.sin(a[:, None] - a[None, :])) @ (da * da) + self.G * np.cos(a)
+        return self.mass_bias(a, da)[1]
 
     def joints(self, a: np.ndarray) -> np.ndarray:
         """(n+1, 2) positions of the pivot and every link's distal end."""

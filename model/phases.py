@@ -13,14 +13,20 @@ Two kinds of phase alternate (Fig. 2):
 
 States are in the paper's joint angles (radians inside, Eq. 7 order per leg), so joint torques
 are directly the generalized forces. Every function here is pure: arrays in, arrays out.
+
+Every equation is evaluated by the compiled kernels of `model.kernels` — the one definition that
+the fast engine (`model.engine`) shares; these classes are the readable, object-shaped interface
+that the reference path (`model.cycle.simulate_cycle`) and the physics tests use.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
+from . import kernels as K
 from .anthropometry import G_M_S2, Body
 from .mechanics import Chain, Link
 from .params import MuscleParams
@@ -28,13 +34,35 @@ from .params import MuscleParams
 HALF_PI = math.pi / 2
 
 
+def _work() -> np.ndarray:
+    return np.empty(K.WORK)
+
+
+@lru_cache(maxsize=256)
+def _body_arrays(body: Body) -> tuple[np.ndarray, np.ndarray]:
+    b = K.body_vector(body)
+    b.setflags(write=False)
+    c = K.chain_pack(b)
+    c.setflags(write=False)
+    return b, c
+
+
+def _singular():
+    raise np.linalg.LinAlgError("singular double-stance / impact system")
+
+
 def project_velocity(M: np.ndarray, G: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """Perfectly plastic impact onto the constraint G·q̇ = 0: the admissible velocity nearest to q̇
     in the kinetic-energy metric, q̇⁺ = q̇ − M⁻¹Gᵀ(GM⁻¹Gᵀ)⁻¹G q̇ (momentum conserved where free)."""
     if G.size == 0:
         return dq
-    MiGt = np.linalg.solve(M, G.T)
-    return dq - MiGt @ np.linalg.solve(G @ MiGt, G @ dq)
+    M = np.ascontiguousarray(M, dtype=float)
+    G = np.atleast_2d(np.asarray(G, dtype=float))
+    out = np.empty(M.shape[0])
+    if not K.project_velocity_kernel(M.ravel().copy(), M.shape[0], np.ascontiguousarray(G).ravel(), G.shape[0],
+                                     np.ascontiguousarray(dq, dtype=float), out, np.empty(4 * K.WORK)):
+        _singular()
+    return out
 
 
 def rot(angle: float) -> np.ndarray:
@@ -44,10 +72,9 @@ def rot(angle: float) -> np.ndarray:
 
 def foot_points(body: Body, ankle_xy: np.ndarray, pitch: float) -> tuple[np.ndarray, np.ndarray]:
     """Heel and toe tip of the rigid foot (Fig. 1d) for an ankle position and foot pitch (toe up +)."""
-    R = rot(pitch)
-    heel = ankle_xy + R @ np.array([-body.L6, -body.L3])
-    toe = ankle_xy + R @ np.array([body.L4 + body.L5, -body.L3])
-    return heel, toe
+    b, _ = _body_arrays(body)
+    hx, hy, tx, ty = K.foot_points_kernel(b, float(ankle_xy[0]), float(ankle_xy[1]), float(pitch))
+    return np.array([hx, hy]), np.array([tx, ty])
 
 
 # --------------------------------------------------------------------------------------------
@@ -75,17 +102,13 @@ def swing_angles(theta1: float, theta2: float) -> np.ndarray:
 
 def paper_stance_coefficient(body: Body) -> float:
     """Eq. 3 as printed: θ̈ = c·sin θ with c = 6g(...)/(M2L2² + M1(L1+2L2)² + 12M4(L1+L2)²)."""
-    L1, L2, M1, M2, M4 = body.L1, body.L2, body.M1, body.M2, body.M4
-    num = 6 * G_M_S2 * (M1 * L1 + M2 * L2 + 2 * M1 * L2 + 2 * M4 * (L1 + L2))
-    return num / (M2 * L2 ** 2 + M1 * (L1 + 2 * L2) ** 2 + 12 * M4 * (L1 + L2) ** 2)
+    return float(K.paper_stance_coefficient(_body_arrays(body)[0]))
 
 
 def derived_stance_coefficient(body: Body) -> float:
     """Eq. 3 derived: the denominator is 12·I_ankle, I_ankle including each rod's own inertia:
     6g(...)/(4M2L2² + M1L1² + 3M1(L1+2L2)² + 12M4(L1+L2)²)."""
-    L1, L2, M1, M2, M4 = body.L1, body.L2, body.M1, body.M2, body.M4
-    num = 6 * G_M_S2 * (M1 * L1 + M2 * L2 + 2 * M1 * L2 + 2 * M4 * (L1 + L2))
-    return num / (4 * M2 * L2 ** 2 + M1 * L1 ** 2 + 3 * M1 * (L1 + 2 * L2) ** 2 + 12 * M4 * (L1 + L2) ** 2)
+    return float(K.derived_stance_coefficient(_body_arrays(body)[0]))
 
 
 @dataclass
@@ -110,113 +133,66 @@ class StanceSwing:
         self.stance = stance_chain(self.body, self.stance_ankle_xy)
         self.swing = swing_chain(self.body)
         self.swing_side = 3 - self.stance_side
-        self._c_paper = paper_stance_coefficient(self.body)
+        self._b, self._c = _body_arrays(self.body)
+        self._p = K.param_vector(self.params)
+        self._paper = self.equations == "paper"
+        self._w = _work()
+        self._c_paper = float(self._c[K.C_PAPER_STANCE])
+        self._ax, self._ay = float(self.stance_ankle_xy[0]), float(self.stance_ankle_xy[1])
 
-    # -- dynamics ------------------------------------------------------------------------
+    # -- dynamics (kernels.ss_*) -----------------------------------------------------------
     def stance_accel(self, th: float, dth: float) -> float:
-        if self.equations == "paper":
-            return self._c_paper * math.sin(th)
-        a = stance_angles(th, self.stance_knee)
-        da = np.array([dth, dth])
-        M = self.stance.mass_matrix(a).sum()  # Sᵀ M S with S = [1, 1]ᵀ (knee locked)
-        h = self.stance.bias(a, da).sum()
-        return float(-h / M)
+        return float(K.stance_accel_kernel(self._c, float(self.stance_knee), float(th), float(dth), self._paper, self._w))
 
     def swing_torques(self, th1, th2, dth1, dth2) -> tuple[float, float]:
-        p, w = self.params, self.swing_side
-        t1 = -p.k(w, 1, 3) * (th1 - p.rest_rad(w, 1, 3)) - p.damping(w, 1) * dth1
-        t2 = -p.k(w, 2, 3) * (th2 - p.rest_rad(w, 2, 3)) - p.damping(w, 2) * dth2
-        return t1, t2
+        return K.swing_torques_kernel(self._p, self.swing_side, float(th1), float(th2), float(dth1), float(dth2))
 
     def swing_mass_bias(self, th1, th2, dth1, dth2):
         """Mass matrix and bias of the swing leg in (θ_w1, θ_w2) (free knee)."""
-        S = np.array([[1.0, 0.0], [1.0, -1.0]])
-        a = swing_angles(th1, th2)
-        da = S @ np.array([dth1, dth2])
-        return S.T @ self.swing.mass_matrix(a) @ S, S.T @ self.swing.bias(a, da)
+        m00, m01, m10, m11, h0, h1 = K.swing_mass_bias_kernel(self._c, float(th1), float(th2), float(dth1), float(dth2), self._w)
+        return np.array([[m00, m01], [m10, m11]]), np.array([h0, h1])
 
     def swing_accel_free(self, th1, th2, dth1, dth2) -> tuple[float, float]:
-        tau1, tau2 = self.swing_torques(th1, th2, dth1, dth2)
-        if self.equations == "paper":
-            return self._paper_swing(th1, th2, dth1, dth2)
-        M, h = self.swing_mass_bias(th1, th2, dth1, dth2)
-        dd = np.linalg.solve(M, np.array([tau1, tau2]) - h)
-        return float(dd[0]), float(dd[1])
-
-    def _paper_swing(self, th1, th2, dth1, dth2):
-        """Eqs. 5–6 exactly as printed (θ_i2 in their trigonometric terms read as the absolute
-        shank angle, the only reading in which they are a double pendulum; k·θ in Nm/deg × deg;
-        the knee spring in Eq. 6 only; no foot mass)."""
-        b, p, w = self.body, self.params, self.swing_side
-        L1, L2, M1, M2 = b.L1, b.L2, b.M1, b.M2
-        k13 = p.stiffness_nm_per_deg.get(f"{w}13", 0.0)
-        k23 = p.stiffness_nm_per_deg.get(f"{w}23", 0.0)
-        phi1, phi2 = th1, th1 - th2
-        dphi1, dphi2 = dth1, dth1 - dth2
-        c, s = math.cos(phi1 - phi2), math.sin(phi1 - phi2)
-        A = np.array([[12 * M1 * L1 ** 2 + 6 * M2 * L1 ** 2, 3 * M2 * L1 * L2 * c],
-                      [3 * M2 * L1 * L2 * c, 2 * M2 * L2 ** 2]])
-        rhs = np.array([
-            -3 * M2 * L1 * L2 * dphi2 ** 2 * s - 3 * M1 * L1 * G_M_S2 * math.sin(phi1)
-            - 6 * M2 * L1 * G_M_S2 * math.sin(phi1) - 6 * k13 * math.degrees(th1),
-            3 * M2 * L1 * L2 * dphi1 ** 2 * s - 3 * M2 * L2 * G_M_S2 * math.sin(phi2) - 6 * k23 * math.degrees(th2),
-        ])
-        ddphi1, ddphi2 = np.linalg.solve(A, rhs)
-        return float(ddphi1), float(ddphi1 - ddphi2)
+        return K.swing_accel_free_kernel(self._b, self._c, self._p, self.swing_side, self._paper,
+                                         float(th1), float(th2), float(dth1), float(dth2), self._w)
 
     def swing_accel_locked(self, th1, th2, dth1) -> float:
         """Swing leg as one rigid pendulum with the knee locked at th2 (hip spring only)."""
-        tau1, _ = self.swing_torques(th1, th2, dth1, 0.0)
-        if self.equations == "paper":
-            b = self.body
-            # Eq. 5 + Eq. 6 with φ1 = φ2 (knee locked straight): the velocity terms cancel.
-            I = (12 * b.M1 + 6 * b.M2) * b.L1 ** 2 + 6 * b.M2 * b.L1 * b.L2 + 2 * b.M2 * b.L2 ** 2
-            k13 = self.params.stiffness_nm_per_deg.get(f"{self.swing_side}13", 0.0)
-            gterm = (3 * b.M1 * b.L1 + 6 * b.M2 * b.L1 + 3 * b.M2 * b.L2) * G_M_S2 * math.sin(th1)
-            return -(gterm + 6 * k13 * math.degrees(th1)) / I
-        M, h = self.swing_mass_bias(th1, th2, dth1, 0.0)
-        return float((tau1 - h[0]) / M[0, 0])  # the θ_w1 row, θ_w2 held
+        return float(K.swing_accel_locked_kernel(self._b, self._c, self._p, self.swing_side, self._paper,
+                                                 float(th1), float(th2), float(dth1), self._w))
 
     def ankle_accel(self, th3: float, dth3: float) -> float:
-        if self.ankle_locked:
-            return 0.0
-        w = 2 * math.pi * self.params.swing_ankle_hz
-        return -w * w * th3 - 2 * self.params.swing_ankle_damping * w * dth3
+        return float(K.ankle_accel_kernel(self._p, self.ankle_locked, float(th3), float(dth3)))
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        ths, th1, th2, th3, dths, dth1, dth2, dth3 = y
-        dd_s = self.stance_accel(ths, dths)
-        if self.knee_locked:
-            dd1, dd2 = self.swing_accel_locked(th1, th2, dth1), 0.0
-        else:
-            dd1, dd2 = self.swing_accel_free(th1, th2, dth1, dth2)
-        dd3 = self.ankle_accel(th3, dth3)
-        return np.array([dths, dth1, dth2, dth3, dd_s, dd1, dd2, dd3])
+        out = np.empty(8)
+        K.ss_rhs_kernel(self._b, self._c, self._p, self.swing_side, float(self.stance_knee), self.knee_locked,
+                        self.ankle_locked, self._paper, np.ascontiguousarray(y, dtype=float), out, self._w)
+        return out
 
     def knee_impact(self, y: np.ndarray) -> np.ndarray:
         """Lock the swing knee: plastic impact, angular momentum about the hip conserved."""
-        y = y.copy()
-        if self.equations == "paper":
-            y[6] = 0.0
-            return y
-        M, _ = self.swing_mass_bias(y[1], y[2], y[5], y[6])
-        dq = project_velocity(M, np.array([[0.0, 1.0]]), y[5:7])
-        y[5], y[6] = dq
-        return y
+        out = np.empty(8)
+        if not K.swing_knee_impact_kernel(self._c, self._paper, np.ascontiguousarray(y, dtype=float), out, self._w):
+            _singular()
+        return out
 
     def free_knee_accel(self, y: np.ndarray) -> float:
         """θ̈_w2 the knee would have if it were free (for a one-sided stop: > 0 means it leaves)."""
         return self.swing_accel_free(y[1], y[2], y[5], 0.0)[1]
 
+    def heel_toe_heights(self, y: np.ndarray) -> tuple[float, float]:
+        """Heights (m) of the swing heel and toe: the heel-strike and toe-stub event functions."""
+        return K.swing_heel_toe_y(self._b, self._ax, self._ay, float(self.stance_knee), np.ascontiguousarray(y, dtype=float))
+
     # -- geometry ------------------------------------------------------------------------
     def hip_xy(self, ths: float) -> np.ndarray:
-        return self.stance.joints(stance_angles(ths, self.stance_knee))[-1]
+        return np.array(K.stance_hip(self._b, self._ax, self._ay, float(self.stance_knee), float(ths)))
 
     def swing_points(self, y: np.ndarray) -> dict[str, np.ndarray]:
-        hip = self.hip_xy(y[0])
-        pts = self.swing.joints(swing_angles(y[1], y[2])) + hip
-        heel, toe = foot_points(self.body, pts[2], y[1] - y[2] + y[3])
-        return {"hip": hip, "knee": pts[1], "ankle": pts[2], "heel": heel, "toe": toe}
+        o = np.empty(10)
+        K.swing_points_kernel(self._b, self._ax, self._ay, float(self.stance_knee), np.ascontiguousarray(y, dtype=float), o)
+        return {"hip": o[0:2], "knee": o[2:4], "ankle": o[4:6], "heel": o[6:8], "toe": o[8:10]}
 
     def joint_angles(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """θ_s and θ̇_s (Eqs. 7–8, radians) for this phase's state."""
@@ -280,56 +256,44 @@ class DoubleStance:
         # a = S q + a0 for [front shank, front thigh, rear foot, rear shank, rear thigh].
         self._S = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 1, -1, 1], [0, 1, -1, 0], [0, 1, 0, 0]], dtype=float)
         self._a0 = np.array([HALF_PI - self.front_knee, HALF_PI, math.pi - d0, HALF_PI, HALF_PI])
-        self._free = [0, 1, 3] if self.knee_locked else [0, 1, 2, 3]
+        self._b, self._c = _body_arrays(b)
+        self._p = K.param_vector(self.params)
+        self._w = _work()
 
     def angles(self, q: np.ndarray) -> np.ndarray:
-        return self._S @ q + self._a0
+        a = np.empty(5)
+        K.ds_angles(self._b, float(self.front_knee), np.ascontiguousarray(q, dtype=float), a)
+        return a
+
+    def _args(self):
+        return (self._b, self._c, float(self.front_knee), float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
+                float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]))
 
     def _system(self, q, dq):
-        """Mass matrix, bias, constraint Jacobian and constraint bias in the 4 coordinates."""
-        a = self.angles(q)
-        da = self._S @ dq
-        af, ar, daf, dar = a[:2], a[2:], da[:2], da[2:]
-        Ma = np.zeros((5, 5))
-        Ma[:2, :2] = self.front.mass_matrix(af)
-        Ma[2:, 2:] = self.rear.mass_matrix(ar)
-        ha = np.concatenate([self.front.bias(af, daf), self.rear.bias(ar, dar)])
-        Ga = np.hstack([self.front.end_jacobian(af), -self.rear.end_jacobian(ar)])
-        gamma = self.front.end_accel_bias(af, daf) - self.rear.end_accel_bias(ar, dar)
-        S = self._S
-        gap = self.front.joints(af)[-1] - self.rear.joints(ar)[-1]
-        return S.T @ Ma @ S, S.T @ ha, Ga @ S, gamma, gap
+        """Mass matrix, bias, constraint Jacobian and constraint bias in the 4 coordinates, and the hip gap."""
+        Mq, hq, Gq, gam = np.empty(16), np.empty(4), np.empty(8), np.empty(2)
+        gx, gy = K.ds_system_kernel(*self._args(), np.ascontiguousarray(q, dtype=float),
+                                    np.ascontiguousarray(dq, dtype=float), Mq, hq, Gq, gam, self._w)
+        return Mq.reshape(4, 4), hq, Gq.reshape(2, 4), gam, np.array([gx, gy])
 
     def torques(self, q, dq, push_off: bool | None = None) -> np.ndarray:
-        p, f, r = self.params, self.front_side, self.rear_side
         push = self.push_off if push_off is None else push_off
-        T = p.push_off_nm(r, self.body.M0) if push else 0.0
-        tau = np.zeros(4)
-        tau[0] = -p.k(f, 1, 2) * (q[0] - p.rest_rad(f, 1, 2)) - p.damping(f, 1) * dq[0]
-        tau[1] = -p.k(r, 1, 2) * (q[1] - p.rest_rad(r, 1, 2)) - p.damping(r, 1) * dq[1]
-        tau[2] = -p.k(r, 2, 2) * (q[2] - p.rest_rad(r, 2, 2)) - p.damping(r, 2) * dq[2] + p.push_off_knee_fraction * T
-        tau[3] = -T - p.damping(r, 3) * dq[3]
+        tau = np.empty(4)
+        K.ds_torques_kernel(self._b, self._p, self.front_side, bool(push), np.ascontiguousarray(q, dtype=float),
+                            np.ascontiguousarray(dq, dtype=float), tau)
         return tau
 
     def solve(self, q, dq, knee_locked: bool | None = None):
         """q̈ and the hip constraint force λ (N, acting on the front chain; −λ on the trailing one)."""
         locked = self.knee_locked if knee_locked is None else knee_locked
-        free = [0, 1, 3] if locked else [0, 1, 2, 3]
-        M, h, G, gamma, gap = self._system(q, dq)
-        Q = self.torques(q, dq)
-        w = 2 * math.pi * self.baumgarte_hz
-        dgap = G @ dq
-        M, h, G, Q = M[np.ix_(free, free)], h[free], G[:, free], Q[free]
-        n = len(free)
-        K = np.zeros((n + 2, n + 2))
-        K[:n, :n] = M
-        K[:n, n:] = -G.T
-        K[n:, :n] = G
-        rhs = np.concatenate([Q - h, -gamma - 2 * w * dgap - w * w * gap])
-        sol = np.linalg.solve(K, rhs)
-        ddq = np.zeros(4)
-        ddq[free] = sol[:n]
-        return ddq, sol[n:]
+        ddq, lam = np.empty(4), np.empty(2)
+        if not K.ds_solve_kernel(self._b, self._c, self._p, self.front_side, float(self.front_knee),
+                                 float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
+                                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), bool(locked), self.push_off,
+                                 float(self.baumgarte_hz), np.ascontiguousarray(q, dtype=float),
+                                 np.ascontiguousarray(dq, dtype=float), ddq, lam, self._w):
+            _singular()
+        return ddq, lam
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         q, dq = y[:4], y[4:]
@@ -339,20 +303,18 @@ class DoubleStance:
     def impact(self, q: np.ndarray, dq: np.ndarray, knee_locked: bool | None = None) -> np.ndarray:
         """Velocities after heel strike (or knee lock): the plastic projection onto the chain."""
         locked = self.knee_locked if knee_locked is None else knee_locked
-        M, _, G, _, _ = self._system(q, dq)
-        if locked:
-            G = np.vstack([G, [0.0, 0.0, 1.0, 0.0]])
-        return project_velocity(M, G, dq)
+        out = np.empty(4)
+        if not K.ds_impact_kernel(*self._args(), bool(locked), np.ascontiguousarray(q, dtype=float),
+                                  np.ascontiguousarray(dq, dtype=float), out, self._w):
+            _singular()
+        return out
 
     def toe_force(self, q, dq) -> np.ndarray:
         """Ground reaction (N) on the trailing toe: Newton's law for the trailing chain."""
+        q = np.ascontiguousarray(q, dtype=float)
+        dq = np.ascontiguousarray(dq, dtype=float)
         ddq, lam = self.solve(q, dq)
-        ar = self.angles(q)[2:]
-        dar = (self._S @ dq)[2:]
-        ddar = (self._S @ ddq)[2:]
-        m, acc = self.rear.com_accelerations(ar, dar, ddar)
-        total = m @ acc
-        return total - np.array([0.0, -G_M_S2 * m.sum()]) + lam
+        return np.array(K.ds_toe_force_kernel(self._b, q, dq, ddq, lam))
 
     def free_knee_accel(self, y: np.ndarray) -> float:
         return float(self.solve(y[:4], y[4:], knee_locked=False)[0][2])

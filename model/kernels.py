@@ -1,0 +1,667 @@
+"""Every phase equation of the PPCLMP model, defined once, as compiled scalar kernels.
+
+These numba ``@njit`` functions are the single definition of the model's equations (docs/equations.md):
+the chain Lagrangian (mass matrix and bias from the closed-form C, G of `model.mechanics`), the
+single-stance / swing right-hand side (derived and printed variants), the double-stance KKT system
+with Baumgarte stabilisation, the trailing toe's ground reaction, the free-knee accelerations, the
+foot points, the plastic impact projection and Eq. 11 (derived and printed). The readable reference
+path (`model.phases`, `model.initial`, `model.cycle` with `solve_ivp`) calls them through thin
+wrappers; the fast path (`model.engine`) calls them from a compiled per-lane loop.
+
+Data passed in (all float64 1-D arrays, radians and SI inside):
+
+* ``b`` — the body, `body_vector`: L1..L6, M1..M4, M0, foot link length and angle (index constants
+  below).
+* ``c`` — the chains' Lagrangian coefficients, `chain_pack`: C (n×n, row-major) and G (n) of the
+  stance/front leg (shank, thigh + M4), the swing leg (thigh, shank + M3) and the trailing leg in
+  double stance (toe→ankle foot link + M3, shank, thigh), plus the printed Eq. 3 coefficient.
+* ``p`` — the lumped parameters, `param_vector` (built from `MuscleParams` by its public API only).
+* ``w`` — a scratch buffer of at least `WORK` floats (no allocation inside the kernels).
+
+Kernels return scalars or tuples of scalars, or write into ``out`` arrays; a singular linear system
+returns a status flag instead of raising (the wrappers raise ``numpy.linalg.LinAlgError``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .anthropometry import G_M_S2
+
+HALF_PI = math.pi / 2
+G = G_M_S2
+
+# -- body vector ------------------------------------------------------------------------------
+B_L1, B_L2, B_L3, B_L4, B_L5, B_L6, B_M1, B_M2, B_M3, B_M4, B_M0, B_FOOT_LINK, B_FOOT_ANGLE = range(13)
+NB = 13
+
+# -- chain pack: offsets of C and G of each chain ----------------------------------------------
+C_ST, G_ST = 0, 4          # stance / front leg: [shank (L2, M2), thigh (L1, M1, end M4)]
+C_SW, G_SW = 6, 10         # swing leg: [thigh (L1, M1), shank (L2, M2, end M3)]
+C_RE, G_RE = 12, 21        # trailing leg in DS: [foot link (FL, 0, end M3), shank (L2, M2), thigh (L1, M1)]
+C_PAPER_STANCE = 24        # Eq. 3 as printed
+NC = 25
+
+# -- parameter vector ---------------------------------------------------------------------------
+P_K13, P_R13, P_K23, P_R23, P_K12, P_R12, P_K22, P_R22, P_D1, P_D2, P_D3, P_PUSH_PER_KG, \
+    P_K13_PAPER_DEG, P_K23_PAPER_DEG = range(14)
+NPS = 14                    # per side; side i's block starts at (i - 1) * NPS
+P_PUSH_KNEE_FRACTION = 2 * NPS
+P_PUSH_END_RAD = 2 * NPS + 1   # NaN: no push-off end (toe-off only when the toe unloads)
+P_KNEE_ONE_SIDED = 2 * NPS + 2
+P_ANKLE_OMEGA = 2 * NPS + 3
+P_ANKLE_ZETA = 2 * NPS + 4
+NP = 2 * NPS + 5
+
+WORK = 160  # scratch floats a kernel call may use
+
+# Eq. 11 status codes (toe_off_kernel)
+EQ11_OK, EQ11_TOO_HIGH, EQ11_HEEL_BELOW, EQ11_SINGULAR = 0, 1, 2, 3
+
+
+# ==============================================================================================
+# Building the vectors (plain Python, once per body / parameter set)
+# ==============================================================================================
+
+def body_vector(body) -> np.ndarray:
+    v = np.empty(NB)
+    v[:11] = [body.L1, body.L2, body.L3, body.L4, body.L5, body.L6, body.M1, body.M2, body.M3, body.M4, body.M0]
+    v[B_FOOT_LINK] = body.foot_link_m
+    v[B_FOOT_ANGLE] = body.foot_link_angle_rad
+    return v
+
+
+def param_vector(params) -> np.ndarray:
+    """The flat float64 parameter vector of the kernels, from `MuscleParams`' public queries."""
+    v = np.zeros(NP)
+    for side in (1, 2):
+        o = (side - 1) * NPS
+        v[o + P_K13], v[o + P_R13] = params.k(side, 1, 3), params.rest_rad(side, 1, 3)
+        v[o + P_K23], v[o + P_R23] = params.k(side, 2, 3), params.rest_rad(side, 2, 3)
+        v[o + P_K12], v[o + P_R12] = params.k(side, 1, 2), params.rest_rad(side, 1, 2)
+        v[o + P_K22], v[o + P_R22] = params.k(side, 2, 2), params.rest_rad(side, 2, 2)
+        v[o + P_D1], v[o + P_D2], v[o + P_D3] = params.damping(side, 1), params.damping(side, 2), params.damping(side, 3)
+        v[o + P_PUSH_PER_KG] = params.push_off_nm(side, 1.0)
+        # The printed Eqs. 5-6 use Table 1's k in Nm/deg times the angle in degrees (no device term).
+        v[o + P_K13_PAPER_DEG] = float(params.stiffness_nm_per_deg.get(f"{side}13", 0.0))
+        v[o + P_K23_PAPER_DEG] = float(params.stiffness_nm_per_deg.get(f"{side}23", 0.0))
+    v[P_PUSH_KNEE_FRACTION] = params.push_off_knee_fraction
+    v[P_PUSH_END_RAD] = math.nan if params.push_off_end_deg is None else math.radians(params.push_off_end_deg)
+    v[P_KNEE_ONE_SIDED] = 1.0 if params.swing_knee_stop == "one_sided" else 0.0
+    v[P_ANKLE_OMEGA] = 2 * math.pi * params.swing_ankle_hz
+    v[P_ANKLE_ZETA] = params.swing_ankle_damping
+    return v
+
+
+# ==============================================================================================
+# Generic serial chain (model.mechanics): coefficients, mass matrix, bias
+# ==============================================================================================
+
+@njit(cache=True)
+def chain_coefficients(l, m, e, C, Gv):
+    """C (n×n row-major) and G (n) of a chain of uniform rods m_k with end masses e_k:
+    C_jk = l_j l_k (m_k/2 + Σ_{n>k} m_n + Σ_{n≥k} E_n) (j<k), C_kk = l_k² (m_k/3 + …), G_j = g l_j (m_j/2 + …)."""
+    n = l.shape[0]
+    for k in range(n):
+        beyond = 0.0
+        for q in range(k + 1, n):
+            beyond += m[q]
+        for q in range(k, n):
+            beyond += e[q]
+        Gv[k] = G * l[k] * (m[k] / 2 + beyond)
+        for j in range(k + 1):
+            # the larger index of the pair (j, k) is k
+            f = m[k] / 3 if j == k else m[k] / 2
+            C[j * n + k] = l[j] * l[k] * (f + beyond)
+            C[k * n + j] = C[j * n + k]
+
+
+@njit(cache=True)
+def chain_mass_bias(C, Gv, n, a, da, M, h):
+    """Mass matrix M_jk = C_jk cos(a_j − a_k) (n×n row-major into M) and bias
+    h_j = Σ_k C_jk sin(a_j − a_k) ȧ_k² + G_j cos a_j of Lagrange's equations M ä + h = Q."""
+    for j in range(n):
+        M[j * n + j] = C[j * n + j]
+        h[j] = Gv[j] * math.cos(a[j])
+    for j in range(n):
+        for k in range(j + 1, n):
+            d = a[j] - a[k]
+            cd, sd = math.cos(d), math.sin(d)
+            M[j * n + k] = C[j * n + k] * cd
+            M[k * n + j] = C[k * n + j] * cd
+            h[j] += C[j * n + k] * sd * da[k] * da[k]
+            h[k] -= C[k * n + j] * sd * da[j] * da[j]
+
+
+@njit(cache=True)
+def chain_end(l, n, px, py, a):
+    """End point of a chain from pivot (px, py): pivot + Σ l_k (cos a_k, sin a_k)."""
+    x, y = px, py
+    for k in range(n):
+        x += l[k] * math.cos(a[k])
+        y += l[k] * math.sin(a[k])
+    return x, y
+
+
+@njit(cache=True)
+def chain_pack_kernel(b, c):
+    l = np.empty(3)
+    m = np.empty(3)
+    e = np.empty(3)
+    # stance / front leg standing on its ankle: shank, thigh with the upper body at the hip
+    l[0], l[1] = b[B_L2], b[B_L1]
+    m[0], m[1] = b[B_M2], b[B_M1]
+    e[0], e[1] = 0.0, b[B_M4]
+    chain_coefficients(l[:2], m[:2], e[:2], c[C_ST:C_ST + 4], c[G_ST:G_ST + 2])
+    # swing leg hanging from the hip: thigh, shank with the foot mass at the ankle
+    l[0], l[1] = b[B_L1], b[B_L2]
+    m[0], m[1] = b[B_M1], b[B_M2]
+    e[0], e[1] = 0.0, b[B_M3]
+    chain_coefficients(l[:2], m[:2], e[:2], c[C_SW:C_SW + 4], c[G_SW:G_SW + 2])
+    # trailing leg from its toe tip: foot link (M3 at the ankle), shank, thigh
+    l[0], l[1], l[2] = b[B_FOOT_LINK], b[B_L2], b[B_L1]
+    m[0], m[1], m[2] = 0.0, b[B_M2], b[B_M1]
+    e[0], e[1], e[2] = b[B_M3], 0.0, 0.0
+    chain_coefficients(l, m, e, c[C_RE:C_RE + 9], c[G_RE:G_RE + 3])
+    c[C_PAPER_STANCE] = paper_stance_coefficient(b)
+
+
+def chain_pack(b: np.ndarray) -> np.ndarray:
+    c = np.zeros(NC)
+    chain_pack_kernel(b, c)
+    return c
+
+
+# ==============================================================================================
+# Small dense linear algebra
+# ==============================================================================================
+
+@njit(cache=True)
+def solve_dense(A, x, n):
+    """Solve A x = rhs in place (A n×n row-major, x holds rhs on entry), Gaussian elimination with
+    partial pivoting. Returns False if A is singular."""
+    for k in range(n):
+        piv = k
+        big = abs(A[k * n + k])
+        for r in range(k + 1, n):
+            v = abs(A[r * n + k])
+            if v > big:
+                big, piv = v, r
+        if big == 0.0:
+            return False
+        if piv != k:
+            for cc in range(n):
+                t = A[k * n + cc]
+                A[k * n + cc] = A[piv * n + cc]
+                A[piv * n + cc] = t
+            t = x[k]
+            x[k] = x[piv]
+            x[piv] = t
+        inv = 1.0 / A[k * n + k]
+        for r in range(k + 1, n):
+            f = A[r * n + k] * inv
+            if f != 0.0:
+                for cc in range(k + 1, n):
+                    A[r * n + cc] -= f * A[k * n + cc]
+                x[r] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for cc in range(k + 1, n):
+            s -= A[k * n + cc] * x[cc]
+        x[k] = s / A[k * n + k]
+    return True
+
+
+@njit(cache=True)
+def project_velocity_kernel(M, n, Gm, m, dq, out, w):
+    """Perfectly plastic impact onto G·q̇ = 0 (G m×n row-major): q̇⁺ = q̇ − M⁻¹Gᵀ(GM⁻¹Gᵀ)⁻¹G q̇,
+    the admissible velocity nearest to q̇ in the kinetic-energy metric. Returns False if singular."""
+    # X = M⁻¹ Gᵀ, column by column
+    A = w[0:n * n]
+    X = w[n * n:n * n + n * m]           # X[i*m + r]
+    col = w[n * n + n * m:n * n + n * m + n]
+    for r in range(m):
+        for i in range(n * n):
+            A[i] = M[i]
+        for i in range(n):
+            col[i] = Gm[r * n + i]
+        if not solve_dense(A, col, n):
+            return False
+        for i in range(n):
+            X[i * m + r] = col[i]
+    o = n * n + n * m + n
+    S = w[o:o + m * m]
+    s = w[o + m * m:o + m * m + m]
+    for r in range(m):
+        for q in range(m):
+            acc = 0.0
+            for i in range(n):
+                acc += Gm[r * n + i] * X[i * m + q]
+            S[r * m + q] = acc
+        acc = 0.0
+        for i in range(n):
+            acc += Gm[r * n + i] * dq[i]
+        s[r] = acc
+    if not solve_dense(S, s, m):
+        return False
+    for i in range(n):
+        acc = dq[i]
+        for r in range(m):
+            acc -= X[i * m + r] * s[r]
+        out[i] = acc
+    return True
+
+
+# ==============================================================================================
+# Geometry
+# ==============================================================================================
+
+@njit(cache=True)
+def foot_points_kernel(b, ax, ay, pitch):
+    """Heel and toe tip of the rigid foot (Fig. 1d) for an ankle position and pitch (toe up +):
+    (heel_x, heel_y, toe_x, toe_y)."""
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    hx, hy = -b[B_L6], -b[B_L3]
+    tx, ty = b[B_L4] + b[B_L5], -b[B_L3]
+    return ax + cp * hx - sp * hy, ay + sp * hx + cp * hy, ax + cp * tx - sp * ty, ay + sp * tx + cp * ty
+
+
+@njit(cache=True)
+def stance_hip(b, ax, ay, knee, ths):
+    """Hip of a stance leg (shank, thigh; knee locked at `knee`) standing on its ankle."""
+    a1 = ths - knee + HALF_PI
+    a2 = ths + HALF_PI
+    return ax + b[B_L2] * math.cos(a1) + b[B_L1] * math.cos(a2), ay + b[B_L2] * math.sin(a1) + b[B_L1] * math.sin(a2)
+
+
+@njit(cache=True)
+def swing_points_kernel(b, ax, ay, knee, y, out):
+    """Hip, knee, ankle, heel, toe (x, y pairs into out[0:10]) in single stance + swing."""
+    hx, hy = stance_hip(b, ax, ay, knee, y[0])
+    a1 = y[1] - HALF_PI
+    a2 = y[1] - y[2] - HALF_PI
+    kx, ky = hx + b[B_L1] * math.cos(a1), hy + b[B_L1] * math.sin(a1)
+    anx, any_ = kx + b[B_L2] * math.cos(a2), ky + b[B_L2] * math.sin(a2)
+    heel_x, heel_y, toe_x, toe_y = foot_points_kernel(b, anx, any_, y[1] - y[2] + y[3])
+    out[0], out[1], out[2], out[3], out[4], out[5] = hx, hy, kx, ky, anx, any_
+    out[6], out[7], out[8], out[9] = heel_x, heel_y, toe_x, toe_y
+
+
+@njit(cache=True)
+def swing_heel_toe_y(b, ax, ay, knee, y):
+    """Heights of the swing heel and toe (the heel-strike and toe-stub event functions)."""
+    hx, hy = stance_hip(b, ax, ay, knee, y[0])
+    any_ = hy + b[B_L1] * math.sin(y[1] - HALF_PI) + b[B_L2] * math.sin(y[1] - y[2] - HALF_PI)
+    pitch = y[1] - y[2] + y[3]
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    return any_ + sp * (-b[B_L6]) + cp * (-b[B_L3]), any_ + sp * (b[B_L4] + b[B_L5]) + cp * (-b[B_L3])
+
+
+# ==============================================================================================
+# Single stance (Eq. 3) + swing (Eqs. 5-6)
+# ==============================================================================================
+
+@njit(cache=True)
+def paper_stance_coefficient(b):
+    """Eq. 3 as printed: θ̈ = c·sin θ, c = 6g(...)/(M2L2² + M1(L1+2L2)² + 12M4(L1+L2)²)."""
+    L1, L2, M1, M2, M4 = b[B_L1], b[B_L2], b[B_M1], b[B_M2], b[B_M4]
+    num = 6 * G * (M1 * L1 + M2 * L2 + 2 * M1 * L2 + 2 * M4 * (L1 + L2))
+    return num / (M2 * L2 ** 2 + M1 * (L1 + 2 * L2) ** 2 + 12 * M4 * (L1 + L2) ** 2)
+
+
+@njit(cache=True)
+def derived_stance_coefficient(b):
+    """Eq. 3 derived (denominator 12·I_ankle including each rod's own inertia)."""
+    L1, L2, M1, M2, M4 = b[B_L1], b[B_L2], b[B_M1], b[B_M2], b[B_M4]
+    num = 6 * G * (M1 * L1 + M2 * L2 + 2 * M1 * L2 + 2 * M4 * (L1 + L2))
+    return num / (4 * M2 * L2 ** 2 + M1 * L1 ** 2 + 3 * M1 * (L1 + 2 * L2) ** 2 + 12 * M4 * (L1 + L2) ** 2)
+
+
+@njit(cache=True)
+def stance_accel_kernel(c, knee, th, dth, paper, w):
+    """θ̈ of the stance hip: the stance chain with the knee locked (S = [1, 1]ᵀ), or Eq. 3 printed."""
+    if paper:
+        return c[C_PAPER_STANCE] * math.sin(th)
+    a, da, M, h = w[0:2], w[2:4], w[4:8], w[8:10]
+    a[0] = th - knee + HALF_PI
+    a[1] = th + HALF_PI
+    da[0] = dth
+    da[1] = dth
+    chain_mass_bias(c[C_ST:C_ST + 4], c[G_ST:G_ST + 2], 2, a, da, M, h)
+    return -(h[0] + h[1]) / (M[0] + M[1] + M[2] + M[3])
+
+
+@njit(cache=True)
+def swing_torques_kernel(p, side, th1, th2, dth1, dth2):
+    """Hip and knee torques of the swing leg: −k(θ − θ⁰) − d θ̇ (k_i13, k_i23)."""
+    o = (side - 1) * NPS
+    t1 = -p[o + P_K13] * (th1 - p[o + P_R13]) - p[o + P_D1] * dth1
+    t2 = -p[o + P_K23] * (th2 - p[o + P_R23]) - p[o + P_D2] * dth2
+    return t1, t2
+
+
+@njit(cache=True)
+def swing_mass_bias_kernel(c, th1, th2, dth1, dth2, w):
+    """Mass matrix (m00, m01, m10, m11) and bias (h0, h1) of the swing leg in (θ_w1, θ_w2):
+    Sᵀ M S and Sᵀ h with a = [θ1 − π/2, θ1 − θ2 − π/2] = S θ + a0, S = [[1, 0], [1, −1]]."""
+    a, da, M, h = w[0:2], w[2:4], w[4:8], w[8:10]
+    a[0] = th1 - HALF_PI
+    a[1] = th1 - th2 - HALF_PI
+    da[0] = dth1
+    da[1] = dth1 - dth2
+    chain_mass_bias(c[C_SW:C_SW + 4], c[G_SW:G_SW + 2], 2, a, da, M, h)
+    m00 = M[0] + M[2] + M[1] + M[3]
+    m01 = -(M[1] + M[3])
+    m10 = -(M[2] + M[3])
+    m11 = M[3]
+    return m00, m01, m10, m11, h[0] + h[1], -h[1]
+
+
+@njit(cache=True)
+def paper_swing_kernel(b, p, side, th1, th2, dth1, dth2):
+    """Eqs. 5-6 exactly as printed (θ_i2 in their trigonometric terms read as the absolute shank
+    angle; k·θ in Nm/deg × deg; the knee spring in Eq. 6 only; no foot mass): (θ̈_w1, θ̈_w2)."""
+    L1, L2, M1, M2 = b[B_L1], b[B_L2], b[B_M1], b[B_M2]
+    o = (side - 1) * NPS
+    k13, k23 = p[o + P_K13_PAPER_DEG], p[o + P_K23_PAPER_DEG]
+    phi1, phi2 = th1, th1 - th2
+    dphi1, dphi2 = dth1, dth1 - dth2
+    cc, s = math.cos(phi1 - phi2), math.sin(phi1 - phi2)
+    a00 = 12 * M1 * L1 ** 2 + 6 * M2 * L1 ** 2
+    a01 = 3 * M2 * L1 * L2 * cc
+    a11 = 2 * M2 * L2 ** 2
+    r0 = (-3 * M2 * L1 * L2 * dphi2 ** 2 * s - 3 * M1 * L1 * G * math.sin(phi1)
+          - 6 * M2 * L1 * G * math.sin(phi1) - 6 * k13 * math.degrees(th1))
+    r1 = 3 * M2 * L1 * L2 * dphi1 ** 2 * s - 3 * M2 * L2 * G * math.sin(phi2) - 6 * k23 * math.degrees(th2)
+    det = a00 * a11 - a01 * a01
+    dd1 = (r0 * a11 - a01 * r1) / det
+    dd2 = (a00 * r1 - a01 * r0) / det
+    return dd1, dd1 - dd2
+
+
+@njit(cache=True)
+def swing_accel_free_kernel(b, c, p, side, paper, th1, th2, dth1, dth2, w):
+    """(θ̈_w1, θ̈_w2) of the free-knee swing leg."""
+    if paper:
+        return paper_swing_kernel(b, p, side, th1, th2, dth1, dth2)
+    t1, t2 = swing_torques_kernel(p, side, th1, th2, dth1, dth2)
+    m00, m01, m10, m11, h0, h1 = swing_mass_bias_kernel(c, th1, th2, dth1, dth2, w)
+    r0, r1 = t1 - h0, t2 - h1
+    det = m00 * m11 - m01 * m10
+    return (r0 * m11 - m01 * r1) / det, (m00 * r1 - m10 * r0) / det
+
+
+@njit(cache=True)
+def swing_accel_locked_kernel(b, c, p, side, paper, th1, th2, dth1, w):
+    """θ̈_w1 of the swing leg as one rigid pendulum, knee locked at θ_w2 (hip spring only)."""
+    t1, _ = swing_torques_kernel(p, side, th1, th2, dth1, 0.0)
+    if paper:
+        # Eq. 5 + Eq. 6 with φ1 = φ2 (knee locked straight): the velocity terms cancel.
+        L1, L2, M1, M2 = b[B_L1], b[B_L2], b[B_M1], b[B_M2]
+        I = (12 * M1 + 6 * M2) * L1 ** 2 + 6 * M2 * L1 * L2 + 2 * M2 * L2 ** 2
+        k13 = p[(side - 1) * NPS + P_K13_PAPER_DEG]
+        gterm = (3 * M1 * L1 + 6 * M2 * L1 + 3 * M2 * L2) * G * math.sin(th1)
+        return -(gterm + 6 * k13 * math.degrees(th1)) / I
+    m00, m01, m10, m11, h0, h1 = swing_mass_bias_kernel(c, th1, th2, dth1, 0.0, w)
+    return (t1 - h0) / m00  # the θ_w1 row, θ_w2 held
+
+
+@njit(cache=True)
+def ankle_accel_kernel(p, locked, th3, dth3):
+    """The swing ankle's return to neutral: θ̈ = −ω²θ − 2ζωθ̇ (0 once locked)."""
+    if locked:
+        return 0.0
+    om = p[P_ANKLE_OMEGA]
+    return -om * om * th3 - 2 * p[P_ANKLE_ZETA] * om * dth3
+
+
+@njit(cache=True)
+def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y, out, w):
+    """ẏ of single stance + swing, y = [θ_s1, θ_w1, θ_w2, θ_w3, θ̇_s1, θ̇_w1, θ̇_w2, θ̇_w3]."""
+    dds = stance_accel_kernel(c, knee, y[0], y[4], paper, w)
+    if knee_locked:
+        dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
+        dd2 = 0.0
+    else:
+        dd1, dd2 = swing_accel_free_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], y[6], w)
+    dd3 = ankle_accel_kernel(p, ankle_locked, y[3], y[7])
+    out[0], out[1], out[2], out[3] = y[4], y[5], y[6], y[7]
+    out[4], out[5], out[6], out[7] = dds, dd1, dd2, dd3
+
+
+@njit(cache=True)
+def swing_knee_impact_kernel(c, paper, y, out, w):
+    """Lock the swing knee (θ_w2 → 0 rate): a plastic impact conserving the leg's angular momentum
+    about the hip (the projection of q̇ onto θ̇_w2 = 0 in the swing mass metric); writes y⁺ to out."""
+    for i in range(8):
+        out[i] = y[i]
+    if paper:
+        out[6] = 0.0
+        return True
+    m00, m01, m10, m11, h0, h1 = swing_mass_bias_kernel(c, y[1], y[2], y[5], y[6], w)
+    M, Gm, dq, res = w[16:20], w[20:22], w[22:24], w[24:26]
+    M[0], M[1], M[2], M[3] = m00, m01, m10, m11
+    Gm[0], Gm[1] = 0.0, 1.0
+    dq[0], dq[1] = y[5], y[6]
+    if not project_velocity_kernel(M, 2, Gm, 1, dq, res, w[32:]):
+        return False
+    out[5], out[6] = res[0], res[1]
+    return True
+
+
+# ==============================================================================================
+# Double stance (§2.3, Appendix A derived)
+# ==============================================================================================
+# q = [θ_f1, θ_r1, θ_r2, θ_r3]; link directions a = S q + a0 for
+# [front shank, front thigh, rear foot link, rear shank, rear thigh]:
+#   S = [[1,0,0,0], [1,0,0,0], [0,1,-1,1], [0,1,-1,0], [0,1,0,0]],
+#   a0 = [π/2 − front_knee, π/2, π − δ0, π/2, π/2].
+
+@njit(cache=True)
+def ds_angles(b, front_knee, q, a):
+    a[0] = q[0] + HALF_PI - front_knee
+    a[1] = q[0] + HALF_PI
+    a[2] = q[1] - q[2] + q[3] + math.pi - b[B_FOOT_ANGLE]
+    a[3] = q[1] - q[2] + HALF_PI
+    a[4] = q[1] + HALF_PI
+
+
+@njit(cache=True)
+def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, q, dq, Mq, hq, Gq, gam, w):
+    """Mass matrix Mq (4×4), bias hq (4), hip-closure Jacobian Gq (2×4), its velocity bias γ (2)
+    of the double-stance chain; returns the hip gap (front hip − trailing hip) as (gx, gy)."""
+    a, da = w[0:5], w[5:10]
+    Mf, hf, Mr, hr = w[10:14], w[14:16], w[16:25], w[25:28]
+    ds_angles(b, front_knee, q, a)
+    da[0] = dq[0]
+    da[1] = dq[0]
+    da[2] = dq[1] - dq[2] + dq[3]
+    da[3] = dq[1] - dq[2]
+    da[4] = dq[1]
+    chain_mass_bias(c[C_ST:C_ST + 4], c[G_ST:G_ST + 2], 2, a[0:2], da[0:2], Mf, hf)
+    chain_mass_bias(c[C_RE:C_RE + 9], c[G_RE:G_RE + 3], 3, a[2:5], da[2:5], Mr, hr)
+    # Sᵀ M S: front block from q0 (columns of S: [1, 1]); rear block with T = [[1,-1,1],[1,-1,0],[1,0,0]]
+    for i in range(16):
+        Mq[i] = 0.0
+    Mq[0] = Mf[0] + Mf[1] + Mf[2] + Mf[3]
+    u = w[28:37]  # u = Mr T (3×3)
+    for r in range(3):
+        m0, m1, m2 = Mr[r * 3], Mr[r * 3 + 1], Mr[r * 3 + 2]
+        u[r * 3] = m0 + m1 + m2
+        u[r * 3 + 1] = -(m0 + m1)
+        u[r * 3 + 2] = m0
+    for j in range(3):
+        u0, u1, u2 = u[j], u[3 + j], u[6 + j]
+        Mq[(1) * 4 + 1 + j] = u0 + u1 + u2
+        Mq[(2) * 4 + 1 + j] = -(u0 + u1)
+        Mq[(3) * 4 + 1 + j] = u0
+    hq[0] = hf[0] + hf[1]
+    hq[1] = hr[0] + hr[1] + hr[2]
+    hq[2] = -(hr[0] + hr[1])
+    hq[3] = hr[0]
+    # hip closure: front end − rear end; Jacobians of the ends [−l sin a; l cos a]
+    lf0, lf1 = b[B_L2], b[B_L1]
+    lr0, lr1, lr2 = b[B_FOOT_LINK], b[B_L2], b[B_L1]
+    s0, c0, s1, c1 = math.sin(a[0]), math.cos(a[0]), math.sin(a[1]), math.cos(a[1])
+    s2, c2, s3, c3, s4, c4 = math.sin(a[2]), math.cos(a[2]), math.sin(a[3]), math.cos(a[3]), math.sin(a[4]), math.cos(a[4])
+    # Ga columns (x row, y row) for the 5 links; rear ones negated
+    gx0, gy0 = -lf0 * s0, lf0 * c0
+    gx1, gy1 = -lf1 * s1, lf1 * c1
+    gx2, gy2 = lr0 * s2, -lr0 * c2
+    gx3, gy3 = lr1 * s3, -lr1 * c3
+    gx4, gy4 = lr2 * s4, -lr2 * c4
+    Gq[0], Gq[4] = gx0 + gx1, gy0 + gy1
+    Gq[1], Gq[5] = gx2 + gx3 + gx4, gy2 + gy3 + gy4
+    Gq[2], Gq[6] = -(gx2 + gx3), -(gy2 + gy3)
+    Gq[3], Gq[7] = gx2, gy2
+    # γ = front end-acceleration bias − rear one, bias = −Σ l ȧ² (cos a, sin a)
+    wf0, wf1 = lf0 * da[0] * da[0], lf1 * da[1] * da[1]
+    wr0, wr1, wr2 = lr0 * da[2] * da[2], lr1 * da[3] * da[3], lr2 * da[4] * da[4]
+    gam[0] = -(wf0 * c0 + wf1 * c1) + (wr0 * c2 + wr1 * c3 + wr2 * c4)
+    gam[1] = -(wf0 * s0 + wf1 * s1) + (wr0 * s2 + wr1 * s3 + wr2 * s4)
+    fx, fy = fax + lf0 * c0 + lf1 * c1, fay + lf0 * s0 + lf1 * s1
+    rx, ry = rtx + lr0 * c2 + lr1 * c3 + lr2 * c4, rty + lr0 * s2 + lr1 * s3 + lr2 * s4
+    return fx - rx, fy - ry
+
+
+@njit(cache=True)
+def ds_torques_kernel(b, p, front_side, push, q, dq, tau):
+    """Hip springs k_i12 on both thighs, the trailing knee spring k_r22, the push-off
+    T_r32 = r·M0 (Eq. 4) plantar-flexing the trailing ankle (a share flexing the knee)."""
+    f = (front_side - 1) * NPS
+    r = (2 - front_side) * NPS
+    T = p[r + P_PUSH_PER_KG] * b[B_M0] if push else 0.0
+    tau[0] = -p[f + P_K12] * (q[0] - p[f + P_R12]) - p[f + P_D1] * dq[0]
+    tau[1] = -p[r + P_K12] * (q[1] - p[r + P_R12]) - p[r + P_D1] * dq[1]
+    tau[2] = -p[r + P_K22] * (q[2] - p[r + P_R22]) - p[r + P_D2] * dq[2] + p[P_PUSH_KNEE_FRACTION] * T
+    tau[3] = -T - p[r + P_D3] * dq[3]
+
+
+BAUMGARTE_HZ = 20.0
+
+
+@njit(cache=True)
+def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_locked, push, baumgarte_hz,
+                    q, dq, ddq, lam, w):
+    """q̈ (4, into ddq) and the hip force λ (2, on the front chain) from the KKT system
+    [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f). Returns False if singular."""
+    Mq, hq, Gq, gam, tau = w[40:56], w[56:60], w[60:68], w[68:70], w[70:74]
+    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, q, dq, Mq, hq, Gq, gam, w)
+    ds_torques_kernel(b, p, front_side, push, q, dq, tau)
+    om = 2 * math.pi * baumgarte_hz
+    dgx = Gq[0] * dq[0] + Gq[1] * dq[1] + Gq[2] * dq[2] + Gq[3] * dq[3]
+    dgy = Gq[4] * dq[0] + Gq[5] * dq[1] + Gq[6] * dq[2] + Gq[7] * dq[3]
+    n = 3 if knee_locked else 4
+    N = n + 2
+    K, x = w[74:110], w[110:116]
+    for i in range(N * N):
+        K[i] = 0.0
+    for ii in range(n):
+        i = ii if (not knee_locked or ii < 2) else 3
+        for jj in range(n):
+            j = jj if (not knee_locked or jj < 2) else 3
+            K[ii * N + jj] = Mq[i * 4 + j]
+        K[ii * N + n] = -Gq[i]
+        K[ii * N + n + 1] = -Gq[4 + i]
+        K[n * N + ii] = Gq[i]
+        K[(n + 1) * N + ii] = Gq[4 + i]
+        x[ii] = tau[i] - hq[i]
+    x[n] = -gam[0] - 2 * om * dgx - om * om * gx
+    x[n + 1] = -gam[1] - 2 * om * dgy - om * om * gy
+    if not solve_dense(K, x, N):
+        return False
+    if knee_locked:
+        ddq[0], ddq[1], ddq[2], ddq[3] = x[0], x[1], 0.0, x[2]
+    else:
+        ddq[0], ddq[1], ddq[2], ddq[3] = x[0], x[1], x[2], x[3]
+    lam[0], lam[1] = x[n], x[n + 1]
+    return True
+
+
+@njit(cache=True)
+def ds_toe_force_kernel(b, q, dq, ddq, lam):
+    """Ground reaction (N) on the trailing toe from Newton's law for the trailing chain:
+    Σ m·a_com + (0, g Σm) + λ, with q̈, λ from `ds_solve_kernel`. Returns (Fx, Fy)."""
+    a2 = q[1] - q[2] + q[3] + math.pi - b[B_FOOT_ANGLE]
+    a3 = q[1] - q[2] + HALF_PI
+    a4 = q[1] + HALF_PI
+    d2, d3, d4 = dq[1] - dq[2] + dq[3], dq[1] - dq[2], dq[1]
+    e2, e3, e4 = ddq[1] - ddq[2] + ddq[3], ddq[1] - ddq[2], ddq[1]
+    L = (b[B_FOOT_LINK], b[B_L2], b[B_L1])
+    # link steps l (ä e_n − ȧ² e)
+    c2, s2, c3, s3, c4, s4 = math.cos(a2), math.sin(a2), math.cos(a3), math.sin(a3), math.cos(a4), math.sin(a4)
+    st2x, st2y = L[0] * (-e2 * s2 - d2 * d2 * c2), L[0] * (e2 * c2 - d2 * d2 * s2)
+    st3x, st3y = L[1] * (-e3 * s3 - d3 * d3 * c3), L[1] * (e3 * c3 - d3 * d3 * s3)
+    st4x, st4y = L[2] * (-e4 * s4 - d4 * d4 * c4), L[2] * (e4 * c4 - d4 * d4 * s4)
+    M3, M2, M1 = b[B_M3], b[B_M2], b[B_M1]
+    # foot link: no rod, end mass M3 at the ankle; shank rod M2; thigh rod M1
+    ax, ay = st2x, st2y
+    fx = M3 * ax
+    fy = M3 * ay
+    fx += M2 * (ax + st3x / 2)
+    fy += M2 * (ay + st3y / 2)
+    ax, ay = ax + st3x, ay + st3y
+    fx += M1 * (ax + st4x / 2)
+    fy += M1 * (ay + st4y / 2)
+    m = M3 + M2 + M1
+    return fx + lam[0], fy + G * m + lam[1]
+
+
+@njit(cache=True)
+def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, q, dq, out, w):
+    """Velocities after heel strike (or a trailing knee lock): the plastic projection onto the
+    closed chain (and θ̇_r2 = 0 if the knee is locked)."""
+    Mq, hq, Gq, gam = w[40:56], w[56:60], w[60:68], w[68:70]
+    ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, q, dq, Mq, hq, Gq, gam, w)
+    m = 3 if knee_locked else 2
+    Gm = w[74:86]
+    for i in range(8):
+        Gm[i] = Gq[i]
+    for i in range(4):
+        Gm[8 + i] = 0.0
+    Gm[10] = 1.0
+    return project_velocity_kernel(Mq, 4, Gm, m, dq, out, w[86:])
+
+
+@njit(cache=True)
+def ds_hip(b, front_knee, fax, fay, q0):
+    return stance_hip(b, fax, fay, front_knee, q0)
+
+
+# ==============================================================================================
+# Eq. 11 (initial conditions at right toe-off)
+# ==============================================================================================
+
+@njit(cache=True)
+def toe_off_kernel(b, paper, ic_rad, theta, dtheta):
+    """θ_s(t0), θ̇_s(t0) (into theta, dtheta) from [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] (rad) by Eq. 11:
+    derived (L1 + L2) cos θ11 + L3 = L3 cos β + (L4 + L5) sin β + L2 cos(θ22 − θ21) + L1 cos θ21,
+    printed (L1 + L2) cos θ11 + L4 = L4 cos β + L3 sin β + L2 cos(θ22 − θ21) − L1 cos θ21, solved for the
+    heel-rise β in [0, atan2(b, a)]. Returns an EQ11_* status."""
+    t11, t21, t22, d11, d21, d22 = ic_rad[0], ic_rad[1], ic_rad[2], ic_rad[3], ic_rad[4], ic_rad[5]
+    L1, L2, L3 = b[B_L1], b[B_L2], b[B_L3]
+    knee_rel = t22 - t21
+    if paper:
+        a, bb = b[B_L4], b[B_L3]
+        cc = (L1 + L2) * math.cos(t11) + b[B_L4] - L2 * math.cos(knee_rel) + L1 * math.cos(t21)
+        l1_sign = -1.0
+    else:
+        a, bb = L3, b[B_L4] + b[B_L5]
+        cc = (L1 + L2) * math.cos(t11) + L3 - L2 * math.cos(knee_rel) - L1 * math.cos(t21)
+        l1_sign = 1.0
+    r = math.hypot(a, bb)
+    if not (a - 1e-15 <= cc <= r):
+        return EQ11_TOO_HIGH if cc > r else EQ11_HEEL_BELOW
+    beta = math.atan2(bb, a) - math.acos(min(1.0, cc / r))
+    slope = bb * math.cos(beta) - a * math.sin(beta)
+    if abs(slope) < 1e-12:
+        return EQ11_SINGULAR
+    dbeta = (-(L1 + L2) * math.sin(t11) * d11 + L2 * math.sin(knee_rel) * (d22 - d21)
+             + l1_sign * L1 * math.sin(t21) * d21) / slope
+    theta[0], theta[1], theta[2] = t11, 0.0, -t11
+    theta[3], theta[4], theta[5] = t21, t22, t22 - t21 - beta
+    dtheta[0], dtheta[1], dtheta[2] = d11, 0.0, -d11
+    dtheta[3], dtheta[4], dtheta[5] = d21, d22, d22 - d21 - dbeta
+    return EQ11_OK
