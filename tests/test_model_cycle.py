@@ -81,11 +81,11 @@ def test_printed_model_does_not_walk():
 
 
 @pytest.mark.parametrize("ic,reason", [
-    ((5, -10, 45, -100, 75, 125), "eq11_no_solution"),
-    ((5, -5, 25, -100, 75, 125), "toe_stub"),
-    ((15, -5, 25, -100, 75, 125), "stance_reversed"),
-    ((5, -5, 25, -100, 175, 125), "front_reversed"),
-    ((5, -5, 25, -200, 75, 125), "trailing_heel_down"),
+    ((5, -10, 45, -100, 25, 75), "eq11_no_solution"),
+    ((5, -5, 20, -100, 25, 75), "toe_stub"),
+    ((15, -5, 25, -100, 175, 275), "stance_reversed"),
+    ((5, -5, 45, -100, 175, 75), "front_reversed"),
+    ((5, -5, 45, -100, 175, 275), "trailing_heel_down"),
 ])
 def test_invalid_gaits_are_results(ic, reason):
     c = simulate_cycle(SUBJECT, InitialConditions(*ic))
