@@ -160,6 +160,7 @@ class ScanState:
     n_bad_chunks: int = 0
     complete: bool = False
     first_log_time: int | None = None
+    partial_chunk_messages: int = 0
 
 
 def iter_records(path: str, state: ScanState, *, recover: bool = False, validate_crcs: bool = True):
@@ -190,6 +191,8 @@ def iter_records(path: str, state: ScanState, *, recover: bool = False, validate
             if length > RECORD_SIZE_LIMIT or pos + 9 + length > size:
                 if pos + 9 + length > size:
                     state.truncated_at = pos
+                    if op == OP_CHUNK and in_data:
+                        yield from _iter_partial_chunk(fh.read(size - pos - 9), state)
                     break
                 raise IngestError(f"{name}: record at byte {pos} claims {length} bytes (limit {RECORD_SIZE_LIMIT}); corrupt file")
             if op == 0 or 0x10 <= op < 0x80:
@@ -265,12 +268,18 @@ def iter_records(path: str, state: ScanState, *, recover: bool = False, validate
                 f"{name}: file is truncated at byte {size}, inside its summary section (record at byte {state.truncated_at}); "
                 f"every message was recovered ({state.n_messages}), only the index/statistics are lost")
         else:
-            avg = state.message_bytes / state.n_messages if state.n_messages else 0
-            est = f" (about {max(1, round(lost_bytes / avg))} message(s))" if avg else ""
+            if state.partial_chunk_messages:
+                what = (f"the chunk starting at byte {state.truncated_at} is incomplete ({lost_bytes} byte(s) of it present): "
+                        f"{state.partial_chunk_messages} message(s) recovered from it (complete records only; its CRC cannot "
+                        f"be checked) and the rest of it lost")
+            else:
+                avg = state.message_bytes / state.n_messages if state.n_messages else 0
+                est = f" (about {max(1, round(lost_bytes / avg))} message(s))" if avg else ""
+                what = (f"the record starting at byte {state.truncated_at} is incomplete and its {lost_bytes} byte(s){est} "
+                        f"are unreadable")
             state.damage.append(
-                f"{name}: file is truncated at byte {size}: the record starting at byte {state.truncated_at} is incomplete, "
-                f"{lost_bytes} byte(s){est} unreadable and the summary section missing; recovered the {state.n_messages} "
-                f"message(s) before the cut")
+                f"{name}: file is truncated at byte {size}: {what}; the summary section is missing; recovered the "
+                f"{state.n_messages} message(s) before the cut, anything recorded after it is gone")
 
 
 def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs):
@@ -306,17 +315,56 @@ def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs):
         got = zlib.crc32(raw)
         if got != ucrc:
             return bad(f"CRC mismatch (stored 0x{ucrc:08x}, computed 0x{got:08x})")
+    if (yield from _chunk_records(raw, state, partial=False)) is False:
+        return bad("a record inside runs past its end")
+
+
+def _iter_partial_chunk(rest: bytes, state: ScanState):
+    """Messages of a chunk cut short by truncation: decompress what is there (zstd and lz4 decode
+    block by block) and yield every complete record. Best effort: the chunk's CRC covers its whole
+    data and cannot be checked, which the damage report says."""
+    try:
+        b = _Buf(rest)
+        b.u64(); b.u64(); b.u64(); b.u32()
+        compression = b.string()
+        b.u64()
+        data = bytes(rest[b.i :])
+        if compression == "":
+            raw = data
+        elif compression == "zstd":
+            import zstandard
+
+            raw = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        elif compression == "lz4":
+            import lz4.frame
+
+            raw = lz4.frame.LZ4FrameDecompressor().decompress(data)
+        else:
+            return
+    except Exception:
+        return
+    before = state.n_messages
+    try:
+        yield from _chunk_records(raw, state, partial=True)
+    except (struct.error, UnicodeDecodeError, IndexError):
+        pass
+    state.partial_chunk_messages = state.n_messages - before
+
+
+def _chunk_records(raw, state: ScanState, *, partial: bool):
+    """Yield the messages in decompressed chunk data (registering schemas and channels); returns
+    False on a record that runs past the end (for a partial chunk: just stops there)."""
     mv = memoryview(raw)
     i, n = 0, len(raw)
     unpack_oplen, unpack_msg = _OPLEN.unpack_from, _MSG_HEAD.unpack_from
     counts = state.message_counts
     while i < n:
         if i + 9 > n:
-            return bad("a record inside runs past its end")
+            return partial
         op, length = unpack_oplen(raw, i)
         j = i + 9
         if j + length > n:
-            return bad("a record inside runs past its end")
+            return partial
         if op == OP_MESSAGE:
             cid, _seq, log_time, _pub = unpack_msg(raw, j)
             if state.first_log_time is None:
@@ -332,6 +380,7 @@ def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs):
             c = _parse_channel(mv[j : j + length])
             state.channels.setdefault(c.id, c)
         i = j + length
+    return True
 
 
 # ----------------------------------------------------------------------------------------------

@@ -178,3 +178,19 @@ def test_convert_bad_input(tmp_path, capsys):
     _, err = capsys.readouterr()
     assert rc == 2 and "time_s" in _one_error_line(err, p)
     assert not (tmp_path / "o.mcap").exists()
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_truncation_inside_a_big_chunk_recovers_its_complete_records(tmp_path, good, compression):
+    src = good[1].recording
+    p0 = tmp_path / "big.mcap"
+    write_imu_mcap(p0, src, compression=compression, chunk_size=1 << 20)  # one chunk holds the whole walk
+    data = p0.read_bytes()
+    p = tmp_path / "cut.mcap"
+    p.write_bytes(data[: len(data) // 2])
+    rec = open_recording(p)
+    assert "incomplete" in rec.damage[0] and "recovered from it" in rec.damage[0]
+    for imu in rec.imus:
+        n = imu.n_samples
+        assert n > 0.3 * src.imus[0].n_samples  # most of what precedes the cut, not just whole chunks
+        np.testing.assert_allclose(imu.gyro_rad_s, src.imu(imu.side).gyro_rad_s[:n], atol=1e-9)
