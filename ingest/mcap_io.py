@@ -190,6 +190,17 @@ def iter_records(path: str, state: ScanState, *, recover: bool = False, validate
             op, length = _OPLEN.unpack(head)
             if length > RECORD_SIZE_LIMIT or pos + 9 + length > size:
                 if pos + 9 + length > size:
+                    here = fh.tell()
+                    fh.seek(size - 8)
+                    intact_end = size - 8 > pos and fh.read(8) == MAGIC
+                    fh.seek(here)
+                    if intact_end:  # the file ends properly, so this length field itself is corrupt
+                        msg = (f"{name}: record at byte {pos} (opcode 0x{op:02x}) claims {length} bytes, past the end of the file, "
+                               f"although the file ends with the closing MCAP magic: a corrupt record length")
+                        if not recover:
+                            raise IngestError(msg + "; refusing to return possibly wrong data")
+                        state.damage.append(msg + "; reading stopped there")
+                        break
                     state.truncated_at = pos
                     if op == OP_CHUNK and in_data:
                         yield from _iter_partial_chunk(fh.read(size - pos - 9), state)
