@@ -69,6 +69,7 @@ def filterpy_loop(imus, n_max: int) -> float:
                 kf.predict()
             a = a_all[k]
             if a == a:
+                R[1, 1] = prep["r_acc"][k]
                 kf.update(np.array([[g_all[k]], [a]]), R=R, H=H)
             else:
                 kf.update(np.array([[g_all[k]]]), R=Rg, H=Hg)

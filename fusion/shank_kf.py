@@ -9,8 +9,10 @@ zero in the standing neutral posture), ω its rate, b the gyro's bias about the 
 * process: φ ← φ + Δt·ω; ω a random walk driven by white angular acceleration (continuous-time
   density ``angular_accel_density``), b a random walk (``bias_walk``);
 * every sample: the sagittal gyro measures ω + b (``gyro_noise_density``);
-* quasi-static samples (|‖a‖ − g| and ‖ω_gyro‖ small): the accelerometer's inclination
-  atan2(a·e_ap, a·e_long) minus the standing mounting offset measures φ (``acc_angle_noise``).
+* quasi-static samples (|‖a‖ − g|, ‖ω_gyro‖ and |dω/dt| small): the accelerometer's inclination
+  atan2(a·e_ap, a·e_long) minus the standing mounting offset measures φ (``acc_angle_noise``);
+  optionally (``stance_updates``, off by default: see there) mid-stance samples passing a looser
+  gate do too, with a larger noise.
 
 The matrices are those of a filterpy `KalmanFilter` (`ShankKalman.filterpy_filter` builds it); the
 batch pass here is the same arithmetic: the forward pass on Python scalars, the smoother as a blocked numpy scan
@@ -57,6 +59,19 @@ class ShankKalmanParams(ParamsMixin):
     initial_angle_sd_deg: float = 10.0
     initial_rate_sd_deg_s: float = 50.0
     initial_bias_sd_deg_s: float = 1.0
+    stance_updates: bool = False
+    """Also correct in mid-stance, with a looser gate and a larger noise. Walking never passes the
+    quasi-static gate (Marpino: 0 % of walking samples), so without this the angle is gyro
+    integration between standing periods and its SD grows with the bias random walk. Off by
+    default: on the synthetic walks it halves the angle error and bounds the SD, but on the real
+    Marpino walks the samples it admits (near slow zero crossings of the gyro, e.g. just after heel
+    strike) pull the angle by up to 36° away from the gyro integral, to a stride-mean shank angle
+    near 0° where Winter's is −18° — real shank accelerations are not what the synthetic
+    model makes them."""
+    stance_acc_tol_m_s2: float = 1.5
+    stance_gyro_deg_s: float = 90.0
+    stance_angular_accel_deg_s2: float = 300.0
+    stance_acc_angle_noise_deg: float = 4.0
     neutral_from_standing: bool = True
     """Take the accelerometer inclination of the first standing period as the neutral posture
     (shank angle 0): it removes the sensor's mounting tilt. Off: the sensor's own vertical is 0."""
@@ -66,6 +81,7 @@ class ShankKalmanParams(ParamsMixin):
     def __post_init__(self) -> None:
         for name in ("gyro_noise_density_deg_s_rthz", "angular_accel_density_deg_s2_rthz", "bias_walk_deg_s_rtsec",
                      "acc_angle_noise_deg", "static_acc_tol_m_s2", "static_gyro_deg_s", "static_angular_accel_deg_s2", "gravity_m_s2",
+                     "stance_acc_tol_m_s2", "stance_gyro_deg_s", "stance_angular_accel_deg_s2", "stance_acc_angle_noise_deg",
                      "initial_angle_sd_deg", "initial_rate_sd_deg_s", "initial_bias_sd_deg_s", "standing_min_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -88,6 +104,8 @@ class ShankKinematics:
     bias_deg_s: np.ndarray
     covariance_deg: np.ndarray
     static_mask: np.ndarray
+    stance_mask: np.ndarray
+    """Samples corrected by the looser mid-stance gate (``stance_updates``)."""
     gyro_deg_s: np.ndarray
     """The bias-uncorrected sagittal gyro (forward rotation positive), for event detection."""
     mounting_offset_deg: float
@@ -188,9 +206,16 @@ class ShankKalman:
         u, a = sensor_axes(imu)
         w_sag = imu.sagittal_gyro_rad_s.astype(float)
         incl = np.arctan2(acc @ a, acc @ u)
-        static = (np.abs(np.linalg.norm(acc, axis=1) - p.gravity_m_s2) < p.static_acc_tol_m_s2) & \
-                 (np.linalg.norm(gyro, axis=1) < p.static_gyro_deg_s * DEG) & np.isfinite(incl) & \
-                 (np.abs(np.gradient(w_sag, dt)) < p.static_angular_accel_deg_s2 * DEG)
+        acc_dev = np.abs(np.linalg.norm(acc, axis=1) - p.gravity_m_s2)
+        gyro_norm = np.linalg.norm(gyro, axis=1)
+        alpha = np.abs(np.gradient(w_sag, dt))
+        ok = np.isfinite(incl)
+        static = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < p.static_gyro_deg_s * DEG) & \
+            (alpha < p.static_angular_accel_deg_s2 * DEG)
+        stance = np.zeros_like(static)
+        if p.stance_updates:
+            stance = ok & ~static & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * DEG) & \
+                (alpha < p.stance_angular_accel_deg_s2 * DEG)
         offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * DEG, False
         if p.neutral_from_standing:
             min_len = int(round(p.standing_min_s / dt))
@@ -200,13 +225,15 @@ class ShankKalman:
                     bias0 = float(np.nanmean(w_sag[start:stop]))
                     calibrated = True
                     break
-        z_acc = np.where(static, incl - offset, np.nan)
+        z_acc = np.where(static | stance, incl - offset, np.nan)
+        r_acc = np.where(static, p.acc_angle_noise_deg * DEG, np.where(stance, p.stance_acc_angle_noise_deg * DEG, np.nan)) ** 2
         first = np.flatnonzero(np.isfinite(incl))
         angle0 = float(incl[first[0]] - offset) if first.size else 0.0
         rate0 = float(w_sag[0] - bias0) if np.isfinite(w_sag[0]) else 0.0
         x0 = np.array([angle0, rate0, bias0])
         P0 = np.diag([(p.initial_angle_sd_deg * DEG) ** 2, (p.initial_rate_sd_deg_s * DEG) ** 2, bias0_sd**2])
-        return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "static": static, "x0": x0, "P0": P0,
+        return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "r_acc": r_acc, "static": static, "stance": stance,
+                "x0": x0, "P0": P0,
                 "offset": offset, "calibrated": calibrated}
 
     def filterpy_filter(self, dt: float, x0: np.ndarray, P0: np.ndarray):
@@ -222,10 +249,12 @@ class ShankKalman:
         return kf
 
     # ---------------------------------------------------------------- batch passes
-    def forward(self, gyro: np.ndarray, z_acc: np.ndarray, dt: float, x0: np.ndarray, P0: np.ndarray):
+    def forward(self, gyro: np.ndarray, z_acc: np.ndarray, dt: float, x0: np.ndarray, P0: np.ndarray,
+                r_acc: np.ndarray | None = None):
         """Forward pass. Returns (xs (n,3), Ps (n,3,3) posterior, Pp (n,3,3) prior); sample 0 is
         an update of (x0, P0) without a prediction, every later sample a predict + update (a
-        non-finite gyro or accelerometer value skips that update)."""
+        non-finite gyro or accelerometer value skips that update). `r_acc`: per-sample variance of
+        the accelerometer angle (rad²; default the params' quasi-static value)."""
         m = self.matrices(dt)
         Q = m["Q"]
         q00, q01, q11, q22 = float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]), float(Q[2, 2])
@@ -239,6 +268,7 @@ class ShankKalman:
                                         float(P0[1, 1]), float(P0[1, 2]), float(P0[2, 2]))
         g_list = gyro.tolist()
         a_list = z_acc.tolist()
+        r_list = (np.full(n, ra) if r_acc is None else np.where(np.isfinite(r_acc), r_acc, ra)).tolist()
         for k in range(n):
             if k:
                 x0_ += dt * x1
@@ -265,7 +295,7 @@ class ShankKalman:
             z = a_list[k]
             if z == z:  # accelerometer angle: H = [1, 0, 0]
                 h0, h1, h2 = p00, p01, p02
-                s = p00 + ra
+                s = p00 + r_list[k]
                 y = (z - x0_) / s
                 x0_ += h0 * y
                 x1 += h1 * y
@@ -304,7 +334,7 @@ class ShankKalman:
     def fit(self, imu: ImuRecording, smooth: bool = True) -> "ShankKalman":
         prep = self.prepare(imu)
         dt = prep["dt"]
-        xs, Ps, Pp = self.forward(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"])
+        xs, Ps, Pp = self.forward(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
         self.filtered_ = self._result(imu, prep, xs, Ps, smoothed=False)
         if smooth:
             xsm, Psm = self.smooth(xs, Ps, Pp, dt)
@@ -320,7 +350,7 @@ class ShankKalman:
             side=imu.side, topic=imu.topic, time_s=prep["time_s"],
             angle_deg=xs[:, 0] / DEG, rate_deg_s=xs[:, 1] / DEG, bias_deg_s=xs[:, 2] / DEG,
             covariance_deg=Ps * scale[None, :, None] * scale[None, None, :],
-            static_mask=prep["static"], gyro_deg_s=prep["gyro"] / DEG,
+            static_mask=prep["static"], stance_mask=prep["stance"], gyro_deg_s=prep["gyro"] / DEG,
             mounting_offset_deg=prep["offset"] / DEG, calibrated_from_standing=prep["calibrated"],
             smoothed=smoothed, params=self.params)
 

@@ -26,7 +26,10 @@ def filterpy_loop(kal: ShankKalman, prep: dict):
         rows = [i for i, v in enumerate((g, a)) if np.isfinite(v)]
         if rows:
             z = np.array([[(g, a)[i]] for i in rows])
-            kf.update(z, R=R_full[np.ix_(rows, rows)], H=H_full[rows])
+            R = R_full.copy()
+            if np.isfinite(a):
+                R[1, 1] = prep["r_acc"][k]  # quasi-static or (looser) mid-stance noise
+            kf.update(z, R=R[np.ix_(rows, rows)], H=H_full[rows])
         xs.append(kf.x.ravel().copy())
         Ps.append(kf.P.copy())
     return np.array(xs), np.array(Ps), kf
@@ -34,12 +37,12 @@ def filterpy_loop(kal: ShankKalman, prep: dict):
 
 def test_batch_pass_equals_filterpy_per_sample_loop():
     imu, _ = synth_shank(n_strides=4, seed=3, standing_s=1.5)
-    kal = ShankKalman()
+    kal = ShankKalman(ShankKalmanParams(stance_updates=True))  # both accelerometer gates, two noise levels
     prep = kal.prepare(imu)
     prep["gyro"][100] = np.nan  # a dropped gyro sample: predict-only there
     xs_ref, Ps_ref, kf = filterpy_loop(kal, prep)
-    xs, Ps, Pp = kal.forward(prep["gyro"], prep["z_acc"], prep["dt"], prep["x0"], prep["P0"])
-    assert prep["static"].sum() > 100  # the accelerometer update is exercised
+    xs, Ps, Pp = kal.forward(prep["gyro"], prep["z_acc"], prep["dt"], prep["x0"], prep["P0"], prep["r_acc"])
+    assert prep["static"].sum() > 100 and prep["stance"].sum() > 20  # both accelerometer updates are exercised
     np.testing.assert_allclose(xs, xs_ref, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(Ps, Ps_ref, rtol=1e-7, atol=1e-15)
     xsm_ref, Psm_ref, _, _ = rts_smoother(xs_ref.reshape(-1, 3, 1), Ps_ref, [kf.F] * len(xs_ref), [kf.Q] * len(xs_ref))
