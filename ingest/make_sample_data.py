@@ -17,7 +17,6 @@ import numpy as np
 
 from .keypoints import read_trc_raw, write_trc
 from .mcap_io import write_imu_mcap
-from .records import Recording
 from .synthetic import synthesize_walk
 from .table import write_imu_csv
 

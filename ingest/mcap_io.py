@@ -21,7 +21,6 @@ import struct
 import zlib
 from array import array
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
@@ -418,7 +417,6 @@ def classify_channel(ch: ChannelRec, schema: SchemaRec | None) -> str | None:
             fds = FileDescriptorSet.FromString(schema.data)
         except Exception:
             return None
-        pkg_name = schema.name.rsplit(".", 1)
         for fd in fds.file:
             for mt in fd.message_type:
                 full = f"{fd.package}.{mt.name}" if fd.package else mt.name
@@ -426,7 +424,6 @@ def classify_channel(ch: ChannelRec, schema: SchemaRec | None) -> str | None:
                     names = {f.name for f in mt.field}
                     if {"angular_velocity", "linear_acceleration"} <= names:
                         return "protobuf"
-        del pkg_name
     return None
 
 
