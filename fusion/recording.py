@@ -69,3 +69,59 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
             summaries[side] = summarize(s, side)
     strides.sort(key=lambda s: s.start_s)
     return RecordingEvents(path=rec.path, source=source, events=events, strides=strides, summaries=summaries, params=used)
+
+
+@dataclass
+class RecordingInitialConditions:
+    """Toe-off initial conditions of a recording: from the shank IMUs (``imu``), the keypoints
+    (``keypoints``), and ``best`` (their fusion when both exist, else whichever exists)."""
+
+    imu: "ToeOffEstimator | None"
+    keypoints: "list[ToeOffEstimate]"
+    best: "ToeOffEstimate"
+
+
+def initial_conditions(rec: Recording, prior=None) -> RecordingInitialConditions:
+    """The six initial conditions at right toe-off for a whole recording (see
+    `fusion.initial_conditions`): shank IMUs → Kalman smoother + gyro events + `ToeOffEstimator`;
+    keypoints → smoother + joint angles + keypoint toe-offs + `estimate_from_angles` (robust mean
+    over strides); both → `fuse` of the two recording estimates (the clocks must be shared)."""
+    import numpy as np
+
+    from .initial_conditions import ToeOffEstimate, ToeOffEstimator, estimate_from_angles, fuse
+    from .joint_angles import joint_angles
+    from .keypoint_events import KeypointEventDetector
+    from .keypoint_smoother import KeypointSmoother
+    from .shank_kf import ShankKalman
+
+    imu_est = None
+    right = rec.imu("right", "shank")
+    if right is not None:
+        kins = {s: ShankKalman().fit(rec.imu(s, "shank")).result_ for s in ("left", "right") if rec.imu(s, "shank") is not None}
+        to = GyroEventDetector().detect(right).events_.toe_offs
+        imu_est = ToeOffEstimator(prior=prior).estimate(to, right=kins["right"], left=kins.get("left"))
+    kp_list: list[ToeOffEstimate] = []
+    kp_mean = None
+    if rec.keypoints is not None:
+        kp = KeypointSmoother().fit(rec.keypoints).result_
+        ja = joint_angles(kp)
+        tos = [e.t_s for e in KeypointEventDetector().detect(kp).events_ if e.side == "right" and e.name == "toe_off" and e.valid]
+        for t0 in tos:
+            est = estimate_from_angles(t0, ja.time_s, ja.angle_deg, ja.sd_deg, ja.rate_deg_s, ja.rate_sd_deg_s)
+            if np.all(np.isfinite(est.mean)) and np.all(np.isfinite(est.covariance)):
+                kp_list.append(est)
+        if kp_list:
+            means = np.array([e.mean for e in kp_list])
+            n = len(kp_list)
+            scatter = np.cov(means.T, ddof=1) / n if n > 1 else np.zeros((6, 6))
+            cov = scatter + np.mean([e.covariance for e in kp_list], axis=0)
+            kp_mean = ToeOffEstimate(np.median(means, axis=0), cov, ("measured",) * 6, n_strides=n,
+                                     sensors=("keypoints",), uses_prior=False)
+    if imu_est is None and kp_mean is None:
+        raise FusionError(f"{rec.path}: no right shank IMU and no usable keypoint toe-offs; the initial conditions at "
+                          "right toe-off need a right shank IMU or keypoints with hip/knee/ankle/heel/toe")
+    if imu_est is not None and kp_mean is not None:
+        best = fuse(imu_est.recording_, kp_mean)
+    else:
+        best = imu_est.recording_ if imu_est is not None else kp_mean
+    return RecordingInitialConditions(imu=imu_est, keypoints=kp_list, best=best)

@@ -109,3 +109,27 @@ def test_marpino_events_against_foot_pressure(shared_data):
     assert np.median(to) < 60.0
     # misses: reference events during turns / weak first-last steps, which the detector flags invalid
     assert res.n_missed("heel_strike") + res.n_missed("toe_off") <= 16
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(50.0, 600.0), st.floats(0.5, 2.0), st.floats(0.0, 80.0))
+def test_detector_never_crashes_and_events_are_ordered(seed, amplitude, period, noise):
+    """Any walking-like or noisy signal: no exception, events sorted inside the recording, each
+    heel strike within the 400 ms window after a mid-swing peak, each toe-off within 600 ms before one."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, 12, 0.01)
+    g = amplitude * np.maximum(np.sin(2 * np.pi * t / period), -0.4) + noise * rng.standard_normal(t.size)
+    ev = GyroEventDetector().detect_arrays(t, g, rng.standard_normal(t.size), side="left")
+    ts = [e.t_s for e in ev.events]
+    assert ts == sorted(ts)
+    assert all(t[0] - 0.01 <= x <= t[-1] + 0.01 for x in ts)
+    ms = ev.midswing_t_s
+    for e in ev.events:
+        d = e.t_s - ms
+        if e.name == "heel_strike":
+            assert np.any((d > 0) & (d <= 0.41))
+        else:
+            assert np.any((d < 0) & (d >= -0.61))

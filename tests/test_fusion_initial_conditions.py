@@ -87,3 +87,32 @@ def test_fuse_is_a_kalman_update():
     f = fuse(pa, pb)
     assert np.allclose(f.covariance, pr.covariance, rtol=1e-6)
     assert f.source == ("prior",) * 6
+
+
+def test_recording_level_initial_conditions_from_the_sample_mcap():
+    import json
+    from pathlib import Path
+
+    from fusion.recording import initial_conditions
+    from ingest.open import open_recording
+
+    sample = Path(__file__).resolve().parents[1] / "sample_data"
+    rec = open_recording(sample / "synthetic_walk_ros2.mcap")
+    res = initial_conditions(rec)
+    truth = np.array([ic["x"] for ic in json.loads((sample / "synthetic_walk_ros2.truth.json").read_text())["initial_conditions"]])
+    assert res.imu is not None and res.keypoints == []
+    assert np.all(np.abs(res.best.mean - truth.mean(axis=0)) < 2 * res.best.sd)
+    assert res.best.n_strides >= 8
+
+
+def test_recording_without_shank_or_keypoints_is_a_fusion_error():
+    from fusion.errors import FusionError
+    from fusion.recording import detect_events, initial_conditions
+    from ingest.records import ImuRecording, Recording
+
+    t = np.arange(200) / 100
+    rec = Recording(path="thigh_only.csv", imus=[ImuRecording("/imu/thigh", "left", "thigh", t, np.zeros((200, 3)), np.zeros((200, 3)))])
+    with pytest.raises(FusionError, match="thigh_only.csv.*no shank IMU"):
+        detect_events(rec)
+    with pytest.raises(FusionError, match="thigh_only.csv"):
+        initial_conditions(rec)
