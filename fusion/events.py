@@ -110,7 +110,7 @@ def lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2) -> 
     if cutoff_hz >= 0.45 * rate_hz:
         return np.asarray(x, dtype=float).copy()
     sos = butter(order, cutoff_hz, btype="low", fs=rate_hz, output="sos")
-    return sosfiltfilt(sos, x)
+    return sosfiltfilt(sos, x, padlen=min(3 * (2 * sos.shape[0] + 1), np.size(x) - 1))
 
 
 def _parabolic(x: np.ndarray, i: int) -> float:
