@@ -53,7 +53,8 @@ P_PUSH_END_RAD = 2 * NPS + 1   # NaN: no push-off end (toe-off only when the toe
 P_KNEE_ONE_SIDED = 2 * NPS + 2
 P_ANKLE_OMEGA = 2 * NPS + 3
 P_ANKLE_ZETA = 2 * NPS + 4
-NP = 2 * NPS + 5
+P_TOE_CLEARANCE = 2 * NPS + 5  # swing toe height (m) at which the held ankle starts its return
+NP = 2 * NPS + 6
 
 WORK = 160  # scratch floats a kernel call may use
 
@@ -92,6 +93,7 @@ def param_vector(params) -> np.ndarray:
     v[P_KNEE_ONE_SIDED] = 1.0 if params.swing_knee_stop == "one_sided" else 0.0
     v[P_ANKLE_OMEGA] = 2 * math.pi * params.swing_ankle_hz
     v[P_ANKLE_ZETA] = params.swing_ankle_damping
+    v[P_TOE_CLEARANCE] = float(getattr(params, "toe_clearance_m", 0.0))
     return v
 
 

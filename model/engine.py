@@ -1,0 +1,701 @@
+"""The fast path: many PPCLMP gait cycles at once, one compiled loop per lane.
+
+`simulate_lanes` runs the same phase / event / lock / impact sequence as the reference path
+`model.cycle.simulate_cycle` (read that first: it is the readable definition), for n lanes (subject ×
+initial conditions) in parallel (numba ``prange`` over blocks of lanes). Every right-hand side,
+event function, impact and Eq. 11 comes from `model.kernels`, the same compiled functions the
+reference path calls, so the two differ only in the integrator:
+
+* reference: scipy ``solve_ivp`` DOP853, rtol 1e-10, events root-found by brentq on the dense output;
+* engine: an adaptive Dormand–Prince 5(4) (scipy's RK45 tableau, step control and dense output),
+  rtol ``rtol`` (default 1e-8), events detected exactly as ``solve_ivp`` does (a sign change of the
+  event function between accepted steps, in its direction), then located on the step's quartic
+  interpolant by the Illinois method to 1e-12 s.
+
+Measured agreement and speed: tests/test_engine_agreement.py, benchmarks/sweep.py, docs/engine.md.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit, prange
+
+from . import kernels as K
+from .anthropometry import Subject
+from .cycle import GROUND_EPS_M, KNEE_EPS, REASONS
+from .errors import ModelInputError
+from .params import MuscleParams
+
+# reason codes: 0 = valid; i > 0 = REASON_CODES[i], a key of model.cycle.REASONS
+REASON_CODES: tuple = (None,) + tuple(REASONS)
+_CODE = {name: i for i, name in enumerate(REASON_CODES) if name}
+R_EQ11, R_TOE_STUB, R_LANDED_BEHIND, R_STANCE_REVERSED = (_CODE[k] for k in
+                                                          ("eq11_no_solution", "toe_stub", "landed_behind", "stance_reversed"))
+R_FRONT_REVERSED, R_HEEL_DOWN, R_NO_HS, R_NO_TO, R_SINGULAR = (_CODE[k] for k in (
+    "front_reversed", "trailing_heel_down", "no_heel_strike", "no_toe_off", "chain_singular"))
+
+DEFAULT_RTOL = 1e-8
+DEFAULT_ATOL = 1e-10
+
+# -- phase context (a float vector) ------------------------------------------------------------
+X_PHASE, X_SIDE, X_KNEE, X_AX, X_AY, X_TX, X_TY, X_KNEE_LOCKED, X_ANKLE_LOCKED, X_PUSH, X_PAPER, \
+    X_TOE_CLEAR, X_PUSH_END = range(13)
+NX = 13
+PH_SS, PH_DS = 0, 1
+
+# -- events -------------------------------------------------------------------------------------
+EV_HEEL, EV_TOE, EV_SS_REVERSE, EV_SS_KNEE, EV_SS_UNLOCK, EV_TOE_CLEAR, EV_ANKLE, \
+    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE = range(13)
+MAX_EV = 6
+
+# -- per-lane outputs (columns of the float output matrix) ----------------------------------------
+O_T_HS_R, O_T_TO_L, O_T_HS_L, O_T_TO_R, O_STEP1, O_STEP2, O_HIP0, O_HIP_END = range(8)
+O_TH0 = 8          # 6 angles at t0 (rad)
+O_DTH0 = 14        # 6 rates at t0
+O_TH_END = 20      # 6 angles at t4
+O_DTH_END = 26     # 6 rates at t4
+O_NSTEPS = 32      # accepted steps
+O_NRHS = 33        # right-hand-side evaluations
+NO = 34
+
+# Dormand-Prince 5(4), scipy.integrate.RK45's tableau and dense-output matrix
+_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+_A = np.array([
+    [0, 0, 0, 0, 0],
+    [1 / 5, 0, 0, 0, 0],
+    [3 / 40, 9 / 40, 0, 0, 0],
+    [44 / 45, -56 / 15, 32 / 9, 0, 0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]])
+_B = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+_E = np.array([-71 / 57600, 0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+_P = np.array([
+    [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0, 0, 0, 0],
+    [0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+    [0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+    [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
+SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+
+
+# ==============================================================================================
+# Phase right-hand side and event functions (all from model.kernels)
+# ==============================================================================================
+
+@njit(cache=True)
+def _rhs(b, c, p, x, y, out, w):
+    """ẏ of the current phase; False if the double-stance system is singular."""
+    if x[X_PHASE] == PH_SS:
+        K.ss_rhs_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_KNEE_LOCKED] != 0.0, x[X_ANKLE_LOCKED] != 0.0,
+                        x[X_PAPER] != 0.0, y, out, w)
+        return True
+    ddq, lam = w[120:124], w[124:126]
+    ok = K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
+                           x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y[0:4], y[4:8], ddq, lam, w)
+    for i in range(4):
+        out[i] = y[4 + i]
+        out[4 + i] = ddq[i]
+    return ok
+
+
+@njit(cache=True)
+def _events(b, c, p, x, ev, nev, y, g, w):
+    """Values of the phase's active event functions (the same expressions as model.cycle)."""
+    if x[X_PHASE] == PH_SS:
+        heel_y, toe_y = K.swing_heel_toe_y(b, x[X_AX], x[X_AY], x[X_KNEE], y)
+        for k in range(nev):
+            e = ev[k]
+            if e == EV_HEEL:
+                g[k] = heel_y + GROUND_EPS_M
+            elif e == EV_TOE:
+                g[k] = toe_y + GROUND_EPS_M
+            elif e == EV_SS_REVERSE:
+                g[k] = y[4]
+            elif e == EV_SS_KNEE:
+                g[k] = y[2]
+            elif e == EV_SS_UNLOCK:
+                g[k] = K.swing_accel_free_kernel(b, c, p, int(x[X_SIDE]), x[X_PAPER] != 0.0, y[1], y[2], y[5], 0.0, w)[1]
+            elif e == EV_TOE_CLEAR:
+                g[k] = toe_y - x[X_TOE_CLEAR]
+            else:  # EV_ANKLE
+                g[k] = y[3]
+        return True
+    ddq, lam = w[120:124], w[124:126]
+    for k in range(nev):
+        e = ev[k]
+        if e == EV_UNLOAD:
+            if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
+                                     x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y[0:4], y[4:8], ddq, lam, w):
+                return False
+            g[k] = K.ds_toe_force_kernel(b, y[0:4], y[4:8], ddq, lam)[1]
+        elif e == EV_PUSH_END:
+            g[k] = y[3] - x[X_PUSH_END]
+        elif e == EV_HEEL_DOWN:
+            g[k] = y[1] - y[2] + y[3]
+        elif e == EV_DS_REVERSE:
+            g[k] = y[4]
+        elif e == EV_DS_UNLOCK:
+            if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
+                                     False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y[0:4], y[4:8], ddq, lam, w):
+                return False
+            g[k] = ddq[2]
+        else:  # EV_DS_KNEE
+            g[k] = y[2]
+    return True
+
+
+# ==============================================================================================
+# Dormand-Prince 5(4) with events
+# ==============================================================================================
+
+@njit(cache=True)
+def _dense(yo, Q, h, s, out):
+    """y(t_old + s·h) from the step's quartic interpolant (Q = Kᵀ P, 8×4 row-major)."""
+    s2 = s * s
+    for i in range(8):
+        out[i] = yo[i] + h * (Q[i * 4] * s + Q[i * 4 + 1] * s2 + Q[i * 4 + 2] * s2 * s + Q[i * 4 + 3] * s2 * s2)
+
+
+@njit(cache=True)
+def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf, w, counters):
+    """Integrate the phase from (t, y) until the first active event or t_end.
+
+    Returns (status, event slot, t): status 1 event (y holds the state at the event), 0 reached
+    t_end without an event, -1 singular system, -2 step size underflow. hstate[0] carries the step
+    size between phases."""
+    Kst = buf[0:56]        # 7 stages × 8
+    yn = buf[56:64]
+    ys = buf[64:72]
+    Q = buf[72:104]
+    g0 = buf[104:110]
+    g1 = buf[110:116]
+    yr = buf[116:124]
+    gr = buf[124:130]
+    f0 = Kst[0:8]
+    if not _rhs(b, c, p, x, y, f0, w):
+        return -1, -1, t
+    counters[1] += 1
+    if not _events(b, c, p, x, ev, nev, y, g0, w):
+        return -1, -1, t
+    h = hstate[0]
+    if h <= 0.0:
+        # scipy's select_initial_step (order 4)
+        d0 = 0.0
+        d1 = 0.0
+        for i in range(8):
+            sc = atol + abs(y[i]) * rtol
+            d0 += (y[i] / sc) ** 2
+            d1 += (f0[i] / sc) ** 2
+        d0 = math.sqrt(d0 / 8)
+        d1 = math.sqrt(d1 / 8)
+        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        for i in range(8):
+            yn[i] = y[i] + h0 * f0[i]
+        f1 = Kst[8:16]
+        if not _rhs(b, c, p, x, yn, f1, w):
+            return -1, -1, t
+        d2 = 0.0
+        for i in range(8):
+            sc = atol + abs(y[i]) * rtol
+            d2 += ((f1[i] - f0[i]) / sc) ** 2
+        d2 = math.sqrt(d2 / 8) / h0
+        if d1 <= 1e-15 and d2 <= 1e-15:
+            h1 = max(1e-6, h0 * 1e-3)
+        else:
+            h1 = (0.01 / max(d1, d2)) ** (1 / 5)
+        h = min(100 * h0, h1)
+    while t < t_end:
+        rejected = False
+        while True:
+            if h < 1e-14:
+                return -2, -1, t
+            if t + h > t_end:
+                h = t_end - t
+            # stages
+            for s in range(1, 6):
+                for i in range(8):
+                    acc = 0.0
+                    for j in range(s):
+                        acc += _A[s, j] * Kst[j * 8 + i]
+                    ys[i] = y[i] + h * acc
+                if not _rhs(b, c, p, x, ys, Kst[s * 8:(s + 1) * 8], w):
+                    return -1, -1, t
+            for i in range(8):
+                acc = 0.0
+                for j in range(6):
+                    acc += _B[j] * Kst[j * 8 + i]
+                yn[i] = y[i] + h * acc
+            if not _rhs(b, c, p, x, yn, Kst[48:56], w):
+                return -1, -1, t
+            counters[1] += 6
+            err = 0.0
+            for i in range(8):
+                acc = 0.0
+                for j in range(7):
+                    acc += _E[j] * Kst[j * 8 + i]
+                sc = atol + max(abs(y[i]), abs(yn[i])) * rtol
+                err += (h * acc / sc) ** 2
+            err = math.sqrt(err / 8)
+            if err < 1.0:
+                if err == 0.0:
+                    fac = MAX_FACTOR
+                else:
+                    fac = min(MAX_FACTOR, SAFETY * err ** -0.2)
+                if rejected:
+                    fac = min(1.0, fac)
+                h_next = h * fac
+                break
+            h *= max(MIN_FACTOR, SAFETY * err ** -0.2)
+            rejected = True
+        counters[0] += 1
+        t_new = t + h
+        if not _events(b, c, p, x, ev, nev, yn, g1, w):
+            return -1, -1, t
+        # solve_ivp's find_active_events: up = g <= 0 <= g_new, down = g >= 0 >= g_new
+        first = -1
+        t_first = 0.0
+        have_q = False
+        for k in range(nev):
+            up = g0[k] <= 0.0 and g1[k] >= 0.0
+            down = g0[k] >= 0.0 and g1[k] <= 0.0
+            if (evdir[k] > 0 and up) or (evdir[k] < 0 and down):
+                if not have_q:
+                    for i in range(8):
+                        for m in range(4):
+                            acc = 0.0
+                            for j in range(7):
+                                acc += Kst[j * 8 + i] * _P[j, m]
+                            Q[i * 4 + m] = acc
+                    have_q = True
+                # Illinois on s in [0, 1] (brentq's convention: a zero at an end is the root)
+                sa, sb = 0.0, 1.0
+                ga, gb = g0[k], g1[k]
+                side = 0
+                if ga == 0.0:
+                    sb = 0.0
+                for _it in range(200):
+                    if (sb - sa) * h <= 1e-12 or gb == 0.0 or ga == gb:
+                        break
+                    sm = sb - gb * (sb - sa) / (gb - ga)
+                    if not (sa < sm < sb):
+                        sm = 0.5 * (sa + sb)
+                    _dense(y, Q, h, sm, yr)
+                    if not _events(b, c, p, x, ev, nev, yr, gr, w):
+                        return -1, -1, t
+                    gm = gr[k]
+                    if gm == 0.0:
+                        sa = sb = sm
+                        break
+                    if (gm > 0.0) == (gb > 0.0):
+                        sb, gb = sm, gm
+                        if side == -1:
+                            ga *= 0.5
+                        side = -1
+                    else:
+                        sa, ga = sm, gm
+                        if side == 1:
+                            gb *= 0.5
+                        side = 1
+                s_root = sb  # the end past the crossing, within 1e-12 s of the root
+                te = t + s_root * h
+                if first < 0 or te < t_first:
+                    first, t_first = k, te
+        if first >= 0:
+            s_root = (t_first - t) / h if h > 0 else 0.0
+            _dense(y, Q, h, s_root, yr)
+            for i in range(8):
+                y[i] = yr[i]
+            hstate[0] = h_next
+            return 1, first, t_first
+        for i in range(8):
+            y[i] = yn[i]
+            Kst[i] = Kst[48 + i]
+        for k in range(nev):
+            g0[k] = g1[k]
+        t = t_new
+        h = h_next
+        hstate[0] = h_next
+    return 0, -1, t
+
+
+# ==============================================================================================
+# One gait cycle (the sequence of model.cycle.simulate_cycle)
+# ==============================================================================================
+
+@njit(cache=True)
+def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
+    """Simulate one cycle; fills out[0:NO] and returns the reason code (0: valid)."""
+    for i in range(NO):
+        out[i] = math.nan
+    out[O_NSTEPS] = 0.0
+    out[O_NRHS] = 0.0
+    th, dth = buf[200:206], buf[206:212]
+    y = buf[212:220]
+    x = buf[220:220 + NX]
+    evdir = buf[400:400 + MAX_EV]
+    hstate = buf[240:241]
+    hstate[0] = 0.0
+    counters = buf[241:243]
+    counters[0] = 0.0
+    counters[1] = 0.0
+    pts = buf[244:254]
+    dq = buf[254:258]
+    dqf = buf[258:262]
+    ibuf = buf[270:]
+    status = K.toe_off_kernel(b, paper, ic, th, dth)
+    if status != K.EQ11_OK:
+        return R_EQ11
+    for i in range(6):
+        out[O_TH0 + i] = th[i]
+        out[O_DTH0 + i] = dth[i]
+    ax, ay = 0.0, b[K.B_L3]
+    stance_knee = 0.0
+    y[0], y[1], y[2], y[3] = th[0], th[3], th[4], th[5]
+    y[4], y[5], y[6], y[7] = dth[0], dth[3], dth[4], dth[5]
+    hx0, hy0 = K.stance_hip(b, ax, ay, 0.0, th[0])
+    out[O_HIP0] = hx0
+    t = 0.0
+    stance_side = 1
+    one_sided = p[K.P_KNEE_ONE_SIDED] != 0.0
+    push_end = p[K.P_PUSH_END_RAD]
+    code = 0
+    for half in range(2):
+        swing_side = 3 - stance_side
+        # ---------------- single stance + swing ----------------
+        knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
+        ankle_mode = 2 if (abs(y[3]) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS) else 0  # 0 held, 1 free, 2 locked
+        if knee_locked:
+            y[2] = 0.0
+            y[6] = 0.0
+        while True:
+            x[X_PHASE] = PH_SS
+            x[X_SIDE] = swing_side
+            x[X_KNEE] = stance_knee
+            x[X_AX], x[X_AY] = ax, ay
+            x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
+            x[X_ANKLE_LOCKED] = 0.0 if ankle_mode == 1 else 1.0
+            x[X_PAPER] = 1.0 if paper else 0.0
+            x[X_TOE_CLEAR] = p[K.P_TOE_CLEARANCE]
+            nev = 0
+            ev[0], evdir[0] = EV_HEEL, -1.0
+            ev[1], evdir[1] = EV_TOE, -1.0
+            ev[2], evdir[2] = EV_SS_REVERSE, 1.0
+            nev = 3
+            if not knee_locked:
+                ev[nev], evdir[nev] = EV_SS_KNEE, -1.0
+                nev += 1
+            elif one_sided:
+                ev[nev], evdir[nev] = EV_SS_UNLOCK, 1.0
+                nev += 1
+            if ankle_mode == 0:
+                ev[nev], evdir[nev] = EV_TOE_CLEAR, 1.0
+                nev += 1
+            elif ankle_mode == 1:
+                ev[nev], evdir[nev] = EV_ANKLE, 1.0 if y[3] < 0 else -1.0
+                nev += 1
+            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters)
+            if st < 0:
+                code = R_SINGULAR if st == -1 else R_NO_HS
+                break
+            if st == 0:
+                code = R_NO_HS
+                break
+            e = ev[slot]
+            if e == EV_HEEL:
+                K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
+                shx, shy, stx, sty = K.foot_points_kernel(b, ax, ay, 0.0)
+                if pts[6] <= shx:
+                    code = R_LANDED_BEHIND
+                break
+            if e == EV_TOE:
+                code = R_TOE_STUB
+                break
+            if e == EV_SS_REVERSE:
+                code = R_STANCE_REVERSED
+                break
+            if e == EV_SS_KNEE:
+                yk = buf[262:270]
+                if not K.swing_knee_impact_kernel(c, paper, y, yk, w):
+                    code = R_SINGULAR
+                    break
+                for i in range(8):
+                    y[i] = yk[i]
+                y[2] = 0.0
+                knee_locked = True
+            elif e == EV_SS_UNLOCK:
+                knee_locked = False
+            elif e == EV_TOE_CLEAR:
+                ankle_mode = 1
+            else:  # ankle lock
+                y[3] = 0.0
+                y[7] = 0.0
+                ankle_mode = 2
+        if code != 0:
+            break
+        if half == 0:
+            out[O_T_HS_R] = t
+        else:
+            out[O_T_HS_L] = t
+        # ---------------- heel strike ----------------
+        K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
+        fax, fay = pts[4], pts[5]
+        hx_, hy_, rtx, rty = K.foot_points_kernel(b, ax, ay, 0.0)
+        out[O_STEP1 + half] = fax - ax
+        front_knee = y[2]
+        q = buf[190:194]
+        q[0], q[1], q[2], q[3] = y[1], y[0], stance_knee, -(y[0] - stance_knee)
+        dq[0], dq[1], dq[2], dq[3] = y[5], y[4], 0.0, -y[4]
+        if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, False, q, dq, dqf, w):
+            code = R_SINGULAR
+            break
+        locked = stance_knee <= KNEE_EPS and dqf[2] < 0.0
+        if locked:
+            if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, q, dq, dq, w):
+                code = R_SINGULAR
+                break
+        else:
+            for i in range(4):
+                dq[i] = dqf[i]
+        for i in range(4):
+            y[i] = q[i]
+            y[4 + i] = dq[i]
+        # ---------------- double stance ----------------
+        front_side = swing_side
+        x[X_PHASE] = PH_DS
+        x[X_SIDE] = front_side
+        x[X_KNEE] = front_knee
+        x[X_AX], x[X_AY] = fax, fay
+        x[X_TX], x[X_TY] = rtx, rty
+        x[X_PUSH_END] = push_end
+        knee_locked = False
+        if y[2] <= KNEE_EPS and y[6] <= 0.0:
+            ddq, lam = buf[180:184], buf[184:186]
+            if not K.ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, False, True, K.BAUMGARTE_HZ,
+                                     y[0:4], y[4:8], ddq, lam, w):
+                code = R_SINGULAR
+                break
+            knee_locked = ddq[2] <= 0.0
+        push_off = math.isnan(push_end) or y[3] > push_end
+        while True:
+            x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
+            x[X_PUSH] = 1.0 if push_off else 0.0
+            ev[0], evdir[0] = EV_UNLOAD, -1.0
+            nev = 1
+            if push_off and not math.isnan(push_end):
+                ev[nev], evdir[nev] = EV_PUSH_END, -1.0
+                nev += 1
+            ev[nev], evdir[nev] = EV_HEEL_DOWN, 1.0
+            ev[nev + 1], evdir[nev + 1] = EV_DS_REVERSE, 1.0
+            nev += 2
+            if knee_locked:
+                ev[nev], evdir[nev] = EV_DS_UNLOCK, 1.0
+            else:
+                ev[nev], evdir[nev] = EV_DS_KNEE, -1.0
+            nev += 1
+            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters)
+            if st < 0:
+                code = R_SINGULAR if st == -1 else R_NO_TO
+                break
+            if st == 0:
+                code = R_NO_TO
+                break
+            e = ev[slot]
+            if e == EV_UNLOAD or e == EV_PUSH_END:
+                break
+            if e == EV_HEEL_DOWN:
+                code = R_HEEL_DOWN
+                break
+            if e == EV_DS_REVERSE:
+                code = R_FRONT_REVERSED
+                break
+            if e == EV_DS_KNEE:
+                y[2] = 0.0
+                for i in range(4):
+                    dq[i] = y[4 + i]
+                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, y[0:4], dq, dqf, w):
+                    code = R_SINGULAR
+                    break
+                for i in range(4):
+                    y[4 + i] = dqf[i]
+                knee_locked = True
+            else:
+                knee_locked = False
+        if code != 0:
+            break
+        if half == 0:
+            out[O_T_TO_L] = t
+        else:
+            out[O_T_TO_R] = t
+            # θ_s, θ̇_s at t4 (DS, left in front) and the hip
+            out[O_TH_END + 0] = y[0]
+            out[O_TH_END + 1] = front_knee
+            out[O_TH_END + 2] = -(y[0] - front_knee)
+            out[O_TH_END + 3] = y[1]
+            out[O_TH_END + 4] = y[2]
+            out[O_TH_END + 5] = y[3]
+            out[O_DTH_END + 0] = y[4]
+            out[O_DTH_END + 1] = 0.0
+            out[O_DTH_END + 2] = -y[4]
+            out[O_DTH_END + 3] = y[5]
+            out[O_DTH_END + 4] = y[6]
+            out[O_DTH_END + 5] = y[7]
+            hx, hy = K.ds_hip(b, front_knee, fax, fay, y[0])
+            out[O_HIP_END] = hx
+        # toe-off: the front leg becomes the stance leg; the swing ankle starts at rest
+        ax, ay, stance_knee, stance_side = fax, fay, front_knee, swing_side
+        y[7] = 0.0
+    out[O_NSTEPS] = counters[0]
+    out[O_NRHS] = counters[1]
+    return code
+
+
+@njit(cache=True, parallel=True)
+def _run_lanes(B, C, body_index, P, paper, IC, t_max, rtol, atol, out, codes, block):
+    n = IC.shape[0]
+    nblocks = (n + block - 1) // block
+    for kb in prange(nblocks):
+        buf = np.empty(600)
+        w = np.empty(K.WORK)
+        ev = np.empty(MAX_EV, np.int64)
+        lo = kb * block
+        hi = min(n, lo + block)
+        for i in range(lo, hi):
+            j = body_index[i]
+            codes[i] = _cycle(B[j], C[j], P, paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev)
+
+
+# ==============================================================================================
+# Public API
+# ==============================================================================================
+
+@dataclass
+class LaneResults:
+    """Results of `simulate_lanes` (n lanes; angles deg, rates deg/s, times s, NaN where not reached).
+
+    valid (n,) bool; reason (n,) int codes into `REASON_CODES` (0 valid, else a key of
+    model.cycle.REASONS); event times t_hs_right, t_to_left, t_hs_left, t_to_right; θ_s, θ̇_s at t0 and
+    t4 and the errors of Eqs. 9-10 (NaN unless valid); step_length_m, swing_time_s, stance_time_s,
+    cycle_time_s, speed_m_s (as `GaitCycle`'s properties); steps / rhs_evals per lane (work counters).
+    """
+
+    valid: np.ndarray
+    reason: np.ndarray
+    t_hs_right: np.ndarray
+    t_to_left: np.ndarray
+    t_hs_left: np.ndarray
+    t_to_right: np.ndarray
+    theta0_deg: np.ndarray
+    dtheta0_deg_s: np.ndarray
+    theta_end_deg: np.ndarray
+    dtheta_end_deg_s: np.ndarray
+    error_theta: np.ndarray
+    error_dtheta: np.ndarray
+    step_length_m: np.ndarray
+    swing_time_s: np.ndarray
+    stance_time_s: np.ndarray
+    cycle_time_s: np.ndarray
+    speed_m_s: np.ndarray
+    steps: np.ndarray = field(repr=False, default=None)
+    rhs_evals: np.ndarray = field(repr=False, default=None)
+
+    def __len__(self) -> int:
+        return len(self.valid)
+
+    def reason_names(self) -> list:
+        """The reason of each lane as a string key of model.cycle.REASONS (None where valid)."""
+        return [REASON_CODES[int(k)] for k in self.reason]
+
+    def global_error(self, f: float = 0.1) -> np.ndarray:
+        """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17) per lane (NaN unless valid)."""
+        return np.linalg.norm(self.error_theta, axis=1) + f * np.linalg.norm(self.error_dtheta, axis=1)
+
+
+def _lane_bodies(is_male, stature_m, mass_kg):
+    keys = np.stack([np.asarray(is_male, dtype=float), stature_m, mass_kg], axis=1)
+    uniq, index = np.unique(keys, axis=0, return_inverse=True)
+    B = np.empty((len(uniq), K.NB))
+    C = np.empty((len(uniq), K.NC))
+    for j, (male, st, ma) in enumerate(uniq):
+        body = Subject("male" if male else "female", float(st), float(ma)).body
+        B[j] = K.body_vector(body)
+        C[j] = K.chain_pack(B[j])
+    return B, C, index.ravel().astype(np.int64)
+
+
+def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | None = None,
+                   equations: str = "derived", t_max_s: float = 3.0, rtol: float = DEFAULT_RTOL,
+                   atol: float = DEFAULT_ATOL, threads: int | None = None) -> LaneResults:
+    """Simulate n gait cycles at once: is_male (n,) bool, stature_m (n,), mass_kg (n,) (scalars
+    broadcast), ic_deg (n, 6) = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] in deg, deg/s (`model.IC_NAMES`).
+
+    Same phase sequence, events and verdicts as `model.simulate_cycle` (see the module docstring);
+    ``threads`` limits numba's worker threads (default: all)."""
+    params = MuscleParams() if params is None else params
+    if not isinstance(params, MuscleParams):
+        raise ModelInputError(f"params: expected model.MuscleParams, got {type(params).__name__}")
+    if equations not in ("derived", "paper"):
+        raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
+    ic = np.asarray(ic_deg, dtype=float)
+    if ic.ndim == 1:
+        ic = ic[None, :]
+    if ic.ndim != 2 or ic.shape[1] != 6:
+        raise ModelInputError(f"ic_deg: expected shape (n, 6), got {np.shape(ic_deg)}")
+    n = ic.shape[0]
+    if not np.all(np.isfinite(ic)):
+        raise ModelInputError("ic_deg: expected finite numbers (deg, deg/s)")
+    try:
+        male = np.broadcast_to(np.asarray(is_male, dtype=bool), (n,))
+        st = np.broadcast_to(np.asarray(stature_m, dtype=float), (n,))
+        ma = np.broadcast_to(np.asarray(mass_kg, dtype=float), (n,))
+    except ValueError:
+        raise ModelInputError(f"is_male, stature_m, mass_kg: expected scalars or arrays of length {n}") from None
+    if not (t_max_s > 0 and rtol > 0 and atol > 0):
+        raise ModelInputError("t_max_s, rtol, atol: expected positive numbers")
+    B, C, index = _lane_bodies(male, st, ma)
+    P = K.param_vector(params)
+    out = np.empty((n, NO))
+    codes = np.zeros(n, np.int64)
+    if n:
+        import numba
+        old = numba.get_num_threads()
+        if threads is not None:
+            numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        try:
+            block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
+            _run_lanes(B, C, index, P, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
+                       float(rtol), float(atol), out, codes, block)
+        finally:
+            numba.set_num_threads(old)
+    deg = np.degrees
+    valid = codes == 0
+    th0, dth0 = deg(out[:, O_TH0:O_TH0 + 6]), deg(out[:, O_DTH0:O_DTH0 + 6])
+    th1, dth1 = deg(out[:, O_TH_END:O_TH_END + 6]), deg(out[:, O_DTH_END:O_DTH_END + 6])
+    nan6 = np.full((n, 6), np.nan)
+    err_th = np.where(valid[:, None], np.abs(th0 - th1), nan6)
+    err_dth = np.where(valid[:, None], np.abs(dth0 - dth1), nan6)
+    t_hs_r, t_to_l, t_hs_l, t_to_r = (out[:, k].copy() for k in (O_T_HS_R, O_T_TO_L, O_T_HS_L, O_T_TO_R))
+    steps = np.where(np.isfinite(out[:, O_STEP2]), 0.5 * (out[:, O_STEP1] + out[:, O_STEP2]), np.nan)
+    cycle_time = t_to_r.copy()
+    speed = np.where(valid, (out[:, O_HIP_END] - out[:, O_HIP0]) / np.where(valid, cycle_time, 1.0), np.nan)
+    return LaneResults(
+        valid=valid, reason=codes, t_hs_right=t_hs_r, t_to_left=t_to_l, t_hs_left=t_hs_l, t_to_right=t_to_r,
+        theta0_deg=th0, dtheta0_deg_s=dth0, theta_end_deg=th1, dtheta_end_deg_s=dth1,
+        error_theta=err_th, error_dtheta=err_dth, step_length_m=steps, swing_time_s=t_hs_r,
+        stance_time_s=t_to_r - t_hs_r, cycle_time_s=cycle_time, speed_m_s=speed,
+        steps=out[:, O_NSTEPS].astype(np.int64), rhs_evals=out[:, O_NRHS].astype(np.int64),
+    )
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the engine on one lane."""
+    simulate_lanes(np.array([True]), 1.70, 88.0, np.array([[30.0, -10.0, 40.0, -125.0, 125.0, 275.0]]))
+
+
+def cpu_threads() -> int:
+    import numba
+    return int(numba.get_num_threads()) if hasattr(numba, "get_num_threads") else (os.cpu_count() or 1)
