@@ -5,6 +5,8 @@ length in a temporary folder, then times, each in a fresh process (so peak memor
 
 * ``mcap-raw``: the `mcap` library's own record iteration (``make_reader(f).iter_messages()``,
   no decoding) — the physical limit for anything built on `mcap` in Python;
+* ``mcap-stream-records``: `mcap`'s ``StreamReader(f).records`` (sequential, no index use),
+  counting Message records;
 * ``ppclmp-records``: this project's record walk (`ingest.mcap_io.iter_records`: chunk
   decompression, CRC checks, message framing; no decoding) — the floor under our reader;
 * ``ppclmp-stream``: `ingest.mcap_io.iter_imu_messages` (record walk + CRC + CDR decode,
@@ -52,39 +54,42 @@ def make_log(path: Path, minutes: float, rate_hz: float) -> int:
 
 
 def phase(name: str, path: str, sample: int) -> dict:
+    # imports first, so start-up cost is not timed
+    from mcap.reader import make_reader
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from ingest import open_recording
+    from ingest.mcap_io import ScanState, iter_imu_messages, iter_records
+
     t0 = time.perf_counter()
     n = 0
     if name == "mcap-raw":
-        from mcap.reader import make_reader
-
         with open(path, "rb") as fh:
             for _ in make_reader(fh).iter_messages():
                 n += 1
+    elif name == "mcap-stream-records":
+        with open(path, "rb") as fh:
+            for r in StreamReader(fh).records:
+                if isinstance(r, Message):
+                    n += 1
+    elif name == "ppclmp-records":
+        st = ScanState(path=path, file_size=os.path.getsize(path))
+        for _ in iter_records(path, st):
+            n += 1
     elif name == "ppclmp-stream":
-        from ingest.mcap_io import iter_imu_messages
-
         for _ in iter_imu_messages(path):
             n += 1
     elif name == "ppclmp-read":
-        from ingest import open_recording
-
         rec = open_recording(path)
         n = sum(i.n_samples for i in rec.imus)
     elif name == "mcap-ros2-decode":
-        from mcap.reader import make_reader
-        from mcap_ros2.decoder import DecoderFactory
-
         with open(path, "rb") as fh:
             for _ in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
                 n += 1
                 if n >= sample:
                     break
-    elif name == "ppclmp-records":
-        from ingest.mcap_io import ScanState, iter_records
-
-        st = ScanState(path=path, file_size=os.path.getsize(path))
-        for _ in iter_records(path, st):
-            n += 1
     dt = time.perf_counter() - t0
     return {"phase": name, "messages": n, "seconds": dt, "msgs_per_s": n / dt, "peak_rss_mb": peak_rss_mb()}
 
@@ -127,17 +132,16 @@ def main(argv=None) -> int:
         print(f"log: {a.minutes:g} min, 2 shanks x {a.rate_hz:g} Hz = {n} messages, {full.stat().st_size / 1e6:.1f} MB "
               f"(zstd), written in {tw:.1f} s ({n / tw:,.0f} msgs/s)")
         print(f"{'phase':<18} {'messages':>10} {'seconds':>8} {'msgs/s':>11} {'peak RSS MB':>12}")
-        results = [run_child(p, full, a.ros2_sample) for p in ("mcap-raw", "ppclmp-records", "ppclmp-stream", "ppclmp-read", "mcap-ros2-decode")]
+        results = [run_child(p, full, a.ros2_sample) for p in ("mcap-raw", "mcap-stream-records", "ppclmp-records", "ppclmp-stream", "ppclmp-read",
+                                                        "mcap-ros2-decode")]
         for r in results:
             print(f"{r['phase']:<18} {r['messages']:>10} {r['seconds']:>8.2f} {r['msgs_per_s']:>11,.0f} {r['peak_rss_mb']:>12.1f}")
         h = run_child("ppclmp-stream", half, a.ros2_sample)
         hr = run_child("ppclmp-read", half, a.ros2_sample)
         print(f"half-length file ({half.stat().st_size / 1e6:.1f} MB): ppclmp-stream peak RSS {h['peak_rss_mb']:.1f} MB, "
               f"ppclmp-read peak RSS {hr['peak_rss_mb']:.1f} MB")
-        raw = results[0]["msgs_per_s"]
-        print(f"relative to raw mcap iteration: ppclmp-records {results[1]['msgs_per_s'] / raw:.2f}x, "
-              f"ppclmp-stream {results[2]['msgs_per_s'] / raw:.2f}x, ppclmp-read {results[3]['msgs_per_s'] / raw:.2f}x, "
-              f"mcap-ros2 decoder {results[4]['msgs_per_s'] / raw:.2f}x")
+        raw = max(results[0]["msgs_per_s"], results[1]["msgs_per_s"])
+        print("relative to the faster raw mcap iteration: " + ", ".join(f"{r['phase']} {r['msgs_per_s'] / raw:.2f}x" for r in results[2:]))
     return 0
 
 
