@@ -442,15 +442,25 @@ def imu_channel_problem(ch: ChannelRec, schema: SchemaRec | None) -> str | None:
     return None
 
 
+_CDR_HEAD = struct.Struct("<iII")
+_CDR_BODY = struct.Struct("<3d9d3d")
+_FRAME_CACHE: dict[bytes, str] = {}
+
+
 def _cdr_imu_fast(data):
-    """(stamp_ns, frame_id, gx, gy, gz, ax, ay, az) from little-endian CDR sensor_msgs/msg/Imu."""
+    """(stamp_ns, frame_id, gx, gy, gz, ax, ay, az) from little-endian CDR sensor_msgs/msg/Imu
+    (fixed layout after the frame_id string; offsets are relative to the CDR origin at byte 4)."""
     if data[0] != 0 or data[1] != 1:
         return None
-    sec, nsec, slen = struct.unpack_from("<iII", data, 4)
-    p = 16 + slen  # offsets relative to the buffer start (CDR origin is byte 4)
-    frame = bytes(data[16 : 16 + max(slen - 1, 0)]).decode("utf-8", "replace")
-    p = 4 + ((p - 4 + 7) & ~7)
-    v = struct.unpack_from("<3d9d3d", data, p + 13 * 8)
+    sec, nsec, slen = _CDR_HEAD.unpack_from(data, 4)
+    fb = bytes(data[16 : 16 + max(slen - 1, 0)])
+    frame = _FRAME_CACHE.get(fb)
+    if frame is None:
+        frame = fb.decode("utf-8", "replace")
+        if len(_FRAME_CACHE) < 1024:
+            _FRAME_CACHE[fb] = frame
+    p = 4 + ((12 + slen + 7) & ~7)  # after the string, aligned to 8 from the CDR origin
+    v = _CDR_BODY.unpack_from(data, p + 13 * 8)
     return sec * 1_000_000_000 + nsec, frame, v[0], v[1], v[2], v[12], v[13], v[14]
 
 
