@@ -53,6 +53,15 @@ def marpino_section(data: Path) -> str:
             m, p, s, mae = stats(e)
             lm, lp, _, _ = stats(lofo)
             out.append(f"| {label} | {name.replace('_', ' ')} | {e.size} | {res.n_missed(name, group)} | {m} | {p} | {mae} | {s} | {lm} | {lp} |")
+    # cross-data-set calibration: offsets taken from the Dorschky stride means (GRF reference), scored here
+    cal = marpino_event_errors(recs, gyro_params=GyroEventParams(to_offset_ms=26.0, hs_offset_ms=-26.0))
+    out += ["", "With constant offsets calibrated on a *different* data set (the Dorschky stride means below: toe-off "
+            "+26 ms, heel strike −26 ms), all 5 files:", "",
+            "| event | n | median \\|e\\| ms | p95 \\|e\\| ms | MAE ms | mean e ms |", "|---|---|---|---|---|---|"]
+    for name in ("heel_strike", "toe_off"):
+        e = cal.errors_ms(name)
+        m, p, s_, mae = stats(e)
+        out.append(f"| {name.replace('_', ' ')} | {e.size} | {m} | {p} | {mae} | {s_} |")
     out += ["", "Sensitivity to the pressure threshold (all files; median |e| / mean e, ms; n matched):", "",
             "| threshold (% of range) | heel strike | toe-off |", "|---|---|---|"]
     for frac in (0.05, 0.10, 0.20, 0.30, 0.50):
