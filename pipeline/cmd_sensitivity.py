@@ -1,0 +1,118 @@
+"""`ppclmp sensitivity`: the paper's Table 3 from a sweep's Parquet file."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+
+from model.batch import EPS_DTHETA_NAMES, EPS_THETA_NAMES
+from model.sensitivity import CODINGS, SS_KINDS, sensitivity_table
+from model.state import IC_NAMES
+
+from .atomic import atomic_path, write_text_atomic
+from .cli import UsageError
+from .sweep import SweepInputError, read_results
+
+INPUTS = (*IC_NAMES, "sex", "stature_m", "mass_kg")
+OUTPUTS = (*EPS_THETA_NAMES, *EPS_DTHETA_NAMES, "step_length_m", "swing_time_s", "stance_time_s")
+EXTRA_OUTPUTS = ("cycle_time_s", "speed_m_s", "E")
+LABELS = {**{f"eps_theta{i}{j}": f"ε{i}{j} (deg)" for i in (1, 2) for j in (1, 2, 3)},
+          **{f"eps_dtheta{i}{j}": f"ε̇{i}{j} (deg/s)" for i in (1, 2) for j in (1, 2, 3)},
+          "step_length_m": "S_L (m)", "swing_time_s": "T_SW (s)", "stance_time_s": "T_ST (s)",
+          "cycle_time_s": "T_cycle (s)", "speed_m_s": "speed (m/s)", "E": "E",
+          "theta11": "θ11(t0)", "theta21": "θ21(t0)", "theta22": "θ22(t0)", "dtheta11": "θ̇11(t0)",
+          "dtheta21": "θ̇21(t0)", "dtheta22": "θ̇22(t0)", "sex": "gender", "stature_m": "L0", "mass_kg": "M0"}
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("sensitivity", help="Table 3: output statistics and % variation explained per input, from a sweep",
+                       description="The paper's Table 3 from `ppclmp sweep` results: per output (ε, step length, swing and "
+                                   "stance time) its mean, SD, min, max over the valid combinations and the percentage of "
+                                   "its variation explained by each input (regression sums of squares, see "
+                                   "model/sensitivity.py), plus the failed combinations counted by reason.")
+    p.add_argument("results", metavar="results.parquet")
+    p.add_argument("--ss", choices=SS_KINDS, default="type2",
+                   help="sums of squares: type2 (default; drop-one-input), sequential (type I, in input order) or "
+                        "simple (each input alone)")
+    p.add_argument("--coding", choices=CODINGS, default="linear",
+                   help="inputs as numeric regressors (linear, default) or as categorical ANOVA factors (factor)")
+    p.add_argument("--md", metavar="FILE.md", help="write the Markdown report here")
+    p.add_argument("--csv", metavar="FILE.csv", help="write the table as CSV here (rows: statistics, columns: outputs)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object instead of Markdown")
+    p.set_defaults(func=run)
+
+
+def compute(path, ss="type2", coding="linear"):
+    need = [*INPUTS, "valid", "reason", *OUTPUTS, *EXTRA_OUTPUTS]
+    try:
+        cols, meta = read_results(path)
+    except SweepInputError as exc:
+        raise UsageError(str(exc)) from None
+    missing = [c for c in need if c not in cols]
+    if missing:
+        raise UsageError(f"{path}: not a ppclmp sweep results file: missing column(s) {', '.join(missing)}")
+    inputs = {n: np.asarray(cols[n], dtype=float) for n in IC_NAMES}
+    inputs["sex"] = (np.asarray(cols["sex"], dtype=object) == "male").astype(float)
+    inputs["stature_m"] = np.asarray(cols["stature_m"], dtype=float)
+    inputs["mass_kg"] = np.asarray(cols["mass_kg"], dtype=float)
+    outputs = {n: np.asarray(cols[n], dtype=float) for n in (*OUTPUTS, *EXTRA_OUTPUTS)}
+    table = sensitivity_table(inputs, outputs, cols["valid"], cols["reason"], ss=ss, coding=coding)
+    return table, meta
+
+
+def markdown(table, meta, path) -> str:
+    f = meta.get("ppclmp.f", "?")
+    lines = [f"# Sensitivity analysis (Table 3) of `{path}`", "",
+             f"{table.n_valid:,} valid of {table.n_total:,} combinations ({table.valid_fraction:.2%}); "
+             f"equations {meta.get('ppclmp.equations', '?')}, engine {meta.get('ppclmp.engine', '?')}, E with f = {f}.",
+             f"% explained: {table.ss} sums of squares of a least-squares regression on all inputs "
+             f"({table.coding} coding; gender 1 = male), as % of the output's total sum of squares; "
+             "'-' = the output does not vary.", "",
+             table.to_markdown(labels=LABELS), "", "## Failed combinations by reason", "",
+             "| reason | count | % of all |", "|---|---:|---:|"]
+    for r, c in table.reasons.items():
+        lines.append(f"| {r} | {c:,} | {100 * c / table.n_total:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _num(v):
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+def as_json(table, meta) -> dict:
+    return {"n_total": table.n_total, "n_valid": table.n_valid, "valid_fraction": table.valid_fraction,
+            "ss": table.ss, "coding": table.coding, "f": meta.get("ppclmp.f"),
+            "stats": {o: {k: _num(v) for k, v in s.items()} for o, s in table.stats.items()},
+            "percent": {o: {i: _num(v) for i, v in p.items()} for o, p in table.percent.items()},
+            "r2_percent": {o: _num(v) for o, v in table.r2_percent.items()}, "reasons": table.reasons}
+
+
+def write_csv(table, target) -> None:
+    with atomic_path(target) as tmp, open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["quantity", *table.outputs])
+        for q in ("n", "mean", "sd", "min", "max"):
+            w.writerow([q, *[_fmt(table.stats[o][q]) for o in table.outputs]])
+        for i in table.inputs:
+            w.writerow([f"pct_{i}", *[_fmt(table.percent[o][i]) for o in table.outputs]])
+        w.writerow(["r2_percent", *[_fmt(table.r2_percent[o]) for o in table.outputs]])
+
+
+def _fmt(v) -> str:
+    return "" if v is None or not math.isfinite(v) else repr(float(v)) if not float(v).is_integer() else str(int(v))
+
+
+def run(args) -> int:
+    table, meta = compute(args.results, ss=args.ss, coding=args.coding)
+    md = markdown(table, meta, args.results)
+    if args.md:
+        write_text_atomic(args.md, md)
+    if args.csv:
+        write_csv(table, args.csv)
+    if args.json:
+        print(json.dumps(as_json(table, meta)))
+    else:
+        print(md, end="")
+    return 0

@@ -1,0 +1,57 @@
+"""The same sweep on a real Dask distributed cluster (a LocalCluster on 127.0.0.1) via --scheduler."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from model.grid import Subjects, ic_grid
+from pipeline.cli import main
+from pipeline.sweep import run_sweep
+from test_sweep_resume import assert_same_rows
+
+distributed = pytest.importorskip("distributed")
+
+GRID = {"theta11": [15, 20, 5], "theta21": -20, "theta22": [25, 30, 5], "dtheta11": -100, "dtheta21": 125,
+        "dtheta22": [125, 225, 100]}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp://", dashboard_address=None) as c:
+        yield c
+
+
+def test_dask_sweep_matches_local(tmp_path, cluster, capsys):
+    (tmp_path / "grid.json").write_text(json.dumps(GRID))
+    (tmp_path / "s.csv").write_text("sex,stature_m,mass_kg\nF,1.60,60\nM,1.88,125\n")
+    args = ["sweep", "--grid", str(tmp_path / "grid.json"), "--subjects", str(tmp_path / "s.csv"), "--chunk-size", "3",
+            "--engine", "reference", "--quiet", "--json"]
+    assert main([*args, "--out", str(tmp_path / "dask.parquet"), "--scheduler", cluster.scheduler_address]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["scheduler"] == cluster.scheduler_address and summary["n_combinations"] == 16
+    assert main([*args, "--out", str(tmp_path / "local.parquet"), "--workers", "1"]) == 0
+    a = pq.read_table(tmp_path / "dask.parquet")
+    b = pq.read_table(tmp_path / "local.parquet")
+    assert a.column("combination").to_pylist() == list(range(16))
+    assert_same_rows(a, b)
+
+
+def test_dask_resume_with_client(tmp_path, cluster):
+    ic = ic_grid({"theta11": [15, 20], "theta21": [-20], "theta22": [25], "dtheta11": [-100], "dtheta21": [125],
+                  "dtheta22": [125, 225]})
+    subj = Subjects(np.array(["male"], dtype=object), [1.7], [88.0])
+    out = tmp_path / "c.parquet"
+
+    def stop(k):
+        raise KeyboardInterrupt
+
+    with distributed.Client(cluster) as client:
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(out, ic, subj, chunk_size=1, scheduler=client, progress=False, engine="reference", on_chunk_done=stop)
+        assert not out.exists() and len(list((tmp_path / "c.parquet.parts").glob("part-*"))) == 1
+        res = run_sweep(out, ic, subj, chunk_size=1, scheduler=client, progress=False, engine="reference")
+    assert res.chunks_resumed == 1 and pq.read_table(out).column("combination").to_pylist() == [0, 1, 2, 3]
