@@ -54,6 +54,12 @@ def build_imu(
     warnings = list(rep.warnings)
     if spec.ml_axis is not None and spec.ml_sign is not None:
         ml_axis, ml_sign, axis_source = spec.ml_axis, spec.ml_sign, "declared"
+        if segment in ("shank", "thigh") and res["gyro"].shape[0] >= 200:
+            d_axis, d_sign = detect_ml_axis(res["gyro"])
+            if (d_axis, d_sign) != (ml_axis, ml_sign):
+                warnings.append(
+                    f"{label}: declared sagittal axis {'+' if ml_sign > 0 else '-'}gyro_{'xyz'[ml_axis]}, but the largest rotation "
+                    f"in the data is about {'+' if d_sign > 0 else '-'}gyro_{'xyz'[d_axis]}; check the mounting (kept as declared)")
     else:
         d_axis, d_sign = detect_ml_axis(res["gyro"])
         ml_axis = spec.ml_axis if spec.ml_axis is not None else d_axis

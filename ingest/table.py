@@ -87,8 +87,9 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
     ``Ext*``): six IMUs (right/left foot, shank, thigh) and the two foot-pressure insoles.
 
     Raw integers are converted with the data set's factors (acc raw/10000·9.81 m/s², gyro
-    raw/100 deg/s → rad/s). The sensor x axis is the segment long axis (up); the sagittal axis is
-    gyro z, positive forward on the right, mirrored (``ml_sign = -1``) on the left. Each sensor is
+    raw/100 deg/s → rad/s). The sagittal axis of shank and thigh sensors is gyro z, positive forward
+    on the right, mirrored (``ml_sign = -1``) on the left (declared); the long axis is detected from
+    gravity (x up on the shanks; some files mount the thigh sensors with y along the thigh). Each sensor is
     named ``/imu/<side>_<segment>`` (frame_id ``sensor_<k>``, the data set's sensor number) and
     resampled onto a 100 Hz grid on the shared clock (time 0 = the earliest stamp in the file).
     Foot pressures go to ``Recording.channels`` as ``right_toe_pressure``, ``right_heel_pressure``,
@@ -110,7 +111,9 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
             continue
         topic = f"/imu/{side}_{segment}"
         spec = lookup(smap, topic, f"sensor_{k}") or SensorSpec()
-        declared = SensorSpec(side=side, segment=segment, long_axis=0, long_sign=1.0)
+        # long axis detected from gravity, not declared: in some files (LongDistance_7) the thigh
+        # sensors are mounted with y along the thigh
+        declared = SensorSpec(side=side, segment=segment)
         if axes is not None:
             declared.ml_axis, declared.ml_sign = axes
         for f in SensorSpec.__dataclass_fields__:  # user's map wins over the data set's defaults
