@@ -73,6 +73,11 @@ def build_imu(
         long_axis, long_sign = spec.long_axis, spec.long_sign
     else:
         long_axis, long_sign = detect_long_axis(res["acc"])
+        if long_axis == ml_axis:  # the long axis must differ from the sagittal one: best of the other two
+            m = np.nanmedian(res["acc"], axis=0)
+            others = [a for a in range(3) if a != ml_axis]
+            long_axis = max(others, key=lambda a: abs(m[a]))
+            long_sign = 1.0 if m[long_axis] >= 0 else -1.0
     return ImuRecording(
         topic=topic,
         side=side,  # type: ignore[arg-type]
