@@ -21,6 +21,9 @@ def add_common_options(p) -> None:
     p.add_argument("--sex", choices=["male", "female"])
     p.add_argument("--stature-m", type=float)
     p.add_argument("--mass-kg", type=float)
+    p.add_argument("--fps", type=float, help="keypoint files without time stamps: frame rate")
+    p.add_argument("--scale-m-per-unit", type=float, help="keypoint files in pixels: metres per pixel (else from --stature-m)")
+    p.add_argument("--min-confidence", type=float, default=0.3, help="keypoints below this confidence are masked (default 0.3)")
 
 
 def common_kwargs(args) -> dict:
@@ -31,7 +34,13 @@ def common_kwargs(args) -> dict:
         except json.JSONDecodeError as exc:
             raise IngestError(f"--sensor-map: not valid JSON ({exc.msg}); expected e.g. '{{\"/imu/l\": {{\"side\": \"left\"}}}}'") from None
     subj = {k: getattr(args, k) for k in ("subject_id", "sex", "stature_m", "mass_kg") if getattr(args, k) is not None}
-    return {"sensor_map": smap, "subject_overrides": subj or None, "time_source": args.time_source, "rate_hz": args.rate_hz}
+    kw = {"sensor_map": smap, "subject_overrides": subj or None, "time_source": args.time_source, "rate_hz": args.rate_hz,
+          "min_confidence": args.min_confidence}
+    if args.fps is not None:
+        kw["fps"] = args.fps
+    if args.scale_m_per_unit is not None:
+        kw["scale_m_per_unit"] = args.scale_m_per_unit
+    return kw
 
 
 def add_parser(subparsers) -> None:

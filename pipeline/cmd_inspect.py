@@ -91,6 +91,19 @@ def _text(rep: dict) -> str:
 
 
 def run(args) -> int:
+    from ingest.open import detect_format
+
+    if detect_format(args.recording) == "video":
+        from ingest.video import video_info
+
+        v = dataclasses.asdict(video_info(args.recording))
+        if args.json:
+            print(json.dumps({"path": args.recording, "format": "video", "sensors": [], "keypoints": None, "video": v,
+                              "metadata": {}, "warnings": []}, indent=2))
+        else:
+            print(f"{args.recording}  (video): {v['width']}x{v['height']}, {v['fps']:.6g} fps, {v['n_frames']} frames; "
+                  f"no IMU or keypoints yet: track coloured markers (ingest.video) or extract a pose (ppclmp[pose])")
+        return 0
     rec = open_recording(args.recording, recover=True, **common_kwargs(args))
     rep = report(rec)
     print(json.dumps(rep, indent=2, default=str) if args.json else _text(rep))

@@ -93,3 +93,24 @@ def test_pose_extra_absent_gives_clear_message(tmp_path):
 
     with pytest.raises(IngestError, match=r"ppclmp\[pose\]"):
         extract_pose(tmp_path / "x.mp4")
+
+
+def test_inspect_video_and_keypoints_cli(video, tmp_path, capsys):
+    import json
+
+    from ingest.keypoints import BODY_25, write_openpose_dir
+    from pipeline.cli import main
+
+    path, truth, px = video
+    assert main(["inspect", "--json", str(path)]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["format"] == "video" and rep["video"]["n_frames"] == truth.time_s.size and rep["sensors"] == []
+    pts = np.full((truth.time_s.size, 25, 2), np.nan)
+    conf = np.zeros((truth.time_s.size, 25))
+    for p in POINTS:
+        j = BODY_25.index({"hip": "RHip", "knee": "RKnee", "ankle": "RAnkle", "heel": "RHeel", "toe": "RBigToe"}[p])
+        pts[:, j], conf[:, j] = px[p], 0.8
+    write_openpose_dir(tmp_path / "op", pts, conf)
+    assert main(["inspect", "--json", str(tmp_path / "op"), "--fps", "30", "--scale-m-per-unit", str(1 / PX_PER_M)]) == 0
+    k = json.loads(capsys.readouterr().out)["keypoints"]
+    assert k["walking_direction"] == "-x" and abs(k["rate_hz"] - 30) < 1e-6 and k["scale_m_per_unit"] == pytest.approx(1 / PX_PER_M)
