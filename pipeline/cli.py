@@ -15,7 +15,7 @@ from ingest.errors import IngestError
 from model.errors import ModelInputError
 
 # Order is the order in `ppclmp --help`.
-COMMANDS = ["simulate", "inspect", "convert", "events", "sweep", "sensitivity", "optimize"]  # helpers append: "inspect", "convert", "events", "...
+COMMANDS = ["simulate", "run", "inspect", "convert", "events", "sweep", "sensitivity", "optimize"]
 
 USER_ERRORS = (IngestError, ModelInputError, FusionError, FileNotFoundError, IsADirectoryError, PermissionError)
 

@@ -1,0 +1,164 @@
+"""One recording end to end: ingest → shank kinematics and events (fusion) → the initial
+conditions at right toe-off with their uncertainty → one PPCLMP cycle predicted from them → the
+predicted right-shank angular velocity beside the measured one, stride by stride.
+
+This is the design card's main job: a wearable recording in, an understanding of the walk out.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fusion.initial_conditions import ToeOffEstimate, ToeOffEstimator
+from fusion.recording import RecordingEvents, detect_events
+from fusion.shank_kf import ShankKalman, ShankKinematics
+from ingest.open import open_recording
+from ingest.records import Recording
+from model import IC_NAMES, GaitCycle, Subject, simulate_cycle
+
+N_PCT = 101  # the stride resampled at 0, 1, …, 100 % from right toe-off
+
+
+class RunInputError(ValueError):
+    """The recording lacks what the end-to-end run needs (names what and how to supply it)."""
+
+
+@dataclass
+class ShankComparison:
+    """Predicted vs measured right-shank angular velocity (deg/s) over a stride from right toe-off."""
+
+    pct: np.ndarray
+    predicted_deg_s: np.ndarray
+    measured_mean_deg_s: np.ndarray
+    measured_sd_deg_s: np.ndarray
+    n_strides: int
+    rms_deg_s: float
+
+
+@dataclass
+class RunResult:
+    path: str
+    subject: Subject
+    recording: Recording
+    events: RecordingEvents
+    kinematics: dict[str, ShankKinematics]
+    initial_conditions: ToeOffEstimate
+    cycle: GaitCycle
+    comparison: ShankComparison | None
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        def num(x):
+            return None if x is None or not np.isfinite(x) else round(float(x), 4)
+        strides = [s for s in self.events.strides if s.valid and s.side == "right"]
+        measured = {"stride_s": num(np.mean([s.stride_s for s in strides])) if strides else None,
+                    "stance_s": num(np.mean([s.stance_s for s in strides if s.stance_s])) if strides else None,
+                    "swing_s": num(np.mean([s.swing_s for s in strides if s.swing_s])) if strides else None}
+        cmp = None if self.comparison is None else {"n_strides": self.comparison.n_strides,
+                                                     "rms_deg_s": num(self.comparison.rms_deg_s)}
+        return {"recording": self.path,
+                "subject": {"sex": self.subject.sex, "stature_m": self.subject.stature_m, "mass_kg": self.subject.mass_kg},
+                "events": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
+                "measured_right_stride": measured,
+                "initial_conditions": self.initial_conditions.to_dict(),
+                "cycle": self.cycle.summary(),
+                "right_shank_rate_vs_measured": cmp,
+                "warnings": self.warnings}
+
+
+def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
+    s = rec.subject
+    values = {"sex": sex or s.sex, "stature_m": stature_m or s.stature_m, "mass_kg": mass_kg or s.mass_kg}
+    missing = [k for k, v in values.items() if v is None]
+    if missing:
+        flags = ", ".join(f"--{k.replace('_', '-')}" for k in missing)
+        raise RunInputError(f"{rec.path}: no subject {', '.join(missing)} in the recording's metadata; give {flags}")
+    return Subject(values["sex"], values["stature_m"], values["mass_kg"])
+
+
+def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.ndarray) -> ShankComparison | None:
+    """Each measured right stride (toe-off to toe-off) and the predicted cycle on a % grid."""
+    if not cycle.valid or len(toe_offs) < 2:
+        return None
+    pct = np.linspace(0.0, 100.0, N_PCT)
+    keep = np.r_[True, np.diff(cycle.t) > 0]
+    t, w = cycle.t[keep], (cycle.dtheta[:, 3] - cycle.dtheta[:, 4])[keep]
+    predicted = np.interp(pct / 100.0 * cycle.cycle_time_s, t, w)
+    strides = []
+    for a, b in zip(toe_offs[:-1], toe_offs[1:]):
+        if not 0.5 <= b - a <= 2.5:  # not one walking stride (a turn, a stop, a missed toe-off)
+            continue
+        strides.append(np.interp(a + pct / 100.0 * (b - a), kin.time_s, kin.rate_deg_s))
+    if not strides:
+        return None
+    m = np.array(strides)
+    mean = m.mean(axis=0)
+    return ShankComparison(pct, predicted, mean, m.std(axis=0), len(strides),
+                           float(np.sqrt(np.mean((predicted - mean) ** 2))))
+
+
+def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
+                  progress=None) -> RunResult:
+    say = progress or (lambda msg: None)
+    say("reading")
+    rec = open_recording(path)
+    subject = _subject(rec, sex, stature_m, mass_kg)
+    say("events")
+    events = detect_events(rec)
+    kin: dict[str, ShankKinematics] = {}
+    for side in ("right", "left"):
+        imu = rec.imu(side, "shank")
+        if imu is not None:
+            say(f"filtering the {side} shank")
+            kin[side] = ShankKalman().fit(imu).result_
+    if "right" not in kin:
+        raise RunInputError(f"{path}: no right-shank IMU; the initial conditions at right toe-off need one "
+                            "(map a sensor to side 'right', segment 'shank')")
+    toe_offs = np.array(sorted(e.t_s for e in events.events if e.valid and e.side == "right" and e.name == "toe_off"))
+    if toe_offs.size == 0:
+        raise RunInputError(f"{path}: no valid right toe-off found (is there walking in the recording?)")
+    say("initial conditions")
+    est = ToeOffEstimator().estimate(toe_offs, right=kin["right"], left=kin.get("left")).recording_
+    say("predicting the cycle")
+    cycle = simulate_cycle(subject, est.as_initial_conditions())
+    warnings = list(rec.warnings)
+    if not cycle.valid:
+        warnings.append(f"the cycle predicted from the measured initial conditions is not a valid gait: {cycle.reason} — {cycle.detail}")
+    cmp = compare_right_shank(cycle, kin["right"], toe_offs)
+    return RunResult(path, subject, rec, events, kin, est, cycle, cmp, warnings)
+
+
+def format_text(res: RunResult) -> str:
+    ic = res.initial_conditions
+    lines = [f"{res.path}: {res.subject.sex}, {res.subject.stature_m:.2f} m, {res.subject.mass_kg:.0f} kg",
+             f"events: {len(res.events.events)} ({sum(e.valid for e in res.events.events)} valid)",
+             f"initial conditions at right toe-off (mean ± SD over {ic.n_strides} strides):"]
+    for name, m, s, src in zip(IC_NAMES, ic.mean, ic.sd, ic.source):
+        unit = "deg/s" if name.startswith("d") else "deg"
+        lines.append(f"  {name:9s} {m:8.1f} ± {s:5.1f} {unit:5s} ({src})")
+    c = res.cycle.summary()
+    if c["valid"]:
+        lines.append(f"predicted cycle: speed {c['speed_m_s']:.2f} m/s, step {c['step_length_m']:.2f} m, "
+                     f"swing {c['swing_time_s']:.2f} s, stance {c['stance_time_s']:.2f} s, E {c['global_error']:.1f}")
+    else:
+        lines.append(f"predicted cycle: invalid — {c['reason']}: {c['detail']}")
+    if res.comparison is not None:
+        lines.append(f"right shank angular velocity, predicted vs measured (mean of {res.comparison.n_strides} strides): "
+                     f"RMS {res.comparison.rms_deg_s:.0f} deg/s")
+    lines += [f"warning: {w}" for w in res.warnings]
+    return "\n".join(lines) + "\n"
+
+
+def rerun_measured(res: RunResult) -> dict:
+    """{side: (time_s, rate deg/s)} of one measured stride per side, aligned to the predicted cycle's t = 0."""
+    out = {}
+    toe = sorted(e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off")
+    if not toe:
+        return out
+    t0 = toe[0]
+    for side, k in res.kinematics.items():
+        sel = (k.time_s >= t0) & (k.time_s <= t0 + max(res.cycle.t[-1], 0.0) + 1e-9)
+        out[side] = (k.time_s[sel] - t0, k.rate_deg_s[sel])
+    return out
+

@@ -1,0 +1,52 @@
+"""`ppclmp run` end to end on the synthetic sample recording (ground truth beside it)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.cli import main
+from pipeline.run import run_recording
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "synthetic_walk_ros2.mcap"
+
+
+@pytest.fixture(scope="module")
+def result():
+    return run_recording(str(SAMPLE))
+
+
+def test_initial_conditions_recovered_within_their_uncertainty(result):
+    truth = json.loads(SAMPLE.with_suffix(".truth.json").read_text())
+    ics = np.array([row["x"] for row in truth["initial_conditions"]])  # per right toe-off, IC_NAMES order
+    mean_truth = ics.mean(axis=0)
+    est = result.initial_conditions
+    assert est.n_strides >= 8
+    z = np.abs(est.mean - mean_truth) / est.sd
+    assert np.all(z < 3.0), (est.mean, mean_truth, est.sd)
+
+
+def test_run_reports_subject_events_and_cycle(result, capsys):
+    assert result.subject.stature_m == pytest.approx(1.75) and result.subject.mass_kg == pytest.approx(70.0)
+    assert sum(e.valid for e in result.events.events) >= 40
+    assert main(["run", str(SAMPLE), "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) >= {"subject", "initial_conditions", "cycle", "measured_right_stride", "warnings"}
+    assert out["measured_right_stride"]["stride_s"] == pytest.approx(1.146, abs=0.05)
+    assert out["cycle"]["valid"] == result.cycle.valid
+
+
+def test_run_without_subject_metadata_names_the_missing_flags(shared_data, capsys):
+    walk = shared_data / "marpino_walking_dataset" / "csv" / "Young_20180518_1.csv"  # no subject metadata
+    assert main(["run", str(walk), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--sex" in err[0] and "--stature-m" in err[0] and walk.name in err[0]
+
+
+def test_run_on_a_real_recording_with_overrides(shared_data, capsys):
+    walk = shared_data / "marpino_walking_dataset" / "csv" / "Young_20180518_1.csv"
+    assert main(["run", str(walk), "--quiet", "--json", "--sex", "male", "--stature-m", "1.75", "--mass-kg", "70"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["initial_conditions"]["n_strides"] >= 2
