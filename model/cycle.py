@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 from .anthropometry import Subject
 from .errors import ModelInputError
 from .initial import toe_off_state
+from .kernels import toe_stubs_at_toe_off
 from .params import MuscleParams
 from .phases import DoubleStance, StanceSwing, foot_points
 from .state import InitialConditions
@@ -207,8 +208,13 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
     ankle_mode = "locked" if abs(y[3]) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS else "held"
     if knee_locked:
         y = y.copy(); y[2] = 0.0; y[6] = 0.0
+    first = True
     while True:
         sys = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, knee_locked, ankle_mode != "free", equations)
+        if first and toe_stubs_at_toe_off(*sys.toe_motion(y), GROUND_EPS_M):
+            rec.append(t, y, sys, label, lambda yy: sys.hip_xy(yy[0]))
+            raise _Failure("toe_stub", f"the {SIDE_NAME[swing_side]} toe moved into the ground at toe-off")
+        first = False
         names, evs = [], []
         names.append("heel"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[0] + GROUND_EPS_M, -1))
         names.append("toe"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[1] + GROUND_EPS_M, -1))

@@ -372,6 +372,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         if knee_locked:
             y[2] = 0.0
             y[6] = 0.0
+        first = True
         while True:
             x[X_PHASE] = PH_SS
             x[X_SIDE] = swing_side
@@ -381,6 +382,14 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             x[X_ANKLE_LOCKED] = 0.0 if ankle_mode == 1 else 1.0
             x[X_PAPER] = 1.0 if paper else 0.0
             x[X_TOE_CLEAR] = p[K.P_TOE_CLEARANCE]
+            if first:
+                first = False
+                f0 = buf[170:178]
+                _rhs(b, c, p, x, y, f0, w)
+                th_, tv_, ta_ = K.swing_toe_motion(b, ax, ay, stance_knee, y, f0)
+                if K.toe_stubs_at_toe_off(th_, tv_, ta_, GROUND_EPS_M):
+                    code = R_TOE_STUB
+                    break
             nev = 0
             ev[0], evdir[0] = EV_HEEL, -1.0
             ev[1], evdir[1] = EV_TOE, -1.0

@@ -301,6 +301,35 @@ def swing_heel_toe_y(b, ax, ay, knee, y):
     return any_ + sp * (-b[B_L6]) + cp * (-b[B_L3]), any_ + sp * (b[B_L4] + b[B_L5]) + cp * (-b[B_L3])
 
 
+@njit(cache=True)
+def swing_toe_motion(b, ax, ay, knee, y, f):
+    """Height (m), vertical velocity and acceleration of the swing toe for state y and ẏ = f:
+    toe_y = a_y + L2 cos(θs − k) + L1 cos θs − L1 cos θ1 − L2 cos(θ1 − θ2) + (L4+L5) sin ψ − L3 cos ψ,
+    ψ = θ1 − θ2 + θ3, and its first two time derivatives."""
+    L1, L2, L3, LF = b[B_L1], b[B_L2], b[B_L3], b[B_L4] + b[B_L5]
+    s, k = y[0], knee
+    p1, ph, ps = y[1], y[1] - y[2], y[1] - y[2] + y[3]
+    ds, d1, dph, dps = f[0], f[1], f[1] - f[2], f[1] - f[2] + f[3]
+    dds, dd1, ddph, ddps = f[4], f[5], f[5] - f[6], f[5] - f[6] + f[7]
+    csk, ssk, cs, ss_ = math.cos(s - k), math.sin(s - k), math.cos(s), math.sin(s)
+    c1, s1, cph, sph, cp, sp = math.cos(p1), math.sin(p1), math.cos(ph), math.sin(ph), math.cos(ps), math.sin(ps)
+    h = ay + L2 * csk + L1 * cs - L1 * c1 - L2 * cph + LF * sp - L3 * cp
+    v = (-(L2 * ssk + L1 * ss_) * ds + L1 * s1 * d1 + L2 * sph * dph + (LF * cp + L3 * sp) * dps)
+    a = (-(L2 * csk + L1 * cs) * ds * ds - (L2 * ssk + L1 * ss_) * dds + L1 * (c1 * d1 * d1 + s1 * dd1)
+         + L2 * (cph * dph * dph + sph * ddph) + (-LF * sp + L3 * cp) * dps * dps + (LF * cp + L3 * sp) * ddps)
+    return h, v, a
+
+
+@njit(cache=True)
+def toe_stubs_at_toe_off(h, v, a, ground_eps):
+    """A swing toe that starts on the ground (within ground_eps) and moves, or from rest
+    accelerates, downward has stubbed at once. (A sign-change event cannot see this reliably: the
+    toe may dip a few µm for a few ms, inside the integrator's first step.)"""
+    if h > ground_eps:
+        return False
+    return v < -1e-9 or (v <= 1e-9 and a < 0.0)
+
+
 # ==============================================================================================
 # Single stance (Eq. 3) + swing (Eqs. 5-6)
 # ==============================================================================================

@@ -181,6 +181,11 @@ class StanceSwing:
         """θ̈_w2 the knee would have if it were free (for a one-sided stop: > 0 means it leaves)."""
         return self.swing_accel_free(y[1], y[2], y[5], 0.0)[1]
 
+    def toe_motion(self, y: np.ndarray) -> tuple[float, float, float]:
+        """Height (m), vertical velocity (m/s) and acceleration (m/s²) of the swing toe."""
+        y = np.ascontiguousarray(y, dtype=float)
+        return K.swing_toe_motion(self._b, self._ax, self._ay, float(self.stance_knee), y, self.rhs(0.0, y))
+
     def heel_toe_heights(self, y: np.ndarray) -> tuple[float, float]:
         """Heights (m) of the swing heel and toe: the heel-strike and toe-stub event functions."""
         return K.swing_heel_toe_y(self._b, self._ax, self._ay, float(self.stance_knee), np.ascontiguousarray(y, dtype=float))
