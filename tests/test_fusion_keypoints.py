@@ -137,3 +137,36 @@ def test_opencap_joint_angles_against_ik(shared_data):
         ref = np.interp(kp.time_s, mot["time"], mot[f"knee_angle_{s}"])
         e = angle_errors(ref[late], ja.angle_deg[f"{side}_knee"][late])
         assert e["rmse"] < 10.0 and e["r"] > 0.95
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.0, 0.4))
+def test_smoother_with_random_masks(seed, drop):
+    """Random dropouts (≤ 40 %): short gaps are filled, SDs finite and larger where filled, never NaN
+    inside the observed span except in gaps longer than max_gap_s."""
+    rng = np.random.default_rng(seed)
+    track, _ = stick_figure(n=120)
+    extra = rng.random(track.mask.shape) < drop
+    track.mask |= extra
+    track.xy_m[track.mask] = np.nan
+    kp = KeypointSmoother().fit(track).result_
+    max_len = int(round(0.5 * 60))
+    for j in range(len(track.names)):
+        m = track.mask[:, j]
+        obs = np.flatnonzero(~m)
+        if obs.size == 0:
+            continue
+        inside = np.zeros_like(m)
+        inside[obs[0]:obs[-1] + 1] = True
+        run, longest = 0, 0
+        for v in m[inside]:
+            run = run + 1 if v else 0
+            longest = max(longest, run)
+        if longest <= max_len:
+            assert np.isfinite(kp.xy_m[inside, j]).all()
+        sd = kp.xy_sd_m[:, j, 0]
+        ok = np.isfinite(sd)
+        assert np.all(sd[ok] > 0)

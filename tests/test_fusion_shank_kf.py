@@ -88,3 +88,17 @@ def test_bad_input_names_the_sensor():
     imu = ImuRecording("/imu/left", "left", "shank", t2, np.zeros((50, 3)), np.zeros((50, 3)))
     with pytest.raises(FusionError, match="not uniform"):
         ShankKalman().fit(imu)
+
+
+def test_gaps_in_real_shaped_input_keep_covariance_positive():
+    imu, truth = synth_shank(n_strides=6, seed=7)
+    gyro = imu.gyro_rad_s.copy()
+    acc = imu.acc_m_s2.copy()
+    gyro[500:520] = np.nan   # a 0.2 s gyro dropout
+    acc[300:900:7] = np.nan  # scattered accelerometer dropouts
+    holed = ImuRecording(imu.topic, imu.side, "shank", imu.time_s, gyro, acc)
+    kin = ShankKalman().fit(holed).result_
+    assert np.isfinite(kin.angle_deg).all() and np.isfinite(kin.covariance_deg).all()
+    assert np.all(np.linalg.eigvalsh(kin.covariance_deg) > -1e-9)
+    # inside the gyro dropout the angle is uncertain but still close to the truth
+    assert np.max(np.abs(kin.angle_deg[500:520] - truth["angle_deg"][500:520])) < 4 * np.max(kin.angle_sd_deg[500:520])
