@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from .cli import UsageError
-    from .run import RunInputError, format_text, rerun_measured, run_recording
+    from .run import RunInputError, format_text, rerun_measured, run_recording, shown_cycle
 
     show = not args.quiet and sys.stderr.isatty()
 
@@ -43,5 +43,5 @@ def run(args) -> int:
         sys.stdout.write(text)
     if args.rerun:
         from .rerun_view import save_cycle_rrd
-        save_cycle_rrd(args.rerun, res.subject.body, res.cycle, measured=rerun_measured(res))
+        save_cycle_rrd(args.rerun, res.subject.body, shown_cycle(res), measured=rerun_measured(res))
     return 0

@@ -15,9 +15,12 @@ from fusion.recording import RecordingEvents, detect_events
 from fusion.shank_kf import ShankKalman, ShankKinematics
 from ingest.open import open_recording
 from ingest.records import Recording
-from model import IC_NAMES, GaitCycle, Subject, simulate_cycle
+from model import IC_NAMES, GaitCycle, InitialConditions, Subject, simulate_cycle
+from model.batch import simulate_batch
 
 N_PCT = 101  # the stride resampled at 0, 1, …, 100 % from right toe-off
+CHI2_6_95 = 12.5916  # 95 % quantile of χ² with 6 degrees of freedom
+N_CANDIDATES = 2000
 
 
 class RunInputError(ValueError):
@@ -37,6 +40,19 @@ class ShankComparison:
 
 
 @dataclass
+class Refinement:
+    """The most periodic valid cycle (smallest E, Eq. 17) among initial conditions consistent with
+    the measurement: draws from N(μ, Σ) of the toe-off estimate inside its 95 % ellipsoid."""
+
+    ic: InitialConditions | None
+    mahalanobis: float
+    E: float
+    n_candidates: int
+    n_valid: int
+    cycle: GaitCycle | None
+
+
+@dataclass
 class RunResult:
     path: str
     subject: Subject
@@ -46,6 +62,8 @@ class RunResult:
     initial_conditions: ToeOffEstimate
     cycle: GaitCycle
     comparison: ShankComparison | None
+    refinement: Refinement | None = None
+    refined_comparison: ShankComparison | None = None
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -55,15 +73,23 @@ class RunResult:
         measured = {"stride_s": num(np.mean([s.stride_s for s in strides])) if strides else None,
                     "stance_s": num(np.mean([s.stance_s for s in strides if s.stance_s])) if strides else None,
                     "swing_s": num(np.mean([s.swing_s for s in strides if s.swing_s])) if strides else None}
-        cmp = None if self.comparison is None else {"n_strides": self.comparison.n_strides,
-                                                     "rms_deg_s": num(self.comparison.rms_deg_s)}
+        def cmp_dict(c):
+            return None if c is None else {"n_strides": c.n_strides, "rms_deg_s": num(c.rms_deg_s)}
+        ref = self.refinement
+        refined = None if ref is None else {
+            "n_candidates": ref.n_candidates, "n_valid": ref.n_valid,
+            "ic": None if ref.ic is None else dict(zip(IC_NAMES, map(float, ref.ic.as_array()))),
+            "mahalanobis": num(ref.mahalanobis), "E": num(ref.E),
+            "cycle": None if ref.cycle is None else ref.cycle.summary(),
+            "right_shank_rate_vs_measured": cmp_dict(self.refined_comparison)}
         return {"recording": self.path,
                 "subject": {"sex": self.subject.sex, "stature_m": self.subject.stature_m, "mass_kg": self.subject.mass_kg},
                 "events": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
                 "measured_right_stride": measured,
                 "initial_conditions": self.initial_conditions.to_dict(),
                 "cycle": self.cycle.summary(),
-                "right_shank_rate_vs_measured": cmp,
+                "right_shank_rate_vs_measured": cmp_dict(self.comparison),
+                "refined": refined,
                 "warnings": self.warnings}
 
 
@@ -98,6 +124,24 @@ def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.nda
                            float(np.sqrt(np.mean((predicted - mean) ** 2))))
 
 
+def refine(subject: Subject, est: ToeOffEstimate, n: int = N_CANDIDATES, seed: int = 0) -> Refinement:
+    """Search the measurement's 95 % ellipsoid for the valid cycle of smallest E (fast engine)."""
+    rng = np.random.default_rng(seed)
+    L = np.linalg.cholesky(est.covariance + 1e-9 * np.eye(6))
+    z = rng.standard_normal((4 * n, 6))
+    z = z[np.sum(z * z, axis=1) <= CHI2_6_95][:n]
+    cand = np.vstack([est.mean, est.mean + z @ L.T])
+    m = len(cand)
+    res = simulate_batch(np.full(m, subject.sex), np.full(m, subject.stature_m), np.full(m, subject.mass_kg), cand)
+    E = np.where(res.valid, res.E, np.inf)
+    if not np.isfinite(E).any():
+        return Refinement(None, float("nan"), float("nan"), len(cand), 0, None)
+    k = int(np.argmin(E))
+    d = np.linalg.solve(L, cand[k] - est.mean)
+    ic = InitialConditions.from_array(cand[k])
+    return Refinement(ic, float(np.sqrt(d @ d)), float(E[k]), len(cand), int(res.valid.sum()), simulate_cycle(subject, ic))
+
+
 def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
                   progress=None) -> RunResult:
     say = progress or (lambda msg: None)
@@ -126,7 +170,12 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
     if not cycle.valid:
         warnings.append(f"the cycle predicted from the measured initial conditions is not a valid gait: {cycle.reason} — {cycle.detail}")
     cmp = compare_right_shank(cycle, kin["right"], toe_offs)
-    return RunResult(path, subject, rec, events, kin, est, cycle, cmp, warnings)
+    say("searching the measurement's 95 % ellipsoid for the most periodic valid cycle")
+    ref = refine(subject, est)
+    ref_cmp = None if ref.cycle is None else compare_right_shank(ref.cycle, kin["right"], toe_offs)
+    if ref.cycle is None:
+        warnings.append(f"no valid cycle among {ref.n_candidates} initial conditions consistent with the measurement")
+    return RunResult(path, subject, rec, events, kin, est, cycle, cmp, ref, ref_cmp, warnings)
 
 
 def format_text(res: RunResult) -> str:
@@ -146,8 +195,25 @@ def format_text(res: RunResult) -> str:
     if res.comparison is not None:
         lines.append(f"right shank angular velocity, predicted vs measured (mean of {res.comparison.n_strides} strides): "
                      f"RMS {res.comparison.rms_deg_s:.0f} deg/s")
+    ref = res.refinement
+    if ref is not None and ref.cycle is not None:
+        r = ref.cycle.summary()
+        lines.append(f"most periodic valid cycle within the measurement's 95 % ellipsoid ({ref.n_valid} of {ref.n_candidates} "
+                     f"candidates walk; {ref.mahalanobis:.1f} SD from the estimate):")
+        lines.append("  ic " + ", ".join(f"{n} {v:.1f}" for n, v in zip(IC_NAMES, ref.ic.as_array())))
+        lines.append(f"  speed {r['speed_m_s']:.2f} m/s, step {r['step_length_m']:.2f} m, swing {r['swing_time_s']:.2f} s, "
+                     f"stance {r['stance_time_s']:.2f} s, E {r['global_error']:.1f}")
+        if res.refined_comparison is not None:
+            lines.append(f"  right shank angular velocity vs measured: RMS {res.refined_comparison.rms_deg_s:.0f} deg/s")
     lines += [f"warning: {w}" for w in res.warnings]
     return "\n".join(lines) + "\n"
+
+
+def shown_cycle(res: RunResult) -> GaitCycle:
+    """The cycle to draw: the measured initial conditions' if it walks, else the refined one."""
+    if res.cycle.valid or res.refinement is None or res.refinement.cycle is None:
+        return res.cycle
+    return res.refinement.cycle
 
 
 def rerun_measured(res: RunResult) -> dict:
@@ -158,7 +224,7 @@ def rerun_measured(res: RunResult) -> dict:
         return out
     t0 = toe[0]
     for side, k in res.kinematics.items():
-        sel = (k.time_s >= t0) & (k.time_s <= t0 + max(res.cycle.t[-1], 0.0) + 1e-9)
+        sel = (k.time_s >= t0) & (k.time_s <= t0 + max(shown_cycle(res).t[-1], 0.0) + 1e-9)
         out[side] = (k.time_s[sel] - t0, k.rate_deg_s[sel])
     return out
 

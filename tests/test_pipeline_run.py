@@ -50,3 +50,11 @@ def test_run_on_a_real_recording_with_overrides(shared_data, capsys):
     assert main(["run", str(walk), "--quiet", "--json", "--sex", "male", "--stature-m", "1.75", "--mass-kg", "70"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["initial_conditions"]["n_strides"] >= 2
+
+
+def test_refinement_finds_a_valid_cycle_consistent_with_the_measurement(result):
+    ref = result.refinement
+    assert ref is not None and ref.cycle is not None and ref.cycle.valid
+    assert ref.mahalanobis <= np.sqrt(12.5916) + 1e-9  # inside the 95 % ellipsoid
+    assert ref.E == pytest.approx(ref.cycle.global_error(0.1), rel=1e-3)  # fast engine agrees with the reference
+    assert result.refined_comparison is not None and result.refined_comparison.n_strides >= 8
