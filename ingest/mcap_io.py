@@ -663,8 +663,13 @@ def read_mcap(
                 if kind is None:
                     dec = None
                 else:
-                    dec = decoders.get(ch.topic) or _ImuDecoder(kind, ch, sc, f)
-                    decoders[ch.topic] = dec
+                    dkey = (ch.topic, sc.name, sc.encoding, ch.message_encoding)
+                    dec = decoders.get(dkey)
+                    if dec is None:
+                        if any(k[0] == ch.topic for k in decoders):
+                            raise IngestError(f"{f}: channel {ch.topic}: carries two different schemas ({sc.name!r} and "
+                                              f"{next(k[1] for k in decoders if k[0] == ch.topic)!r}); expected one IMU schema per topic")
+                        dec = decoders[dkey] = _ImuDecoder(kind, ch, sc, f)
                     imu_topics.add(ch.topic)
                 dec_by_cid[cid] = dec
             if dec is None:
@@ -757,7 +762,7 @@ def read_mcap(
         buf = nonempty.pop(key)
         bufs.pop(key, None)
         a = np.frombuffer(buf, dtype=float).reshape(-1, 8)
-        dec = decoders[topic]
+        dec = next(d for k, d in decoders.items() if k[0] == topic)
         t = a[:, 0] if chosen == "log" else a[:, 1] * 1e-9
         shared = n_frames[topic] > 1  # several sensors on one topic: frame_id identifies each
         names = (frame, topic) if shared else (topic, frame)
