@@ -83,7 +83,7 @@ def test_printed_model_does_not_walk():
 @pytest.mark.parametrize("ic,reason", [
     ((5, -10, 45, -100, 25, 75), "eq11_no_solution"),
     ((5, -5, 20, -100, 25, 75), "toe_stub"),
-    ((15, -5, 25, -100, 175, 275), "stance_reversed"),
+    ((30, -5, 45, -100, 75, 125), "stance_reversed"),
     ((5, -5, 45, -100, 175, 75), "front_reversed"),
     ((5, -5, 45, -100, 175, 275), "trailing_heel_down"),
 ])
