@@ -39,15 +39,16 @@ class ShankKalmanParams(ParamsMixin):
     """Noise and gating parameters, in physical units.
 
     Defaults suit a MEMS IMU strapped to the shank in walking (100–200 Hz): gyro white noise
-    0.05 deg/s/√Hz (0.5 deg/s RMS at 100 Hz), angular-acceleration density 3000 deg/s²/√Hz (the
-    rate follows the gyro to well above 20 Hz; shank accelerations reach ~3000 deg/s² at toe-off
-    and heel strike), bias random walk 0.02 deg/s/√s, accelerometer inclination noise 2 deg (it
+    0.05 deg/s/√Hz (0.5 deg/s RMS at 100 Hz), angular-acceleration density 300 deg/s²/√Hz (the
+    rate may change by 30 deg/s between 100 Hz samples, ≫ the gyro noise, so the rate follows the
+    gyro; a larger value would also say the angle wanders between samples: 3000 deg/s²/√Hz makes
+    the reported angle SD grow to ~20° over 20 strides while the actual error stays ~1.5°), bias random walk 0.02 deg/s/√s, accelerometer inclination noise 2 deg (it
     also absorbs the residual linear acceleration of a "quasi-static" shank), quasi-static gate
     |‖a‖ − g| < 0.5 m/s² and ‖ω‖ < 30 deg/s.
     """
 
     gyro_noise_density_deg_s_rthz: float = 0.05
-    angular_accel_density_deg_s2_rthz: float = 3000.0
+    angular_accel_density_deg_s2_rthz: float = 300.0
     bias_walk_deg_s_rtsec: float = 0.02
     acc_angle_noise_deg: float = 2.0
     static_acc_tol_m_s2: float = 0.5
@@ -63,11 +64,9 @@ class ShankKalmanParams(ParamsMixin):
     """Also correct in mid-stance, with a looser gate and a larger noise. Walking never passes the
     quasi-static gate (Marpino: 0 % of walking samples), so without this the angle is gyro
     integration between standing periods and its SD grows with the bias random walk. Off by
-    default: on the synthetic walks it halves the angle error and bounds the SD, but on the real
-    Marpino walks the samples it admits (near slow zero crossings of the gyro, e.g. just after heel
-    strike) pull the angle by up to 36° away from the gyro integral, to a stride-mean shank angle
-    near 0° where Winter's is −18° — real shank accelerations are not what the synthetic
-    model makes them."""
+    default: on the synthetic walks it cuts the angle error from ≈ 2° to ≈ 0.6° over 150 strides,
+    but on the real Marpino walks it moves the angle by up to 14° from the gyro integral, and with
+    no angle reference there we cannot tell which is right."""
     stance_acc_tol_m_s2: float = 1.5
     stance_gyro_deg_s: float = 90.0
     stance_angular_accel_deg_s2: float = 300.0
@@ -150,6 +149,18 @@ def sensor_axes(imu: ImuRecording) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(u, m)
 
 
+def _angular_accel(w: np.ndarray, dt: float, window_s: float = 0.05) -> np.ndarray:
+    """dω/dt by a Savitzky–Golay derivative over ≈ 50 ms (a plain difference of a noisy 200 Hz gyro
+    is ±100 deg/s² of noise, which would break every standing period into pieces)."""
+    from scipy.signal import savgol_filter
+
+    n = int(round(window_s / dt)) | 1
+    n = max(5, n)
+    if w.size < n or not np.all(np.isfinite(w)):
+        return np.gradient(w, dt)
+    return savgol_filter(w, n, 2, deriv=1, delta=dt)
+
+
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) of each run of True."""
     padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
@@ -208,7 +219,7 @@ class ShankKalman:
         incl = np.arctan2(acc @ a, acc @ u)
         acc_dev = np.abs(np.linalg.norm(acc, axis=1) - p.gravity_m_s2)
         gyro_norm = np.linalg.norm(gyro, axis=1)
-        alpha = np.abs(np.gradient(w_sag, dt))
+        alpha = np.abs(_angular_accel(w_sag, dt))
         ok = np.isfinite(incl)
         static = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < p.static_gyro_deg_s * DEG) & \
             (alpha < p.static_angular_accel_deg_s2 * DEG)
