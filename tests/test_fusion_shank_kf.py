@@ -102,3 +102,24 @@ def test_gaps_in_real_shaped_input_keep_covariance_positive():
     assert np.all(np.linalg.eigvalsh(kin.covariance_deg) > -1e-9)
     # inside the gyro dropout the angle is uncertain but still close to the truth
     assert np.max(np.abs(kin.angle_deg[500:520] - truth["angle_deg"][500:520])) < 4 * np.max(kin.angle_sd_deg[500:520])
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 200.0])
+def test_ingest_synthetic_walk_angle_and_calibration(rate_hz):
+    """Against ingest's independent generator (accelerometer from the sensor point's trajectory,
+    mounting misalignment, mirrored left sensor): standing calibration found at both rates, angle
+    within ~1° RMS, reported SD about right (≥ 90 % inside ±1.96 SD — measured 93–100 %: at 200 Hz
+    a ≈ 1.4° error from the walk's fade-in stride is slightly beyond the ≈ 0.7° SD — and not ≫ the
+    error)."""
+    from ingest.synthetic import synthesize_walk
+
+    w = synthesize_walk(n_strides=20, rate_hz=rate_hz, seed=21)
+    for side in ("left", "right"):
+        kin = ShankKalman().fit(w.recording.imu(side)).result_
+        assert kin.calibrated_from_standing
+        assert abs(kin.mounting_offset_deg - w.truth_misalignment_deg[side]) < 0.5
+        m = (w.truth_time_s > w.walking_interval_s[0]) & (w.truth_time_s < w.walking_interval_s[1])
+        err = (kin.angle_deg - w.truth_shank_angle_deg[side])[m]
+        assert np.sqrt(np.mean(err ** 2)) < 1.5
+        assert np.mean(np.abs(err) < 1.96 * kin.angle_sd_deg[m]) >= 0.90
+        assert np.median(kin.angle_sd_deg[m]) < 4.0
