@@ -476,6 +476,7 @@ class _ImuDecoder:
         self._lib = None
         self._checked = False
         self._fast = True
+        self.fast_ready = False  # True once the CDR fast path has been checked against mcap-ros2 on a message
         if kind == "protobuf":
             from mcap_protobuf.decoder import DecoderFactory
 
@@ -514,6 +515,7 @@ class _ImuDecoder:
             if not self._checked:  # the fast path must agree with mcap-ros2-support on the first message
                 self._checked = True
                 self._fast = out == ref
+                self.fast_ready = self._fast
             return ref
         if self.kind == "json":
             m = json.loads(bytes(data))
@@ -651,17 +653,19 @@ def read_mcap(
     base_log = base_stamp = None
     for f in files:
         st = _open_state(f)
-        dec_by_cid: dict[int, _ImuDecoder | None] = {}
+        # per channel id: [decoder, topic, last frame_id, its buffer] (None for non-IMU channels)
+        ents: dict[int, list | None] = {}
+        fast = _cdr_imu_fast
         for cid, log_time, data in iter_records(f, st, recover=recover):
-            dec = dec_by_cid.get(cid, False)
-            if dec is False:
+            ent = ents.get(cid, False)
+            if ent is False:
                 ch = st.channels.get(cid)
                 if ch is None:
                     raise IngestError(f"{f}: message on channel id {cid} before (or without) its Channel record; corrupt or non-conforming MCAP")
                 sc = st.schemas.get(ch.schema_id)
                 kind = classify_channel(ch, sc)
                 if kind is None:
-                    dec = None
+                    ent = None
                 else:
                     dkey = (ch.topic, sc.name, sc.encoding, ch.message_encoding)
                     dec = decoders.get(dkey)
@@ -671,29 +675,40 @@ def read_mcap(
                                               f"{next(k[1] for k in decoders if k[0] == ch.topic)!r}); expected one IMU schema per topic")
                         dec = decoders[dkey] = _ImuDecoder(kind, ch, sc, f)
                     imu_topics.add(ch.topic)
-                dec_by_cid[cid] = dec
-            if dec is None:
+                    ent = [dec, ch.topic, None, None]
+                ents[cid] = ent
+            if ent is None:
                 continue
-            topic = dec.ch.topic
+            dec = ent[0]
             try:
-                stamp, frame, gx, gy, gz, ax, ay, az = dec.decode(data)
+                out = fast(data) if dec.fast_ready else None
+                if out is None:
+                    out = dec.decode(data)
             except IngestError:
                 raise
             except Exception as exc:
+                topic = ent[1]
                 n, first = bad_msgs.get(topic, (0, f"{type(exc).__name__}: {exc}"))
                 bad_msgs[topic] = (n + 1, first)
                 continue
+            stamp, frame, gx, gy, gz, ax, ay, az = out
             if base_log is None:
                 base_log = log_time
-            key = (topic, frame)
-            buf = bufs.get(key)
-            if buf is None:
-                buf = bufs[key] = array("d")
-            if stamp == 0:
+            if frame != ent[2] or ent[3] is None:
+                key = (ent[1], frame)
+                buf = bufs.get(key)
+                if buf is None:
+                    buf = bufs[key] = array("d")
+                ent[2], ent[3] = frame, buf
+            if stamp:
+                if base_stamp is None:
+                    base_stamp = stamp
+                st_rel = float(stamp - base_stamp)
+            else:
+                key = (ent[1], frame)
                 zero_stamps[key] = zero_stamps.get(key, 0) + 1
-            elif base_stamp is None:
-                base_stamp = stamp
-            buf.extend(((log_time - base_log) * 1e-9, float(stamp - (base_stamp or 0)) if stamp else float("nan"), gx, gy, gz, ax, ay, az))
+                st_rel = float("nan")
+            ent[3].extend(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
         damage += st.damage
         warnings += st.warnings
         for ch in st.channels.values():
