@@ -138,13 +138,15 @@ def _check(sex, stature_m, mass_kg, ic_deg, params, equations, f):
 
 
 def simulate_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = None, equations: str = "derived",
-                   engine: str = "auto", f: float = DEFAULT_F) -> BatchResult:
+                   engine: str = "auto", f: float = DEFAULT_F, threads: int | None = None) -> BatchResult:
     """Simulate n gait cycles: sex (n,) 'male'/'female' (or M/F, or bool True = male), stature_m
-    (n,), mass_kg (n,) (scalars broadcast), ic_deg (n, 6) in `IC_NAMES` order (deg, deg/s)."""
+    (n,), mass_kg (n,) (scalars broadcast), ic_deg (n, 6) in `IC_NAMES` order (deg, deg/s).
+
+    threads: the fast engine's worker threads (default all cores); the reference engine is serial."""
     sex, st, ma, ic, params = _check(sex, stature_m, mass_kg, ic_deg, params, equations, f)
     engine = resolve_engine(engine)
     if engine == "fast":
-        return _fast(sex, st, ma, ic, params, equations, f)
+        return _fast(sex, st, ma, ic, params, equations, f, threads)
     return _reference(sex, st, ma, ic, params, equations, f)
 
 
@@ -173,9 +175,10 @@ def _reference(sex, st, ma, ic, params, equations, f) -> BatchResult:
     return BatchResult(sex=sex, stature_m=st, mass_kg=ma, ic_deg=ic, f=float(f), engine="reference", **out)
 
 
-def _fast(sex, st, ma, ic, params, equations, f) -> BatchResult:
+def _fast(sex, st, ma, ic, params, equations, f, threads) -> BatchResult:
     engine = importlib.import_module("model.engine")
-    lanes = engine.simulate_lanes(sex == "male", st, ma, ic, params, equations=equations)
+    kw = {} if threads is None else {"threads": int(threads)}
+    lanes = engine.simulate_lanes(sex == "male", st, ma, ic, params, equations=equations, **kw)
     n = len(sex)
     valid = np.asarray(lanes.valid, dtype=bool).reshape(n)
     codes = np.asarray(lanes.reason).reshape(n)

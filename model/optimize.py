@@ -6,9 +6,12 @@ error E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17), i.e. the most nearly periodic g
 2. Refinement: from each of the k best grid points, a continuous local search
    (`scipy.optimize.minimize`, Nelder–Mead by default, or Powell) on the six free initial
    conditions, scaled by the grid's step per coordinate so that deg and deg/s weigh alike.
-   The objective is E of `simulate_cycle`; an invalid cycle scores a constant penalty (well above
-   any valid E), which the simplex simply retreats from. The start point is part of the initial
-   simplex, so the refined E is never larger than the start's.
+   The objective is E from `simulate_batch` with the same engine as the enumeration (one lane per
+   call: the fast engine when available, else `simulate_cycle`); an invalid cycle scores a constant
+   penalty (well above any valid E), which the simplex simply retreats from. The start point is
+   part of the initial simplex, so the refined E is never larger than the start's.
+3. The reported cycle, E and error vectors are `simulate_cycle`'s (the reference path) at the
+   optimum; with the fast engine they agree with the search's E to its tolerance (rtol 1e-8).
 """
 from __future__ import annotations
 
@@ -19,7 +22,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .anthropometry import Subject
-from .batch import DEFAULT_F, BatchResult, simulate_batch
+from .batch import DEFAULT_F, BatchResult, resolve_engine, simulate_batch
 from .cycle import GaitCycle, simulate_cycle
 from .errors import ModelInputError
 from .grid import paper_ic_grid
@@ -49,6 +52,8 @@ class OptimizationResult:
     f: float
     method: str
     starts: list[dict] = field(default_factory=list)
+    search_E: float = math.nan  # E at the optimum as the search's engine computed it
+    engine: str = "reference"
 
     @property
     def n_evaluated(self) -> int:
@@ -62,6 +67,7 @@ class OptimizationResult:
         def ic(x):
             return None if x is None else {n: num(v) for n, v in zip(IC_NAMES, x.as_array())}
         return {"success": self.success, "message": self.message, "f": self.f, "method": self.method,
+                "engine": self.engine, "search_E": num(self.search_E),
                 "ic": ic(self.ic), "E": num(self.E),
                 "error_theta_deg": [num(v) for v in self.error_theta], "error_dtheta_deg_s": [num(v) for v in self.error_dtheta],
                 "grid_best_ic": ic(self.grid_best_ic), "grid_best_E": num(self.grid_best_E),
@@ -90,6 +96,7 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
         raise ModelInputError(f"method={method!r}: expected one of {METHODS}")
     if not (isinstance(k, int) and k >= 1):
         raise ModelInputError(f"k={k!r}: expected a positive number of starts")
+    refine_engine = resolve_engine(engine)
     if not (max_evaluations >= 1):
         raise ModelInputError(f"max_evaluations={max_evaluations!r}: expected a positive number")
     grid = paper_ic_grid() if grid is None else np.asarray(grid, dtype=float)
@@ -122,12 +129,14 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
     penalty = 10.0 * max(1.0, float(np.nanmax(E[ok])))
 
     cache: dict[tuple, float] = {}
+    one = (np.array([subject.sex], dtype=object), np.array([subject.stature_m]), np.array([subject.mass_kg]))
 
     def energy(x) -> float:
         key = tuple(np.round(x, 9))
         if key not in cache:
-            cyc = simulate_cycle(subject, InitialConditions.from_array(x), params=params, equations=equations, dt_out_s=0.05)
-            e = cyc.global_error(f) if cyc.valid else math.nan
+            r = simulate_batch(*one, np.asarray(x, float)[None, :], params=params, equations=equations,
+                               engine=refine_engine, f=f)
+            e = float(r.E[0]) if r.valid[0] else math.nan
             cache[key] = e if np.isfinite(e) else penalty
         return cache[key]
 
@@ -167,7 +176,8 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
     msg = (f"grid best E {grid_best_E:.4g} of {n_valid} valid / {n}; refined from {len(starts)} start(s) "
            f"by {method} to E {cyc.global_error(f):.4g}" if refine else f"grid best E {grid_best_E:.4g} (no refinement)")
     return OptimizationResult(True, msg, InitialConditions.from_array(best_x), cyc.global_error(f), cyc.error_theta,
-                              cyc.error_dtheta, cyc, grid_best_ic, grid_best_E, n, n_valid, len(cache), f, method, starts)
+                              cyc.error_dtheta, cyc, grid_best_ic, grid_best_E, n, n_valid, len(cache), f, method, starts,
+                              search_E=float(best_e), engine=refine_engine)
 
 
 def _spacing(values: np.ndarray, default: float) -> float:

@@ -136,6 +136,7 @@ class SensitivityTable:
     reasons: dict[str, int] = field(default_factory=dict)  # failure reason → count (invalid rows)
     ss: str = "type2"
     coding: str = "linear"
+    valid_by_level: dict[str, dict[float, float]] = field(default_factory=dict)  # input → level → valid fraction
 
     @property
     def valid_fraction(self) -> float:
@@ -201,4 +202,17 @@ def sensitivity_table(inputs: dict[str, np.ndarray], outputs: dict[str, np.ndarr
         pct[o], r2[o] = res["percent"], res["r2_percent"]
     reasons = reason_counts(valid, reason) if reason is not None else {}
     return SensitivityTable(outputs=list(outputs), inputs=list(inputs), stats=stats, percent=pct, r2_percent=r2,
-                            n_total=n, n_valid=int(valid.sum()), reasons=reasons, ss=ss, coding=coding)
+                            n_total=n, n_valid=int(valid.sum()), reasons=reasons, ss=ss, coding=coding,
+                            valid_by_level=valid_fraction_by_level(inputs, valid))
+
+
+def valid_fraction_by_level(inputs: dict[str, np.ndarray], valid, max_levels: int = 12) -> dict[str, dict[float, float]]:
+    """For each input with at most `max_levels` distinct values: the fraction of valid rows per value."""
+    valid = np.asarray(valid, dtype=bool).ravel()
+    out = {}
+    for name, x in inputs.items():
+        x = np.asarray(x, dtype=float).ravel()
+        levels = np.unique(x[np.isfinite(x)])
+        if 0 < len(levels) <= max_levels:
+            out[name] = {float(lv): float(valid[x == lv].mean()) for lv in levels}
+    return out

@@ -74,7 +74,18 @@ def markdown(table, meta, path) -> str:
              "| reason | count | % of all |", "|---|---:|---:|"]
     for r, c in table.reasons.items():
         lines.append(f"| {r} | {c:,} | {100 * c / table.n_total:.2f} |")
+    if table.valid_by_level:
+        lines += ["", "## Valid fraction by input level", "", "| input | level: % valid |", "|---|---|"]
+        for name, levels in table.valid_by_level.items():
+            lines.append(f"| {LABELS.get(name, name)} | "
+                         + ", ".join(f"{_level(name, lv)}: {100 * fr:.1f}" for lv, fr in levels.items()) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _level(name, lv) -> str:
+    if name == "sex":
+        return "M" if lv == 1.0 else "F"
+    return f"{lv:g}"
 
 
 def _num(v):
@@ -86,7 +97,8 @@ def as_json(table, meta) -> dict:
             "ss": table.ss, "coding": table.coding, "f": meta.get("ppclmp.f"),
             "stats": {o: {k: _num(v) for k, v in s.items()} for o, s in table.stats.items()},
             "percent": {o: {i: _num(v) for i, v in p.items()} for o, p in table.percent.items()},
-            "r2_percent": {o: _num(v) for o, v in table.r2_percent.items()}, "reasons": table.reasons}
+            "r2_percent": {o: _num(v) for o, v in table.r2_percent.items()}, "reasons": table.reasons,
+            "valid_by_level": {i: {f"{lv:g}": fr for lv, fr in lv_map.items()} for i, lv_map in table.valid_by_level.items()}}
 
 
 def write_csv(table, target) -> None:

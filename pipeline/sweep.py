@@ -9,7 +9,9 @@ Layout while a sweep runs (``<out>`` = e.g. ``results.parquet``):
 Each chunk (default 2,000 combinations) is computed by a worker — a local process pool
 (`workers`, default the machine's cores; 1 = in this process) or a Dask distributed cluster
 (`scheduler`, e.g. ``tcp://10.0.0.5:8786``, or a `distributed.Client`) — and returned to this
-process, which writes its part (so Dask workers need no shared file system). A rerun with the same
+process, which writes its part (so Dask workers need no shared file system). With the fast engine
+(`model.engine`, numba-parallel over lanes) the local chunks run in this process on `workers`
+threads instead of a process pool. A rerun with the same
 inputs skips every chunk whose part exists and validates (row count, fingerprint and chunk number in
 its metadata); a part that does not validate is computed again. When all parts are there they are
 combined, in combination order, atomically into ``<out>`` and the parts folder is removed. A rerun
@@ -35,6 +37,7 @@ import multiprocessing
 import os
 import shutil
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -222,11 +225,21 @@ class Progress:
 # Chunks
 # --------------------------------------------------------------------------------------------
 
-def compute_chunk(rows: dict, params: MuscleParams, equations: str, engine: str, f: float) -> dict:
+_ENGINE_LOCK = threading.Lock()
+
+
+def compute_chunk(rows: dict, params: MuscleParams, equations: str, engine: str, f: float, threads: int | None = None) -> dict:
     """Simulate one chunk's rows (from `Combinations.take`) → the file's columns (plain numpy).
-    Runs in a worker process or on a Dask worker."""
-    res = simulate_batch(rows["sex"], rows["stature_m"], rows["mass_kg"], rows["ic_deg"], params=params,
-                         equations=equations, engine=engine, f=f)
+    Runs here, in a worker process or on a Dask worker. The fast engine parallelises over lanes
+    itself (numba threads), so concurrent calls from several threads of one process (a threaded
+    Dask worker) take turns: not every numba threading layer allows concurrent launches."""
+    if engine == "fast":
+        with _ENGINE_LOCK:
+            res = simulate_batch(rows["sex"], rows["stature_m"], rows["mass_kg"], rows["ic_deg"], params=params,
+                                 equations=equations, engine=engine, f=f, threads=threads)
+    else:
+        res = simulate_batch(rows["sex"], rows["stature_m"], rows["mass_kg"], rows["ic_deg"], params=params,
+                             equations=equations, engine=engine, f=f)
     return {"combination": np.asarray(rows["combination"], dtype=np.int64), **res.to_columns()}
 
 
@@ -363,9 +376,10 @@ def run_sweep(out: str | os.PathLike, ic_deg: np.ndarray, subjects: Subjects, pa
     try:
         if scheduler is not None:
             _run_dask(scheduler, todo, rows_of, params, equations, engine, f, write_part)
-        elif (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
+        elif engine == "fast" or (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
+            # The fast engine runs its lanes on `workers` threads itself; the reference one here serially.
             for k in todo:
-                write_part(k, compute_chunk(rows_of(k), params, equations, engine, f))
+                write_part(k, compute_chunk(rows_of(k), params, equations, engine, f, threads=workers))
         else:
             _run_pool(workers or os.cpu_count() or 1, todo, rows_of, params, equations, engine, f, write_part)
     finally:
@@ -479,8 +493,8 @@ def read_results(path: str | os.PathLike, columns: list[str] | None = None) -> t
     return cols, md
 
 
-def _batch_chunk(sex, st, ma, ic, params, equations, engine, f):
-    return simulate_batch(sex, st, ma, ic, params=params, equations=equations, engine=engine, f=f)
+def _batch_chunk(sex, st, ma, ic, params, equations, engine, f, threads=None):
+    return simulate_batch(sex, st, ma, ic, params=params, equations=equations, engine=engine, f=f, threads=threads)
 
 
 def pooled_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = None, equations: str = "derived",
@@ -494,17 +508,20 @@ def pooled_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = 
     sex = np.asarray(sex, dtype=object)
     st, ma = np.asarray(stature_m, dtype=float), np.asarray(mass_kg, dtype=float)
     engine = resolve_engine(engine)
-    workers = workers or os.cpu_count() or 1
     bounds = [(a, min(a + chunk_size, n)) for a in range(0, n, chunk_size)]
     bar = Progress(n, enabled=progress, label="grid")
     parts = [None] * len(bounds)
     try:
-        if workers == 1 or len(bounds) == 1:
+        if engine == "fast" or (workers or os.cpu_count() or 1) == 1 or len(bounds) == 1:
+            if engine == "fast":
+                bounds = [(a, min(a + 10 * chunk_size, n)) for a in range(0, n, 10 * chunk_size)]
+                parts = [None] * len(bounds)
             for i, (a, b) in enumerate(bounds):
-                parts[i] = _batch_chunk(sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f)
+                parts[i] = _batch_chunk(sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f,
+                                        threads=workers if engine == "fast" else None)
                 bar.update(b - a)
         else:
-            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            with cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=multiprocessing.get_context("spawn")) as pool:
                 futs = {pool.submit(_batch_chunk, sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f): i
                         for i, (a, b) in enumerate(bounds)}
                 for fut in cf.as_completed(futs):

@@ -90,18 +90,24 @@ def test_sensitivity_cli(small_sweep, tmp_path, capsys):
                 assert sum(v for v in p.values() if v is not None) == pytest.approx(res["r2_percent"][o], abs=1e-6)
 
 
-def test_batch_engines_agree(small_sweep):
-    from model.batch import fast_engine_available
+def test_fast_engine_mapping():
+    """simulate_batch(engine="fast") is model.engine.simulate_lanes, mapped to BatchResult's columns
+    (the engine's agreement with the reference path is tests/test_engine_agreement.py's business)."""
+    from model.batch import fast_engine_available, resolve_engine
     if not fast_engine_available():
         pytest.skip("model.engine (the fast engine) is not importable")
-    ic = np.array([[15, -20, 25, -100, 125, 225], [20, -15, 30, -100, 75, 125], [5, -5, 20, -100, 25, 75]], float)
+    from model import engine
+    assert resolve_engine("auto") == "fast"
+    ic = np.array([[15, -20, 25, -100, 125, 225], [20, -15, 30, -100, 75, 125], [5, 30, 20, -100, 25, 75]], float)
     sex = np.array(["male", "female", "male"], dtype=object)
-    ref = simulate_batch(sex, [1.7, 1.6, 1.88], [88, 60, 125], ic, engine="reference")
+    lanes = engine.simulate_lanes(np.array([True, False, True]), np.array([1.7, 1.6, 1.88]), np.array([88.0, 60.0, 125.0]), ic)
     fast = simulate_batch(sex, [1.7, 1.6, 1.88], [88, 60, 125], ic, engine="fast")
-    assert fast.valid.tolist() == ref.valid.tolist()
-    assert fast.reason.tolist() == ref.reason.tolist()
-    np.testing.assert_allclose(fast.E, ref.E, rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(fast.step_length_m, ref.step_length_m, rtol=1e-6, atol=1e-9)
+    assert fast.engine == "fast" and fast.valid.tolist() == lanes.valid.tolist()
+    assert fast.reason.tolist() == [n or "" for n in lanes.reason_names()]
+    assert not fast.valid[2] and fast.reason[2] in engine.REASON_CODES
+    np.testing.assert_array_equal(fast.E, lanes.global_error(0.1))
+    np.testing.assert_array_equal(fast.step_length_m[fast.valid], lanes.step_length_m[fast.valid])
+    assert np.isnan(fast.step_length_m[~fast.valid]).all()
 
 
 def _err_line(capsys):
