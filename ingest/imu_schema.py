@@ -103,3 +103,19 @@ def imu_proto_class():
     pool = descriptor_pool.DescriptorPool()
     pool.Add(fdp)
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(PROTO_NAME))
+
+
+SCALAR_JSON_SCHEMA_NAME = "ppclmp.Scalar"
+SCALAR_TOPIC_PREFIX = "/ppclmp/channels/"
+SCALAR_JSON_SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "ppclmp.Scalar",
+    "description": "One sample of an auxiliary channel (e.g. a foot-pressure insole); becomes Recording.channels[name]",
+    "type": "object",
+    "properties": {
+        "timestamp": IMU_JSON_SCHEMA["properties"]["timestamp"],
+        "value": {"type": "number"},
+        "units": {"type": "string"},
+    },
+    "required": ["value"],
+}

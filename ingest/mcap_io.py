@@ -27,7 +27,8 @@ import numpy as np
 
 from .build import build_imu
 from .errors import IngestError
-from .imu_schema import IMU_JSON_SCHEMA, JSON_SCHEMA_NAME, ROS2_IMU_MSGDEF, ROS2_IMU_NAMES, imu_proto_class
+from .imu_schema import (IMU_JSON_SCHEMA, JSON_SCHEMA_NAME, ROS2_IMU_MSGDEF, ROS2_IMU_NAMES, SCALAR_JSON_SCHEMA, SCALAR_JSON_SCHEMA_NAME,
+                         SCALAR_TOPIC_PREFIX, imu_proto_class)
 from .records import Recording
 from .sensors import ACC_UNITS, GYRO_UNITS, SensorSpec, guess_gyro_units, load_sensor_map, lookup
 from .subject import METADATA_NAME, apply_overrides, subject_from_metadata, subject_to_metadata
@@ -645,6 +646,8 @@ def read_mcap(
     imu_topics: set[str] = set()
     decoders: dict[str, _ImuDecoder] = {}
     bad_msgs: dict[str, tuple[int, str]] = {}
+    scalars: dict[str, array] = {}  # auxiliary channel name -> [log_ns, stamp_ns, value] * n
+    bad_scalars: dict[str, int] = {}
     zero_stamps: dict[tuple[str, str], int] = {}
     other_channels: dict[str, str] = {}
     problems: list[str] = []
@@ -666,6 +669,9 @@ def read_mcap(
                 kind = classify_channel(ch, sc)
                 if kind is None:
                     ent = None
+                    if sc is not None and sc.name == SCALAR_JSON_SCHEMA_NAME and ch.message_encoding == "json":
+                        name = ch.topic[len(SCALAR_TOPIC_PREFIX):] if ch.topic.startswith(SCALAR_TOPIC_PREFIX) else ch.topic
+                        ent = ("scalar", name, scalars.setdefault(name, array("d")))
                 else:
                     dkey = (ch.topic, sc.name, sc.encoding, ch.message_encoding)
                     dec = decoders.get(dkey)
@@ -678,6 +684,20 @@ def read_mcap(
                     ent = [dec, ch.topic, None, None]
                 ents[cid] = ent
             if ent is None:
+                continue
+            if ent.__class__ is tuple:  # auxiliary scalar channel
+                try:
+                    m = json.loads(bytes(data))
+                    ts = m.get("timestamp")
+                    stamp = int(ts["sec"]) * 1_000_000_000 + int(ts["nsec"]) if isinstance(ts, dict) else 0
+                    value = float(m["value"])
+                    if base_log is None:
+                        base_log = log_time
+                    if stamp and base_stamp is None:
+                        base_stamp = stamp
+                    ent[2].extend((float(log_time - base_log), float(stamp - base_stamp) if stamp else float("nan"), value))
+                except Exception:
+                    bad_scalars[ent[1]] = bad_scalars.get(ent[1], 0) + 1
                 continue
             dec = ent[0]
             try:
@@ -818,8 +838,19 @@ def read_mcap(
     rec.damage = damage
     subj = {k.split(".", 1)[1]: v for k, v in md_flat.items() if k.startswith(METADATA_NAME + ".")}
     rec.subject = apply_overrides(subject_from_metadata(subj, f"{label}: metadata '{METADATA_NAME}'"), subject_overrides)
-    if other_channels:
-        rec.metadata["other_channels"] = ", ".join(sorted(other_channels))
+    for name, buf in scalars.items():
+        a = np.frombuffer(buf, dtype=float).reshape(-1, 3)
+        if a.shape[0] == 0:
+            continue
+        use_stamp = chosen == "header" and np.all(np.isfinite(a[:, 1]))
+        t = a[:, 1] * 1e-9 if use_stamp else a[:, 0] * 1e-9
+        order = np.argsort(t, kind="stable")
+        rec.channels[name] = (t[order], a[order, 2].copy())
+    for name, n in bad_scalars.items():
+        rec.warnings.append(f"{label}: channel {SCALAR_TOPIC_PREFIX}{name}: {n} message(s) could not be decoded; skipped")
+    other = {t: v for t, v in other_channels.items() if not v.startswith(SCALAR_JSON_SCHEMA_NAME)}
+    if other:
+        rec.metadata["other_channels"] = ", ".join(sorted(other))
     return rec
 
 
@@ -847,13 +878,16 @@ def write_imu_mcap(
     gyro_units: str = "rad/s",
     acc_units: str = "m/s2",
     write_stamps: bool = True,
+    write_channels: bool = True,
 ) -> None:
     """Write `rec`'s IMUs to an MCAP file: ``encoding`` "ros2" (sensor_msgs/msg/Imu, CDR), "json"
     (ppclmp.Imu) or "protobuf" (ppclmp.Imu). Messages are interleaved in time order; header stamps
     and log times are ``start_time_ns + time_s``. Subject metadata goes into a ``subject``
     metadata record, each sensor's side/segment/axes into ``ppclmp.sensors`` (so a read back
     declares them). JSON/protobuf can store non-SI units (`gyro_units`, `acc_units`), declared in
-    every message; ROS 2 is always rad/s and m/s²."""
+    every message; ROS 2 is always rad/s and m/s². Auxiliary `rec.channels` (e.g. foot pressure)
+    are written as JSON ``ppclmp.Scalar`` channels ``/ppclmp/channels/<name>`` (after the IMU
+    messages) and read back into ``Recording.channels``."""
     from mcap.writer import CompressionType, Writer
 
     if encoding not in ("ros2", "json", "protobuf"):
@@ -926,6 +960,16 @@ def write_imu_mcap(
                 data = m.SerializeToString()
             w.add_message(chans[k], log_time=t, data=data, publish_time=t, sequence=seqs[k])
             seqs[k] += 1
+        if write_channels and rec.channels:
+            ssid = w.register_schema(SCALAR_JSON_SCHEMA_NAME, "jsonschema", json.dumps(SCALAR_JSON_SCHEMA).encode())
+            for name, (tc, vc) in rec.channels.items():
+                cid = w.register_channel(SCALAR_TOPIC_PREFIX + name, "json", ssid)
+                tns = start_time_ns + np.round(np.asarray(tc, dtype=float) * 1e9).astype(np.int64)
+                for seq, (t, v) in enumerate(zip(tns.tolist(), np.asarray(vc, dtype=float).tolist())):
+                    m = {"value": v}
+                    if write_stamps:
+                        m["timestamp"] = {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000}
+                    w.add_message(cid, log_time=t, publish_time=t, sequence=seq, data=json.dumps(m, separators=(",", ":")).encode())
         subj = subject_to_metadata(rec.subject)
         if subj:
             w.add_metadata(METADATA_NAME, subj)

@@ -110,3 +110,16 @@ def test_bmc_trc_in_millimetres(shared_data):
     assert k.scale_m_per_unit == 1e-3 and k.xy_m.shape == (364, 10, 2)
     assert abs(k.time_s[1] - k.time_s[0] - 1 / 150) < 1e-3
     assert 0.8 < np.nanmean(k.point("right_hip")[:, 1]) < 1.1  # greater trochanter height in metres
+
+
+def test_convert_keeps_foot_pressure_channels(shared_data, tmp_path, capsys):
+    src = shared_data / "marpino_walking_dataset/csv/Young_20180518_1.csv"
+    out = tmp_path / "young.mcap"
+    assert main(["convert", str(src), str(out)]) == 0
+    capsys.readouterr()
+    a, b = read_marpino_csv(src), open_recording(out)
+    assert set(b.channels) == set(a.channels)
+    for name, (t, v) in a.channels.items():
+        np.testing.assert_allclose(b.channels[name][0], t, atol=1e-9)
+        np.testing.assert_array_equal(b.channels[name][1], v)
+    assert "other_channels" not in b.metadata
