@@ -336,6 +336,29 @@ def run_sweep(out: str | os.PathLike, ic_deg: np.ndarray, subjects: Subjects, pa
         n_valid = int(pq.read_table(out, columns=["valid"]).column("valid").to_numpy().sum())
         return SweepResult(out, n, n_valid, n_chunks, n_chunks, time.monotonic() - t_start, engine, workers, sched_name, True)
 
+    client, own_client = (_connect(scheduler), True) if isinstance(scheduler, str) else (scheduler, False)
+    try:
+        return _sweep(out, combos, params, equations, engine, f, chunk_size, workers, client, sched_name, progress,
+                      keep_parts, sources, on_chunk_done, fp, file_meta, n, n_chunks, t_start)
+    finally:
+        if own_client:
+            client.close()
+
+
+def _connect(address: str):
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover - a pinned dependency
+        raise SweepInputError("--scheduler needs the 'distributed' package") from None
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepInputError(f"--scheduler {address}: cannot connect to a Dask scheduler ({exc})") from None
+
+
+def _sweep(out, combos, params, equations, engine, f, chunk_size, workers, client, sched_name, progress, keep_parts,
+           sources, on_chunk_done, fp, file_meta, n, n_chunks, t_start) -> SweepResult:
+    subjects = combos.subjects
     parts = out.with_name(out.name + ".parts")
     manifest_path = parts / "manifest.json"
     manifest = {"format": FORMAT, "fingerprint": fp, "n_combinations": n, "chunk_size": chunk_size, "n_chunks": n_chunks,
@@ -374,8 +397,8 @@ def run_sweep(out: str | os.PathLike, ic_deg: np.ndarray, subjects: Subjects, pa
             on_chunk_done(k)
 
     try:
-        if scheduler is not None:
-            _run_dask(scheduler, todo, rows_of, params, equations, engine, f, write_part)
+        if client is not None:
+            _run_dask(client, todo, rows_of, params, equations, engine, f, write_part)
         elif engine == "fast" or (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
             # The fast engine runs its lanes on `workers` threads itself; the reference one here serially.
             for k in todo:
@@ -401,7 +424,7 @@ def run_sweep(out: str | os.PathLike, ic_deg: np.ndarray, subjects: Subjects, pa
     if not keep_parts:
         shutil.rmtree(parts, ignore_errors=True)
     return SweepResult(out, n, n_valid, n_chunks, resumed, time.monotonic() - t_start, engine,
-                       None if scheduler is not None else (workers or os.cpu_count()), sched_name)
+                       None if client is not None else (workers or os.cpu_count()), sched_name)
 
 
 def _final_ok(out: Path, n: int, fp: str) -> bool:
@@ -434,43 +457,33 @@ def _run_pool(workers, todo, rows_of, params, equations, engine, f, write_part):
             raise
 
 
-def _run_dask(scheduler, todo, rows_of, params, equations, engine, f, write_part):
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - a pinned dependency
-        raise SweepInputError("--scheduler needs the 'distributed' package") from None
-    own = isinstance(scheduler, str)
-    if own:
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise SweepInputError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler ({exc})") from None
-    else:
-        client = scheduler
-    try:
-        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        window = 2 * n_workers + 2
-        queue = list(todo)
-        keys = {}
+def _run_dask(client, todo, rows_of, params, equations, engine, f, write_part):
+    """Submit at most a window of chunks at a time; write each part as its result arrives."""
+    from distributed import as_completed
 
-        def submit():
-            k = queue.pop(0)
-            fut = client.submit(compute_chunk, rows_of(k), params, equations, engine, f, pure=False)
-            keys[fut.key] = k
-            return fut
+    n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+    window = 2 * n_workers + 2
+    queue = list(todo)
+    inflight: dict = {}
 
-        first = [submit() for _ in range(min(window, len(queue)))]
-        ac = as_completed(first)
+    def submit():
+        k = queue.pop(0)
+        fut = client.submit(compute_chunk, rows_of(k), params, equations, engine, f, pure=False)
+        inflight[fut.key] = (fut, k)
+        return fut
+
+    try:
+        ac = as_completed([submit() for _ in range(min(window, len(queue)))])
         for fut in ac:
-            k = keys.pop(fut.key)
+            _, k = inflight.pop(fut.key)
             cols = fut.result()
             fut.release()
             write_part(k, cols)
             if queue:
                 ac.add(submit())
-    finally:
-        if own:
-            client.close()
+    except BaseException:
+        client.cancel([fut for fut, _ in inflight.values()])
+        raise
 
 
 def read_results(path: str | os.PathLike, columns: list[str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
