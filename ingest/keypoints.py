@@ -22,6 +22,7 @@ in the data against 0.491·stature, Winter's segment proportions).
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import os
@@ -204,6 +205,23 @@ def to_sagittal(
     return track
 
 
+def _guard(what: str):
+    """Turn structural surprises in a file (a list where an object was expected, a missing key)
+    into one IngestError line naming the file and the expected format."""
+    def deco(fn):
+        @functools.wraps(fn)
+        def wrapper(path, *args, **kwargs):
+            try:
+                return fn(path, *args, **kwargs)
+            except IngestError:
+                raise
+            except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
+                why = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+                raise IngestError(f"{os.fspath(path)}: malformed {what} ({why}); see docs/ingest.md for the expected layout") from None
+        return wrapper
+    return deco
+
+
 def _rec(path, track: KeypointTrack, fmt: str, metadata=None) -> Recording:
     r = Recording(path=path, keypoints=track, metadata={"format": fmt, **(metadata or {})})
     r.warnings.extend(track.warnings)
@@ -246,6 +264,7 @@ def read_trc_raw(path: str) -> tuple[dict[str, str], np.ndarray, list[str], np.n
     return header, data[:, 1], names, data[:, 2:].reshape(len(rows), len(names), 3)
 
 
+@_guard("TRC marker file")
 def read_trc(path, *, stature_m=None, scale_m_per_unit=None, min_confidence=0.3, direction="auto", vertical_axis=1, **_):
     """Read a ``.trc`` marker file; units from its header (``Units`` m / mm / cm), Y up by default."""
     path = os.fspath(path)
@@ -324,6 +343,7 @@ def _pick_person(people, prev_mid):
     return best
 
 
+@_guard("OpenPose JSON")
 def read_openpose(path, *, fps=None, stature_m=None, scale_m_per_unit=None, min_confidence=0.3, direction="auto", **_):
     """OpenPose JSON: a folder of per-frame ``*_keypoints.json`` (sorted by name) or one frame
     file. BODY_25 (25 points) or COCO (18) from the point count; the person followed is the
@@ -384,6 +404,7 @@ def write_openpose_dir(folder, pixels_xy, conf, layout=BODY_25):
 
 
 # ------------------------------------------------------------------------- COCO / MediaPipe JSON
+@_guard("keypoint JSON")
 def read_keypoint_json(path, *, fps=None, stature_m=None, scale_m_per_unit=None, min_confidence=0.3, direction="auto", **_):
     """One JSON file: OpenPose frame, COCO-style results (list of {image_id, keypoints, score} or a
     dataset with ``annotations``) or MediaPipe landmarks (``{"frames": [{"landmarks": [...]}]}``)."""
@@ -494,6 +515,7 @@ def write_mediapipe_json(path, pixels_xy, visibility, *, image_width, image_heig
 
 
 # ---------------------------------------------------------------------------------- DeepLabCut
+@_guard("DeepLabCut CSV")
 def read_dlc_csv(path, *, fps=None, stature_m=None, scale_m_per_unit=None, min_confidence=0.3, direction="auto",
                  default_side="right", **_):
     """DeepLabCut CSV (rows ``scorer``, ``bodyparts``, ``coords`` then frames; multi-animal files

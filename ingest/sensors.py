@@ -59,6 +59,11 @@ def _validate_entry(key: str, entry: dict, where: str) -> SensorSpec:
     unknown = set(entry) - set(SensorSpec.__dataclass_fields__)
     if unknown:
         raise IngestError(f"{where}: sensor map entry {key!r} has unknown key(s) {sorted(unknown)} (expected {sorted(SensorSpec.__dataclass_fields__)})")
+    kinds = {"side": str, "segment": str, "gyro_units": str, "acc_units": str, "ml_axis": int, "long_axis": int,
+             "ml_sign": (int, float), "long_sign": (int, float)}
+    for k, v in entry.items():
+        if v is not None and (not isinstance(v, kinds[k]) or isinstance(v, bool)):
+            raise IngestError(f"{where}: sensor map entry {key!r}: {k} {v!r} has the wrong type (expected {k.endswith('axis') and 'an axis 0, 1 or 2' or k.endswith('sign') and '+1 or -1' or 'a string'})")
     spec = SensorSpec(**entry)
     if spec.side is not None and spec.side not in SIDES:
         raise IngestError(f"{where}: sensor map entry {key!r}: side {spec.side!r} (expected 'left' or 'right')")

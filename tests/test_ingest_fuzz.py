@@ -25,8 +25,8 @@ def small_files(tmp_path_factory):
             write_imu_mcap(p, w.recording, encoding=enc, compression=comp, chunk_size=4096)
         except Exception:  # lz4 may be absent: fall back to no compression
             write_imu_mcap(p, w.recording, encoding=enc, compression="none", chunk_size=4096)
-        out[enc] = p.read_bytes()
-    return d, out
+        out[enc] = p
+    return d, out  # paths only: hypothesis prints fixture values in a falsifying example
 
 
 def _read(path, **kw):
@@ -53,7 +53,7 @@ def test_random_bytes(tmp_path, data, with_magic):
 @SETTINGS
 @given(enc=st.sampled_from(["ros2", "json", "protobuf"]), frac=st.floats(0.0, 1.0))
 def test_random_truncation(tmp_path, small_files, enc, frac):
-    data = small_files[1][enc]
+    data = small_files[1][enc].read_bytes()
     p = tmp_path / "trunc.mcap"
     p.write_bytes(data[: int(len(data) * frac)])
     rec = _read(p)
@@ -65,7 +65,7 @@ def test_random_truncation(tmp_path, small_files, enc, frac):
 @given(enc=st.sampled_from(["ros2", "json", "protobuf"]), flips=st.lists(st.tuples(st.floats(0, 1), st.integers(0, 7)), min_size=1, max_size=4),
        recover=st.booleans())
 def test_random_bit_flips(tmp_path, small_files, enc, flips, recover):
-    data = bytearray(small_files[1][enc])
+    data = bytearray(small_files[1][enc].read_bytes())
     for pos, bit in flips:
         data[min(int(pos * len(data)), len(data) - 1)] ^= 1 << bit
     p = tmp_path / "flip.mcap"
@@ -95,3 +95,35 @@ def test_regularize_never_crashes(t):
     if grid.size >= 2:
         assert np.all(np.diff(grid) > 0)
         assert out["v"].shape[0] == grid.size
+
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers(-5, 40) | st.floats(-1e3, 1e3) | st.text(max_size=8),
+    lambda kids: st.lists(kids, max_size=6) | st.dictionaries(
+        st.sampled_from(["people", "pose_keypoints_2d", "annotations", "keypoints", "image_id", "score", "categories",
+                         "frames", "landmarks", "x", "y", "visibility", "timestamp_ms", "format", "fps", "image_width"]), kids, max_size=5),
+    max_leaves=30)
+
+
+@SETTINGS
+@given(doc=_json)
+def test_structured_keypoint_json(tmp_path, doc):
+    import json
+
+    p = tmp_path / "k.json"
+    p.write_text(json.dumps(doc))
+    _read(p, fps=30.0)
+
+
+@SETTINGS
+@given(smap=st.dictionaries(st.sampled_from(["/imu/left_shank", "/imu/*", "x"]), st.one_of(_json, st.dictionaries(
+    st.sampled_from(["side", "segment", "ml_axis", "ml_sign", "long_axis", "long_sign", "gyro_units", "acc_units", "bogus"]), _json,
+    max_size=4)), max_size=3))
+def test_random_sensor_maps(small_files, smap):
+    path = small_files[0] / "ros2.mcap"
+    try:
+        rec = open_recording(path, sensor_map=smap)
+    except IngestError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert rec.imus
