@@ -178,10 +178,18 @@ def read_imu_csv(path: str | os.PathLike, *, sensor_map=None, subject_overrides=
             if sorted(s[q]) != [0, 1, 2]:
                 raise IngestError(f"{path}: sensor {topic}: {q} needs x, y and z columns (found {''.join('xyz'[i] for i in sorted(s[q])) or 'none'})")
         spec = lookup(smap, topic) or SensorSpec()
+        declared = {}
         for key in ("ml_axis", "ml_sign", "long_axis", "long_sign"):
             mk = f"{topic}.{key}"
             if getattr(spec, key) is None and mk in md:
-                setattr(spec, key, int(float(md[mk])) if key.endswith("axis") else float(md[mk]))
+                try:
+                    declared[key] = int(float(md[mk])) if key.endswith("axis") else float(md[mk])
+                except ValueError:
+                    raise IngestError(f"{path}: header line '# {mk}: {md[mk]}' is not a number (expected an axis 0-2 or a sign ±1)") from None
+        if declared:
+            checked = load_sensor_map({topic: declared}, f"{path}: header lines")[topic]
+            for key, v in declared.items():
+                setattr(spec, key, getattr(checked, key))
         imu = build_imu(
             path=path, topic=topic, frame_id=topic, time_s=t,
             gyro=np.column_stack([s["gyro"][i] for i in range(3)]), acc=np.column_stack([s["acc"][i] for i in range(3)]),

@@ -127,3 +127,19 @@ def test_random_sensor_maps(small_files, smap):
         assert "\n" not in str(exc)
         return
     assert rec.imus
+
+
+_cols = st.sampled_from(["time_s", "left_shank_gyro_x_rad_s", "left_shank_gyro_y_rad_s", "left_shank_gyro_z_deg_s",
+                         "left_shank_gyro_z_rad_s", "left_shank_acc_x_g", "left_shank_acc_y_m_s2", "left_shank_acc_z_g",
+                         "right_thigh_gyro_x_rad_s", "right_thigh_acc_q_g", "foo", "Time_2", "Gyro_read_z_2", "Acc_read_x_2"])
+_cell = st.one_of(st.integers(-3, 3).map(str), st.floats(-1e3, 1e3).map(repr), st.just(""), st.just("nan"), st.just("x"))
+
+
+@SETTINGS
+@given(cols=st.lists(_cols, min_size=1, max_size=9), rows=st.lists(st.lists(_cell, min_size=1, max_size=10), max_size=30),
+       comments=st.lists(st.sampled_from(["# stature_m: 1.8", "# height: 5 cm", "# left_shank.ml_axis: 1", "# left_shank.ml_sign: 3",
+                                          "# sex: x", "# mass_kg: -1"]), max_size=3))
+def test_structured_csv(tmp_path, cols, rows, comments):
+    p = tmp_path / "t.csv"
+    p.write_text("\n".join(comments + [",".join(cols)] + [",".join(r) for r in rows]) + "\n")
+    _read(p)

@@ -99,3 +99,16 @@ def test_convert_csv_to_json_mcap_and_back(tmp_path, capsys):
     assert b.subject.mass_kg == 90.0
     np.testing.assert_allclose(b.imu("left").gyro_rad_s, a.imu("left").gyro_rad_s, atol=1e-9)
     capsys.readouterr()
+
+
+def test_imu_csv_bad_axis_header(tmp_path):
+    w = synthesize_walk(n_strides=1, rate_hz=50.0, seed=7, standing_s=0.5)
+    p = tmp_path / "w.csv"
+    write_imu_csv(p, w.recording)
+    text = p.read_text().replace("# left_shank.ml_axis: 2", "# left_shank.ml_axis: zwei")
+    p.write_text(text)
+    with pytest.raises(IngestError, match="ml_axis: zwei"):
+        open_recording(p)
+    p.write_text(text.replace("# left_shank.ml_axis: zwei", "# left_shank.ml_axis: 7"))
+    with pytest.raises(IngestError, match="ml_axis"):
+        open_recording(p)
