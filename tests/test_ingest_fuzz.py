@@ -143,3 +143,21 @@ def test_structured_csv(tmp_path, cols, rows, comments):
     p = tmp_path / "t.csv"
     p.write_text("\n".join(comments + [",".join(cols)] + [",".join(r) for r in rows]) + "\n")
     _read(p)
+
+
+@SETTINGS
+@given(names=st.lists(st.sampled_from(["RHip", "RKnee", "RAnkle", "LHeel", "R.MT2", "Neck", ""]), min_size=0, max_size=5),
+       units=st.sampled_from(["m", "mm", "cm", "furlong", ""]),
+       rows=st.lists(st.lists(_cell, min_size=0, max_size=12), max_size=12), kind=st.sampled_from(["trc", "dlc"]))
+def test_structured_trc_and_dlc(tmp_path, names, units, rows, kind):
+    if kind == "trc":
+        text = ("PathFileType\t4\t(X/Y/Z)\tx.trc\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\n60\t60\t1\t1\t" + units + "\n"
+                + "Frame#\tTime\t" + "\t\t\t".join(names) + "\n\t\tX1\tY1\tZ1\n\n" + "\n".join("\t".join(r) for r in rows))
+        p = tmp_path / "x.trc"
+    else:
+        k = len(names)
+        text = ("scorer," + ",".join(["s"] * 3 * k) + "\nbodyparts," + ",".join(n for n in names for _ in range(3))
+                + "\ncoords," + ",".join(["x", "y", "likelihood"] * k) + "\n" + "\n".join(",".join(r) for r in rows))
+        p = tmp_path / "x.csv"
+    p.write_text(text)
+    _read(p, fps=30.0)
