@@ -89,10 +89,11 @@ def test_pose_extra_absent_gives_clear_message(tmp_path):
         pytest.skip("mediapipe installed; the absent-extra message is not testable here")
     except ImportError:
         pass
-    from ingest.pose import extract_pose
+    from ingest.pose import extract_pose, main
 
-    with pytest.raises(IngestError, match=r"ppclmp\[pose\]"):
+    with pytest.raises(IngestError, match="mediapipe==0.10.14"):
         extract_pose(tmp_path / "x.mp4")
+    assert main([str(tmp_path / "x.mp4"), str(tmp_path / "o.json")]) == 2
 
 
 def test_inspect_video_and_keypoints_cli(video, tmp_path, capsys):
