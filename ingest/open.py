@@ -82,7 +82,7 @@ def open_recording(
     if fmt == "marpino_csv":
         from .table import read_marpino_csv
 
-        return read_marpino_csv(path, sensor_map=sensor_map, subject_overrides=subject_overrides)
+        return read_marpino_csv(path, sensor_map=sensor_map, subject_overrides=subject_overrides, rate_hz=rate_hz)
     if fmt == "imu_csv":
         from .table import read_imu_csv
 

@@ -82,7 +82,7 @@ def is_marpino_header(names: list[str]) -> bool:
     return "Time_2" in names and "Gyro_read_z_2" in names
 
 
-def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overrides=None) -> Recording:
+def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overrides=None, rate_hz: float | None = None) -> Recording:
     """Read one Marpino walking-data-set CSV (``Time_k``, ``Acc_read_*_k``, ``Gyro_read_*_k``,
     ``Ext*``): six IMUs (right/left foot, shank, thigh) and the two foot-pressure insoles.
 
@@ -96,6 +96,7 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
     ``left_toe_pressure``, ``left_heel_pressure`` (raw ADC counts, higher = more load).
     """
     path = os.fspath(path)
+    rate = float(rate_hz) if rate_hz else MARPINO_RATE_HZ
     names, data, _ = _read_csv_table(path)
     if not is_marpino_header(names):
         raise IngestError(f"{path}: not a Marpino walking-data-set table (expected columns Time_2, Gyro_read_z_2, ...)")
@@ -125,7 +126,7 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
         imu = build_imu(
             path=path, topic=topic, frame_id=f"sensor_{k}", time_s=t, gyro=gyro, acc=acc,
             gyro_units="deg/s", acc_units="m/s2", spec=declared, time_source="table",
-            rate_hz=MARPINO_RATE_HZ, units_source="Marpino README factors (gyro raw/100 deg/s, acc raw/10000*9.81 m/s2)",
+            rate_hz=rate, units_source="Marpino README factors (gyro raw/100 deg/s, acc raw/10000*9.81 m/s2)",
         )
         imu.input_units = {"gyro": "raw/100 deg/s", "acc": "raw/10000 g (g = 9.81 m/s2)", "units_source": "Marpino README"}
         rec.imus.append(imu)
@@ -134,7 +135,7 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
         tc, toe, heel = f"Ext_time_{k}", f"Ext1_{k}", f"Ext2_{k}"
         if all(c in col for c in (tc, toe, heel)):
             grid, res, rep = regularize((col[tc] - t0) / 1000.0, {"toe": col[toe], "heel": col[heel]},
-                                        rate_hz=MARPINO_RATE_HZ, label=f"{path}: channel {side}_foot_pressure")
+                                        rate_hz=rate, label=f"{path}: channel {side}_foot_pressure")
             rec.channels[f"{side}_toe_pressure"] = (grid, res["toe"])
             rec.channels[f"{side}_heel_pressure"] = (grid, res["heel"])
             rec.warnings.extend(rep.warnings)
