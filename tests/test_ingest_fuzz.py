@@ -115,7 +115,7 @@ def test_structured_keypoint_json(tmp_path, doc):
     _read(p, fps=30.0)
 
 
-@SETTINGS
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(smap=st.dictionaries(st.sampled_from(["/imu/left_shank", "/imu/*", "x"]), st.one_of(_json, st.dictionaries(
     st.sampled_from(["side", "segment", "ml_axis", "ml_sign", "long_axis", "long_sign", "gyro_units", "acc_units", "bogus"]), _json,
     max_size=4)), max_size=3))
