@@ -729,6 +729,8 @@ def read_mcap(
                 zero_stamps[key] = zero_stamps.get(key, 0) + 1
                 st_rel = float("nan")
             ent[3].extend(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
+        ents.clear()  # drop references to the sample buffers, so each is freed once converted below
+        buf = None
         damage += st.damage
         warnings += st.warnings
         for ch in st.channels.values():

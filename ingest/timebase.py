@@ -96,7 +96,8 @@ def regularize(
     `rate_hz` forces the output rate (default: the nominal rate of the input). `saturation` maps a
     key of `values` to a known full-scale magnitude (samples with |v| >= it count as saturated);
     without it, saturation is detected as repeated extreme values. Returns ``(grid, resampled,
-    report)``.
+    report)``; when nothing needs dropping or resampling, the input arrays themselves are returned
+    (no copy).
     """
     t = np.asarray(t, dtype=float)
     n_in = int(t.size)
@@ -130,7 +131,10 @@ def regularize(
         warnings.append(f"{where}{problems['non_monotonic']} non-monotonic time stamp(s) (earlier than the sample before) dropped")
     idx = idx[~(dup | back)]
     tc = t[idx]
-    clean = {k: np.asarray(v, dtype=float)[idx] for k, v in values.items()}
+    if idx.size == n_in:  # nothing dropped: no copy
+        clean = {k: np.asarray(v, dtype=float) for k, v in values.items()}
+    else:
+        clean = {k: np.asarray(v, dtype=float)[idx] for k, v in values.items()}
 
     nominal = estimate_rate_hz(tc)
     out_rate = float(rate_hz) if rate_hz else output_rate_hz(nominal)
