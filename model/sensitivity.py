@@ -161,10 +161,11 @@ class SensitivityTable:
         def fmt(v, pct=False):
             if v is None or not np.isfinite(v):
                 return "-"
-            if pct and abs(v) < 0.05:
+            if not pct:
+                return f"{v:.{digits}g}"
+            if abs(v) < 0.05:
                 return "0"
-            return f"{v:.{2 if pct else digits}{'f' if pct and abs(v) < 1 else 'g'}}" if not pct else \
-                (f"{v:.1f}" if abs(v) < 10 else f"{v:.0f}")
+            return f"{v:.1f}" if abs(v) < 10 else f"{v:.0f}"
 
         head = "| | " + " | ".join(labels.get(o, o) for o in self.outputs) + " |"
         sep = "|---|" + "---:|" * len(self.outputs)
