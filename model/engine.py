@@ -37,8 +37,8 @@ R_EQ11, R_TOE_STUB, R_LANDED_BEHIND, R_STANCE_REVERSED = (_CODE[k] for k in
 R_FRONT_REVERSED, R_HEEL_DOWN, R_NO_HS, R_NO_TO, R_SINGULAR = (_CODE[k] for k in (
     "front_reversed", "trailing_heel_down", "no_heel_strike", "no_toe_off", "chain_singular"))
 
-DEFAULT_RTOL = 1e-8
-DEFAULT_ATOL = 1e-10
+DEFAULT_RTOL = 1e-6
+DEFAULT_ATOL = 1e-8
 
 # -- phase context (a float vector) ------------------------------------------------------------
 X_PHASE, X_SIDE, X_KNEE, X_AX, X_AY, X_TX, X_TY, X_KNEE_LOCKED, X_ANKLE_LOCKED, X_PUSH, X_PAPER, \
@@ -88,24 +88,24 @@ SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 # ==============================================================================================
 
 @njit(cache=True)
-def _rhs(b, c, p, x, y, out, w):
-    """ẏ of the current phase; False if the double-stance system is singular."""
+def _rhs(b, c, p, x, y, out, oo, w):
+    """ẏ of the current phase into out[oo:oo+8]; False if the double-stance system is singular."""
     if x[X_PHASE] == PH_SS:
         K.ss_rhs_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_KNEE_LOCKED] != 0.0, x[X_ANKLE_LOCKED] != 0.0,
-                        x[X_PAPER] != 0.0, y, out, w)
+                        x[X_PAPER] != 0.0, y, out, oo, w)
         return True
-    ddq, lam = w[120:124], w[124:126]
     ok = K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                           x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y[0:4], y[4:8], ddq, lam, w)
+                           x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w)
     for i in range(4):
-        out[i] = y[4 + i]
-        out[4 + i] = ddq[i]
+        out[oo + i] = y[4 + i]
+        out[oo + 4 + i] = w[K.W_DDQ + i]
     return ok
 
 
 @njit(cache=True)
-def _events(b, c, p, x, ev, nev, y, g, w):
-    """Values of the phase's active event functions (the same expressions as model.cycle)."""
+def _events(b, c, p, x, ev, nev, y, g, w, fresh):
+    """Values of the phase's active event functions (the same expressions as model.cycle).
+    fresh: the last `_rhs` call was at this y (its double-stance q̈, λ in w are reused)."""
     if x[X_PHASE] == PH_SS:
         heel_y, toe_y = K.swing_heel_toe_y(b, x[X_AX], x[X_AY], x[X_KNEE], y)
         for k in range(nev):
@@ -125,14 +125,13 @@ def _events(b, c, p, x, ev, nev, y, g, w):
             else:  # EV_ANKLE
                 g[k] = y[3]
         return True
-    ddq, lam = w[120:124], w[124:126]
     for k in range(nev):
         e = ev[k]
         if e == EV_UNLOAD:
-            if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                     x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y[0:4], y[4:8], ddq, lam, w):
+            if not fresh and not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
+                                                   x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
                 return False
-            g[k] = K.ds_toe_force_kernel(b, y[0:4], y[4:8], ddq, lam)[1]
+            g[k] = K.ds_toe_force_kernel(b, y, w)[1]
         elif e == EV_PUSH_END:
             g[k] = y[3] - x[X_PUSH_END]
         elif e == EV_HEEL_DOWN:
@@ -141,9 +140,9 @@ def _events(b, c, p, x, ev, nev, y, g, w):
             g[k] = y[4]
         elif e == EV_DS_UNLOCK:
             if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                     False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y[0:4], y[4:8], ddq, lam, w):
+                                     False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
                 return False
-            g[k] = ddq[2]
+            g[k] = w[K.W_DDQ + 2]
         else:  # EV_DS_KNEE
             g[k] = y[2]
     return True
@@ -153,7 +152,7 @@ def _events(b, c, p, x, ev, nev, y, g, w):
 # Dormand-Prince 5(4) with events
 # ==============================================================================================
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _dense(yo, Q, h, s, out):
     """y(t_old + s·h) from the step's quartic interpolant (Q = Kᵀ P, 8×4 row-major)."""
     s2 = s * s
@@ -177,10 +176,10 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
     yr = buf[116:124]
     gr = buf[124:130]
     f0 = Kst[0:8]
-    if not _rhs(b, c, p, x, y, f0, w):
+    if not _rhs(b, c, p, x, y, Kst, 0, w):
         return -1, -1, t
     counters[1] += 1
-    if not _events(b, c, p, x, ev, nev, y, g0, w):
+    if not _events(b, c, p, x, ev, nev, y, g0, w, True):
         return -1, -1, t
     h = hstate[0]
     if h <= 0.0:
@@ -196,13 +195,12 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
         h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
         for i in range(8):
             yn[i] = y[i] + h0 * f0[i]
-        f1 = Kst[8:16]
-        if not _rhs(b, c, p, x, yn, f1, w):
+        if not _rhs(b, c, p, x, yn, Kst, 8, w):
             return -1, -1, t
         d2 = 0.0
         for i in range(8):
             sc = atol + abs(y[i]) * rtol
-            d2 += ((f1[i] - f0[i]) / sc) ** 2
+            d2 += ((Kst[8 + i] - f0[i]) / sc) ** 2
         d2 = math.sqrt(d2 / 8) / h0
         if d1 <= 1e-15 and d2 <= 1e-15:
             h1 = max(1e-6, h0 * 1e-3)
@@ -223,14 +221,14 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
                     for j in range(s):
                         acc += _A[s, j] * Kst[j * 8 + i]
                     ys[i] = y[i] + h * acc
-                if not _rhs(b, c, p, x, ys, Kst[s * 8:(s + 1) * 8], w):
+                if not _rhs(b, c, p, x, ys, Kst, s * 8, w):
                     return -1, -1, t
             for i in range(8):
                 acc = 0.0
                 for j in range(6):
                     acc += _B[j] * Kst[j * 8 + i]
                 yn[i] = y[i] + h * acc
-            if not _rhs(b, c, p, x, yn, Kst[48:56], w):
+            if not _rhs(b, c, p, x, yn, Kst, 48, w):
                 return -1, -1, t
             counters[1] += 6
             err = 0.0
@@ -254,7 +252,7 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
             rejected = True
         counters[0] += 1
         t_new = t + h
-        if not _events(b, c, p, x, ev, nev, yn, g1, w):
+        if not _events(b, c, p, x, ev, nev, yn, g1, w, True):
             return -1, -1, t
         # solve_ivp's find_active_events: up = g <= 0 <= g_new, down = g >= 0 >= g_new
         first = -1
@@ -285,7 +283,7 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
                     if not (sa < sm < sb):
                         sm = 0.5 * (sa + sb)
                     _dense(y, Q, h, sm, yr)
-                    if not _events(b, c, p, x, ev, nev, yr, gr, w):
+                    if not _events(b, c, p, x, ev, nev, yr, gr, w, False):
                         return -1, -1, t
                     gm = gr[k]
                     if gm == 0.0:
@@ -385,7 +383,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             if first:
                 first = False
                 f0 = buf[170:178]
-                _rhs(b, c, p, x, y, f0, w)
+                _rhs(b, c, p, x, y, f0, 0, w)
                 th_, tv_, ta_ = K.swing_toe_motion(b, ax, ay, stance_knee, y, f0)
                 if K.toe_stubs_at_toe_off(th_, tv_, ta_, GROUND_EPS_M):
                     code = R_TOE_STUB
@@ -456,22 +454,22 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         hx_, hy_, rtx, rty = K.foot_points_kernel(b, ax, ay, 0.0)
         out[O_STEP1 + half] = fax - ax
         front_knee = y[2]
-        q = buf[190:194]
-        q[0], q[1], q[2], q[3] = y[1], y[0], stance_knee, -(y[0] - stance_knee)
-        dq[0], dq[1], dq[2], dq[3] = y[5], y[4], 0.0, -y[4]
-        if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, False, q, dq, dqf, w):
+        q0, q1, q2, q3 = y[1], y[0], stance_knee, -(y[0] - stance_knee)
+        d0, d1 = y[5], y[4]
+        y[0], y[1], y[2], y[3] = q0, q1, q2, q3
+        y[4], y[5], y[6], y[7] = d0, d1, 0.0, -d1
+        if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, False, y, dqf, w):
             code = R_SINGULAR
             break
         locked = stance_knee <= KNEE_EPS and dqf[2] < 0.0
         if locked:
-            if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, q, dq, dq, w):
+            if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, y, dq, w):
                 code = R_SINGULAR
                 break
         else:
             for i in range(4):
                 dq[i] = dqf[i]
         for i in range(4):
-            y[i] = q[i]
             y[4 + i] = dq[i]
         # ---------------- double stance ----------------
         front_side = swing_side
@@ -483,12 +481,11 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         x[X_PUSH_END] = push_end
         knee_locked = False
         if y[2] <= KNEE_EPS and y[6] <= 0.0:
-            ddq, lam = buf[180:184], buf[184:186]
             if not K.ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, False, True, K.BAUMGARTE_HZ,
-                                     y[0:4], y[4:8], ddq, lam, w):
+                                     y, w):
                 code = R_SINGULAR
                 break
-            knee_locked = ddq[2] <= 0.0
+            knee_locked = w[K.W_DDQ + 2] <= 0.0
         push_off = math.isnan(push_end) or y[3] > push_end
         while True:
             x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
@@ -524,9 +521,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
                 break
             if e == EV_DS_KNEE:
                 y[2] = 0.0
-                for i in range(4):
-                    dq[i] = y[4 + i]
-                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, y[0:4], dq, dqf, w):
+                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, y, dqf, w):
                     code = R_SINGULAR
                     break
                 for i in range(4):

@@ -120,21 +120,44 @@ def chain_coefficients(l, m, e, C, Gv):
             C[k * n + j] = C[j * n + k]
 
 
-@njit(cache=True)
-def chain_mass_bias(C, Gv, n, a, da, M, h):
-    """Mass matrix M_jk = C_jk cos(a_j − a_k) (n×n row-major into M) and bias
-    h_j = Σ_k C_jk sin(a_j − a_k) ȧ_k² + G_j cos a_j of Lagrange's equations M ä + h = Q."""
+@njit(cache=True, inline='always')
+def chain_mass_bias_w(c, oC, oG, n, w, oca, osa, oda, oM, oh):
+    """Mass matrix M_jk = C_jk cos(a_j − a_k) and bias h_j = Σ_k C_jk sin(a_j − a_k) ȧ_k² + G_j cos a_j
+    of Lagrange's equations M ä + h = Q for a chain with coefficients C = c[oC:oC+n²] (row-major),
+    G = c[oG:oG+n], from the cosines w[oca:], sines w[osa:] of the link directions and their rates
+    w[oda:] (cos(a_j − a_k) = c_j c_k + s_j s_k, ...); M into w[oM:oM+n²], h into w[oh:oh+n].
+    (Offsets, not array views: a view costs two atomic reference-count updates per call.)"""
     for j in range(n):
-        M[j * n + j] = C[j * n + j]
-        h[j] = Gv[j] * math.cos(a[j])
+        w[oM + j * n + j] = c[oC + j * n + j]
+        w[oh + j] = c[oG + j] * w[oca + j]
     for j in range(n):
         for k in range(j + 1, n):
-            d = a[j] - a[k]
-            cd, sd = math.cos(d), math.sin(d)
-            M[j * n + k] = C[j * n + k] * cd
-            M[k * n + j] = C[k * n + j] * cd
-            h[j] += C[j * n + k] * sd * da[k] * da[k]
-            h[k] -= C[k * n + j] * sd * da[j] * da[j]
+            cd = w[oca + j] * w[oca + k] + w[osa + j] * w[osa + k]
+            sd = w[osa + j] * w[oca + k] - w[oca + j] * w[osa + k]
+            w[oM + j * n + k] = c[oC + j * n + k] * cd
+            w[oM + k * n + j] = c[oC + k * n + j] * cd
+            w[oh + j] += c[oC + j * n + k] * sd * w[oda + k] * w[oda + k]
+            w[oh + k] -= c[oC + k * n + j] * sd * w[oda + j] * w[oda + j]
+
+
+@njit(cache=True)
+def chain_mass_bias(C, Gv, n, a, da, M, h):
+    """`chain_mass_bias_w` on arrays: C (n² row-major), G (n), link directions a and rates da;
+    M (n², row-major) and h (n) out."""
+    c = np.empty(n * n + n)
+    w = np.empty(n * n + 4 * n)
+    for i in range(n * n):
+        c[i] = C[i]
+    for j in range(n):
+        c[n * n + j] = Gv[j]
+        w[j] = math.cos(a[j])
+        w[n + j] = math.sin(a[j])
+        w[2 * n + j] = da[j]
+    chain_mass_bias_w(c, 0, n * n, n, w, 0, n, 2 * n, 3 * n, 3 * n + n * n)
+    for i in range(n * n):
+        M[i] = w[3 * n + i]
+    for j in range(n):
+        h[j] = w[3 * n + n * n + j]
 
 
 @njit(cache=True)
@@ -260,7 +283,7 @@ def project_velocity_kernel(M, n, Gm, m, dq, out, w):
 # Geometry
 # ==============================================================================================
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def foot_points_kernel(b, ax, ay, pitch):
     """Heel and toe tip of the rigid foot (Fig. 1d) for an ankle position and pitch (toe up +):
     (heel_x, heel_y, toe_x, toe_y)."""
@@ -270,7 +293,7 @@ def foot_points_kernel(b, ax, ay, pitch):
     return ax + cp * hx - sp * hy, ay + sp * hx + cp * hy, ax + cp * tx - sp * ty, ay + sp * tx + cp * ty
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def stance_hip(b, ax, ay, knee, ths):
     """Hip of a stance leg (shank, thigh; knee locked at `knee`) standing on its ankle."""
     a1 = ths - knee + HALF_PI
@@ -291,7 +314,7 @@ def swing_points_kernel(b, ax, ay, knee, y, out):
     out[6], out[7], out[8], out[9] = heel_x, heel_y, toe_x, toe_y
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def swing_heel_toe_y(b, ax, ay, knee, y):
     """Heights of the swing heel and toe (the heel-strike and toe-stub event functions)."""
     hx, hy = stance_hip(b, ax, ay, knee, y[0])
@@ -350,21 +373,20 @@ def derived_stance_coefficient(b):
     return num / (4 * M2 * L2 ** 2 + M1 * L1 ** 2 + 3 * M1 * (L1 + 2 * L2) ** 2 + 12 * M4 * (L1 + L2) ** 2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def stance_accel_kernel(c, knee, th, dth, paper, w):
     """θ̈ of the stance hip: the stance chain with the knee locked (S = [1, 1]ᵀ), or Eq. 3 printed."""
     if paper:
         return c[C_PAPER_STANCE] * math.sin(th)
-    a, da, M, h = w[0:2], w[2:4], w[4:8], w[8:10]
-    a[0] = th - knee + HALF_PI
-    a[1] = th + HALF_PI
-    da[0] = dth
-    da[1] = dth
-    chain_mass_bias(c[C_ST:C_ST + 4], c[G_ST:G_ST + 2], 2, a, da, M, h)
-    return -(h[0] + h[1]) / (M[0] + M[1] + M[2] + M[3])
+    a0, a1 = th - knee + HALF_PI, th + HALF_PI
+    w[0], w[1], w[2], w[3] = math.cos(a0), math.cos(a1), math.sin(a0), math.sin(a1)
+    w[4] = dth
+    w[5] = dth
+    chain_mass_bias_w(c, C_ST, G_ST, 2, w, 0, 2, 4, 6, 10)
+    return -(w[10] + w[11]) / (w[6] + w[7] + w[8] + w[9])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def swing_torques_kernel(p, side, th1, th2, dth1, dth2):
     """Hip and knee torques of the swing leg: −k(θ − θ⁰) − d θ̇ (k_i13, k_i23)."""
     o = (side - 1) * NPS
@@ -373,24 +395,24 @@ def swing_torques_kernel(p, side, th1, th2, dth1, dth2):
     return t1, t2
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def swing_mass_bias_kernel(c, th1, th2, dth1, dth2, w):
     """Mass matrix (m00, m01, m10, m11) and bias (h0, h1) of the swing leg in (θ_w1, θ_w2):
     Sᵀ M S and Sᵀ h with a = [θ1 − π/2, θ1 − θ2 − π/2] = S θ + a0, S = [[1, 0], [1, −1]]."""
-    a, da, M, h = w[0:2], w[2:4], w[4:8], w[8:10]
-    a[0] = th1 - HALF_PI
-    a[1] = th1 - th2 - HALF_PI
-    da[0] = dth1
-    da[1] = dth1 - dth2
-    chain_mass_bias(c[C_SW:C_SW + 4], c[G_SW:G_SW + 2], 2, a, da, M, h)
-    m00 = M[0] + M[2] + M[1] + M[3]
-    m01 = -(M[1] + M[3])
-    m10 = -(M[2] + M[3])
-    m11 = M[3]
-    return m00, m01, m10, m11, h[0] + h[1], -h[1]
+    a0, a1 = th1 - HALF_PI, th1 - th2 - HALF_PI
+    w[0], w[1], w[2], w[3] = math.cos(a0), math.cos(a1), math.sin(a0), math.sin(a1)
+    w[4] = dth1
+    w[5] = dth1 - dth2
+    chain_mass_bias_w(c, C_SW, G_SW, 2, w, 0, 2, 4, 6, 10)
+    M0, M1, M2, M3 = w[6], w[7], w[8], w[9]
+    m00 = M0 + M2 + M1 + M3
+    m01 = -(M1 + M3)
+    m10 = -(M2 + M3)
+    m11 = M3
+    return m00, m01, m10, m11, w[10] + w[11], -w[11]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def paper_swing_kernel(b, p, side, th1, th2, dth1, dth2):
     """Eqs. 5-6 exactly as printed (θ_i2 in their trigonometric terms read as the absolute shank
     angle; k·θ in Nm/deg × deg; the knee spring in Eq. 6 only; no foot mass): (θ̈_w1, θ̈_w2)."""
@@ -412,7 +434,7 @@ def paper_swing_kernel(b, p, side, th1, th2, dth1, dth2):
     return dd1, dd1 - dd2
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def swing_accel_free_kernel(b, c, p, side, paper, th1, th2, dth1, dth2, w):
     """(θ̈_w1, θ̈_w2) of the free-knee swing leg."""
     if paper:
@@ -424,7 +446,7 @@ def swing_accel_free_kernel(b, c, p, side, paper, th1, th2, dth1, dth2, w):
     return (r0 * m11 - m01 * r1) / det, (m00 * r1 - m10 * r0) / det
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def swing_accel_locked_kernel(b, c, p, side, paper, th1, th2, dth1, w):
     """θ̈_w1 of the swing leg as one rigid pendulum, knee locked at θ_w2 (hip spring only)."""
     t1, _ = swing_torques_kernel(p, side, th1, th2, dth1, 0.0)
@@ -439,7 +461,7 @@ def swing_accel_locked_kernel(b, c, p, side, paper, th1, th2, dth1, w):
     return (t1 - h0) / m00  # the θ_w1 row, θ_w2 held
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def ankle_accel_kernel(p, locked, th3, dth3):
     """The swing ankle's return to neutral: θ̈ = −ω²θ − 2ζωθ̇ (0 once locked)."""
     if locked:
@@ -449,8 +471,8 @@ def ankle_accel_kernel(p, locked, th3, dth3):
 
 
 @njit(cache=True)
-def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y, out, w):
-    """ẏ of single stance + swing, y = [θ_s1, θ_w1, θ_w2, θ_w3, θ̇_s1, θ̇_w1, θ̇_w2, θ̇_w3]."""
+def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y, out, oo, w):
+    """ẏ (into out[oo:oo+8]) of single stance + swing, y = [θ_s1, θ_w1, θ_w2, θ_w3, θ̇_s1, θ̇_w1, θ̇_w2, θ̇_w3]."""
     dds = stance_accel_kernel(c, knee, y[0], y[4], paper, w)
     if knee_locked:
         dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
@@ -458,8 +480,8 @@ def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y
     else:
         dd1, dd2 = swing_accel_free_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], y[6], w)
     dd3 = ankle_accel_kernel(p, ankle_locked, y[3], y[7])
-    out[0], out[1], out[2], out[3] = y[4], y[5], y[6], y[7]
-    out[4], out[5], out[6], out[7] = dds, dd1, dd2, dd3
+    out[oo], out[oo + 1], out[oo + 2], out[oo + 3] = y[4], y[5], y[6], y[7]
+    out[oo + 4], out[oo + 5], out[oo + 6], out[oo + 7] = dds, dd1, dd2, dd3
 
 
 @njit(cache=True)
@@ -472,7 +494,7 @@ def swing_knee_impact_kernel(c, paper, y, out, w):
         out[6] = 0.0
         return True
     m00, m01, m10, m11, h0, h1 = swing_mass_bias_kernel(c, y[1], y[2], y[5], y[6], w)
-    M, Gm, dq, res = w[16:20], w[20:22], w[22:24], w[24:26]
+    M, Gm, dq, res = w[16:20], w[20:22], w[22:24], w[24:26]  # rare (impacts): views are fine
     M[0], M[1], M[2], M[3] = m00, m01, m10, m11
     Gm[0], Gm[1] = 0.0, 1.0
     dq[0], dq[1] = y[5], y[6]
@@ -490,7 +512,7 @@ def swing_knee_impact_kernel(c, paper, y, out, w):
 #   S = [[1,0,0,0], [1,0,0,0], [0,1,-1,1], [0,1,-1,0], [0,1,0,0]],
 #   a0 = [π/2 − front_knee, π/2, π − δ0, π/2, π/2].
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def ds_angles(b, front_knee, q, a):
     a[0] = q[0] + HALF_PI - front_knee
     a[1] = q[0] + HALF_PI
@@ -499,133 +521,189 @@ def ds_angles(b, front_knee, q, a):
     a[4] = q[1] + HALF_PI
 
 
-@njit(cache=True)
-def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, q, dq, Mq, hq, Gq, gam, w):
-    """Mass matrix Mq (4×4), bias hq (4), hip-closure Jacobian Gq (2×4), its velocity bias γ (2)
-    of the double-stance chain; returns the hip gap (front hip − trailing hip) as (gx, gy)."""
-    a, da = w[0:5], w[5:10]
-    Mf, hf, Mr, hr = w[10:14], w[14:16], w[16:25], w[25:28]
-    ds_angles(b, front_knee, q, a)
-    da[0] = dq[0]
-    da[1] = dq[0]
-    da[2] = dq[1] - dq[2] + dq[3]
-    da[3] = dq[1] - dq[2]
-    da[4] = dq[1]
-    chain_mass_bias(c[C_ST:C_ST + 4], c[G_ST:G_ST + 2], 2, a[0:2], da[0:2], Mf, hf)
-    chain_mass_bias(c[C_RE:C_RE + 9], c[G_RE:G_RE + 3], 3, a[2:5], da[2:5], Mr, hr)
+# Work layout of the double-stance kernels (offsets into w): a 0:5, ȧ 5:10, front M 10:14, h 14:16,
+# trailing M 16:25, h 25:28, u 28:37, Mq 40:56, hq 56:60, Gq 60:68, γ 68:70, τ 70:74,
+# LDLᵀ solve 116:137, cos a 140:145, sin a 145:150, q̈ 150:154, λ 154:156.
+W_MQ, W_HQ, W_GQ, W_GAM, W_TAU, W_DDQ, W_LAM = 40, 56, 60, 68, 70, 150, 154
+
+
+@njit(cache=True, inline='always')
+def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w):
+    """Mass matrix Mq (4×4), bias hq (4), hip-closure Jacobian Gq (2×4) and its velocity bias γ (2)
+    of the double-stance chain (into w at W_MQ, W_HQ, W_GQ, W_GAM) for y = [q, q̇]; returns the hip
+    gap (front hip − trailing hip) as (gx, gy)."""
+    a0 = y[0] + HALF_PI - front_knee
+    a1 = y[0] + HALF_PI
+    a2 = y[1] - y[2] + y[3] + math.pi - b[B_FOOT_ANGLE]
+    a3 = y[1] - y[2] + HALF_PI
+    a4 = y[1] + HALF_PI
+    c0, c1, c2, c3, c4 = math.cos(a0), math.cos(a1), math.cos(a2), math.cos(a3), math.cos(a4)
+    s0, s1, s2, s3, s4 = math.sin(a0), math.sin(a1), math.sin(a2), math.sin(a3), math.sin(a4)
+    w[140], w[141], w[142], w[143], w[144] = c0, c1, c2, c3, c4
+    w[145], w[146], w[147], w[148], w[149] = s0, s1, s2, s3, s4
+    da0 = y[4]
+    da1 = y[4]
+    da2 = y[5] - y[6] + y[7]
+    da3 = y[5] - y[6]
+    da4 = y[5]
+    w[5], w[6], w[7], w[8], w[9] = da0, da1, da2, da3, da4
+    chain_mass_bias_w(c, C_ST, G_ST, 2, w, 140, 145, 5, 10, 14)
+    chain_mass_bias_w(c, C_RE, G_RE, 3, w, 142, 147, 7, 16, 25)
     # Sᵀ M S: front block from q0 (columns of S: [1, 1]); rear block with T = [[1,-1,1],[1,-1,0],[1,0,0]]
     for i in range(16):
-        Mq[i] = 0.0
-    Mq[0] = Mf[0] + Mf[1] + Mf[2] + Mf[3]
-    u = w[28:37]  # u = Mr T (3×3)
-    for r in range(3):
-        m0, m1, m2 = Mr[r * 3], Mr[r * 3 + 1], Mr[r * 3 + 2]
-        u[r * 3] = m0 + m1 + m2
-        u[r * 3 + 1] = -(m0 + m1)
-        u[r * 3 + 2] = m0
+        w[W_MQ + i] = 0.0
+    w[W_MQ] = w[10] + w[11] + w[12] + w[13]
+    for r in range(3):  # u = Mr T
+        m0, m1, m2 = w[16 + r * 3], w[16 + r * 3 + 1], w[16 + r * 3 + 2]
+        w[28 + r * 3] = m0 + m1 + m2
+        w[28 + r * 3 + 1] = -(m0 + m1)
+        w[28 + r * 3 + 2] = m0
     for j in range(3):
-        u0, u1, u2 = u[j], u[3 + j], u[6 + j]
-        Mq[(1) * 4 + 1 + j] = u0 + u1 + u2
-        Mq[(2) * 4 + 1 + j] = -(u0 + u1)
-        Mq[(3) * 4 + 1 + j] = u0
-    hq[0] = hf[0] + hf[1]
-    hq[1] = hr[0] + hr[1] + hr[2]
-    hq[2] = -(hr[0] + hr[1])
-    hq[3] = hr[0]
+        u0, u1, u2 = w[28 + j], w[31 + j], w[34 + j]
+        w[W_MQ + 4 + 1 + j] = u0 + u1 + u2
+        w[W_MQ + 8 + 1 + j] = -(u0 + u1)
+        w[W_MQ + 12 + 1 + j] = u0
+    w[W_HQ] = w[14] + w[15]
+    w[W_HQ + 1] = w[25] + w[26] + w[27]
+    w[W_HQ + 2] = -(w[25] + w[26])
+    w[W_HQ + 3] = w[25]
     # hip closure: front end − rear end; Jacobians of the ends [−l sin a; l cos a]
     lf0, lf1 = b[B_L2], b[B_L1]
     lr0, lr1, lr2 = b[B_FOOT_LINK], b[B_L2], b[B_L1]
-    s0, c0, s1, c1 = math.sin(a[0]), math.cos(a[0]), math.sin(a[1]), math.cos(a[1])
-    s2, c2, s3, c3, s4, c4 = math.sin(a[2]), math.cos(a[2]), math.sin(a[3]), math.cos(a[3]), math.sin(a[4]), math.cos(a[4])
-    # Ga columns (x row, y row) for the 5 links; rear ones negated
     gx0, gy0 = -lf0 * s0, lf0 * c0
     gx1, gy1 = -lf1 * s1, lf1 * c1
     gx2, gy2 = lr0 * s2, -lr0 * c2
     gx3, gy3 = lr1 * s3, -lr1 * c3
     gx4, gy4 = lr2 * s4, -lr2 * c4
-    Gq[0], Gq[4] = gx0 + gx1, gy0 + gy1
-    Gq[1], Gq[5] = gx2 + gx3 + gx4, gy2 + gy3 + gy4
-    Gq[2], Gq[6] = -(gx2 + gx3), -(gy2 + gy3)
-    Gq[3], Gq[7] = gx2, gy2
+    w[W_GQ], w[W_GQ + 4] = gx0 + gx1, gy0 + gy1
+    w[W_GQ + 1], w[W_GQ + 5] = gx2 + gx3 + gx4, gy2 + gy3 + gy4
+    w[W_GQ + 2], w[W_GQ + 6] = -(gx2 + gx3), -(gy2 + gy3)
+    w[W_GQ + 3], w[W_GQ + 7] = gx2, gy2
     # γ = front end-acceleration bias − rear one, bias = −Σ l ȧ² (cos a, sin a)
-    wf0, wf1 = lf0 * da[0] * da[0], lf1 * da[1] * da[1]
-    wr0, wr1, wr2 = lr0 * da[2] * da[2], lr1 * da[3] * da[3], lr2 * da[4] * da[4]
-    gam[0] = -(wf0 * c0 + wf1 * c1) + (wr0 * c2 + wr1 * c3 + wr2 * c4)
-    gam[1] = -(wf0 * s0 + wf1 * s1) + (wr0 * s2 + wr1 * s3 + wr2 * s4)
+    wf0, wf1 = lf0 * da0 * da0, lf1 * da1 * da1
+    wr0, wr1, wr2 = lr0 * da2 * da2, lr1 * da3 * da3, lr2 * da4 * da4
+    w[W_GAM] = -(wf0 * c0 + wf1 * c1) + (wr0 * c2 + wr1 * c3 + wr2 * c4)
+    w[W_GAM + 1] = -(wf0 * s0 + wf1 * s1) + (wr0 * s2 + wr1 * s3 + wr2 * s4)
     fx, fy = fax + lf0 * c0 + lf1 * c1, fay + lf0 * s0 + lf1 * s1
     rx, ry = rtx + lr0 * c2 + lr1 * c3 + lr2 * c4, rty + lr0 * s2 + lr1 * s3 + lr2 * s4
     return fx - rx, fy - ry
 
 
-@njit(cache=True)
-def ds_torques_kernel(b, p, front_side, push, q, dq, tau):
+@njit(cache=True, inline='always')
+def ds_torques_kernel(b, p, front_side, push, y, w):
     """Hip springs k_i12 on both thighs, the trailing knee spring k_r22, the push-off
-    T_r32 = r·M0 (Eq. 4) plantar-flexing the trailing ankle (a share flexing the knee)."""
+    T_r32 = r·M0 (Eq. 4) plantar-flexing the trailing ankle (a share flexing the knee): τ into w[W_TAU:]."""
     f = (front_side - 1) * NPS
     r = (2 - front_side) * NPS
     T = p[r + P_PUSH_PER_KG] * b[B_M0] if push else 0.0
-    tau[0] = -p[f + P_K12] * (q[0] - p[f + P_R12]) - p[f + P_D1] * dq[0]
-    tau[1] = -p[r + P_K12] * (q[1] - p[r + P_R12]) - p[r + P_D1] * dq[1]
-    tau[2] = -p[r + P_K22] * (q[2] - p[r + P_R22]) - p[r + P_D2] * dq[2] + p[P_PUSH_KNEE_FRACTION] * T
-    tau[3] = -T - p[r + P_D3] * dq[3]
+    w[W_TAU] = -p[f + P_K12] * (y[0] - p[f + P_R12]) - p[f + P_D1] * y[4]
+    w[W_TAU + 1] = -p[r + P_K12] * (y[1] - p[r + P_R12]) - p[r + P_D1] * y[5]
+    w[W_TAU + 2] = -p[r + P_K22] * (y[2] - p[r + P_R22]) - p[r + P_D2] * y[6] + p[P_PUSH_KNEE_FRACTION] * T
+    w[W_TAU + 3] = -T - p[r + P_D3] * y[7]
 
 
 BAUMGARTE_HZ = 20.0
 
 
 @njit(cache=True)
-def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_locked, push, baumgarte_hz,
-                    q, dq, ddq, lam, w):
-    """q̈ (4, into ddq) and the hip force λ (2, on the front chain) from the KKT system
-    [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f). Returns False if singular."""
-    Mq, hq, Gq, gam, tau = w[40:56], w[56:60], w[60:68], w[68:70], w[70:74]
-    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, q, dq, Mq, hq, Gq, gam, w)
-    ds_torques_kernel(b, p, front_side, push, q, dq, tau)
+def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_locked, push, baumgarte_hz, y, w):
+    """q̈ (into w[W_DDQ:W_DDQ+4]) and the hip force λ (w[W_LAM:W_LAM+2], on the front chain) from
+    the KKT system [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f),
+    y = [q, q̇]. Returns False if singular."""
+    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w)
+    ds_torques_kernel(b, p, front_side, push, y, w)
     om = 2 * math.pi * baumgarte_hz
-    dgx = Gq[0] * dq[0] + Gq[1] * dq[1] + Gq[2] * dq[2] + Gq[3] * dq[3]
-    dgy = Gq[4] * dq[0] + Gq[5] * dq[1] + Gq[6] * dq[2] + Gq[7] * dq[3]
-    n = 3 if knee_locked else 4
-    N = n + 2
-    K, x = w[74:110], w[110:116]
-    for i in range(N * N):
-        K[i] = 0.0
-    for ii in range(n):
-        i = ii if (not knee_locked or ii < 2) else 3
-        for jj in range(n):
-            j = jj if (not knee_locked or jj < 2) else 3
-            K[ii * N + jj] = Mq[i * 4 + j]
-        K[ii * N + n] = -Gq[i]
-        K[ii * N + n + 1] = -Gq[4 + i]
-        K[n * N + ii] = Gq[i]
-        K[(n + 1) * N + ii] = Gq[4 + i]
-        x[ii] = tau[i] - hq[i]
-    x[n] = -gam[0] - 2 * om * dgx - om * om * gx
-    x[n + 1] = -gam[1] - 2 * om * dgy - om * om * gy
-    if not solve_dense(K, x, N):
+    G = W_GQ
+    dgx = w[G] * y[4] + w[G + 1] * y[5] + w[G + 2] * y[6] + w[G + 3] * y[7]
+    dgy = w[G + 4] * y[4] + w[G + 5] * y[5] + w[G + 6] * y[6] + w[G + 7] * y[7]
+    cx = -w[W_GAM] - 2 * om * dgx - om * om * gx
+    cy = -w[W_GAM + 1] - 2 * om * dgy - om * om * gy
+    # The KKT system by its block structure: M is block diagonal (front leg: q0; trailing leg:
+    # q1..q3, or q1, q3 with the knee locked), so q̈ = M⁻¹(r + Gᵀλ) with (G M⁻¹ Gᵀ) λ = c − G M⁻¹ r.
+    n = 2 if knee_locked else 3
+    i1 = 3 if knee_locked else 2
+    X, L = 119, 128  # X: n×3 (M_r⁻¹ r, M_r⁻¹ g_x, M_r⁻¹ g_y); L: LDLᵀ of M_r
+    for i in range(n):
+        ii = 1 if i == 0 else (i1 if i == 1 else 3)
+        w[X + i * 3] = w[W_TAU + ii] - w[W_HQ + ii]
+        w[X + i * 3 + 1] = w[G + ii]
+        w[X + i * 3 + 2] = w[G + 4 + ii]
+        for j in range(n):
+            jj = 1 if j == 0 else (i1 if j == 1 else 3)
+            w[L + i * 3 + j] = w[W_MQ + ii * 4 + jj]
+    for j in range(n):
+        d = w[L + j * 3 + j]
+        for k in range(j):
+            d -= w[L + j * 3 + k] * w[L + j * 3 + k] * w[L + k * 3 + k]
+        if not d > 0.0:
+            return False
+        w[L + j * 3 + j] = d
+        for i in range(j + 1, n):
+            v = w[L + i * 3 + j]
+            for k in range(j):
+                v -= w[L + i * 3 + k] * w[L + j * 3 + k] * w[L + k * 3 + k]
+            w[L + i * 3 + j] = v / d
+    for col in range(3):
+        for i in range(n):
+            v = w[X + i * 3 + col]
+            for k in range(i):
+                v -= w[L + i * 3 + k] * w[X + k * 3 + col]
+            w[X + i * 3 + col] = v
+        for i in range(n):
+            w[X + i * 3 + col] /= w[L + i * 3 + i]
+        for i in range(n - 1, -1, -1):
+            v = w[X + i * 3 + col]
+            for k in range(i + 1, n):
+                v -= w[L + k * 3 + i] * w[X + k * 3 + col]
+            w[X + i * 3 + col] = v
+    mf = w[W_MQ]
+    if not mf > 0.0:
         return False
-    if knee_locked:
-        ddq[0], ddq[1], ddq[2], ddq[3] = x[0], x[1], 0.0, x[2]
-    else:
-        ddq[0], ddq[1], ddq[2], ddq[3] = x[0], x[1], x[2], x[3]
-    lam[0], lam[1] = x[n], x[n + 1]
+    f_r, f_x, f_y = (w[W_TAU] - w[W_HQ]) / mf, w[G] / mf, w[G + 4] / mf
+    sxx = w[G] * f_x
+    sxy = w[G] * f_y
+    syy = w[G + 4] * f_y
+    ux = w[G] * f_r
+    uy = w[G + 4] * f_r
+    for i in range(n):
+        ii = 1 if i == 0 else (i1 if i == 1 else 3)
+        gxi, gyi = w[G + ii], w[G + 4 + ii]
+        sxx += gxi * w[X + i * 3 + 1]
+        sxy += gxi * w[X + i * 3 + 2]
+        syy += gyi * w[X + i * 3 + 2]
+        ux += gxi * w[X + i * 3]
+        uy += gyi * w[X + i * 3]
+    det = sxx * syy - sxy * sxy
+    if det == 0.0:
+        return False
+    bx, by = cx - ux, cy - uy
+    lx = (bx * syy - sxy * by) / det
+    ly = (sxx * by - sxy * bx) / det
+    w[W_DDQ] = f_r + f_x * lx + f_y * ly
+    w[W_DDQ + 2] = 0.0
+    for i in range(n):
+        ii = 1 if i == 0 else (i1 if i == 1 else 3)
+        w[W_DDQ + ii] = w[X + i * 3] + w[X + i * 3 + 1] * lx + w[X + i * 3 + 2] * ly
+    w[W_LAM], w[W_LAM + 1] = lx, ly
     return True
 
 
-@njit(cache=True)
-def ds_toe_force_kernel(b, q, dq, ddq, lam):
+@njit(cache=True, inline='always')
+def ds_toe_force_kernel(b, y, w):
     """Ground reaction (N) on the trailing toe from Newton's law for the trailing chain:
-    Σ m·a_com + (0, g Σm) + λ, with q̈, λ from `ds_solve_kernel`. Returns (Fx, Fy)."""
-    a2 = q[1] - q[2] + q[3] + math.pi - b[B_FOOT_ANGLE]
-    a3 = q[1] - q[2] + HALF_PI
-    a4 = q[1] + HALF_PI
-    d2, d3, d4 = dq[1] - dq[2] + dq[3], dq[1] - dq[2], dq[1]
-    e2, e3, e4 = ddq[1] - ddq[2] + ddq[3], ddq[1] - ddq[2], ddq[1]
-    L = (b[B_FOOT_LINK], b[B_L2], b[B_L1])
+    Σ m·a_com + (0, g Σm) + λ, with q̈, λ in w from `ds_solve_kernel` at this y. Returns (Fx, Fy)."""
+    a2 = y[1] - y[2] + y[3] + math.pi - b[B_FOOT_ANGLE]
+    a3 = y[1] - y[2] + HALF_PI
+    a4 = y[1] + HALF_PI
+    d2, d3, d4 = y[5] - y[6] + y[7], y[5] - y[6], y[5]
+    dd = W_DDQ
+    e2, e3, e4 = w[dd + 1] - w[dd + 2] + w[dd + 3], w[dd + 1] - w[dd + 2], w[dd + 1]
+    L0, L1_, L2_ = b[B_FOOT_LINK], b[B_L2], b[B_L1]
     # link steps l (ä e_n − ȧ² e)
     c2, s2, c3, s3, c4, s4 = math.cos(a2), math.sin(a2), math.cos(a3), math.sin(a3), math.cos(a4), math.sin(a4)
-    st2x, st2y = L[0] * (-e2 * s2 - d2 * d2 * c2), L[0] * (e2 * c2 - d2 * d2 * s2)
-    st3x, st3y = L[1] * (-e3 * s3 - d3 * d3 * c3), L[1] * (e3 * c3 - d3 * d3 * s3)
-    st4x, st4y = L[2] * (-e4 * s4 - d4 * d4 * c4), L[2] * (e4 * c4 - d4 * d4 * s4)
+    st2x, st2y = L0 * (-e2 * s2 - d2 * d2 * c2), L0 * (e2 * c2 - d2 * d2 * s2)
+    st3x, st3y = L1_ * (-e3 * s3 - d3 * d3 * c3), L1_ * (e3 * c3 - d3 * d3 * s3)
+    st4x, st4y = L2_ * (-e4 * s4 - d4 * d4 * c4), L2_ * (e4 * c4 - d4 * d4 * s4)
     M3, M2, M1 = b[B_M3], b[B_M2], b[B_M1]
     # foot link: no rod, end mass M3 at the ankle; shank rod M2; thigh rod M1
     ax, ay = st2x, st2y
@@ -637,23 +715,22 @@ def ds_toe_force_kernel(b, q, dq, ddq, lam):
     fx += M1 * (ax + st4x / 2)
     fy += M1 * (ay + st4y / 2)
     m = M3 + M2 + M1
-    return fx + lam[0], fy + G * m + lam[1]
+    return fx + w[W_LAM], fy + G * m + w[W_LAM + 1]
 
 
 @njit(cache=True)
-def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, q, dq, out, w):
-    """Velocities after heel strike (or a trailing knee lock): the plastic projection onto the
-    closed chain (and θ̇_r2 = 0 if the knee is locked)."""
-    Mq, hq, Gq, gam = w[40:56], w[56:60], w[60:68], w[68:70]
-    ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, q, dq, Mq, hq, Gq, gam, w)
+def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, y, out, w):
+    """Velocities after heel strike (or a trailing knee lock), into out (4): the plastic projection of
+    q̇ = y[4:8] onto the closed chain (and θ̇_r2 = 0 if the knee is locked)."""
+    ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w)
     m = 3 if knee_locked else 2
     Gm = w[74:86]
     for i in range(8):
-        Gm[i] = Gq[i]
+        Gm[i] = w[W_GQ + i]
     for i in range(4):
         Gm[8 + i] = 0.0
     Gm[10] = 1.0
-    return project_velocity_kernel(Mq, 4, Gm, m, dq, out, w[86:])
+    return project_velocity_kernel(w[W_MQ:W_MQ + 16], 4, Gm, m, y[4:8], out, w[86:])
 
 
 @njit(cache=True)

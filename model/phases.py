@@ -167,7 +167,7 @@ class StanceSwing:
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         out = np.empty(8)
         K.ss_rhs_kernel(self._b, self._c, self._p, self.swing_side, float(self.stance_knee), self.knee_locked,
-                        self.ankle_locked, self._paper, np.ascontiguousarray(y, dtype=float), out, self._w)
+                        self.ankle_locked, self._paper, np.ascontiguousarray(y, dtype=float), out, 0, self._w)
         return out
 
     def knee_impact(self, y: np.ndarray) -> np.ndarray:
@@ -274,31 +274,34 @@ class DoubleStance:
         return (self._b, self._c, float(self.front_knee), float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]))
 
+    def _y(self, q, dq) -> np.ndarray:
+        return np.concatenate([np.asarray(q, dtype=float), np.asarray(dq, dtype=float)])
+
     def _system(self, q, dq):
         """Mass matrix, bias, constraint Jacobian and constraint bias in the 4 coordinates, and the hip gap."""
-        Mq, hq, Gq, gam = np.empty(16), np.empty(4), np.empty(8), np.empty(2)
-        gx, gy = K.ds_system_kernel(*self._args(), np.ascontiguousarray(q, dtype=float),
-                                    np.ascontiguousarray(dq, dtype=float), Mq, hq, Gq, gam, self._w)
-        return Mq.reshape(4, 4), hq, Gq.reshape(2, 4), gam, np.array([gx, gy])
+        w = self._w
+        gx, gy = K.ds_system_kernel(*self._args(), self._y(q, dq), w)
+        return (w[K.W_MQ:K.W_MQ + 16].reshape(4, 4).copy(), w[K.W_HQ:K.W_HQ + 4].copy(),
+                w[K.W_GQ:K.W_GQ + 8].reshape(2, 4).copy(), w[K.W_GAM:K.W_GAM + 2].copy(), np.array([gx, gy]))
 
     def torques(self, q, dq, push_off: bool | None = None) -> np.ndarray:
         push = self.push_off if push_off is None else push_off
-        tau = np.empty(4)
-        K.ds_torques_kernel(self._b, self._p, self.front_side, bool(push), np.ascontiguousarray(q, dtype=float),
-                            np.ascontiguousarray(dq, dtype=float), tau)
-        return tau
+        K.ds_torques_kernel(self._b, self._p, self.front_side, bool(push), self._y(q, dq), self._w)
+        return self._w[K.W_TAU:K.W_TAU + 4].copy()
+
+    def _solve(self, y, locked):
+        if not K.ds_solve_kernel(self._b, self._c, self._p, self.front_side, float(self.front_knee),
+                                 float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
+                                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), bool(locked), self.push_off,
+                                 float(self.baumgarte_hz), y, self._w):
+            _singular()
 
     def solve(self, q, dq, knee_locked: bool | None = None):
         """q̈ and the hip constraint force λ (N, acting on the front chain; −λ on the trailing one)."""
         locked = self.knee_locked if knee_locked is None else knee_locked
-        ddq, lam = np.empty(4), np.empty(2)
-        if not K.ds_solve_kernel(self._b, self._c, self._p, self.front_side, float(self.front_knee),
-                                 float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
-                                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), bool(locked), self.push_off,
-                                 float(self.baumgarte_hz), np.ascontiguousarray(q, dtype=float),
-                                 np.ascontiguousarray(dq, dtype=float), ddq, lam, self._w):
-            _singular()
-        return ddq, lam
+        self._solve(self._y(q, dq), locked)
+        w = self._w
+        return w[K.W_DDQ:K.W_DDQ + 4].copy(), w[K.W_LAM:K.W_LAM + 2].copy()
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         q, dq = y[:4], y[4:]
@@ -309,17 +312,15 @@ class DoubleStance:
         """Velocities after heel strike (or knee lock): the plastic projection onto the chain."""
         locked = self.knee_locked if knee_locked is None else knee_locked
         out = np.empty(4)
-        if not K.ds_impact_kernel(*self._args(), bool(locked), np.ascontiguousarray(q, dtype=float),
-                                  np.ascontiguousarray(dq, dtype=float), out, self._w):
+        if not K.ds_impact_kernel(*self._args(), bool(locked), self._y(q, dq), out, self._w):
             _singular()
         return out
 
     def toe_force(self, q, dq) -> np.ndarray:
         """Ground reaction (N) on the trailing toe: Newton's law for the trailing chain."""
-        q = np.ascontiguousarray(q, dtype=float)
-        dq = np.ascontiguousarray(dq, dtype=float)
-        ddq, lam = self.solve(q, dq)
-        return np.array(K.ds_toe_force_kernel(self._b, q, dq, ddq, lam))
+        y = self._y(q, dq)
+        self._solve(y, self.knee_locked)
+        return np.array(K.ds_toe_force_kernel(self._b, y, self._w))
 
     def free_knee_accel(self, y: np.ndarray) -> float:
         return float(self.solve(y[:4], y[4:], knee_locked=False)[0][2])
