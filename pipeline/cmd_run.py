@@ -5,7 +5,11 @@ from __future__ import annotations
 import json
 import sys
 
+from pathlib import Path
+
 from .atomic import write_text_atomic
+
+DEFAULT_WINTER = Path(__file__).resolve().parents[2] / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
 
 
 def add_parser(sub) -> None:
@@ -18,6 +22,8 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("-o", "--output", help="write the text/JSON output to this file (atomically)")
     p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording: predicted stick figure and angles, measured shank rates")
+    p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report (figures embedded)")
+    p.add_argument("--winter", metavar="CSV", help="Winter normative angles for the report (default: ../shared/data if present)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=run)
 
@@ -41,6 +47,12 @@ def run(args) -> int:
         write_text_atomic(args.output, text)
     else:
         sys.stdout.write(text)
+    if args.report:
+        from .report import write_report
+        winter = Path(args.winter) if args.winter else DEFAULT_WINTER
+        if args.winter and not winter.is_file():
+            raise UsageError(f"--winter {args.winter}: no such file (expected winter_normal_cadence_2pct.csv)")
+        write_report(res, args.report, winter if winter.is_file() else None)
     if args.rerun:
         from .rerun_view import save_cycle_rrd
         save_cycle_rrd(args.rerun, res.subject.body, shown_cycle(res), measured=rerun_measured(res))

@@ -58,3 +58,20 @@ def test_refinement_finds_a_valid_cycle_consistent_with_the_measurement(result):
     assert ref.mahalanobis <= np.sqrt(12.5916) + 1e-9  # inside the 95 % ellipsoid
     assert ref.E == pytest.approx(ref.cycle.global_error(0.1), rel=1e-3)  # fast engine agrees with the reference
     assert result.refined_comparison is not None and result.refined_comparison.n_strides >= 8
+
+
+def test_html_report_is_self_contained(tmp_path, capsys, shared_data):
+    out = tmp_path / "report.html"
+    assert main(["run", str(SAMPLE), "--quiet", "--report", str(out)]) == 0
+    text = out.read_text()
+    for section in ("Strides", "Initial conditions at right toe-off", "Predicted gait cycle (PPCLMP)"):
+        assert f"<h2>{section}</h2>" in text
+    assert text.count("data:image/png;base64,") >= 2  # shank rate and Winter figures embedded
+    assert "http" not in text.split("<small>")[0]  # nothing fetched from elsewhere
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_report_with_a_missing_winter_file_is_a_clear_error(tmp_path, capsys):
+    rc = main(["run", str(SAMPLE), "--quiet", "--report", str(tmp_path / "r.html"), "--winter", str(tmp_path / "nope.csv")])
+    assert rc == 2 and "--winter" in capsys.readouterr().err
+    assert not (tmp_path / "r.html").exists()

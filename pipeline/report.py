@@ -1,0 +1,122 @@
+"""A self-contained HTML report of one `ppclmp run` (figures embedded), for a clinician's file.
+
+Sections: subject and recording; strides (time, stance, swing, cadence, variability); the initial
+conditions at right toe-off with their uncertainty and source; the predicted cycle(s); the
+right-shank angular velocity predicted vs measured; the joint angles beside Winter's normative
+curves when those are at hand; warnings.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import io
+from pathlib import Path
+
+
+from model import IC_NAMES
+
+from .atomic import write_text_atomic
+from .run import RunResult, shown_cycle
+
+CSS = """body{font-family:system-ui,sans-serif;max-width:60em;margin:2em auto;color:#222}
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:.2em .6em;text-align:right}
+th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}.warn{color:#a40}img{max-width:100%}"""
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+    return f'<img alt="figure" src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}">'
+
+
+def _table(header, rows) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _shank_figure(res: RunResult) -> str | None:
+    cmp = res.refined_comparison if res.comparison is None else res.comparison
+    if cmp is None:
+        return None
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 3.2), constrained_layout=True)
+    ax.fill_between(cmp.pct, cmp.measured_mean_deg_s - cmp.measured_sd_deg_s, cmp.measured_mean_deg_s + cmp.measured_sd_deg_s,
+                    color="0.85", label="measured ± SD")
+    ax.plot(cmp.pct, cmp.measured_mean_deg_s, color="0.3", label=f"measured mean ({cmp.n_strides} strides)")
+    ax.plot(cmp.pct, cmp.predicted_deg_s, color="tab:green", label=f"PPCLMP (RMS {cmp.rms_deg_s:.0f} deg/s)")
+    ax.set_xlabel("% stride from right toe-off")
+    ax.set_ylabel("right shank angular velocity (deg/s)")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def _angles_figure(res: RunResult, winter_csv: Path | None) -> str | None:
+    cyc = shown_cycle(res)
+    if not cyc.valid:
+        return None
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    if winter_csv is not None and winter_csv.is_file():
+        from .winter import compare_with_winter, plot_comparison
+        tmp = io.BytesIO()
+        cmpw = compare_with_winter(cyc, winter_csv)
+        plot_comparison(cmpw, tmp, title="predicted right-leg angles beside Winter's normative curves")
+        return f'<img alt="angles" src="data:image/png;base64,{base64.b64encode(tmp.getvalue()).decode()}">'
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), constrained_layout=True)
+    for ax, j, name in zip(axes, (3, 4, 5), ("hip θ21", "knee θ22", "ankle θ23")):
+        ax.plot(cyc.t, cyc.theta[:, j], color="tab:green")
+        ax.set_title(name)
+        ax.set_xlabel("s from right toe-off")
+    return _png(fig)
+
+
+def render_html(res: RunResult, winter_csv: Path | None = None) -> str:
+    s = res.subject
+    parts = [f"<!doctype html><meta charset='utf-8'><title>ppclmp report: {html.escape(Path(res.path).name)}</title>",
+             f"<style>{CSS}</style><h1>Gait report: {html.escape(Path(res.path).name)}</h1>",
+             f"<p>Subject: {s.sex}, {s.stature_m:.2f} m, {s.mass_kg:.0f} kg. "
+             f"Events: {len(res.events.events)} ({sum(e.valid for e in res.events.events)} valid) from {res.events.source}.</p>"]
+    rows = []
+    for side, m in res.events.summaries.items():
+        rows.append([side, f"{m.n_valid}/{m.n_strides}", f"{m.stride_s.mean:.3f} ± {m.stride_s.sd:.3f}",
+                     f"{m.stance_pct.mean:.1f} ± {m.stance_pct.sd:.1f}", f"{m.cadence_steps_min.mean:.1f} ± {m.cadence_steps_min.sd:.1f}"])
+    parts += ["<h2>Strides</h2>", _table(["side", "valid", "stride (s)", "stance (%)", "cadence (steps/min)"], rows)]
+    ic = res.initial_conditions
+    parts += ["<h2>Initial conditions at right toe-off</h2>",
+              f"<p>Recording mean over {ic.n_strides} strides; θ_ij: side 1 left, 2 right; joint 1 hip, 2 knee; flexion positive.</p>",
+              _table(["", "mean", "SD", "source"],
+                     [[n, f"{m:.1f}", f"{sd:.1f}", src] for n, m, sd, src in zip(IC_NAMES, ic.mean, ic.sd, ic.source)])]
+    rows = []
+    for label, cyc in (("from the measured initial conditions", res.cycle),
+                       ("most periodic valid cycle within the 95 % ellipsoid",
+                        None if res.refinement is None else res.refinement.cycle)):
+        if cyc is None:
+            continue
+        d = cyc.summary()
+        if d["valid"]:
+            rows.append([label, "yes", f"{d['speed_m_s']:.2f}", f"{d['step_length_m']:.2f}", f"{d['swing_time_s']:.2f}",
+                         f"{d['stance_time_s']:.2f}", f"{d['global_error']:.1f}"])
+        else:
+            rows.append([label, f"no: {d['reason']}", "", "", "", "", ""])
+    parts += ["<h2>Predicted gait cycle (PPCLMP)</h2>",
+              _table(["cycle", "valid", "speed (m/s)", "step (m)", "swing (s)", "stance (s)", "E (Eq. 17)"], rows)]
+    for fig in (_shank_figure(res), _angles_figure(res, winter_csv)):
+        if fig:
+            parts.append(fig)
+    if res.warnings:
+        parts += ["<h2>Warnings</h2>"] + [f"<p class='warn'>{html.escape(w)}</p>" for w in res.warnings]
+    parts.append("<p><small>ppclmp; the model and its limits: docs/equations.md, docs/validation.md.</small></p>")
+    return "\n".join(parts)
+
+
+def write_report(res: RunResult, path, winter_csv: Path | None = None) -> None:
+    write_text_atomic(path, render_html(res, winter_csv))
+
+
+__all__ = ["render_html", "write_report"]
