@@ -36,6 +36,7 @@ import json
 import multiprocessing
 import os
 import shutil
+import signal
 import sys
 import threading
 import time
@@ -436,9 +437,25 @@ def _final_ok(out: Path, n: int, fp: str) -> bool:
     return meta.num_rows == n and md.get(b"ppclmp.fingerprint") == fp.encode()
 
 
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent, which stops them (no traceback per worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(pool) -> None:
+    for fut in getattr(pool, "_pending_work_items", {}).values():
+        fut.future.cancel()
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(timeout=5)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 def _run_pool(workers, todo, rows_of, params, equations, engine, f, write_part):
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint) as pool:
         pending: dict = {}
         queue = list(todo)
         try:
@@ -451,9 +468,7 @@ def _run_pool(workers, todo, rows_of, params, equations, engine, f, write_part):
                     k = pending.pop(fut)
                     write_part(k, fut.result())
         except BaseException:
-            for fut in pending:
-                fut.cancel()
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop_pool(pool)
             raise
 
 
@@ -534,13 +549,18 @@ def pooled_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = 
                                         threads=workers if engine == "fast" else None)
                 bar.update(b - a)
         else:
-            with cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=multiprocessing.get_context("spawn")) as pool:
-                futs = {pool.submit(_batch_chunk, sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f): i
-                        for i, (a, b) in enumerate(bounds)}
-                for fut in cf.as_completed(futs):
-                    i = futs[fut]
-                    parts[i] = fut.result()
-                    bar.update(bounds[i][1] - bounds[i][0])
+            with cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_ignore_sigint) as pool:
+                try:
+                    futs = {pool.submit(_batch_chunk, sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f): i
+                            for i, (a, b) in enumerate(bounds)}
+                    for fut in cf.as_completed(futs):
+                        i = futs[fut]
+                        parts[i] = fut.result()
+                        bar.update(bounds[i][1] - bounds[i][0])
+                except BaseException:
+                    _stop_pool(pool)
+                    raise
     finally:
         bar.close()
     cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in

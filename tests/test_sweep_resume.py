@@ -70,10 +70,15 @@ def test_interrupt_and_resume(tmp_path, reference):
     assert not parts.exists()
 
 
-def test_pool_matches_in_process(tmp_path, reference):
+def test_pool_matches_in_process_and_stops_on_interrupt(tmp_path, reference):
+    import multiprocessing
     out = tmp_path / "p.parquet"
+    with pytest.raises(Stop):
+        run_sweep(out, IC, SUBJ, chunk_size=3, workers=2, progress=False, engine="reference", on_chunk_done=_stop_after(1))
+    assert not multiprocessing.active_children()  # the pool's workers were stopped, not left running
+    assert not out.exists() and len(list((tmp_path / "p.parquet.parts").glob("part-*.parquet"))) == 1
     res = run_sweep(out, IC, SUBJ, chunk_size=3, workers=2, progress=False, engine="reference")
-    assert res.n_combinations == 16 and res.workers == 2
+    assert res.n_combinations == 16 and res.workers == 2 and res.chunks_resumed == 1
     assert_same_rows(pq.read_table(out), reference)
 
 
