@@ -33,7 +33,8 @@ def add_parser(sub) -> None:
                    help="cycles simulated per refinement start at most (default 300)")
     p.add_argument("--no-refine", action="store_true", help="enumeration only, as in the paper")
     p.add_argument("--engine", choices=ENGINES, default="auto", help="engine for the enumeration (default auto)")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="local processes for the enumeration (default: all cores)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="local parallelism of the enumeration (default: all cores): fast-engine threads or "
+                        "reference-engine processes")
     p.add_argument("--equations", choices=["derived", "paper"], default="derived")
     p.add_argument("--params", choices=["default", "paper"], default="default")
     p.add_argument("--out", metavar="FILE.csv", help="write the optimal cycle's trajectory as CSV")

@@ -13,7 +13,8 @@ from .sweep import DEFAULT_CHUNK, SweepInputError, load_grid, load_subjects, run
 def add_parser(sub) -> None:
     p = sub.add_parser("sweep", help="simulate every combination of initial conditions and subjects (Table 1) to Parquet",
                        description="Simulate every combination of initial conditions × subjects (default: Table 1's "
-                                   "349,920) and write one row per combination to a Parquet file, in resumable chunks.")
+                                   "349,920) and write one row per combination to a Parquet file, in chunks: an "
+                                   "interrupted sweep resumes where it stopped when the same command is run again.")
     p.add_argument("--grid", default="paper", metavar="paper|FILE",
                    help="initial conditions: 'paper' (Table 1, default), a CSV with columns theta11, theta21, theta22, "
                         "dtheta11, dtheta21, dtheta22 (deg, deg/s, one per row), or a JSON of ranges "
@@ -22,7 +23,9 @@ def add_parser(sub) -> None:
                    help="subjects: 'paper' (Table 1: M/F × 1.51/1.70/1.88 m × 51/88/125 kg, default) or a CSV with "
                         "columns sex, stature_m, mass_kg")
     p.add_argument("--out", default="results.parquet", metavar="FILE.parquet", help="results file (default results.parquet)")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local parallelism (default: all cores): threads of the fast engine, or worker processes "
+                        "of the reference engine")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the chunks on an existing Dask distributed cluster instead of local processes")
     p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="N",

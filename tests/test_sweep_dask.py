@@ -55,3 +55,16 @@ def test_dask_resume_with_client(tmp_path, cluster):
         assert not out.exists() and len(list((tmp_path / "c.parquet.parts").glob("part-*"))) == 1
         res = run_sweep(out, ic, subj, chunk_size=1, scheduler=client, progress=False, engine="reference")
     assert res.chunks_resumed == 1 and pq.read_table(out).column("combination").to_pylist() == [0, 1, 2, 3]
+
+
+def test_dask_worker_processes_default_engine(tmp_path):
+    """Worker *processes* (inputs and results pickled across, as on a real cluster), default engine."""
+    ic = ic_grid({"theta11": [15, 20], "theta21": [-20], "theta22": [25, 30], "dtheta11": [-100], "dtheta21": [125],
+                  "dtheta22": [225]})
+    subj = Subjects(np.array(["male", "female"], dtype=object), [1.7, 1.6], [88.0, 60.0])
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as c:
+        res = run_sweep(tmp_path / "d.parquet", ic, subj, chunk_size=3, scheduler=c.scheduler_address, progress=False)
+    local = run_sweep(tmp_path / "l.parquet", ic, subj, chunk_size=3, workers=1, progress=False)
+    assert res.engine == local.engine and res.n_combinations == 8
+    assert_same_rows(pq.read_table(tmp_path / "d.parquet"), pq.read_table(tmp_path / "l.parquet"))
