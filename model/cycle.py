@@ -21,7 +21,7 @@ from scipy.integrate import solve_ivp
 from .anthropometry import Subject
 from .errors import ModelInputError
 from .initial import toe_off_state
-from .kernels import toe_stubs_at_toe_off
+from .kernels import HEEL_DOWN_EPS_RAD, toe_stubs_at_toe_off, trailing_heel_comes_down
 from .params import MuscleParams
 from .phases import DoubleStance, StanceSwing, foot_points
 from .state import InitialConditions
@@ -276,13 +276,22 @@ def _run_double_stance(body, params, front_side, front_ankle, rear_toe, front_kn
         DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, True).free_knee_accel(y) <= 0.0
     push_end = None if params.push_off_end_deg is None else math.radians(params.push_off_end_deg)
     push_off = push_end is None or y[3] > push_end
+    first = True
     while True:
         sys = DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, knee_locked, push_off)
+        if first:
+            # The trailing foot starts flat: its heel coming down is decided by its pitch rate and
+            # acceleration, not by the roundoff of a sign-change event at pitch 0 (model/kernels.py).
+            f = sys.rhs(t, y)
+            if trailing_heel_comes_down(f[1] - f[2] + f[3], f[5] - f[6] + f[7]):
+                rec.append(t, y, sys, label, lambda yy: sys.points(yy[:4])["hip"])
+                raise _Failure("trailing_heel_down")
+            first = False
         names, evs = [], []
         names.append("unload"); evs.append(_event(lambda t, y: sys.toe_force(y[:4], y[4:])[1], -1))
         if push_off and push_end is not None:
             names.append("push_end"); evs.append(_event(lambda t, y: y[3] - push_end, -1))
-        names.append("heel_down"); evs.append(_event(lambda t, y: y[1] - y[2] + y[3], +1))
+        names.append("heel_down"); evs.append(_event(lambda t, y: y[1] - y[2] + y[3] - HEEL_DOWN_EPS_RAD, +1))
         names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
         if knee_locked:
             names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))

@@ -59,7 +59,9 @@ O_TH_END = 20      # 6 angles at t4
 O_DTH_END = 26     # 6 rates at t4
 O_NSTEPS = 32      # accepted steps
 O_NRHS = 33        # right-hand-side evaluations
-NO = 34
+O_NSTEPS_DS = 34   # of which in double stance
+O_NRHS_DS = 35
+NO = 36
 
 # Dormand-Prince 5(4), scipy.integrate.RK45's tableau and dense-output matrix
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -135,7 +137,7 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh):
         elif e == EV_PUSH_END:
             g[k] = y[3] - x[X_PUSH_END]
         elif e == EV_HEEL_DOWN:
-            g[k] = y[1] - y[2] + y[3]
+            g[k] = y[1] - y[2] + y[3] - K.HEEL_DOWN_EPS_RAD
         elif e == EV_DS_REVERSE:
             g[k] = y[4]
         elif e == EV_DS_UNLOCK:
@@ -179,6 +181,9 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
     if not _rhs(b, c, p, x, y, Kst, 0, w):
         return -1, -1, t
     counters[1] += 1
+    ds = x[X_PHASE] == PH_DS
+    if ds:
+        counters[3] += 1
     if not _events(b, c, p, x, ev, nev, y, g0, w, True):
         return -1, -1, t
     h = hstate[0]
@@ -231,6 +236,8 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
             if not _rhs(b, c, p, x, yn, Kst, 48, w):
                 return -1, -1, t
             counters[1] += 6
+            if ds:
+                counters[3] += 6
             err = 0.0
             for i in range(8):
                 acc = 0.0
@@ -251,6 +258,8 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
             h *= max(MIN_FACTOR, SAFETY * err ** -0.2)
             rejected = True
         counters[0] += 1
+        if ds:
+            counters[2] += 1
         t_new = t + h
         if not _events(b, c, p, x, ev, nev, yn, g1, w, True):
             return -1, -1, t
@@ -330,17 +339,17 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     """Simulate one cycle; fills out[0:NO] and returns the reason code (0: valid)."""
     for i in range(NO):
         out[i] = math.nan
-    out[O_NSTEPS] = 0.0
-    out[O_NRHS] = 0.0
+    for i in range(O_NSTEPS, NO):
+        out[i] = 0.0
     th, dth = buf[200:206], buf[206:212]
     y = buf[212:220]
     x = buf[220:220 + NX]
     evdir = buf[400:400 + MAX_EV]
     hstate = buf[240:241]
     hstate[0] = 0.0
-    counters = buf[241:243]
-    counters[0] = 0.0
-    counters[1] = 0.0
+    counters = buf[410:414]
+    for i in range(4):
+        counters[i] = 0.0
     pts = buf[244:254]
     dq = buf[254:258]
     dqf = buf[258:262]
@@ -487,9 +496,19 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
                 break
             knee_locked = w[K.W_DDQ + 2] <= 0.0
         push_off = math.isnan(push_end) or y[3] > push_end
+        first = True
         while True:
             x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
             x[X_PUSH] = 1.0 if push_off else 0.0
+            if first:
+                first = False
+                f0 = buf[170:178]
+                if not _rhs(b, c, p, x, y, f0, 0, w):
+                    code = R_SINGULAR
+                    break
+                if K.trailing_heel_comes_down(f0[1] - f0[2] + f0[3], f0[5] - f0[6] + f0[7]):
+                    code = R_HEEL_DOWN
+                    break
             ev[0], evdir[0] = EV_UNLOAD, -1.0
             nev = 1
             if push_off and not math.isnan(push_end):
@@ -555,6 +574,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         y[7] = 0.0
     out[O_NSTEPS] = counters[0]
     out[O_NRHS] = counters[1]
+    out[O_NSTEPS_DS] = counters[2]
+    out[O_NRHS_DS] = counters[3]
     return code
 
 
@@ -606,6 +627,8 @@ class LaneResults:
     speed_m_s: np.ndarray
     steps: np.ndarray = field(repr=False, default=None)
     rhs_evals: np.ndarray = field(repr=False, default=None)
+    steps_ds: np.ndarray = field(repr=False, default=None)
+    rhs_evals_ds: np.ndarray = field(repr=False, default=None)
 
     def __len__(self) -> int:
         return len(self.valid)
@@ -692,6 +715,7 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
         error_theta=err_th, error_dtheta=err_dth, step_length_m=steps, swing_time_s=t_hs_r,
         stance_time_s=t_to_r - t_hs_r, cycle_time_s=cycle_time, speed_m_s=speed,
         steps=out[:, O_NSTEPS].astype(np.int64), rhs_evals=out[:, O_NRHS].astype(np.int64),
+        steps_ds=out[:, O_NSTEPS_DS].astype(np.int64), rhs_evals_ds=out[:, O_NRHS_DS].astype(np.int64),
     )
 
 

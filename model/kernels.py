@@ -343,14 +343,44 @@ def swing_toe_motion(b, ax, ay, knee, y, f):
     return h, v, a
 
 
+# Contact at a phase start. The swing toe leaves the ground at toe-off (Eq. 11 at t0; the closed
+# chain at t2), the trailing foot is flat when double stance starts: the point starts *on* the ground
+# with (nearly) zero velocity, and whether it goes into the ground is decided by its velocity and
+# acceleration, not by the sign of a roundoff-size starting height — which a sign-change event would
+# read, and which differs between integrators (constraint drift ~1e-8 m). The same rule decides in
+# both paths: the point's quadratic motion over CONTACT_HORIZON_S from a height of exactly 0.
+CONTACT_HORIZON_S = 2e-3
+CONTACT_TOL_M = 1e-6          # a toe this close to the ground at toe-off is on it
+HEEL_DOWN_EPS_RAD = 1e-9      # the trailing heel-down event fires at this pitch (toe up +)
+
+
+@njit(cache=True, inline='always')
+def moves_below(v, a, horizon, eps):
+    """Does a point at 0 moving with velocity v and acceleration a go below −eps within the horizon?"""
+    m = v * horizon + 0.5 * a * horizon * horizon
+    if a > 0.0:
+        ts = -v / a
+        if 0.0 < ts < horizon:
+            m = min(m, v * ts + 0.5 * a * ts * ts)
+    return m < -eps
+
+
 @njit(cache=True)
 def toe_stubs_at_toe_off(h, v, a, ground_eps):
-    """A swing toe that starts on the ground (within ground_eps) and moves, or from rest
-    accelerates, downward has stubbed at once. (A sign-change event cannot see this reliably: the
-    toe may dip a few µm for a few ms, inside the integrator's first step.)"""
-    if h > ground_eps:
+    """A swing toe that starts on the ground (within CONTACT_TOL_M) and moves into it (below
+    −ground_eps within CONTACT_HORIZON_S), or starts below it, has stubbed at once."""
+    if h > CONTACT_TOL_M:
         return False
-    return v < -1e-9 or (v <= 1e-9 and a < 0.0)
+    if h < -CONTACT_TOL_M:
+        return True
+    return moves_below(v, a, CONTACT_HORIZON_S, ground_eps)
+
+
+@njit(cache=True)
+def trailing_heel_comes_down(pitch_rate, pitch_accel):
+    """The trailing foot starts double stance flat (pitch 0): does its heel come down (pitch above
+    HEEL_DOWN_EPS_RAD within CONTACT_HORIZON_S)?"""
+    return moves_below(-pitch_rate, -pitch_accel, CONTACT_HORIZON_S, HEEL_DOWN_EPS_RAD)
 
 
 # ==============================================================================================
