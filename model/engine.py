@@ -8,7 +8,7 @@ reference path calls, so the two differ only in the integrator:
 
 * reference: scipy ``solve_ivp`` DOP853, rtol 1e-10, events root-found by brentq on the dense output;
 * engine: an adaptive Dormand–Prince 5(4) (scipy's RK45 tableau, step control and dense output),
-  rtol ``rtol`` (default 1e-8), events detected exactly as ``solve_ivp`` does (a sign change of the
+  rtol ``rtol`` (default 1e-6), events detected exactly as ``solve_ivp`` does (a sign change of the
   event function between accepted steps, in its direction), then located on the step's quartic
   interpolant by the Illinois method to 1e-12 s.
 
