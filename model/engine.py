@@ -105,12 +105,15 @@ def _rhs(b, c, p, x, y, out, oo, w):
 
 
 @njit(cache=True)
-def _events(b, c, p, x, ev, nev, y, g, w, fresh):
-    """Values of the phase's active event functions (the same expressions as model.cycle).
-    fresh: the last `_rhs` call was at this y (its double-stance q̈, λ in w are reused)."""
+def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
+    """Values of the phase's active event functions (the same expressions as model.cycle), or of
+    event slot `only` alone (≥ 0). fresh: the last `_rhs` call was at this y (its double-stance
+    q̈, λ in w are reused)."""
     if x[X_PHASE] == PH_SS:
         heel_y, toe_y = K.swing_heel_toe_y(b, x[X_AX], x[X_AY], x[X_KNEE], y)
         for k in range(nev):
+            if only >= 0 and k != only:
+                continue
             e = ev[k]
             if e == EV_HEEL:
                 g[k] = heel_y + GROUND_EPS_M
@@ -128,6 +131,8 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh):
                 g[k] = y[3]
         return True
     for k in range(nev):
+        if only >= 0 and k != only:
+            continue
         e = ev[k]
         if e == EV_UNLOAD:
             if not fresh and not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
@@ -184,7 +189,7 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
     ds = x[X_PHASE] == PH_DS
     if ds:
         counters[3] += 1
-    if not _events(b, c, p, x, ev, nev, y, g0, w, True):
+    if not _events(b, c, p, x, ev, nev, y, g0, w, True, -1):
         return -1, -1, t
     h = hstate[0]
     if h <= 0.0:
@@ -261,7 +266,7 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
         if ds:
             counters[2] += 1
         t_new = t + h
-        if not _events(b, c, p, x, ev, nev, yn, g1, w, True):
+        if not _events(b, c, p, x, ev, nev, yn, g1, w, True, -1):
             return -1, -1, t
         # solve_ivp's find_active_events: up = g <= 0 <= g_new, down = g >= 0 >= g_new
         first = -1
@@ -292,7 +297,7 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
                     if not (sa < sm < sb):
                         sm = 0.5 * (sa + sb)
                     _dense(y, Q, h, sm, yr)
-                    if not _events(b, c, p, x, ev, nev, yr, gr, w, False):
+                    if not _events(b, c, p, x, ev, nev, yr, gr, w, False, k):
                         return -1, -1, t
                     gm = gr[k]
                     if gm == 0.0:
