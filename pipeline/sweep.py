@@ -16,6 +16,9 @@ inputs skips every chunk whose part exists and validates (row count, fingerprint
 its metadata); a part that does not validate is computed again. When all parts are there they are
 combined, in combination order, atomically into ``<out>`` and the parts folder is removed. A rerun
 with different inputs refuses to mix them (remove the parts folder or choose another ``--out``).
+"The same inputs" (the fingerprint in the manifest and in every part's metadata) means: the initial
+conditions, subjects, lumped parameters, equations, resolved engine, f, chunk size and the source of
+the `model` package, so parts computed by other model code are never combined with new ones.
 
 Grid and subject files (`load_grid`, `load_subjects`):
 - ``--grid paper``: Table 1's 19,440 initial conditions (`model.grid`);
@@ -29,7 +32,6 @@ Grid and subject files (`load_grid`, `load_subjects`):
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import csv
 import hashlib
 import json
@@ -255,8 +257,19 @@ def _table(cols: dict, meta: dict[str, str]) -> pa.Table:
     return pa.Table.from_arrays(arrays, schema=SCHEMA.with_metadata(meta))
 
 
-def fingerprint(combos: Combinations, params: MuscleParams, equations: str, engine: str, f: float, chunk_size: int) -> str:
+def model_source_digest() -> str:
+    """sha256 of the model package's source files: parts computed by other model code are not reused."""
+    import model
     h = hashlib.sha256()
+    for path in sorted(Path(model.__file__).parent.glob("*.py")):
+        h.update(path.name.encode() + b"\x00" + path.read_bytes())
+    return h.hexdigest()
+
+
+def fingerprint(combos: Combinations, params: MuscleParams, equations: str, engine: str, f: float, chunk_size: int) -> str:
+    """What a part file must have been computed from to be reused: inputs, settings, model code."""
+    h = hashlib.sha256()
+    h.update(model_source_digest().encode())
     h.update(np.ascontiguousarray(combos.ic_deg, dtype=np.float64).tobytes())
     h.update("\x00".join(combos.subjects.sex).encode())
     h.update(np.ascontiguousarray(combos.subjects.stature_m, dtype=np.float64).tobytes())
@@ -442,34 +455,34 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _stop_pool(pool) -> None:
-    for fut in getattr(pool, "_pending_work_items", {}).values():
-        fut.future.cancel()
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    for proc in procs:
-        proc.terminate()
-    for proc in procs:
-        proc.join(timeout=5)
-    pool.shutdown(wait=False, cancel_futures=True)
+def _chunk_task(task):
+    """(k, args) → (k, compute_chunk(*args)) in a pool worker."""
+    k, args = task
+    return k, compute_chunk(*args)
+
+
+def _batch_task(task):
+    i, args = task
+    return i, _batch_chunk(*args)
+
+
+def _pool(workers: int):
+    """A spawn-context process pool whose workers leave Ctrl-C to the parent."""
+    return multiprocessing.get_context("spawn").Pool(processes=workers, initializer=_ignore_sigint)
 
 
 def _run_pool(workers, todo, rows_of, params, equations, engine, f, write_part):
-    ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint) as pool:
-        pending: dict = {}
-        queue = list(todo)
-        try:
-            while queue or pending:
-                while queue and len(pending) < 2 * workers:
-                    k = queue.pop(0)
-                    pending[pool.submit(compute_chunk, rows_of(k), params, equations, engine, f)] = k
-                done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                for fut in sorted(done, key=lambda x: pending[x]):
-                    k = pending.pop(fut)
-                    write_part(k, fut.result())
-        except BaseException:
-            _stop_pool(pool)
-            raise
+    pool = _pool(workers)
+    try:
+        tasks = ((k, (rows_of(k), params, equations, engine, f)) for k in todo)
+        for k, cols in pool.imap_unordered(_chunk_task, tasks):
+            write_part(k, cols)
+        pool.close()
+    except BaseException:
+        pool.terminate()  # stops the workers now, mid-chunk; finished parts are on disk
+        raise
+    finally:
+        pool.join()
 
 
 def _run_dask(client, todo, rows_of, params, equations, engine, f, write_part):
@@ -549,18 +562,18 @@ def pooled_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = 
                                         threads=workers if engine == "fast" else None)
                 bar.update(b - a)
         else:
-            with cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=multiprocessing.get_context("spawn"),
-                                        initializer=_ignore_sigint) as pool:
-                try:
-                    futs = {pool.submit(_batch_chunk, sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f): i
-                            for i, (a, b) in enumerate(bounds)}
-                    for fut in cf.as_completed(futs):
-                        i = futs[fut]
-                        parts[i] = fut.result()
-                        bar.update(bounds[i][1] - bounds[i][0])
-                except BaseException:
-                    _stop_pool(pool)
-                    raise
+            pool = _pool(workers or os.cpu_count() or 1)
+            try:
+                tasks = ((i, (sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f)) for i, (a, b) in enumerate(bounds))
+                for i, res in pool.imap_unordered(_batch_task, tasks):
+                    parts[i] = res
+                    bar.update(bounds[i][1] - bounds[i][0])
+                pool.close()
+            except BaseException:
+                pool.terminate()
+                raise
+            finally:
+                pool.join()
     finally:
         bar.close()
     cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in
