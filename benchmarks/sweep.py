@@ -144,14 +144,16 @@ def main(argv=None):
         st = np.repeat([s[1] for s in subjects], g)
         ma = np.repeat([s[2] for s in subjects], g)
         ic = np.tile(TABLE1_IC, (len(subjects), 1))
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.process_time()
         grid = simulate_lanes(male, st, ma, ic, threads=args.threads)
-        wall = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, time.process_time() - cpu
         n = len(ic)
         counts = np.bincount(grid.reason, minlength=len(REASON_CODES))
         print(f"\nTable 1 grid: {g} initial conditions x {len(subjects)} subjects = {n} cycles")
         print(f"  wall time {wall:.2f} s on {args.threads} threads = {n / wall:,.0f} cycles/s "
               f"(the paper's 1,049,760 would take {1049760 / (n / wall):.1f} s); load average {os.getloadavg()[0]:.2f}")
+        print(f"  CPU time {cpu:.2f} s = {n / cpu:,.0f} cycles per CPU-second: {args.threads * n / cpu:,.0f} cycles/s "
+              f"on {args.threads} unshared cores")
         print("  verdicts: " + ", ".join(f"{REASON_CODES[k] or 'valid'} {counts[k]}" for k in range(len(counts)) if counts[k]))
         f, trig, rhs, steps = flops(grid)
         f_eq = f + trig * TRIG_AS_FLOPS
