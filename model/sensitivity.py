@@ -217,3 +217,68 @@ def valid_fraction_by_level(inputs: dict[str, np.ndarray], valid, max_levels: in
         if 0 < len(levels) <= max_levels:
             out[name] = {float(lv): float(valid[x == lv].mean()) for lv in levels}
     return out
+
+
+# The paper's Table 3 as printed (Gait & Posture 2021), for side-by-side reports. None: the paper's
+# "-" (ε12, ε̇12, fixed by Eq. 12) or a value missing from the available text of the table (its Mean
+# row stops after ε̇22; its contribution rows carry 14 values for 15 columns, the missing one taken
+# to be T_ST). Output order: ε11…ε23, ε̇11…ε̇23, step length, swing time, stance time.
+PAPER_OUTPUTS = (*(f"eps_theta{i}{j}" for i in (1, 2) for j in (1, 2, 3)),
+                 *(f"eps_dtheta{i}{j}" for i in (1, 2) for j in (1, 2, 3)),
+                 "step_length_m", "swing_time_s", "stance_time_s")
+_N = None
+PAPER_TABLE3_STATS = {
+    "mean": (0.62, _N, 0.62, 0.75, 0.46, 0.49, 11, _N, 11, 37, 35, _N, _N, _N, _N),
+    "sd": (0.41, _N, 0.41, 0.60, 0.40, 0.58, 18, _N, 18, 62, 62, 19, 0.13, 0.17, 0.27),
+    "min": (0.06, _N, 0.06, 0, 0, 0, 0, _N, 0, 0.3, 0.2, 0, 0.35, 0.10, 0.21),
+    "max": (2.2, _N, 2.2, 6.2, 5.6, 2.8, 245, _N, 245, 135, 970, 289, 0.76, 0.56, 1.1),
+}
+PAPER_TABLE3_PERCENT = {
+    "theta11": (0.3, _N, 0.3, 2.6, 3.8, 0.1, 0.5, _N, 0.5, 7.7, 3.5, 0.1, 62, 2.3, _N),
+    "theta21": (7.0, _N, 7.0, 14, 11, 4.0, 1.8, _N, 1.8, 5.0, 2.2, 0.4, 16, 0, _N),
+    "theta22": (0, _N, 0, 0.1, 0.5, 0, 0, _N, 0, 0.5, 0.6, 0, 6, 1.3, _N),
+    "dtheta11": (0, _N, 0, 0, 0.1, 0.1, 0, _N, 0, 0.1, 0, 0.1, 0, 13, _N),
+    "dtheta21": (0, _N, 0, 0, 0, 0, 0, _N, 0, 0, 0, 0, 6.3, 6.2, _N),
+    "dtheta22": (0, _N, 0, 0, 0, 0, 0, _N, 0, 0, 0, 0, 7.0, 6.8, _N),
+    "sex": (0, _N, 0, 0, 0, 0, 0, _N, 0, 0, 0, 0, 0, 0, _N),
+    "stature_m": (0, _N, 0, 0, 0, 0, 0, _N, 0, 0, 0, 0, 12, 1, _N),
+    "mass_kg": (0, _N, 0, 0, 0, 0, 0, _N, 0, 0, 0, 0, 3, 2, _N),
+}
+PAPER_N_VALID = 49_572  # Table 3's caption; §2.7.2 says 116,640 (see docs/paper-comparison.md)
+
+
+def _fmt_cell(v, pct: bool) -> str:
+    if v is None or not np.isfinite(v):
+        return "-"
+    if not pct:
+        return f"{v:.3g}"
+    if abs(v) < 0.05:
+        return "0"
+    return f"{v:.1f}" if abs(v) < 10 else f"{v:.0f}"
+
+
+def paper_comparison_markdown(ours: SensitivityTable, simple: SensitivityTable | None = None,
+                              labels: dict[str, str] | None = None) -> str:
+    """Our Table 3 beside the paper's: statistics, then % explained per input (ours type II /
+    simple if given / paper)."""
+    labels = labels or {}
+    kind = {"type2": "type II", "sequential": "sequential", "simple": "simple"}
+    outs = [o for o in PAPER_OUTPUTS if o in ours.outputs]
+    idx = {o: PAPER_OUTPUTS.index(o) for o in outs}
+    head = "| | " + " | ".join(labels.get(o, o) for o in outs) + " |"
+    sep = "|---|" + "---:|" * len(outs)
+    lines = [head, sep]
+    for q, name in (("mean", "Mean"), ("sd", "SD"), ("min", "Min"), ("max", "Max")):
+        lines.append(f"| {name}, ours | " + " | ".join(_fmt_cell(ours.stats[o][q], False) for o in outs) + " |")
+        lines.append(f"| {name}, paper | " + " | ".join(_fmt_cell(PAPER_TABLE3_STATS[q][idx[o]], False) for o in outs) + " |")
+    lines += ["", "| % explained | " + " | ".join(labels.get(o, o) for o in outs) + " |", sep]
+    for i in PAPER_TABLE3_PERCENT:
+        if i not in ours.inputs:
+            continue
+        lab = labels.get(i, i)
+        lines.append(f"| {lab}, ours {kind[ours.ss]} | " + " | ".join(_fmt_cell(ours.percent[o][i], True) for o in outs) + " |")
+        if simple is not None:
+            lines.append(f"| {lab}, ours {kind[simple.ss]} | " + " | ".join(_fmt_cell(simple.percent[o][i], True) for o in outs) + " |")
+        lines.append(f"| {lab}, paper | " + " | ".join(_fmt_cell(PAPER_TABLE3_PERCENT[i][idx[o]], True) for o in outs) + " |")
+    lines.append("| all inputs (R²), ours | " + " | ".join(_fmt_cell(ours.r2_percent[o], True) for o in outs) + " |")
+    return "\n".join(lines)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from model.batch import EPS_DTHETA_NAMES, EPS_THETA_NAMES
-from model.sensitivity import CODINGS, SS_KINDS, sensitivity_table
+from model.sensitivity import CODINGS, PAPER_N_VALID, SS_KINDS, paper_comparison_markdown, sensitivity_table
 from model.state import IC_NAMES
 
 from .atomic import atomic_path, write_text_atomic
@@ -40,6 +40,9 @@ def add_parser(sub) -> None:
                    help="inputs as numeric regressors (linear, default) or as categorical ANOVA factors (factor)")
     p.add_argument("--md", metavar="FILE.md", help="write the Markdown report here")
     p.add_argument("--csv", metavar="FILE.csv", help="write the table as CSV here (rows: statistics, columns: outputs)")
+    p.add_argument("--paper", action="store_true",
+                   help="add the paper's Table 3 beside ours (statistics; %% explained by ours and by single-input "
+                        "regressions, as the paper's 'series of regressions')")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object instead of Markdown")
     p.set_defaults(func=run)
 
@@ -60,6 +63,15 @@ def compute(path, ss="type2", coding="linear"):
     outputs = {n: np.asarray(cols[n], dtype=float) for n in (*OUTPUTS, *EXTRA_OUTPUTS)}
     table = sensitivity_table(inputs, outputs, cols["valid"], cols["reason"], ss=ss, coding=coding)
     return table, meta
+
+
+def paper_section(path, ss, coding, table) -> str:
+    simple = table if ss == "simple" else compute(path, ss="simple", coding=coding)[0]
+    labels = {k: v.split(" (")[0].replace("(t0)", "") for k, v in LABELS.items()}
+    return "\n".join(["", "## Beside the paper's Table 3", "",
+                      f"Paper: {PAPER_N_VALID:,} valid combinations (Table 3's caption). '-' in a paper row: the paper's own "
+                      "dash or a value missing from the available text of its table.", "",
+                      paper_comparison_markdown(table, simple if ss != "simple" else None, labels=labels), ""])
 
 
 def markdown(table, meta, path) -> str:
@@ -119,6 +131,8 @@ def _fmt(v) -> str:
 def run(args) -> int:
     table, meta = compute(args.results, ss=args.ss, coding=args.coding)
     md = markdown(table, meta, args.results)
+    if args.paper:
+        md += paper_section(args.results, args.ss, args.coding, table)
     if args.md:
         write_text_atomic(args.md, md)
     if args.csv:

@@ -77,6 +77,10 @@ def test_sensitivity_cli(small_sweep, tmp_path, capsys):
     rows = list(csv.reader(csv_path.open()))
     assert rows[0][:2] == ["quantity", "eps_theta11"] and "step_length_m" in rows[0]
     assert [r[0] for r in rows][1:6] == ["n", "mean", "sd", "min", "max"]
+    assert main(["sensitivity", str(out), "--paper"]) == 0
+    text = capsys.readouterr().out
+    assert "## Beside the paper's Table 3" in text and "| Mean, paper | 0.62 | - | 0.62 |" in text
+    assert "| θ11, ours type II |" in text and "| θ11, ours simple |" in text and "| L0, paper |" in text
     assert main(["sensitivity", str(out), "--json", "--ss", "sequential"]) == 0
     res = json.loads(capsys.readouterr().out)
     table = pq.read_table(out).to_pydict()
