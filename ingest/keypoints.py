@@ -26,6 +26,7 @@ import functools
 import io
 import json
 import os
+import warnings as _pywarnings
 import re
 from pathlib import Path
 
@@ -164,7 +165,8 @@ def to_sagittal(
         if nb:
             warnings.append(f"{where}: keypoint {nm}: {nb} of {n} frame(s) masked (missing or confidence < {min_confidence})")
     hips = [i for i, nm in enumerate(out_names) if nm.endswith("_hip")] or list(range(len(out_names)))
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), _pywarnings.catch_warnings():
+        _pywarnings.simplefilter("ignore", RuntimeWarning)  # frames with every hip masked give NaN, reported above
         mid_x = np.nanmean(horiz[:, hips], axis=1)
     ok = np.isfinite(mid_x)
     if direction == "auto":

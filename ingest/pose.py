@@ -2,16 +2,11 @@
 
 Only the legacy ``mediapipe.solutions.pose`` wheels (``mediapipe==0.10.14`` for Python 3.11) carry
 the landmark model inside the package; newer wheels download it at run time, which cannot work
-offline. The extra is declared as ``pip install 'ppclmp[pose]'``, **but mediapipe 0.10.14 requires
-``protobuf<5`` while ppclmp pins ``protobuf==7.37.0`` (for mcap-protobuf-support), so pip cannot
-install both into one environment.** Use a separate environment for the extraction step and hand
-over a MediaPipe landmarks JSON file, which the main environment reads like any other keypoints::
+offline. Install the extra into the same environment, then run on a video::
 
-    python3.11 -m venv .venv-pose
-    .venv-pose/bin/pip install mediapipe==0.10.14 "numpy<2"     # 0.10.14 wheels are built for NumPy 1
-    .venv-pose/bin/pip install --no-deps -e .                    # this package, without its pins
-    .venv-pose/bin/python -m ingest.pose walk.mp4 walk_pose.json
-    ppclmp inspect walk_pose.json --stature-m 1.75               # back in the main environment
+    pip install -e '.[pose]'        # mediapipe 0.10.14 runs with numpy 2.4 and protobuf 4.25 (both pinned)
+    python -m ingest.pose walk.mp4 walk_pose.json
+    ppclmp inspect walk_pose.json --stature-m 1.75
 
 This module needs only numpy, OpenCV (mediapipe brings ``opencv-contrib-python``) and mediapipe;
 nothing here is imported unless called, and a missing mediapipe gives a one-line `IngestError`.
@@ -32,11 +27,11 @@ from .video import Calibration, read_frames, undistort_points, video_info
 
 def _mediapipe_pose():
     try:
-        from mediapipe.solutions import pose as mp_pose
-    except ImportError:
-        raise IngestError("pose extraction needs MediaPipe with its bundled model (mediapipe==0.10.14, Python 3.11) in a "
-                          "separate environment, see ingest/pose.py; or use ingest.video.track_colored_markers") from None
-    return mp_pose
+        import mediapipe as mp  # `mediapipe.solutions` is an attribute alias, not an importable module path
+        return mp.solutions.pose
+    except (ImportError, AttributeError):
+        raise IngestError("pose extraction needs the optional extra: pip install 'ppclmp[pose]' (mediapipe==0.10.14, "
+                          "Python 3.11, bundled model); or use ingest.video.track_colored_markers") from None
 
 
 def extract_landmarks(path: str | os.PathLike, *, model_complexity: int = 1):
