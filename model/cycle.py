@@ -74,10 +74,6 @@ class GaitCycle:
     discontinuities: dict[str, float] = field(default_factory=dict)
     equations: str = "derived"
 
-    @property
-    def complete(self) -> bool:
-        return self.valid
-
     def _event_time(self, name: str, side: str, nth: int = 0) -> float:
         times = [e.t_s for e in self.events if e.name == name and e.side == side]
         return times[nth] if len(times) > nth else math.nan
@@ -244,7 +240,7 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
             events_out.append(GaitEvent("heel_strike", SIDE_NAME[swing_side], t))
             return sys, y, t
         if name == "toe":
-            raise _Failure("toe_stub", f"the {SIDE_NAME[swing_side]} toe hit the ground {t - rec_t0(events_out):.3f} s after toe-off")
+            raise _Failure("toe_stub", f"the {SIDE_NAME[swing_side]} toe hit the ground {t - _last_toe_off_s(events_out):.3f} s after toe-off")
         if name == "reverse":
             raise _Failure("stance_reversed")
         if name == "knee":
@@ -263,7 +259,8 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
             events_out.append(GaitEvent("ankle_lock", SIDE_NAME[swing_side], t))
 
 
-def rec_t0(events):
+def _last_toe_off_s(events) -> float:
+    """Time of the latest toe-off so far (the start of the swing in progress)."""
     return max(e.t_s for e in events if e.name == "toe_off")
 
 
@@ -358,7 +355,7 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
     t = 0.0
     stance_side = 1
     try:
-        for _half in range(2):
+        for _ in range(2):  # right swing + left stance, then left swing + right stance
             swing_side = 3 - stance_side
             ss, y_hs, t = _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_knee, y, t, t_max_s, rec, events)
             # Heel strike: the swing leg becomes the front leg, knee locked where it is, foot flat.
@@ -379,7 +376,8 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
             ankle_xy, stance_knee, stance_side = front_ankle, front_knee, swing_side
             # The foot's mass sits at the ankle, so nothing carries its rotation once the toe is off:
             # the swing ankle starts at rest and its return to neutral takes over (docs/equations.md).
-            y = np.array([y[0], y[1], y[2], y[3], y[4], y[5], y[6], 0.0])
+            y = y.copy()
+            y[7] = 0.0
     except _Failure as failure:
         return _result(False, failure.code, failure.detail, rec, events, steps, th, dth, equations)
     return _result(True, None, None, rec, events, steps, th, dth, equations)
