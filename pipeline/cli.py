@@ -14,14 +14,12 @@ from fusion.errors import FusionError
 from ingest.errors import IngestError
 from model.errors import ModelInputError
 
+from .errors import UsageError  # noqa: F401  (re-exported for the command modules)
+
 # Order is the order in `ppclmp --help`.
 COMMANDS = ["simulate", "run", "inspect", "convert", "events", "sweep", "sensitivity", "optimize"]
 
 USER_ERRORS = (IngestError, ModelInputError, FusionError, FileNotFoundError, IsADirectoryError, PermissionError)
-
-
-class UsageError(ValueError):
-    """A command-line argument is wrong (named in the message)."""
 
 
 def build_parser() -> argparse.ArgumentParser:

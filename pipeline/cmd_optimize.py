@@ -10,7 +10,7 @@ from model.batch import DEFAULT_F, ENGINES, resolve_engine
 from model.optimize import METHODS, optimize_initial_conditions
 from model.state import IC_NAMES
 
-from .cli import UsageError
+from .errors import UsageError
 from .cmd_simulate import format_summary, write_trajectory_csv
 from .sweep import SweepInputError, load_grid, pooled_batch
 

@@ -29,7 +29,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from .cli import UsageError
+    from .errors import UsageError
     from .run import RunInputError, format_text, rerun_measured, run_recording, shown_cycle
 
     show = not args.quiet and sys.stderr.isatty()

@@ -12,7 +12,7 @@ from model.sensitivity import CODINGS, PAPER_N_VALID, SS_KINDS, paper_comparison
 from model.state import IC_NAMES
 
 from .atomic import atomic_path, write_text_atomic
-from .cli import UsageError
+from .errors import UsageError
 from .sweep import SweepInputError, read_results
 
 INPUTS = (*IC_NAMES, "sex", "stature_m", "mass_kg")

@@ -6,7 +6,7 @@ import json
 from model import MuscleParams
 from model.batch import DEFAULT_F, ENGINES
 
-from .cli import UsageError
+from .errors import UsageError
 from .sweep import DEFAULT_CHUNK, SweepInputError, load_grid, load_subjects, run_sweep
 
 

@@ -36,3 +36,19 @@ def test_simulate_bad_argument_is_one_line_and_exit_2(capsys):
     assert main(["simulate", "--mass", "-3"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "mass_kg" in err[0]
+
+
+def test_outputs_get_ordinary_file_permissions(tmp_path, capsys):
+    import os
+    out = tmp_path / "cycle.csv"
+    assert main(["simulate", "--out", str(out)]) == 0
+    mask = os.umask(0)
+    os.umask(mask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_python_m_entry_point_gives_one_line_errors_too():
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--mass", "-3"], capture_output=True, text=True)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "mass_kg" in p.stderr
