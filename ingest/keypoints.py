@@ -154,7 +154,9 @@ def to_sagittal(
         if forward_axis is None:
             cand = [a for a in range(dim) if a != vertical_axis]
             hips = [i for i, nm in enumerate(out_names) if nm.endswith("_hip")] or list(range(len(out_names)))
-            mid = np.nanmean(p[:, hips, :], axis=1)
+            with _pywarnings.catch_warnings():
+                _pywarnings.simplefilter("ignore", RuntimeWarning)  # frames with every hip masked: NaN
+                mid = np.nanmean(p[:, hips, :], axis=1)
             travel = [abs(np.nanmax(mid[:, a]) - np.nanmin(mid[:, a])) if np.isfinite(mid[:, a]).any() else 0 for a in cand]
             forward_axis = cand[int(np.argmax(travel))]
         horiz, vert = p[..., forward_axis], p[..., vertical_axis]
