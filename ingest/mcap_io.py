@@ -881,6 +881,7 @@ def write_imu_mcap(
     acc_units: str = "m/s2",
     write_stamps: bool = True,
     write_channels: bool = True,
+    progress=None,
 ) -> None:
     """Write `rec`'s IMUs to an MCAP file: ``encoding`` "ros2" (sensor_msgs/msg/Imu, CDR), "json"
     (ppclmp.Imu) or "protobuf" (ppclmp.Imu). Messages are interleaved in time order; header stamps
@@ -942,7 +943,10 @@ def write_imu_mcap(
         a_all = [np.asarray(imu.acc_m_s2, dtype=float) * ak for imu in rec.imus]
         if encoding == "protobuf":
             cls = imu_proto_class()
-        for o in order:
+        n_total = len(order)
+        for n_done, o in enumerate(order):
+            if progress is not None and n_done % 20000 == 0:
+                progress(n_done, n_total)
             k, i, t = int(all_k[o]), int(all_i[o]), int(all_t[o])
             g, a = g_all[k][i], a_all[k][i]
             stamp = t if write_stamps else 0
@@ -962,6 +966,8 @@ def write_imu_mcap(
                 data = m.SerializeToString()
             w.add_message(chans[k], log_time=t, data=data, publish_time=t, sequence=seqs[k])
             seqs[k] += 1
+        if progress is not None:
+            progress(n_total, n_total)
         if write_channels and rec.channels:
             ssid = w.register_schema(SCALAR_JSON_SCHEMA_NAME, "jsonschema", json.dumps(SCALAR_JSON_SCHEMA).encode())
             for name, (tc, vc) in rec.channels.items():

@@ -4,6 +4,7 @@ atomically."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from ingest import IngestError, open_recording
@@ -50,8 +51,18 @@ def add_parser(subparsers) -> None:
     p.add_argument("output", help="output .mcap (or .csv for the project's IMU CSV)")
     p.add_argument("--encoding", choices=["ros2", "json", "protobuf"], default="ros2", help="MCAP message encoding (default ros2)")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
     add_common_options(p)
     p.set_defaults(func=run)
+
+
+def _bar(done: int, total: int) -> None:
+    """A one-line progress bar on stderr (only on a terminal)."""
+    frac = done / total if total else 1.0
+    sys.stderr.write(f"\rppclmp convert: writing [{'#' * int(30 * frac):<30s}] {100 * frac:5.1f} % of {total} messages")
+    if done >= total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
 
 
 def run(args) -> int:
@@ -64,7 +75,8 @@ def run(args) -> int:
             write_imu_csv(tmp, rec)
         else:
             write_imu_mcap(tmp, rec, encoding=args.encoding, compression=args.compression,
-                           metadata={"provenance": {"converted_from": str(args.input), "tool": "ppclmp convert"}})
+                           metadata={"provenance": {"converted_from": str(args.input), "tool": "ppclmp convert"}},
+                           progress=None if args.quiet or not sys.stderr.isatty() else _bar)
     print(f"wrote {out}: " + ", ".join(f"{i.topic} ({i.side} {i.segment}, {i.n_samples} samples, {i.rate_hz:.6g} Hz)" for i in rec.imus))
     for w in rec.warnings:
         print(f"warning: {w}")

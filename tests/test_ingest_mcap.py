@@ -253,3 +253,15 @@ def test_two_sensors_on_one_topic_are_split_by_frame_id(tmp_path, walk):
     # without the stored sensor metadata, sides come from the frame_ids and axes are detected
     rec2 = read_mcap(p, sensor_map={"left_shank_imu": {"segment": "shank"}})
     assert {i.side for i in rec2.imus} == {"left", "right"}
+
+
+def test_writer_reports_progress_to_the_end(tmp_path):
+    from ingest.mcap_io import write_imu_mcap
+    from ingest.synthetic import synthesize_walk
+
+    rec = synthesize_walk(n_strides=3, rate_hz=100.0, seed=5).recording
+    seen = []
+    write_imu_mcap(tmp_path / "w.mcap", rec, progress=lambda done, total: seen.append((done, total)))
+    total = sum(i.n_samples for i in rec.imus)
+    assert seen[0] == (0, total) and seen[-1] == (total, total)
+    assert all(a <= b for (a, _), (b, _) in zip(seen, seen[1:]))
