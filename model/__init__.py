@@ -4,8 +4,8 @@ Pure physics on arrays and dataclasses; imports nothing from the other packages.
 from .anthropometry import Body, Subject
 from .cycle import GaitCycle, GaitEvent, simulate_cycle
 from .errors import ModelInputError
-from .params import MuscleParams
+from .params import WALKING_IC_DEG, MuscleParams
 from .state import IC_NAMES, STATE_NAMES, InitialConditions
 
 __all__ = ["Body", "Subject", "GaitCycle", "GaitEvent", "simulate_cycle", "ModelInputError", "MuscleParams",
-           "IC_NAMES", "STATE_NAMES", "InitialConditions"]
+           "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG"]

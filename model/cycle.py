@@ -23,7 +23,7 @@ from .errors import ModelInputError
 from .initial import toe_off_state
 from .kernels import HEEL_DOWN_EPS_RAD, toe_stubs_at_toe_off, trailing_heel_comes_down
 from .params import MuscleParams
-from .phases import DoubleStance, StanceSwing, foot_points
+from .phases import DoubleStance, StanceSwing, foot_points, heel_strike
 from .state import InitialConditions
 
 SIDE_NAME = {1: "left", 2: "right"}
@@ -32,6 +32,8 @@ KNEE_EPS = 1e-12
 # A foot point that starts swing on the ground (the toe always, by Eq. 11; the heel when β = 0)
 # and moves down must count as a contact at t0, not slip through by rounding: events fire at −1 nm.
 GROUND_EPS_M = 1e-9
+# A trailing-foot pitch rate (rad/s) below this after heel strike is roundoff, not the heel moving.
+HEEL_RATE_EPS = 1e-9
 
 # Machine-readable reasons a cycle is not a valid gait.
 REASONS = {
@@ -49,7 +51,7 @@ REASONS = {
 
 @dataclass(frozen=True)
 class GaitEvent:
-    name: str  # heel_strike, toe_off, knee_lock, knee_unlock, ankle_lock
+    name: str  # heel_strike, toe_off, knee_lock, knee_unlock, ankle_lock, heel_off
     side: str  # left / right
     t_s: float
 
@@ -87,10 +89,11 @@ class GaitCycle:
 
     @property
     def error_dtheta(self) -> np.ndarray:
-        """ε_θ̇ = |θ̇_s(t0) − θ̇_s(t4)| (Eq. 10), deg/s."""
+        """ε_θ̇ = |θ̇_s(t0) − θ̇_s(t4)| (Eq. 10), deg/s. θ̇_s(t0) is the toe-off state of Eqs. 11–16
+        (its θ̇23 rolls the trailing foot over its toe; the recorded swing starts with the ankle at rest)."""
         if not self.valid:
             return np.full(6, np.nan)
-        return np.abs(self.dtheta[0] - self.dtheta[-1])
+        return np.abs(np.degrees(self.dtheta0) - self.dtheta[-1])
 
     def global_error(self, f: float = 0.1) -> float:
         """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17); f < 1 weights posture over speed (§3.1)."""
@@ -117,6 +120,31 @@ class GaitCycle:
         if not self.valid:
             return math.nan
         return float((self.hip_xy_m[-1, 0] - self.hip_xy_m[0, 0]) / self.cycle_time_s)
+
+    def _swing_mask(self, side: str) -> np.ndarray:
+        return np.array([p.endswith(f"{side} swing") for p in self.phase], dtype=bool)
+
+    @property
+    def swing_shank_peak_deg_s(self) -> float:
+        """The fastest swing shank, max |θ̇_i1 − θ̇_i2| over both swings, deg/s (Winter: ≈ 350 °/s)."""
+        peaks = []
+        for side, col in (("left", 0), ("right", 3)):
+            m = self._swing_mask(side)
+            if m.any():
+                peaks.append(float(np.abs(self.dtheta[m, col] - self.dtheta[m, col + 1]).max()))
+        return max(peaks) if peaks else math.nan
+
+    @property
+    def thigh_rate_at_hs_deg_s(self) -> np.ndarray:
+        """The swing thigh's rate θ̇_i1 just before (right, left) heel strike, deg/s; positive: the
+        thigh still moving forward (Winter: about 0)."""
+        out = np.full(2, np.nan)
+        for k, (side, col) in enumerate((("right", 3), ("left", 0))):
+            t_hs = self._event_time("heel_strike", side)
+            idx = np.flatnonzero(np.isclose(self.t, t_hs, rtol=0, atol=1e-12) & self._swing_mask(side))
+            if len(idx):
+                out[k] = self.dtheta[idx[0], col]
+        return out
 
     def summary(self, f: float = 0.1) -> dict:
         """The JSON-able result of `ppclmp simulate --json`."""
@@ -201,7 +229,8 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
     knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
     # The swing ankle: "held" at its toe-off angle (moving with the shank) until the toe has cleared
     # the ground by params.toe_clearance_m, then "free" (its return to neutral), then "locked" at 0.
-    ankle_mode = "locked" if abs(y[3]) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS else "held"
+    ankle_target = math.radians(params.swing_ankle_target_deg)
+    ankle_mode = "locked" if abs(y[3] - ankle_target) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS else "held"
     if knee_locked:
         y = y.copy(); y[2] = 0.0; y[6] = 0.0
     first = True
@@ -222,8 +251,8 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
         if ankle_mode == "held":
             names.append("toe_clear"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[1] - params.toe_clearance_m, +1))
         elif ankle_mode == "free":
-            direction = 1.0 if y[3] < 0 else -1.0
-            names.append("ankle"); evs.append(_event(lambda t, y: y[3], direction))
+            direction = 1.0 if y[3] < ankle_target else -1.0
+            names.append("ankle"); evs.append(_event(lambda t, y: y[3] - ankle_target, direction))
         sol = _integrate(sys, y, t, t_limit, evs)
         hit = _first_event(sol, names)
         t_end = hit[1] if hit else float(sol.t[-1])
@@ -254,7 +283,7 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
         elif name == "toe_clear":
             ankle_mode = "free"
         elif name == "ankle":
-            y = y.copy(); y[3] = 0.0; y[7] = 0.0
+            y = y.copy(); y[3] = ankle_target; y[7] = 0.0
             ankle_mode = "locked"
             events_out.append(GaitEvent("ankle_lock", SIDE_NAME[swing_side], t))
 
@@ -266,29 +295,39 @@ def _last_toe_off_s(events) -> float:
 
 def _run_double_stance(body, params, front_side, front_ankle, rear_toe, front_knee, y, t, t_limit, rec, events_out):
     """Double stance until the trailing leg's toe-off: its toe unloads (normal force reaches 0) or
-    the push-off is spent (the trailing ankle reaches ``push_off_end_deg``), whichever is first."""
+    the push-off is spent (the trailing ankle reaches ``push_off_end_deg``), whichever is first.
+
+    The trailing foot starts flat. If the chain pivoting on its toe would not lift the heel, the
+    heel stays down (``foot_flat``: the trailing leg pivots about its ankle) until it would:
+    heel-off. A heel that comes back down after heel-off ends the gait (``trailing_heel_down``)."""
     rear_side = 3 - front_side
     label = f"double stance, {SIDE_NAME[front_side]} in front"
+    if y[4] > -HEEL_RATE_EPS:
+        # The heel strike stopped the body (e.g. a flat trailing foot with a straight knee: a
+        # toggle position of the chain that no forward motion of the front leg can leave).
+        raise _Failure("front_reversed", "the heel strike stopped the body's forward motion")
     knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0 and \
         DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, True).free_knee_accel(y) <= 0.0
     push_end = None if params.push_off_end_deg is None else math.radians(params.push_off_end_deg)
     push_off = push_end is None or y[3] > push_end
-    first = True
+    # The trailing foot starts flat: whether its heel stays down is decided by its pitch rate and
+    # acceleration on the toe pivot, not by the roundoff of a sign-change event at pitch 0.
+    f = DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, knee_locked, push_off).rhs(t, y)
+    foot_flat = trailing_heel_comes_down(f[1] - f[2] + f[3], f[5] - f[6] + f[7])
+    if foot_flat:
+        y = y.copy()
+        y[7] = y[6] - y[5]  # pitch rate exactly 0 (the heel-strike impact leaves it at roundoff)
     while True:
-        sys = DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, knee_locked, push_off)
-        if first:
-            # The trailing foot starts flat: its heel coming down is decided by its pitch rate and
-            # acceleration, not by the roundoff of a sign-change event at pitch 0 (model/kernels.py).
-            f = sys.rhs(t, y)
-            if trailing_heel_comes_down(f[1] - f[2] + f[3], f[5] - f[6] + f[7]):
-                rec.append(t, y, sys, label, lambda yy: sys.points(yy[:4])["hip"])
-                raise _Failure("trailing_heel_down")
-            first = False
+        sys = DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, knee_locked, push_off,
+                           foot_flat=foot_flat)
         names, evs = [], []
-        names.append("unload"); evs.append(_event(lambda t, y: sys.toe_force(y[:4], y[4:])[1], -1))
-        if push_off and push_end is not None:
-            names.append("push_end"); evs.append(_event(lambda t, y: y[3] - push_end, -1))
-        names.append("heel_down"); evs.append(_event(lambda t, y: y[1] - y[2] + y[3] - HEEL_DOWN_EPS_RAD, +1))
+        if foot_flat:
+            names.append("heel_off"); evs.append(_event(lambda t, y: sys.free_pitch_accel(y), -1))
+        else:
+            names.append("unload"); evs.append(_event(lambda t, y: sys.toe_force(y[:4], y[4:])[1], -1))
+            if push_off and push_end is not None:
+                names.append("push_end"); evs.append(_event(lambda t, y: y[3] - push_end, -1))
+            names.append("heel_down"); evs.append(_event(lambda t, y: y[1] - y[2] + y[3] - HEEL_DOWN_EPS_RAD, +1))
         names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
         if knee_locked:
             names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
@@ -304,11 +343,14 @@ def _run_double_stance(body, params, front_side, front_ankle, rear_toe, front_kn
         if name in ("unload", "push_end"):
             events_out.append(GaitEvent("toe_off", SIDE_NAME[rear_side], t))
             return sys, y, t
-        if name == "heel_down":
+        if name == "heel_off":
+            foot_flat = False
+            events_out.append(GaitEvent("heel_off", SIDE_NAME[rear_side], t))
+        elif name == "heel_down":
             raise _Failure("trailing_heel_down")
-        if name == "reverse":
+        elif name == "reverse":
             raise _Failure("front_reversed")
-        if name == "knee":
+        elif name == "knee":
             y = y.copy(); y[2] = 0.0
             y[4:] = sys.impact(y[:4], y[4:], knee_locked=True)
             knee_locked = True
@@ -351,7 +393,9 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
     # Left (side 1) ankle at the origin, foot flat; the right toe on the ground behind.
     ankle_xy = np.array([0.0, body.L3])
     stance_knee = 0.0
-    y = np.array([th[0], th[3], th[4], th[5], dth[0], dth[3], dth[4], dth[5]])
+    # As at every toe-off, the swing ankle starts at rest (θ̇23 of Eq. 11 rolls the foot over a toe
+    # that is now leaving the ground; docs/equations.md §5); θ̇_s(t0) keeps it for Eqs. 9-10.
+    y = np.array([th[0], th[3], th[4], th[5], dth[0], dth[3], dth[4], 0.0])
     t = 0.0
     stance_side = 1
     try:
@@ -365,11 +409,18 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
             steps.append(float(front_ankle[0] - ankle_xy[0]))
             front_knee = float(y_hs[2])
             q = np.array([y_hs[1], y_hs[0], stance_knee, -(y_hs[0] - stance_knee)])
-            dq = np.array([y_hs[5], y_hs[4], 0.0, -y_hs[4]])
-            ds = DoubleStance(body, params, swing_side, front_ankle, rear_toe, front_knee, knee_locked=False)
-            dq_free = ds.impact(q, dq, knee_locked=False)
-            locked = stance_knee <= KNEE_EPS and dq_free[2] < 0.0
-            dq = ds.impact(q, dq, knee_locked=locked) if locked else dq_free
+            contact, dq = heel_strike(body, ankle_xy, stance_knee, y_hs, rear_toe)
+            if contact == "released":
+                # The ground would have to pull the trailing toe down: it leaves at heel strike (a
+                # double stance of zero duration); its foot leaves flat, translating with the ankle.
+                events.append(GaitEvent("toe_off", SIDE_NAME[stance_side], t))
+                y = np.array([q[0], q[1], q[2], q[3], dq[0], dq[1], dq[2], -(dq[1] - dq[2])])
+                ankle_xy, stance_knee, stance_side = front_ankle, front_knee, swing_side
+                if len(steps) == 2:  # the cycle ends at this right toe-off: record θ_s, θ̇_s there
+                    nxt = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, ankle_locked=True, equations=equations)
+                    rec.append(t, y, nxt, f"{SIDE_NAME[stance_side]} single stance / {SIDE_NAME[3 - stance_side]} swing",
+                               lambda yy: nxt.hip_xy(yy[0]))
+                continue
             y = np.concatenate([q, dq])
             ds, y, t = _run_double_stance(body, params, swing_side, front_ankle, rear_toe, front_knee, y, t, t_max_s, rec, events)
             # Toe-off of the trailing leg: the front leg becomes the stance leg, the trailing one swings.

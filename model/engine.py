@@ -25,9 +25,9 @@ from numba import njit, prange
 
 from . import kernels as K
 from .anthropometry import Subject
-from .cycle import GROUND_EPS_M, KNEE_EPS, REASONS
+from .cycle import GROUND_EPS_M, HEEL_RATE_EPS, KNEE_EPS, REASONS
 from .errors import ModelInputError
-from .params import MuscleParams
+from .params import WALKING_IC_DEG, MuscleParams
 
 # reason codes: 0 = valid; i > 0 = REASON_CODES[i], a key of model.cycle.REASONS
 REASON_CODES: tuple = (None,) + tuple(REASONS)
@@ -42,13 +42,13 @@ DEFAULT_ATOL = 1e-8
 
 # -- phase context (a float vector) ------------------------------------------------------------
 X_PHASE, X_SIDE, X_KNEE, X_AX, X_AY, X_TX, X_TY, X_KNEE_LOCKED, X_ANKLE_LOCKED, X_PUSH, X_PAPER, \
-    X_TOE_CLEAR, X_PUSH_END = range(13)
-NX = 13
+    X_TOE_CLEAR, X_PUSH_END, X_FOOT_FLAT = range(14)
+NX = 14
 PH_SS, PH_DS = 0, 1
 
 # -- events -------------------------------------------------------------------------------------
 EV_HEEL, EV_TOE, EV_SS_REVERSE, EV_SS_KNEE, EV_SS_UNLOCK, EV_TOE_CLEAR, EV_ANKLE, \
-    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE = range(13)
+    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE, EV_HEEL_OFF = range(14)
 MAX_EV = 6
 
 # -- per-lane outputs (columns of the float output matrix) ----------------------------------------
@@ -61,7 +61,12 @@ O_NSTEPS = 32      # accepted steps
 O_NRHS = 33        # right-hand-side evaluations
 O_NSTEPS_DS = 34   # of which in double stance
 O_NRHS_DS = 35
-NO = 36
+O_SHANK_PEAK = 36  # peak |swing shank rate| over both swings (rad/s), at accepted steps and events
+O_THIGH_HS_R = 37  # swing thigh rate just before right heel strike (rad/s)
+O_THIGH_HS_L = 38  # ... before left heel strike
+O_KNEE_HS_R = 39   # swing knee flexion at right heel strike (rad)
+O_KNEE_HS_L = 40   # ... at left heel strike
+NO = 41
 
 # Dormand-Prince 5(4), scipy.integrate.RK45's tableau and dense-output matrix
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -97,7 +102,7 @@ def _rhs(b, c, p, x, y, out, oo, w):
                         x[X_PAPER] != 0.0, y, out, oo, w)
         return True
     ok = K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                           x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w)
+                           x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w)
     for i in range(4):
         out[oo + i] = y[4 + i]
         out[oo + 4 + i] = w[K.W_DDQ + i]
@@ -128,7 +133,7 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
             elif e == EV_TOE_CLEAR:
                 g[k] = toe_y - x[X_TOE_CLEAR]
             else:  # EV_ANKLE
-                g[k] = y[3]
+                g[k] = y[3] - p[K.P_ANKLE_TARGET]
         return True
     for k in range(nev):
         if only >= 0 and k != only:
@@ -136,7 +141,8 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
         e = ev[k]
         if e == EV_UNLOAD:
             if not fresh and not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                                   x[X_KNEE_LOCKED] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
+                                                   x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0,
+                                                   K.BAUMGARTE_HZ, y, w):
                 return False
             g[k] = K.ds_toe_force_kernel(b, y, w)[1]
         elif e == EV_PUSH_END:
@@ -147,9 +153,14 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
             g[k] = y[4]
         elif e == EV_DS_UNLOCK:
             if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                     False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
+                                     False, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
                 return False
             g[k] = w[K.W_DDQ + 2]
+        elif e == EV_HEEL_OFF:
+            if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
+                                     x[X_KNEE_LOCKED] != 0.0, False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
+                return False
+            g[k] = w[K.W_DDQ + 1] - w[K.W_DDQ + 2] + w[K.W_DDQ + 3]
         else:  # EV_DS_KNEE
             g[k] = y[2]
     return True
@@ -265,6 +276,10 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
         counters[0] += 1
         if ds:
             counters[2] += 1
+        else:
+            v = abs(yn[5] - yn[6])
+            if v > counters[4]:
+                counters[4] = v
         t_new = t + h
         if not _events(b, c, p, x, ev, nev, yn, g1, w, True, -1):
             return -1, -1, t
@@ -322,6 +337,8 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
             _dense(y, Q, h, s_root, yr)
             for i in range(8):
                 y[i] = yr[i]
+            if not ds and abs(y[5] - y[6]) > counters[4]:
+                counters[4] = abs(y[5] - y[6])
             hstate[0] = h_next
             return 1, first, t_first
         for i in range(8):
@@ -344,7 +361,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     """Simulate one cycle; fills out[0:NO] and returns the reason code (0: valid)."""
     for i in range(NO):
         out[i] = math.nan
-    for i in range(O_NSTEPS, NO):
+    for i in range(O_NSTEPS, O_SHANK_PEAK + 1):
         out[i] = 0.0
     th, dth = buf[200:206], buf[206:212]
     y = buf[212:220]
@@ -352,8 +369,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     evdir = buf[400:400 + MAX_EV]
     hstate = buf[240:241]
     hstate[0] = 0.0
-    counters = buf[410:414]
-    for i in range(4):
+    counters = buf[410:415]
+    for i in range(5):
         counters[i] = 0.0
     pts = buf[244:254]
     dq = buf[254:258]
@@ -368,7 +385,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     ax, ay = 0.0, b[K.B_L3]
     stance_knee = 0.0
     y[0], y[1], y[2], y[3] = th[0], th[3], th[4], th[5]
-    y[4], y[5], y[6], y[7] = dth[0], dth[3], dth[4], dth[5]
+    y[4], y[5], y[6], y[7] = dth[0], dth[3], dth[4], 0.0  # swing ankle starts at rest (see cycle.py)
     hx0, hy0 = K.stance_hip(b, ax, ay, 0.0, th[0])
     out[O_HIP0] = hx0
     t = 0.0
@@ -380,7 +397,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         swing_side = 3 - stance_side
         # ---------------- single stance + swing ----------------
         knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
-        ankle_mode = 2 if (abs(y[3]) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS) else 0  # 0 held, 1 free, 2 locked
+        ankle_target = p[K.P_ANKLE_TARGET]
+        ankle_mode = 2 if (abs(y[3] - ankle_target) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS) else 0  # 0 held, 1 free, 2 locked
         if knee_locked:
             y[2] = 0.0
             y[6] = 0.0
@@ -417,7 +435,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
                 ev[nev], evdir[nev] = EV_TOE_CLEAR, 1.0
                 nev += 1
             elif ankle_mode == 1:
-                ev[nev], evdir[nev] = EV_ANKLE, 1.0 if y[3] < 0 else -1.0
+                ev[nev], evdir[nev] = EV_ANKLE, 1.0 if y[3] < ankle_target else -1.0
                 nev += 1
             st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters)
             if st < 0:
@@ -453,15 +471,21 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             elif e == EV_TOE_CLEAR:
                 ankle_mode = 1
             else:  # ankle lock
-                y[3] = 0.0
+                y[3] = ankle_target
                 y[7] = 0.0
                 ankle_mode = 2
         if code != 0:
             break
+        if abs(y[5] - y[6]) > counters[4]:
+            counters[4] = abs(y[5] - y[6])
         if half == 0:
             out[O_T_HS_R] = t
+            out[O_THIGH_HS_R] = y[5]
+            out[O_KNEE_HS_R] = y[2]
         else:
             out[O_T_HS_L] = t
+            out[O_THIGH_HS_L] = y[5]
+            out[O_KNEE_HS_L] = y[2]
         # ---------------- heel strike ----------------
         K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
         fax, fay = pts[4], pts[5]
@@ -469,22 +493,40 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         out[O_STEP1 + half] = fax - ax
         front_knee = y[2]
         q0, q1, q2, q3 = y[1], y[0], stance_knee, -(y[0] - stance_knee)
-        d0, d1 = y[5], y[4]
-        y[0], y[1], y[2], y[3] = q0, q1, q2, q3
-        y[4], y[5], y[6], y[7] = d0, d1, 0.0, -d1
-        if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, False, y, dqf, w):
+        yhs = buf[178:186]
+        hso = buf[186:190]
+        for i in range(8):
+            yhs[i] = y[i]
+        contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, hso, w)
+        if contact < 0:
             code = R_SINGULAR
             break
-        locked = stance_knee <= KNEE_EPS and dqf[2] < 0.0
-        if locked:
-            if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, y, dq, w):
-                code = R_SINGULAR
-                break
-        else:
-            for i in range(4):
-                dq[i] = dqf[i]
+        y[0], y[1], y[2], y[3] = q0, q1, q2, q3
+        if contact == K.HS_RELEASED:
+            # the trailing leg leaves the ground at heel strike (model.cycle.simulate_cycle)
+            y[4], y[5], y[6], y[7] = hso[0], hso[1], hso[2], -(hso[1] - hso[2])
+            if half == 0:
+                out[O_T_TO_L] = t
+            else:
+                out[O_T_TO_R] = t
+                out[O_TH_END + 0] = q0
+                out[O_TH_END + 1] = front_knee
+                out[O_TH_END + 2] = -(q0 - front_knee)
+                out[O_TH_END + 3] = q1
+                out[O_TH_END + 4] = q2
+                out[O_TH_END + 5] = q3
+                out[O_DTH_END + 0] = hso[0]
+                out[O_DTH_END + 1] = 0.0
+                out[O_DTH_END + 2] = -hso[0]
+                out[O_DTH_END + 3] = y[5]
+                out[O_DTH_END + 4] = y[6]
+                out[O_DTH_END + 5] = y[7]
+                hx, hy = K.ds_hip(b, front_knee, fax, fay, q0)
+                out[O_HIP_END] = hx
+            ax, ay, stance_knee, stance_side = fax, fay, front_knee, swing_side
+            continue
         for i in range(4):
-            y[4 + i] = dq[i]
+            y[4 + i] = hso[i]
         # ---------------- double stance ----------------
         front_side = swing_side
         x[X_PHASE] = PH_DS
@@ -493,35 +535,45 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         x[X_AX], x[X_AY] = fax, fay
         x[X_TX], x[X_TY] = rtx, rty
         x[X_PUSH_END] = push_end
+        if y[4] > -HEEL_RATE_EPS:  # the heel strike stopped the body (model.cycle._run_double_stance)
+            code = R_FRONT_REVERSED
+            break
         knee_locked = False
         if y[2] <= KNEE_EPS and y[6] <= 0.0:
-            if not K.ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, False, True, K.BAUMGARTE_HZ,
-                                     y, w):
+            if not K.ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, False, False, True,
+                                     K.BAUMGARTE_HZ, y, w):
                 code = R_SINGULAR
                 break
             knee_locked = w[K.W_DDQ + 2] <= 0.0
         push_off = math.isnan(push_end) or y[3] > push_end
-        first = True
+        # the trailing foot starts flat: its heel stays down unless the toe-pivot chain lifts it
+        x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
+        x[X_PUSH] = 1.0 if push_off else 0.0
+        x[X_FOOT_FLAT] = 0.0
+        f0 = buf[170:178]
+        if not _rhs(b, c, p, x, y, f0, 0, w):
+            code = R_SINGULAR
+            break
+        foot_flat = K.trailing_heel_comes_down(f0[1] - f0[2] + f0[3], f0[5] - f0[6] + f0[7])
+        if foot_flat:
+            y[7] = y[6] - y[5]
         while True:
             x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
             x[X_PUSH] = 1.0 if push_off else 0.0
-            if first:
-                first = False
-                f0 = buf[170:178]
-                if not _rhs(b, c, p, x, y, f0, 0, w):
-                    code = R_SINGULAR
-                    break
-                if K.trailing_heel_comes_down(f0[1] - f0[2] + f0[3], f0[5] - f0[6] + f0[7]):
-                    code = R_HEEL_DOWN
-                    break
-            ev[0], evdir[0] = EV_UNLOAD, -1.0
-            nev = 1
-            if push_off and not math.isnan(push_end):
-                ev[nev], evdir[nev] = EV_PUSH_END, -1.0
+            x[X_FOOT_FLAT] = 1.0 if foot_flat else 0.0
+            if foot_flat:
+                ev[0], evdir[0] = EV_HEEL_OFF, -1.0
+                nev = 1
+            else:
+                ev[0], evdir[0] = EV_UNLOAD, -1.0
+                nev = 1
+                if push_off and not math.isnan(push_end):
+                    ev[nev], evdir[nev] = EV_PUSH_END, -1.0
+                    nev += 1
+                ev[nev], evdir[nev] = EV_HEEL_DOWN, 1.0
                 nev += 1
-            ev[nev], evdir[nev] = EV_HEEL_DOWN, 1.0
-            ev[nev + 1], evdir[nev + 1] = EV_DS_REVERSE, 1.0
-            nev += 2
+            ev[nev], evdir[nev] = EV_DS_REVERSE, 1.0
+            nev += 1
             if knee_locked:
                 ev[nev], evdir[nev] = EV_DS_UNLOCK, 1.0
             else:
@@ -537,6 +589,9 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             e = ev[slot]
             if e == EV_UNLOAD or e == EV_PUSH_END:
                 break
+            if e == EV_HEEL_OFF:
+                foot_flat = False
+                continue
             if e == EV_HEEL_DOWN:
                 code = R_HEEL_DOWN
                 break
@@ -545,7 +600,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
                 break
             if e == EV_DS_KNEE:
                 y[2] = 0.0
-                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, y, dqf, w):
+                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, foot_flat, y, dqf, w):
                     code = R_SINGULAR
                     break
                 for i in range(4):
@@ -581,6 +636,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     out[O_NRHS] = counters[1]
     out[O_NSTEPS_DS] = counters[2]
     out[O_NRHS_DS] = counters[3]
+    out[O_SHANK_PEAK] = counters[4]
     return code
 
 
@@ -610,7 +666,11 @@ class LaneResults:
     valid (n,) bool; reason (n,) int codes into `REASON_CODES` (0 valid, else a key of
     model.cycle.REASONS); event times t_hs_right, t_to_left, t_hs_left, t_to_right; θ_s, θ̇_s at t0 and
     t4 and the errors of Eqs. 9-10 (NaN unless valid); step_length_m, swing_time_s, stance_time_s,
-    cycle_time_s, speed_m_s (as `GaitCycle`'s properties); steps / rhs_evals per lane (work counters).
+    cycle_time_s, speed_m_s (as `GaitCycle`'s properties); swing_shank_peak_deg_s (n,) the fastest
+    swing shank over both swings and thigh_rate_at_hs_deg_s (n, 2) the swing thigh's rate just
+    before right and left heel strike and knee_at_hs_deg (n, 2) the swing knee's flexion there
+    (the physiological checks of docs/validation.md, as
+    `GaitCycle.swing_shank_peak_deg_s` / `.thigh_rate_at_hs_deg_s`, sampled at accepted steps); steps / rhs_evals per lane (work counters).
     """
 
     valid: np.ndarray
@@ -630,6 +690,9 @@ class LaneResults:
     stance_time_s: np.ndarray
     cycle_time_s: np.ndarray
     speed_m_s: np.ndarray
+    swing_shank_peak_deg_s: np.ndarray = field(default=None)
+    thigh_rate_at_hs_deg_s: np.ndarray = field(default=None)
+    knee_at_hs_deg: np.ndarray = field(default=None)
     steps: np.ndarray = field(repr=False, default=None)
     rhs_evals: np.ndarray = field(repr=False, default=None)
     steps_ds: np.ndarray = field(repr=False, default=None)
@@ -719,6 +782,9 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
         theta0_deg=th0, dtheta0_deg_s=dth0, theta_end_deg=th1, dtheta_end_deg_s=dth1,
         error_theta=err_th, error_dtheta=err_dth, step_length_m=steps, swing_time_s=t_hs_r,
         stance_time_s=t_to_r - t_hs_r, cycle_time_s=cycle_time, speed_m_s=speed,
+        swing_shank_peak_deg_s=np.where(codes == R_EQ11, np.nan, deg(out[:, O_SHANK_PEAK])),
+        thigh_rate_at_hs_deg_s=deg(out[:, [O_THIGH_HS_R, O_THIGH_HS_L]]),
+        knee_at_hs_deg=deg(out[:, [O_KNEE_HS_R, O_KNEE_HS_L]]),
         steps=out[:, O_NSTEPS].astype(np.int64), rhs_evals=out[:, O_NRHS].astype(np.int64),
         steps_ds=out[:, O_NSTEPS_DS].astype(np.int64), rhs_evals_ds=out[:, O_NRHS_DS].astype(np.int64),
     )
@@ -726,7 +792,7 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the engine on one lane."""
-    simulate_lanes(np.array([True]), 1.70, 88.0, np.array([[30.0, -10.0, 40.0, -125.0, 125.0, 275.0]]))
+    simulate_lanes(np.array([True]), 1.70, 88.0, np.array([WALKING_IC_DEG]))
 
 
 def cpu_threads() -> int:

@@ -54,9 +54,10 @@ P_KNEE_ONE_SIDED = 2 * NPS + 2
 P_ANKLE_OMEGA = 2 * NPS + 3
 P_ANKLE_ZETA = 2 * NPS + 4
 P_TOE_CLEARANCE = 2 * NPS + 5  # swing toe height (m) at which the held ankle starts its return
-NP = 2 * NPS + 6
+P_ANKLE_TARGET = 2 * NPS + 6   # the swing ankle's target angle θ*_i3 (rad)
+NP = 2 * NPS + 7
 
-WORK = 160  # scratch floats a kernel call may use
+WORK = 320  # scratch floats a kernel call may use
 
 # Eq. 11 status codes (toe_off_kernel)
 EQ11_OK, EQ11_TOO_HIGH, EQ11_HEEL_BELOW, EQ11_SINGULAR = 0, 1, 2, 3
@@ -94,6 +95,7 @@ def param_vector(params) -> np.ndarray:
     v[P_ANKLE_OMEGA] = 2 * math.pi * params.swing_ankle_hz
     v[P_ANKLE_ZETA] = params.swing_ankle_damping
     v[P_TOE_CLEARANCE] = float(getattr(params, "toe_clearance_m", 0.0))
+    v[P_ANKLE_TARGET] = math.radians(params.swing_ankle_target_deg)
     return v
 
 
@@ -493,11 +495,11 @@ def swing_accel_locked_kernel(b, c, p, side, paper, th1, th2, dth1, w):
 
 @njit(cache=True, inline='always')
 def ankle_accel_kernel(p, locked, th3, dth3):
-    """The swing ankle's return to neutral: θ̈ = −ω²θ − 2ζωθ̇ (0 once locked)."""
+    """The swing ankle's return to its target θ*: θ̈ = −ω²(θ − θ*) − 2ζωθ̇ (0 once locked)."""
     if locked:
         return 0.0
     om = p[P_ANKLE_OMEGA]
-    return -om * om * th3 - 2 * p[P_ANKLE_ZETA] * om * dth3
+    return -om * om * (th3 - p[P_ANKLE_TARGET]) - 2 * p[P_ANKLE_ZETA] * om * dth3
 
 
 @njit(cache=True)
@@ -530,7 +532,7 @@ def swing_knee_impact_kernel(c, paper, y, out, w):
     dq[0], dq[1] = y[5], y[6]
     if not project_velocity_kernel(M, 2, Gm, 1, dq, res, w[32:]):
         return False
-    out[5], out[6] = res[0], res[1]
+    out[5], out[6] = res[0], 0.0  # θ̇_w2 = 0 exactly (its roundoff would read as flexing)
     return True
 
 
@@ -636,10 +638,12 @@ BAUMGARTE_HZ = 20.0
 
 
 @njit(cache=True)
-def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_locked, push, baumgarte_hz, y, w):
+def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_locked, foot_flat, push, baumgarte_hz, y, w):
     """q̈ (into w[W_DDQ:W_DDQ+4]) and the hip force λ (w[W_LAM:W_LAM+2], on the front chain) from
     the KKT system [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f),
-    y = [q, q̇]. Returns False if singular."""
+    y = [q, q̇]. The trailing leg's coordinates q_r = [θ_r1, θ_r2, θ_r3] = T·u are reduced by its
+    active stops: knee locked (θ_r2 = 0) and/or foot flat (pitch θ_r1 − θ_r2 + θ_r3 = 0, the foot
+    pivoting about its ankle instead of its toe). Returns False if singular."""
     gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w)
     ds_torques_kernel(b, p, front_side, push, y, w)
     om = 2 * math.pi * baumgarte_hz
@@ -648,19 +652,46 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_lo
     dgy = w[G + 4] * y[4] + w[G + 5] * y[5] + w[G + 6] * y[6] + w[G + 7] * y[7]
     cx = -w[W_GAM] - 2 * om * dgx - om * om * gx
     cy = -w[W_GAM + 1] - 2 * om * dgy - om * om * gy
-    # The KKT system by its block structure: M is block diagonal (front leg: q0; trailing leg:
-    # q1..q3, or q1, q3 with the knee locked), so q̈ = M⁻¹(r + Gᵀλ) with (G M⁻¹ Gᵀ) λ = c − G M⁻¹ r.
-    n = 2 if knee_locked else 3
-    i1 = 3 if knee_locked else 2
-    X, L = 119, 128  # X: n×3 (M_r⁻¹ r, M_r⁻¹ g_x, M_r⁻¹ g_y); L: LDLᵀ of M_r
+    # T (3×n, row stride 3) maps the free trailing coordinates u onto q_r.
+    T = 90
+    for i in range(9):
+        w[T + i] = 0.0
+    if knee_locked and foot_flat:      # u = [θ_r1]: θ_r2 = 0, θ_r3 = −θ_r1
+        n = 1
+        w[T], w[T + 6] = 1.0, -1.0
+    elif knee_locked:                  # u = [θ_r1, θ_r3]
+        n = 2
+        w[T], w[T + 7] = 1.0, 1.0
+    elif foot_flat:                    # u = [θ_r1, θ_r2]: θ_r3 = θ_r2 − θ_r1
+        n = 2
+        w[T], w[T + 4], w[T + 6], w[T + 7] = 1.0, 1.0, -1.0, 1.0
+    else:
+        n = 3
+        w[T], w[T + 4], w[T + 8] = 1.0, 1.0, 1.0
+    # The KKT system by its block structure: M is block diagonal (front leg: q0; trailing leg: u),
+    # so q̈ = M⁻¹(r + Gᵀλ) with (G M⁻¹ Gᵀ) λ = c − G M⁻¹ r.
+    X, L, GR = 119, 128, 100  # X: n×3 (M_u⁻¹ r, M_u⁻¹ g_x, M_u⁻¹ g_y); L: LDLᵀ of M_u = TᵀM_rT; GR: G_r T
     for i in range(n):
-        ii = 1 if i == 0 else (i1 if i == 1 else 3)
-        w[X + i * 3] = w[W_TAU + ii] - w[W_HQ + ii]
-        w[X + i * 3 + 1] = w[G + ii]
-        w[X + i * 3 + 2] = w[G + 4 + ii]
+        r_, gxr, gyr = 0.0, 0.0, 0.0
+        for a in range(3):
+            t = w[T + a * 3 + i]
+            if t != 0.0:
+                r_ += t * (w[W_TAU + 1 + a] - w[W_HQ + 1 + a])
+                gxr += t * w[G + 1 + a]
+                gyr += t * w[G + 5 + a]
+        w[X + i * 3], w[X + i * 3 + 1], w[X + i * 3 + 2] = r_, gxr, gyr
+        w[GR + i], w[GR + 3 + i] = gxr, gyr
         for j in range(n):
-            jj = 1 if j == 0 else (i1 if j == 1 else 3)
-            w[L + i * 3 + j] = w[W_MQ + ii * 4 + jj]
+            acc = 0.0
+            for a in range(3):
+                ta = w[T + a * 3 + i]
+                if ta == 0.0:
+                    continue
+                for bb in range(3):
+                    tb = w[T + bb * 3 + j]
+                    if tb != 0.0:
+                        acc += ta * w[W_MQ + (1 + a) * 4 + 1 + bb] * tb
+            w[L + i * 3 + j] = acc
     for j in range(n):
         d = w[L + j * 3 + j]
         for k in range(j):
@@ -696,8 +727,7 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_lo
     ux = w[G] * f_r
     uy = w[G + 4] * f_r
     for i in range(n):
-        ii = 1 if i == 0 else (i1 if i == 1 else 3)
-        gxi, gyi = w[G + ii], w[G + 4 + ii]
+        gxi, gyi = w[GR + i], w[GR + 3 + i]
         sxx += gxi * w[X + i * 3 + 1]
         sxy += gxi * w[X + i * 3 + 2]
         syy += gyi * w[X + i * 3 + 2]
@@ -710,10 +740,11 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_lo
     lx = (bx * syy - sxy * by) / det
     ly = (sxx * by - sxy * bx) / det
     w[W_DDQ] = f_r + f_x * lx + f_y * ly
-    w[W_DDQ + 2] = 0.0
-    for i in range(n):
-        ii = 1 if i == 0 else (i1 if i == 1 else 3)
-        w[W_DDQ + ii] = w[X + i * 3] + w[X + i * 3 + 1] * lx + w[X + i * 3 + 2] * ly
+    for a in range(3):
+        acc = 0.0
+        for i in range(n):
+            acc += w[T + a * 3 + i] * (w[X + i * 3] + w[X + i * 3 + 1] * lx + w[X + i * 3 + 2] * ly)
+        w[W_DDQ + 1 + a] = acc
     w[W_LAM], w[W_LAM + 1] = lx, ly
     return True
 
@@ -749,18 +780,180 @@ def ds_toe_force_kernel(b, y, w):
 
 
 @njit(cache=True)
-def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, y, out, w):
-    """Velocities after heel strike (or a trailing knee lock), into out (4): the plastic projection of
-    q̇ = y[4:8] onto the closed chain (and θ̇_r2 = 0 if the knee is locked)."""
+def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, foot_flat, y, out, w):
+    """Velocities after heel strike (or a trailing knee lock, or the trailing heel landing), into
+    out (4): the plastic projection of q̇ = y[4:8] onto the closed chain (and θ̇_r2 = 0 if the knee
+    is locked, θ̇_r1 − θ̇_r2 + θ̇_r3 = 0 if the trailing foot is flat)."""
     ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w)
-    m = 3 if knee_locked else 2
-    Gm = w[74:86]
+    Gm = w[74:90]
     for i in range(8):
         Gm[i] = w[W_GQ + i]
-    for i in range(4):
-        Gm[8 + i] = 0.0
-    Gm[10] = 1.0
-    return project_velocity_kernel(w[W_MQ:W_MQ + 16], 4, Gm, m, y[4:8], out, w[86:])
+    m = 2
+    if knee_locked:
+        for i in range(4):
+            Gm[m * 4 + i] = 0.0
+        Gm[m * 4 + 2] = 1.0
+        m += 1
+    if foot_flat:
+        Gm[m * 4], Gm[m * 4 + 1], Gm[m * 4 + 2], Gm[m * 4 + 3] = 0.0, 1.0, -1.0, 1.0
+        m += 1
+    if not project_velocity_kernel(w[W_MQ:W_MQ + 16], 4, Gm, m, y[4:8], out, w[90:]):
+        return False
+    # the constraints exactly, not their roundoff: the lock tests read these signs
+    if knee_locked:
+        out[2] = 0.0
+    if foot_flat:
+        out[3] = out[2] - out[1]
+    return True
+
+
+# Heel strike in the whole body (floating hip), z = [ẋ_hip, ẏ_hip, φ̇_f1, φ̇_f2, φ̇_r1, φ̇_r2]: the
+# front (landing) leg's thigh and shank, the trailing (stance) leg's thigh and shank, absolute
+# angles from the vertical (forward +); M4 at the hip, M3 at each ankle (the feet carry no rotational
+# inertia). Before the strike the hip moves with the stance leg and the swing leg with its own rates.
+HS_TOE, HS_FLAT, HS_RELEASED = 0, 1, 2
+HS_NZ = 6
+
+
+@njit(cache=True)
+def _hs_point_jacobian(b, leg, depth, phi1, phi2, frac, J, row):
+    """Rows (x into J[row], y into J[row+1], 6 columns) of the velocity of a point on a leg: depth 1
+    on the thigh at `frac` of its length, depth 2 on the shank at `frac`; leg 0 front, 1 rear."""
+    for i in range(2 * HS_NZ):
+        J[row * HS_NZ + i] = 0.0
+    J[row * HS_NZ + 0] = 1.0
+    J[(row + 1) * HS_NZ + 1] = 1.0
+    c1 = 2 + 2 * leg
+    l1 = b[B_L1] * (frac if depth == 1 else 1.0)
+    J[row * HS_NZ + c1] = l1 * math.cos(phi1)
+    J[(row + 1) * HS_NZ + c1] = l1 * math.sin(phi1)
+    if depth == 2:
+        l2 = b[B_L2] * frac
+        J[row * HS_NZ + c1 + 1] = l2 * math.cos(phi2)
+        J[(row + 1) * HS_NZ + c1 + 1] = l2 * math.sin(phi2)
+
+
+@njit(cache=True)
+def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, out, w):
+    """Heel strike as a perfectly plastic impact of the whole body (the landing foot pinned, its
+    knee locked where it is; the trailing toe pinned, or the trailing foot flat if the toe pivot
+    would drive its heel into the ground; the trailing knee stopped if it would hyper-extend), the
+    ground's impulses unilateral: if the trailing toe would have to be pulled down, it is released
+    and the trailing leg leaves the ground at heel strike (a double stance of zero duration).
+    y: the single-stance + swing state [θ_s, θ_w1, θ_w2, θ_w3, rates] at heel strike, stance ankle
+    (sax, say) with its knee locked at stance_knee, the trailing toe at (rtx, rty).
+    Returns HS_TOE / HS_FLAT with the double-stance q̇ = [θ̇_f1, θ̇_r1, θ̇_r2, θ̇_r3] in out[0:4],
+    HS_RELEASED with the next single stance + swing rates [θ̇_s, θ̇_w1, θ̇_w2, 0] in out[0:4],
+    or −1 if singular."""
+    n = HS_NZ
+    M = w[0:36]
+    J = w[36:60]      # 4 rows × 6 (scratch point Jacobians)
+    Gm = w[60:96]     # up to 6 constraint rows
+    z0 = w[96:102]
+    z1 = w[102:108]
+    pw = w[110:]
+    # angles
+    pf1 = y[1]
+    pf2 = y[1] - y[2]
+    pr1 = y[0]
+    pr2 = y[0] - stance_knee
+    # mass matrix: M4 at the hip; rods (COM velocity + I about the COM); M3 at both ankles
+    for i in range(36):
+        M[i] = 0.0
+    M[0] += b[B_M4]
+    M[7] += b[B_M4]
+    for leg in range(2):
+        p1 = pf1 if leg == 0 else pr1
+        p2 = pf2 if leg == 0 else pr2
+        for depth, frac, mass in ((1, 0.5, b[B_M1]), (2, 0.5, b[B_M2]), (2, 1.0, b[B_M3])):
+            _hs_point_jacobian(b, leg, depth, p1, p2, frac, J, 0)
+            for i in range(n):
+                for k in range(n):
+                    M[i * n + k] += mass * (J[i] * J[k] + J[n + i] * J[n + k])
+        c1 = 2 + 2 * leg
+        M[c1 * n + c1] += b[B_M1] * b[B_L1] ** 2 / 12.0
+        M[(c1 + 1) * n + c1 + 1] += b[B_M2] * b[B_L2] ** 2 / 12.0
+    # before the strike: the hip moves with the stance leg about its ankle (knee locked)
+    ds_ = y[4]
+    z0[0] = -b[B_L2] * ds_ * math.cos(pr2) - b[B_L1] * ds_ * math.cos(pr1)
+    z0[1] = -b[B_L2] * ds_ * math.sin(pr2) - b[B_L1] * ds_ * math.sin(pr1)
+    z0[2] = y[5]
+    z0[3] = y[5] - y[6]
+    z0[4] = ds_
+    z0[5] = ds_
+    # trailing ankle and the toe → ankle direction d
+    rax = sax
+    ray = say
+    dx, dy = rax - rtx, ray - rty
+    knee_stop, flat, toe = False, False, True
+    status = HS_TOE
+    for _it in range(6):
+        m = 0
+        _hs_point_jacobian(b, 0, 2, pf1, pf2, 1.0, Gm, 0)          # front ankle pinned (2 rows)
+        m = 2
+        for i in range(n):
+            Gm[m * n + i] = 0.0
+        Gm[m * n + 2], Gm[m * n + 3] = 1.0, -1.0                   # front knee locked
+        m += 1
+        i_toe = -1
+        i_ank = -1
+        if flat:
+            _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, Gm, m)      # trailing ankle pinned
+            i_ank = m
+            m += 2
+        elif toe:
+            _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
+            for i in range(n):
+                Gm[m * n + i] = dx * J[i] + dy * J[n + i]          # |ankle − toe| fixed
+            i_toe = m
+            m += 1
+        if knee_stop:
+            for i in range(n):
+                Gm[m * n + i] = 0.0
+            Gm[m * n + 4], Gm[m * n + 5] = 1.0, -1.0               # trailing knee at its stop
+            m += 1
+        if not project_velocity_kernel(M, n, Gm, m, z0, z1, pw):
+            return -1
+        # multipliers: M(z1 − z0) = Gᵀ Λ, Λ = −s (project_velocity_kernel's s)
+        so = n * n + n * m + n + m * m
+        if not knee_stop and stance_knee <= 1e-12 and z1[4] - z1[5] < 0.0:
+            knee_stop = True
+            continue
+        if toe and not flat:
+            _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
+            vx = J[0] * z1[0] + J[1] * z1[1] + J[2] * z1[2] + J[3] * z1[3] + J[4] * z1[4] + J[5] * z1[5]
+            vy = J[6] * z1[0] + J[7] * z1[1] + J[8] * z1[2] + J[9] * z1[3] + J[10] * z1[4] + J[11] * z1[5]
+            pitch_rate = (dx * vy - dy * vx) / (dx * dx + dy * dy)
+            if pitch_rate > 1e-9:
+                flat = True
+                continue
+            if -pw[so + i_toe] * dy < 0.0:   # the ground would pull the toe down: release it
+                toe = False
+                continue
+            status = HS_TOE
+        elif flat:
+            if -pw[so + i_ank + 1] < 0.0:     # the ground would pull the flat foot down: release it
+                flat = False
+                toe = False
+                continue
+            status = HS_FLAT
+        else:
+            status = HS_RELEASED
+        break
+    if status == HS_RELEASED:
+        out[0], out[1], out[2], out[3] = z1[2], z1[4], z1[4] - z1[5], 0.0
+        return status
+    out[0] = z1[2]
+    out[1] = z1[4]
+    out[2] = z1[4] - z1[5]
+    if status == HS_FLAT:
+        out[3] = out[2] - out[1]
+    else:
+        _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
+        vx = J[0] * z1[0] + J[1] * z1[1] + J[2] * z1[2] + J[3] * z1[3] + J[4] * z1[4] + J[5] * z1[5]
+        vy = J[6] * z1[0] + J[7] * z1[1] + J[8] * z1[2] + J[9] * z1[3] + J[10] * z1[4] + J[11] * z1[5]
+        out[3] = (dx * vy - dy * vx) / (dx * dx + dy * dy) - (out[1] - out[2])
+    return status
 
 
 @njit(cache=True)

@@ -43,7 +43,8 @@ class MuscleParams:
         (a stop that only prevents hyper-extension).
     swing_ankle_hz / swing_ankle_damping: the swing ankle's return to neutral (§2.4 gives no
         equation for it) as a second-order motion of natural frequency f and damping ratio ζ,
-        locked at neutral once it gets there; the return starts once the toe has risen
+        locked at ``swing_ankle_target_deg`` (dorsiflexion +; 0, neutral, in `paper()`) once it
+        gets there; the return starts once the toe has risen
         ``toe_clearance_m`` (until then the ankle keeps its toe-off angle: the foot has no
         rotational inertia, and turning it toe-down while the toe is on the ground would push
         the toe into the floor).
@@ -57,8 +58,9 @@ class MuscleParams:
     push_off_knee_fraction: float = 0.0
     push_off_end_deg: float | None = -15.0
     swing_knee_stop: str = "lock"
-    swing_ankle_hz: float = 4.0
+    swing_ankle_hz: float = 3.0
     swing_ankle_damping: float = 0.7
+    swing_ankle_target_deg: float = 11.0
     toe_clearance_m: float = 0.01
 
     def __post_init__(self) -> None:
@@ -84,6 +86,9 @@ class MuscleParams:
             raise ModelInputError(f"push_off_knee_fraction={self.push_off_knee_fraction}: expected 0..1")
         if self.swing_ankle_hz <= 0 or self.swing_ankle_damping <= 0:
             raise ModelInputError("swing_ankle_hz and swing_ankle_damping: expected positive numbers")
+        if not (math.isfinite(self.swing_ankle_target_deg) and -30.0 <= self.swing_ankle_target_deg <= 30.0):
+            raise ModelInputError(f"swing_ankle_target_deg={self.swing_ankle_target_deg}: expected a finite angle "
+                                  "within ±30° (dorsiflexion +)")
 
     @classmethod
     def paper(cls) -> "MuscleParams":
@@ -97,6 +102,7 @@ class MuscleParams:
             swing_knee_stop="lock",
             damping_nms_per_deg={},
             swing_ankle_hz=2.5,
+            swing_ankle_target_deg=0.0,
         )
 
     # -- queries used by the phase equations -------------------------------------------------
@@ -132,9 +138,14 @@ class MuscleParams:
         return asdict(self)
 
 
-# The default ("walking") set: springs fitted to joint torque against joint angle per phase, as
-# the paper describes (§2.1.2), see docs/equations.md §"Why the printed parameters do not walk".
-DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.3, (2, 2): 0.45, (1, 3): 3.0, (2, 3): 0.45})
-DEFAULT_REST = _symmetric({(1, 2): 11.0, (2, 2): 61.0, (1, 3): 25.0, (2, 3): 61.0})
+# The default ("walking") set, docs/equations.md §7: double-stance springs and push-off fitted to
+# joint torque against joint angle (Dorschky et al., the paper's §2.1.2 method); the swing springs,
+# damping and swing-ankle target found by `benchmarks/param_search.py` for physiological swings
+# (Winter's shank speeds, the thigh still moving forward and the knee straight at heel strike).
+DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.3, (2, 2): 0.45, (1, 3): 2.8, (2, 3): 0.06})
+DEFAULT_REST = _symmetric({(1, 2): 11.0, (2, 2): 61.0, (1, 3): 17.0, (2, 3): 58.0})
 # Viscous joint damping (§3.2's viscoelasticity), Nm·s/deg per "ij".
-DEFAULT_DAMPING = {"11": 0.005, "21": 0.005, "12": 0.01, "22": 0.01}
+DEFAULT_DAMPING = {"11": 0.065, "21": 0.065, "12": 0.0175, "22": 0.0175}
+# A walking cycle of the default set, inside Table 1's valid ranges: θ11, θ21, θ22 (deg),
+# θ̇11, θ̇21, θ̇22 (deg/s) at right toe-off (docs/validation.md).
+WALKING_IC_DEG = (16.0, -8.0, 25.0, -100.0, 90.0, 145.0)

@@ -237,7 +237,10 @@ class DoubleStance:
     pivoting about its ankle, carrying the upper body M4 at the hip; the trailing foot (M3 at the
     ankle), shank and thigh, a chain from the trailing toe tip. Constraint: both chains end at the
     same hip (2 equations), so 2 degrees of freedom remain (1 while the trailing knee is at its
-    stop). Torques: hip springs k_i12 on both thighs (against the upright trunk), the trailing
+    stop). While ``foot_flat`` the trailing heel is down too (pitch θ_r1 − θ_r2 + θ_r3 = 0): the
+    trailing leg then pivots about its ankle, 1 degree of freedom (0 with the knee at its stop),
+    until the free chain would lift the heel (heel-off). Torques: hip springs k_i12 on both thighs
+    (against the upright trunk), the trailing
     knee spring k_r22, the push-off T_r32 = r·M0 plantar-flexing the trailing ankle (Eq. 4), part of
     it flexing the knee if ``push_off_knee_fraction`` > 0.
     """
@@ -251,6 +254,7 @@ class DoubleStance:
     knee_locked: bool = False
     push_off: bool = True
     baumgarte_hz: float = 20.0
+    foot_flat: bool = False
 
     def __post_init__(self):
         b = self.body
@@ -289,17 +293,18 @@ class DoubleStance:
         K.ds_torques_kernel(self._b, self._p, self.front_side, bool(push), self._y(q, dq), self._w)
         return self._w[K.W_TAU:K.W_TAU + 4].copy()
 
-    def _solve(self, y, locked):
+    def _solve(self, y, locked, flat=None):
+        flat = self.foot_flat if flat is None else flat
         if not K.ds_solve_kernel(self._b, self._c, self._p, self.front_side, float(self.front_knee),
                                  float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
-                                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), bool(locked), self.push_off,
-                                 float(self.baumgarte_hz), y, self._w):
+                                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), bool(locked), bool(flat),
+                                 self.push_off, float(self.baumgarte_hz), y, self._w):
             _singular()
 
-    def solve(self, q, dq, knee_locked: bool | None = None):
+    def solve(self, q, dq, knee_locked: bool | None = None, foot_flat: bool | None = None):
         """q̈ and the hip constraint force λ (N, acting on the front chain; −λ on the trailing one)."""
         locked = self.knee_locked if knee_locked is None else knee_locked
-        self._solve(self._y(q, dq), locked)
+        self._solve(self._y(q, dq), locked, foot_flat)
         w = self._w
         return w[K.W_DDQ:K.W_DDQ + 4].copy(), w[K.W_LAM:K.W_LAM + 2].copy()
 
@@ -308,11 +313,13 @@ class DoubleStance:
         ddq, _ = self.solve(q, dq)
         return np.concatenate([dq, ddq])
 
-    def impact(self, q: np.ndarray, dq: np.ndarray, knee_locked: bool | None = None) -> np.ndarray:
+    def impact(self, q: np.ndarray, dq: np.ndarray, knee_locked: bool | None = None,
+               foot_flat: bool | None = None) -> np.ndarray:
         """Velocities after heel strike (or knee lock): the plastic projection onto the chain."""
         locked = self.knee_locked if knee_locked is None else knee_locked
+        flat = self.foot_flat if foot_flat is None else foot_flat
         out = np.empty(4)
-        if not K.ds_impact_kernel(*self._args(), bool(locked), self._y(q, dq), out, self._w):
+        if not K.ds_impact_kernel(*self._args(), bool(locked), bool(flat), self._y(q, dq), out, self._w):
             _singular()
         return out
 
@@ -324,6 +331,11 @@ class DoubleStance:
 
     def free_knee_accel(self, y: np.ndarray) -> float:
         return float(self.solve(y[:4], y[4:], knee_locked=False)[0][2])
+
+    def free_pitch_accel(self, y: np.ndarray) -> float:
+        """The trailing foot's pitch acceleration (toe up +) if its heel were free: < 0, the heel lifts."""
+        ddq = self.solve(y[:4], y[4:], foot_flat=False)[0]
+        return float(ddq[1] - ddq[2] + ddq[3])
 
     def points(self, q: np.ndarray) -> dict[str, np.ndarray]:
         a = self.angles(q)
@@ -357,3 +369,17 @@ class DoubleStance:
         e += 0.5 * p.k(r, 1, 2) * (q[1] - p.rest_rad(r, 1, 2)) ** 2
         e += 0.5 * p.k(r, 2, 2) * (q[2] - p.rest_rad(r, 2, 2)) ** 2
         return float(e)
+
+
+def heel_strike(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy) -> tuple[str, np.ndarray]:
+    """Heel strike as a plastic impact of the whole body with unilateral ground contacts
+    (`kernels.hs_impact_kernel`): ("toe" | "flat", double-stance q̇) while the trailing foot stays on
+    the ground on its toe or flat, ("released", single-stance + swing rates) when the ground would
+    have to pull the trailing toe down, so that the trailing leg leaves the ground at heel strike."""
+    b, _ = _body_arrays(body)
+    out = np.empty(4)
+    status = K.hs_impact_kernel(b, float(stance_ankle_xy[0]), float(stance_ankle_xy[1]), float(stance_knee),
+                                np.ascontiguousarray(y, dtype=float), float(rear_toe_xy[0]), float(rear_toe_xy[1]), out, _work())
+    if status < 0:
+        _singular()
+    return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], out

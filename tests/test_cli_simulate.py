@@ -8,7 +8,7 @@ from pipeline.cli import main
 
 
 def test_simulate_json_has_the_documented_keys(capsys):
-    assert main(["simulate", "--ic", "30,-10,40,-125,125,275", "--json"]) == 0
+    assert main(["simulate", "--ic", "16,-8,25,-100,90,145", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("valid", "reason", "speed_m_s", "step_length_m", "swing_time_s", "stance_time_s", "cycle_time_s",
                 "error_theta_deg", "error_dtheta_deg_s", "global_error", "events"):
@@ -20,9 +20,10 @@ def test_simulate_json_has_the_documented_keys(capsys):
 
 def test_simulate_writes_trajectory_csv(tmp_path, capsys):
     out = tmp_path / "cycle.csv"
-    assert main(["simulate", "--ic", "30,-10,40,-125,125,275", "--out", str(out)]) == 0
+    assert main(["simulate", "--ic", "16,-8,25,-100,90,145", "--out", str(out)]) == 0
     rows = list(csv.DictReader(out.open()))
-    assert len(rows) > 1000 and float(rows[0]["theta11_deg"]) == 30.0
+    # one row per millisecond of the ~0.9 s cycle (plus the duplicated instants of each transition)
+    assert len(rows) > 850 and float(rows[0]["theta11_deg"]) == 16.0
     assert not list(tmp_path.glob("*.part"))
 
 

@@ -24,7 +24,7 @@ LO = np.array([5.0, -30.0, 20.0, -200.0, 25.0, 75.0])
 HI = np.array([30.0, -5.0, 45.0, -100.0, 275.0, 275.0])
 TABLE1 = np.array(list(itertools.product(range(5, 31, 5), range(-5, -31, -5), range(20, 46, 5), (-100, -150, -200),
                                          range(25, 276, 50), range(75, 276, 50))), dtype=float)
-REQUIRED = ("eq11_no_solution", "toe_stub", "landed_behind", "stance_reversed", "front_reversed", "trailing_heel_down")
+REQUIRED = ("eq11_no_solution", "toe_stub", "landed_behind", "stance_reversed", "front_reversed")
 
 
 def _random(rng, n):

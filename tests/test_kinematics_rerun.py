@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from model import InitialConditions, Subject, simulate_cycle
+from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
 from model.kinematics import leg_points
 from pipeline.cli import main
 
@@ -13,7 +13,7 @@ SUBJECT = Subject("male", 1.70, 88.0)
 
 @pytest.fixture(scope="module")
 def cycle():
-    return simulate_cycle(SUBJECT, InitialConditions(30, -10, 40, -125, 125, 275))
+    return simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG))
 
 
 def test_feet_on_the_ground_at_toe_off_and_heel_strike(cycle):
@@ -35,7 +35,7 @@ def test_feet_on_the_ground_at_toe_off_and_heel_strike(cycle):
 
 def test_simulate_writes_a_rerun_recording(tmp_path, capsys):
     out = tmp_path / "cycle.rrd"
-    assert main(["simulate", "--ic", "30,-10,40,-125,125,275", "--rerun", str(out)]) == 0
+    assert main(["simulate", "--ic", "16,-8,25,-100,90,145", "--rerun", str(out)]) == 0
     data = out.read_bytes()
     assert data[:4] == b"RRF2" and len(data) > 10_000
     assert not list(tmp_path.glob("*.part"))

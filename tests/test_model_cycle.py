@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from model import InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
+from model import WALKING_IC_DEG, InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
 
 SUBJECT = Subject("male", 1.70, 88.0)
-WALKING_IC = InitialConditions(30, -10, 40, -125, 125, 275)  # inside Table 1's valid ranges
+WALKING_IC = InitialConditions(*WALKING_IC_DEG)  # inside Table 1's valid ranges
 
 
 @pytest.fixture(scope="module")
@@ -23,8 +23,9 @@ def test_default_set_walks_inside_the_papers_ranges(cycle):
     assert 0.35 <= cycle.step_length_m <= 0.76
     assert 0.10 <= cycle.swing_time_s <= 0.56
     assert 0.21 <= cycle.stance_time_s <= 1.1
-    # Snapshot, checked by hand once against the event list: 1.08 m/s, 0.51 m, 0.54 s, 0.82 s.
-    assert cycle.speed_m_s == pytest.approx(1.08, abs=0.01)
+    # Snapshot, checked by hand once against the event list (right toe-off 0, right heel strike
+    # 0.350 s, left heel strike 0.915 s = right toe-off; hip 0.890 m further): 0.97 m/s.
+    assert cycle.speed_m_s == pytest.approx(0.97, abs=0.01)
     assert cycle.cycle_time_s == pytest.approx(cycle.swing_time_s + cycle.stance_time_s, abs=1e-12)
 
 
@@ -37,10 +38,12 @@ def test_event_sequence_follows_fig1b(cycle):
 
 def test_state_continuity_across_transitions(cycle):
     """Angles are continuous at every transition except the front ankle set flat at heel strike;
-    at toe-off rates are continuous too, except the swing ankle's (the massless-foot reset)."""
+    at toe-off rates are continuous too, except the swing ankle's (the massless-foot reset). A toe-off
+    at the heel-strike instant (the trailing foot released by the impact) is the heel strike's."""
+    strikes = {e.t_s for e in cycle.events if e.name == "heel_strike"}
     for e in cycle.events:
         idx = np.flatnonzero(np.isclose(cycle.t, e.t_s, atol=1e-12, rtol=0))
-        if e.name not in ("heel_strike", "toe_off") or len(idx) < 2:
+        if e.name not in ("heel_strike", "toe_off") or len(idx) < 2 or (e.name == "toe_off" and e.t_s in strikes):
             continue
         before, after = idx[0], idx[-1]
         jump = np.abs(cycle.theta[after] - cycle.theta[before])
@@ -56,8 +59,8 @@ def test_state_continuity_across_transitions(cycle):
 
 def test_initial_state_follows_eqs_12_to_16(cycle):
     th0 = cycle.theta[0]
-    assert th0[0] == pytest.approx(30) and th0[1] == 0 and th0[2] == pytest.approx(-30)
-    assert th0[3] == pytest.approx(-10) and th0[4] == pytest.approx(40)
+    assert th0[0] == pytest.approx(16) and th0[1] == 0 and th0[2] == pytest.approx(-16)
+    assert th0[3] == pytest.approx(-8) and th0[4] == pytest.approx(25)
 
 
 def test_error_vectors_and_global_error(cycle):
@@ -83,9 +86,9 @@ def test_printed_model_does_not_walk():
 @pytest.mark.parametrize("ic,reason", [
     ((5, -10, 45, -100, 25, 75), "eq11_no_solution"),
     ((5, -5, 20, -100, 25, 75), "toe_stub"),
-    ((30, -5, 45, -100, 75, 125), "stance_reversed"),
-    ((5, -5, 45, -100, 175, 75), "front_reversed"),
-    ((5, -5, 45, -100, 175, 275), "trailing_heel_down"),
+    ((20, -5, 25, -100, 225, 75), "landed_behind"),
+    ((5, -5, 20, -100, 175, 75), "stance_reversed"),
+    ((30, -10, 35, -100, 275, 275), "front_reversed"),
 ])
 def test_invalid_gaits_are_results(ic, reason):
     c = simulate_cycle(SUBJECT, InitialConditions(*ic))

@@ -156,3 +156,39 @@ def test_heel_strike_event_located_to_a_microsecond():
     h = heel(te, sol.sol(te))
     dh = (heel(te, sol.sol(te + 1e-7)) - heel(te, sol.sol(te - 1e-7))) / 2e-7
     assert abs(h / dh) < 1e-6  # seconds
+
+
+def _flat_footed_chain(params, rear_knee_deg):
+    """A double-stance chain with the trailing foot flat (pitch 0) and its knee at rear_knee_deg."""
+    front_ankle = np.array([0.0, BODY.L3])
+    q = np.radians([18.0, -12.0, rear_knee_deg, 0.0])
+    q[3] = q[2] - q[1]  # pitch θ_r1 − θ_r2 + θ_r3 = 0
+    ds0 = DoubleStance(BODY, params, 1, front_ankle, np.zeros(2), push_off=False)
+    hip = ds0.points(q)["hip"]
+    toe = hip - (ds0.rear.joints(ds0.angles(q)[2:])[-1] - ds0.rear.pivot)
+    return DoubleStance(BODY, params, 1, front_ankle, toe, push_off=False, foot_flat=True), q
+
+
+@pytest.mark.parametrize("params", [NO_TORQUE, SPRINGS], ids=["torques off", "springs"])
+def test_flat_footed_double_stance_conserves_energy_and_keeps_the_heel_down(params):
+    """The foot-flat sub-phase (trailing heel down until heel-off): 1 DOF, conservative."""
+    ds, q = _flat_footed_chain(params, 25.0)
+    dq = ds.impact(q, np.radians([-120.0, 80.0, 150.0, 0.0]))
+    assert dq[1] - dq[2] + dq[3] == pytest.approx(0.0, abs=1e-12)
+    t_end = 0.2
+    sol = integrate(ds.rhs, np.concatenate([q, dq]), t_end)
+    ts = np.linspace(0, t_end, 101)
+    e = [ds.energy(sol.sol(t)) for t in ts]
+    pitch = [sol.sol(t)[1] - sol.sol(t)[2] + sol.sol(t)[3] for t in ts]
+    gaps = [np.linalg.norm(ds._system(sol.sol(t)[:4], sol.sol(t)[4:])[4]) for t in ts]
+    assert max(np.abs(pitch)) < 1e-9 and max(gaps) < 1e-9
+    assert relative_drift(e) < 1e-6
+
+
+def test_flat_foot_with_a_straight_knee_is_a_toggle_that_stops_the_body():
+    """Trailing foot flat and knee straight: the trailing ankle–hip distance is at its maximum, so
+    the hip cannot move along the front leg's circle to first order: a plastic impact onto this
+    chain leaves the front leg at rest (the gait fails as front_reversed)."""
+    ds, q = _flat_footed_chain(SPRINGS, 0.0)
+    dq = ds.impact(q, np.radians([-120.0, -120.0, 0.0, 120.0]), knee_locked=False, foot_flat=True)
+    assert abs(np.degrees(dq[0])) < 1e-6

@@ -13,8 +13,8 @@ from model.optimize import optimize_initial_conditions
 from pipeline.cli import main
 
 SUBJECT = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
-COARSE = {"theta11": [15, 20], "theta21": [-20], "theta22": [25, 30], "dtheta11": [-100], "dtheta21": [125],
-          "dtheta22": [125, 225]}
+COARSE = {"theta11": [15, 17], "theta21": [-8], "theta22": [25, 27], "dtheta11": [-100], "dtheta21": [90],
+          "dtheta22": [125, 145]}
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,110 @@
+"""Heel strike as a whole-body plastic impact with unilateral ground contacts
+(`model.phases.heel_strike`, `kernels.hs_impact_kernel`), checked against momentum balances computed
+here independently from the segments' positions and velocities."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model import Subject
+from model.phases import foot_points, heel_strike
+
+BODY = Subject("male", 1.70, 88.0).body
+
+
+def _segments(stance_ankle, stance_knee, th, dth):
+    """Point masses (m, position, velocity) and rods (m, I_com, com, v_com, ω) of the whole body
+    for single stance + swing angles th = [θ_s, θ_w1, θ_w2] and rates dth (the swing hanging from
+    the hip, the stance leg on its ankle)."""
+    b = BODY
+    ts, tw1, tw2 = th
+    ds, dw1, dw2 = dth
+    u = lambda a: np.array([math.sin(a), -math.cos(a)])  # noqa: E731  direction down a link
+    n = lambda a: np.array([math.cos(a), math.sin(a)])   # noqa: E731  d/dφ of u
+    a = np.asarray(stance_ankle, float)
+    pr2, pr1 = ts - stance_knee, ts
+    knee_r = a - b.L2 * u(pr2)
+    hip = knee_r - b.L1 * u(pr1)
+    v_hip = -b.L2 * ds * n(pr2) - b.L1 * ds * n(pr1)
+    pf1, pf2 = tw1, tw1 - tw2
+    knee_f = hip + b.L1 * u(pf1)
+    ank_f = knee_f + b.L2 * u(pf2)
+    v_knee_f = v_hip + b.L1 * dw1 * n(pf1)
+    v_ank_f = v_knee_f + b.L2 * (dw1 - dw2) * n(pf2)
+    points = [(b.M4, hip, v_hip), (b.M3, ank_f, v_ank_f), (b.M3, a, np.zeros(2))]
+    rods = [(b.M1, (hip + knee_f) / 2, v_hip + b.L1 / 2 * dw1 * n(pf1), dw1, b.L1),
+            (b.M2, (knee_f + ank_f) / 2, v_knee_f + b.L2 / 2 * (dw1 - dw2) * n(pf2), dw1 - dw2, b.L2),
+            (b.M1, (hip + knee_r) / 2, v_hip + b.L1 / 2 * ds * n(pr1), ds, b.L1),
+            (b.M2, (knee_r + a) / 2, v_hip + b.L1 * ds * n(pr1) + b.L2 / 2 * ds * n(pr2), ds, b.L2)]
+    return points, rods, hip, ank_f
+
+
+def _angular_momentum(points, rods, about, which=None):
+    cross = lambda r, v: r[0] * v[1] - r[1] * v[0]  # noqa: E731
+    h = 0.0
+    for k, (m, p, v) in enumerate(points):
+        if which is None or ("p", k) in which:
+            h += m * cross(p - about, v)
+    for k, (m, c, v, w, L) in enumerate(rods):
+        if which is None or ("r", k) in which:
+            h += m * cross(c - about, v) + m * L ** 2 / 12 * w
+    return h
+
+
+def _post_velocities_released(stance_ankle, stance_knee, th, front_knee, out):
+    """Segment velocities after a released heel strike: the front leg (old swing) pinned at its
+    ankle, knee locked, rotating at out[0]; the trailing leg (old stance) hanging from the hip."""
+    b = BODY
+    u = lambda a: np.array([math.sin(a), -math.cos(a)])  # noqa: E731
+    n = lambda a: np.array([math.cos(a), math.sin(a)])   # noqa: E731
+    _, _, hip, ank_f = _segments(stance_ankle, stance_knee, th, (0.0, 0.0, 0.0))
+    wf, wr1, wr_knee = out[0], out[1], out[2]
+    pf1 = th[1]
+    knee_f = hip + b.L1 * u(pf1)
+    # rigid front leg about its ankle at rate wf: v(P) = wf × (P − ankle)
+    rot = lambda p: wf * np.array([-(p - ank_f)[1], (p - ank_f)[0]])  # noqa: E731
+    v_hip = rot(hip)
+    pr1, pr2 = th[0], th[0] - stance_knee
+    knee_r = hip + b.L1 * u(pr1)
+    ank_r = knee_r + b.L2 * u(pr2)
+    wr2 = wr1 - wr_knee
+    v_knee_r = v_hip + b.L1 * wr1 * n(pr1)
+    points = [(b.M4, hip, v_hip), (b.M3, ank_f, np.zeros(2)), (b.M3, ank_r, v_knee_r + b.L2 * wr2 * n(pr2))]
+    rods = [(b.M1, (hip + knee_f) / 2, rot((hip + knee_f) / 2), wf, b.L1),
+            (b.M2, (knee_f + ank_f) / 2, rot((knee_f + ank_f) / 2), wf, b.L2),
+            (b.M1, (hip + knee_r) / 2, v_hip + b.L1 / 2 * wr1 * n(pr1), wr1, b.L1),
+            (b.M2, (knee_r + ank_r) / 2, v_knee_r + b.L2 / 2 * wr2 * n(pr2), wr2, b.L2)]
+    return points, rods, hip, knee_r
+
+
+@pytest.mark.parametrize("state", [
+    (-14.0, 17.0, 0.0, -85.0, -84.0, 0.0),    # thigh swinging back at heel strike
+    (-16.0, 22.0, 3.0, -110.0, 5.0, -40.0),   # thigh still moving forward, knee extending
+    (-20.0, 21.0, 8.0, -150.0, 20.0, -150.0),
+])
+def test_released_heel_strike_conserves_angular_momentum(state):
+    """When the trailing toe is released the only ground impulse acts at the landing ankle, so the
+    whole body's angular momentum about that ankle is conserved, and the trailing leg's about the
+    hip (and its shank's about its knee, the knee being free)."""
+    ts, tw1, tw2, ds, dw1, dw2 = np.radians(state)
+    stance_ankle = np.array([0.0, BODY.L3])
+    y = np.array([ts, tw1, tw2, 0.0, ds, dw1, dw2, 0.0])
+    toe = foot_points(BODY, stance_ankle, 0.0)[1]
+    status, out = heel_strike(BODY, stance_ankle, 0.0, y, toe)
+    if status != "released":
+        pytest.skip(f"this state keeps the trailing toe on the ground ({status})")
+    pts0, rods0, hip, ank_f = _segments(stance_ankle, 0.0, (ts, tw1, tw2), (ds, dw1, dw2))
+    pts1, rods1, hip1, knee_r = _post_velocities_released(stance_ankle, 0.0, (ts, tw1, tw2), tw2, out)
+    assert np.allclose(hip1, hip)
+    h0 = _angular_momentum(pts0, rods0, ank_f)
+    h1 = _angular_momentum(pts1, rods1, ank_f)
+    assert h1 == pytest.approx(h0, rel=1e-9, abs=1e-9)
+    trailing = {("p", 2), ("r", 2), ("r", 3)}
+    assert _angular_momentum(pts1, rods1, hip, trailing) == pytest.approx(_angular_momentum(pts0, rods0, hip, trailing), rel=1e-9, abs=1e-9)
+    shank = {("p", 2), ("r", 3)}
+    if out[2] > 0:  # the trailing knee is free (not at its stop)
+        assert _angular_momentum(pts1, rods1, knee_r, shank) == pytest.approx(
+            _angular_momentum(pts0, rods0, knee_r, shank), rel=1e-9, abs=1e-9)
+    assert out[0] < 0  # the body keeps moving forward over the landing foot
