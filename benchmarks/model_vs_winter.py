@@ -1,6 +1,6 @@
 """Figure and RMS of one predicted cycle's right hip, knee and ankle beside Winter's normative curves.
 
-    python benchmarks/model_vs_winter.py [--ic 30,-10,40,-125,125,275] [--out docs/figures/cycle_vs_winter.png]
+    python benchmarks/model_vs_winter.py [--ic 16,-8,25,-100,90,145] [--out docs/figures/cycle_vs_winter.png]
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model import InitialConditions, Subject, simulate_cycle
+from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
 from pipeline.winter import compare_with_winter, plot_comparison
 
 REPO = Path(__file__).resolve().parents[1]
@@ -18,7 +18,7 @@ WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_c
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--ic", default="30,-10,40,-125,125,275")
+    ap.add_argument("--ic", default=",".join(f"{v:g}" for v in WALKING_IC_DEG))
     ap.add_argument("--out", default=str(REPO / "docs" / "figures" / "cycle_vs_winter.png"))
     args = ap.parse_args()
     ic = InitialConditions.from_array([float(v) for v in args.ic.split(",")])
@@ -27,11 +27,15 @@ def main() -> None:
         raise SystemExit(f"invalid cycle: {cyc.reason}: {cyc.detail}")
     cmp = compare_with_winter(cyc, WINTER)
     plot_comparison(cmp, args.out, title=f"PPCLMP (default set), male 1.70 m 88 kg, IC {args.ic}")
-    shank = np.abs(cyc.dtheta[:, 3] - cyc.dtheta[:, 4]).max()
-    i_hs = int(np.searchsorted(cyc.t, cyc.swing_time_s)) - 1
-    print(f"speed {cyc.speed_m_s:.3f} m/s  step {cyc.step_length_m:.3f} m  swing {cyc.swing_time_s:.3f} s  "
-          f"stance {cyc.stance_time_s:.3f} s  cycle {cyc.cycle_time_s:.3f} s  E(f=0.1) {cyc.global_error(0.1):.1f}")
-    print(f"peak right shank angular velocity {shank:.0f} deg/s; right thigh rate at heel strike {cyc.dtheta[i_hs, 3]:.0f} deg/s")
+    thigh = cyc.thigh_rate_at_hs_deg_s
+    print(f"speed {cyc.speed_m_s:.3f} m/s  step {cyc.step_length_m:.3f} m (right {cyc.step_lengths_m[0]:.3f}, "
+          f"left {cyc.step_lengths_m[1]:.3f})  swing {cyc.swing_time_s:.3f} s  stance {cyc.stance_time_s:.3f} s  "
+          f"cycle {cyc.cycle_time_s:.3f} s  E(f=0.1) {cyc.global_error(0.1):.1f}")
+    strikes = [e.t_s for e in cyc.events if e.name == "heel_strike"]
+    released = sum(any(abs(e.t_s - t) < 1e-12 for t in strikes) for e in cyc.events if e.name == "toe_off")
+    print(f"double stances of zero duration (trailing foot released at heel strike): {released} of 2")
+    print(f"peak swing shank angular velocity {cyc.swing_shank_peak_deg_s:.0f} deg/s; swing thigh rate at heel strike "
+          f"right {thigh[0]:.1f}, left {thigh[1]:.1f} deg/s")
     print("RMS vs Winter (deg): " + ", ".join(f"{k} {v:.1f}" for k, v in cmp.rms_deg.items()))
     print("ranges of motion (deg): " + ", ".join(f"{n} {cyc.theta[:, j].min():.0f}..{cyc.theta[:, j].max():.0f}"
                                                  for n, j in (("hip", 3), ("knee", 4), ("ankle", 5))))

@@ -1,6 +1,6 @@
 """Stick figures of one predicted cycle (every 50 ms), to look at the gait.
 
-    python benchmarks/stick_figure.py [--ic 30,-10,40,-125,125,275] [--out docs/figures/stick_figure.png]
+    python benchmarks/stick_figure.py [--ic 16,-8,25,-100,90,145] [--out docs/figures/stick_figure.png]
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from model import InitialConditions, Subject, simulate_cycle  # noqa: E402
+from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle  # noqa: E402
 from model.kinematics import leg_points  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -21,7 +21,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--ic", default="30,-10,40,-125,125,275")
+    ap.add_argument("--ic", default=",".join(f"{v:g}" for v in WALKING_IC_DEG))
     ap.add_argument("--out", default=str(REPO / "docs" / "figures" / "stick_figure.png"))
     args = ap.parse_args()
     subject = Subject("male", 1.70, 88.0)

@@ -159,6 +159,8 @@ class GaitCycle:
             "error_theta_deg": [num(v) for v in self.error_theta],
             "error_dtheta_deg_s": [num(v) for v in self.error_dtheta],
             "global_error": num(self.global_error(f)), "f": f,
+            "swing_shank_peak_deg_s": num(self.swing_shank_peak_deg_s),
+            "thigh_rate_at_hs_deg_s": [num(v) for v in self.thigh_rate_at_hs_deg_s],
             "theta0_deg": None if self.theta0 is None else [num(v) for v in np.degrees(self.theta0)],
             "dtheta0_deg_s": None if self.dtheta0 is None else [num(v) for v in np.degrees(self.dtheta0)],
             "events": [{"name": e.name, "side": e.side, "t_s": num(e.t_s)} for e in self.events],

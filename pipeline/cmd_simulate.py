@@ -5,7 +5,7 @@ import argparse
 import csv
 import json
 
-from model import InitialConditions, MuscleParams, Subject, simulate_cycle
+from model import WALKING_IC_DEG, InitialConditions, MuscleParams, Subject, simulate_cycle
 from model.state import RATE_NAMES, STATE_NAMES
 
 from .atomic import atomic_path
@@ -28,8 +28,8 @@ def add_parser(sub) -> None:
     p.add_argument("--sex", choices=["male", "female"], default="male")
     p.add_argument("--stature", type=float, default=1.70, metavar="M", help="stature in metres (default 1.70)")
     p.add_argument("--mass", type=float, default=88.0, metavar="KG", help="body mass in kg (default 88)")
-    p.add_argument("--ic", type=_ic, default=_ic("20,-10,35,-150,125,175"),
-                   help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s (default 20,-10,35,-150,125,175)")
+    p.add_argument("--ic", type=_ic, default=_ic(",".join(f"{v:g}" for v in WALKING_IC_DEG)),
+                   help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s (default: model.WALKING_IC_DEG, 16,-8,25,-100,90,145)")
     p.add_argument("--equations", choices=["derived", "paper"], default="derived",
                    help="phase equations: derived from first principles (default) or as printed")
     p.add_argument("--params", choices=["default", "paper"], default="default",
@@ -79,6 +79,8 @@ def format_summary(s: dict) -> str:
                  f"  swing {s['swing_time_s']:.3f} s, stance {s['stance_time_s']:.3f} s, cycle {s['cycle_time_s']:.3f} s",
                  f"  ε_θ (deg)   {s['error_theta_deg']}",
                  f"  ε_θ̇ (deg/s) {s['error_dtheta_deg_s']}",
-                 f"  E (f={s['f']}) = {s['global_error']:.3f}"]
+                 f"  E (f={s['f']}) = {s['global_error']:.3f}",
+                 f"  swing shank peak {s['swing_shank_peak_deg_s']:.0f} deg/s; swing thigh rate at heel strike "
+                 f"right {s['thigh_rate_at_hs_deg_s'][0]:.1f}, left {s['thigh_rate_at_hs_deg_s'][1]:.1f} deg/s"]
     lines += ["  events: " + ", ".join(f"{e['side']} {e['name']} {e['t_s']:.4f} s" for e in s["events"])]
     return "\n".join(lines)
