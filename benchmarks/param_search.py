@@ -10,7 +10,7 @@ evolution strategy maximises the number of cycles inside the paper's gait ranges
 physiological (shank < 450 °/s, the thigh moving forward and the knee < 10° at both heel strikes),
 softened by how far the others miss, and by E (Eq. 17). Prints progress and the best set as JSON.
 
-    python benchmarks/param_search.py [--seconds 420] [--seed 62] [--ics 1500]
+    python benchmarks/param_search.py [--seconds 420] [--seed 62] [--ics 1500] [--start fit|default]
     python benchmarks/param_search.py --evaluate-default [--ics 40000]   # the default set's counts
 """
 from __future__ import annotations
@@ -31,6 +31,13 @@ BOUNDS = {"k13": (1.0, 3.5), "r13": (10, 30), "c1": (0.0, 0.1), "k23": (0.0, 0.6
 # The start: the swing fitted to Winter's trajectory (benchmarks/fit_swing_to_winter.py).
 START = {"k13": 2.01, "r13": 19.8, "c1": 0.054, "k23": 0.118, "r23": 43.1, "c2": 0.022, "ankle_target": 10.0, "ankle_hz": 3.0}
 TABLE1 = ((5, 30), (-10, -5), (25, 45), (-200, -100), (75, 175), (125, 275))
+
+
+def default_values() -> dict:
+    p = MuscleParams()
+    return {"k13": p.stiffness_nm_per_deg["213"], "r13": p.rest_deg["213"], "c1": p.damping_nms_per_deg["21"],
+            "k23": p.stiffness_nm_per_deg["223"], "r23": p.rest_deg["223"], "c2": p.damping_nms_per_deg["22"],
+            "ankle_target": p.swing_ankle_target_deg, "ankle_hz": p.swing_ankle_hz}
 
 
 def params_from(d: dict) -> MuscleParams:
@@ -71,6 +78,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=62)
     ap.add_argument("--ics", type=int, default=1500)
     ap.add_argument("--evaluate-default", action="store_true", help="only count the default set's cycles")
+    ap.add_argument("--start", choices=("fit", "default"), default="fit",
+                    help="start from the swing fitted to Winter's trajectory, or from the current default set")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     ics = np.column_stack([rng.uniform(lo, hi, args.ics) for lo, hi in TABLE1])
@@ -79,7 +88,8 @@ def main() -> None:
         return
     keys = list(BOUNDS)
     lo, hi = np.array([BOUNDS[k][0] for k in keys]), np.array([BOUNDS[k][1] for k in keys])
-    x = np.array([START[k] for k in keys])
+    start = START if args.start == "fit" else default_values()
+    x = np.array([start[k] for k in keys])
     best = score(dict(zip(keys, x)), ics)
     sigma = 0.06 * (hi - lo)
     t0, it = time.time(), 0
@@ -96,7 +106,9 @@ def main() -> None:
         print(f"\r{time.time() - t0:5.0f} s  iteration {it}: score {best[0]:.2f}, physiological {best[1]} of {args.ics}",
               end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    print(json.dumps({"physiological": best[1], "of": args.ics, "score": round(best[0], 3),
+    start_score = score(start, ics)
+    print(json.dumps({"start": args.start, "start_physiological": start_score[1], "start_score": round(start_score[0], 3),
+                      "physiological": best[1], "of": args.ics, "score": round(best[0], 3),
                       "params": {k: round(float(v), 4) for k, v in zip(keys, x)}}))
 
 
