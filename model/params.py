@@ -33,7 +33,7 @@ class MuscleParams:
 
     stiffness_nm_per_deg / rest_deg: keys "ijp" (side, joint, phase), e.g. "213" right hip in swing.
     assist_nm_per_deg: an assistive device's stiffness added to k_ijp (§3.3), same keys.
-    damping_nms_per_deg: optional viscous joint damping per "ij" (§3.2), default none.
+    damping_nms_per_deg: viscous joint damping per "ij" (§3.2); none in `paper()`.
     push_off_nm_per_kg: r_i32 per side "1"/"2" (Eq. 4), acting at the trailing ankle in DS.
     push_off_knee_fraction: share of the push-off torque that also flexes the trailing knee (the
         gastrocnemius crosses both joints); 0 is the paper's pure ankle torque.
@@ -41,13 +41,12 @@ class MuscleParams:
         trailing leg then leaves the ground (toe-off). None: toe-off only when the toe unloads.
     swing_knee_stop: "lock" (paper, §2.4: locked straight once flexion reaches 0) or "one_sided"
         (a stop that only prevents hyper-extension).
-    swing_ankle_hz / swing_ankle_damping: the swing ankle's return to neutral (§2.4 gives no
-        equation for it) as a second-order motion of natural frequency f and damping ratio ζ,
-        locked at ``swing_ankle_target_deg`` (dorsiflexion +; 0, neutral, in `paper()`) once it
-        gets there; the return starts once the toe has risen
-        ``toe_clearance_m`` (until then the ankle keeps its toe-off angle: the foot has no
-        rotational inertia, and turning it toe-down while the toe is on the ground would push
-        the toe into the floor).
+    swing_ankle_hz / swing_ankle_damping / swing_ankle_target_deg: the swing ankle's return to
+        its target angle (§2.4 gives no equation for it; dorsiflexion +, 0 = neutral in `paper()`)
+        as a second-order motion of natural frequency f and damping ratio ζ, locked at the target
+        once it gets there; the return starts once the toe has risen ``toe_clearance_m`` (until
+        then the ankle keeps its toe-off angle: the foot has no rotational inertia, and turning it
+        toe-down while the toe is on the ground would push the toe into the floor).
     """
 
     stiffness_nm_per_deg: dict = field(default_factory=dict)
