@@ -53,9 +53,10 @@ def _angular_momentum(points, rods, about, which=None):
     return h
 
 
-def _post_velocities_released(stance_ankle, stance_knee, th, front_knee, out):
-    """Segment velocities after a released heel strike: the front leg (old swing) pinned at its
-    ankle, knee locked, rotating at out[0]; the trailing leg (old stance) hanging from the hip."""
+def _post_strike_segments(stance_ankle, stance_knee, th, front_knee, out):
+    """Segments after heel strike from `heel_strike`'s rates out = [θ̇_f1, θ̇_r1, θ̇_r2, ·]: the front
+    leg (old swing) pinned at its ankle, knee locked, rotating at out[0]; the trailing leg (old
+    stance) moving from the hip with its thigh at out[1] and its knee flexing at out[2]."""
     b = BODY
     u = lambda a: np.array([math.sin(a), -math.cos(a)])  # noqa: E731
     n = lambda a: np.array([math.cos(a), math.sin(a)])   # noqa: E731
@@ -96,7 +97,7 @@ def test_released_heel_strike_conserves_angular_momentum(state):
     if status != "released":
         pytest.skip(f"this state keeps the trailing toe on the ground ({status})")
     pts0, rods0, hip, ank_f = _segments(stance_ankle, 0.0, (ts, tw1, tw2), (ds, dw1, dw2))
-    pts1, rods1, hip1, knee_r = _post_velocities_released(stance_ankle, 0.0, (ts, tw1, tw2), tw2, out)
+    pts1, rods1, hip1, knee_r = _post_strike_segments(stance_ankle, 0.0, (ts, tw1, tw2), tw2, out)
     assert np.allclose(hip1, hip)
     h0 = _angular_momentum(pts0, rods0, ank_f)
     h1 = _angular_momentum(pts1, rods1, ank_f)
@@ -108,3 +109,29 @@ def test_released_heel_strike_conserves_angular_momentum(state):
         assert _angular_momentum(pts1, rods1, knee_r, shank) == pytest.approx(
             _angular_momentum(pts0, rods0, knee_r, shank), rel=1e-9, abs=1e-9)
     assert out[0] < 0  # the body keeps moving forward over the landing foot
+
+
+def test_heel_strike_keeping_the_trailing_toe_loads_it_along_the_foot():
+    """When the trailing toe stays on the ground, its impulse P is the only one besides the landing
+    ankle's: the whole body's angular momentum about the landing ankle changes by (toe − ankle) × P
+    and the trailing leg's about the hip by (toe − hip) × P. Solving those two for P, it must push
+    (P_y > 0) and act along the foot (toe → ankle), the foot having no rotational inertia."""
+    ts, tw1, tw2, ds, dw1, dw2 = np.radians((-20.0, 10.0, 10.0, -30.0, 100.0, 0.0))
+    stance_ankle = np.array([0.0, BODY.L3])
+    y = np.array([ts, tw1, tw2, 0.0, ds, dw1, dw2, 0.0])
+    toe = foot_points(BODY, stance_ankle, 0.0)[1]
+    status, out = heel_strike(BODY, stance_ankle, 0.0, y, toe)
+    assert status == "toe"
+    pts0, rods0, hip, ank_f = _segments(stance_ankle, 0.0, (ts, tw1, tw2), (ds, dw1, dw2))
+    pts1, rods1, _, _ = _post_strike_segments(stance_ankle, 0.0, (ts, tw1, tw2), tw2, out)
+    d_body = _angular_momentum(pts1, rods1, ank_f) - _angular_momentum(pts0, rods0, ank_f)
+    trailing = {("p", 2), ("r", 2), ("r", 3)}
+    d_leg = _angular_momentum(pts1, rods1, hip, trailing) - _angular_momentum(pts0, rods0, hip, trailing)
+    ra, rh = toe - ank_f, toe - hip
+    P = np.linalg.solve(np.array([[-ra[1], ra[0]], [-rh[1], rh[0]]]), np.array([d_body, d_leg]))
+    assert P[1] > 0
+    foot = stance_ankle - toe
+    assert abs(P[0] * foot[1] - P[1] * foot[0]) < 1e-6 * np.linalg.norm(P) * np.linalg.norm(foot)
+    # the trailing ankle stays at its distance from the toe: its velocity is perpendicular to the foot
+    v_ankle = pts1[2][2]
+    assert abs(v_ankle @ foot) < 1e-9
