@@ -230,7 +230,7 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
     label = f"{SIDE_NAME[stance_side]} single stance / {SIDE_NAME[swing_side]} swing"
     knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
     # The swing ankle: "held" at its toe-off angle (moving with the shank) until the toe has cleared
-    # the ground by params.toe_clearance_m, then "free" (its return to neutral), then "locked" at 0.
+    # the ground by params.toe_clearance_m, then "free" (its return to the target angle), then "locked" there.
     ankle_target = math.radians(params.swing_ankle_target_deg)
     ankle_mode = "locked" if abs(y[3] - ankle_target) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS else "held"
     if knee_locked:
