@@ -813,6 +813,7 @@ def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, foot_fla
 # inertia). Before the strike the hip moves with the stance leg and the swing leg with its own rates.
 HS_TOE, HS_FLAT, HS_RELEASED = 0, 1, 2
 HS_NZ = 6
+KNEE_STOP_EPS = 1e-12  # a knee this close to 0 is at its stop (model.cycle.KNEE_EPS)
 
 
 @njit(cache=True)
@@ -881,14 +882,11 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, out, w):
     z0[3] = y[5] - y[6]
     z0[4] = ds_
     z0[5] = ds_
-    # trailing ankle and the toe → ankle direction d
-    rax = sax
-    ray = say
-    dx, dy = rax - rtx, ray - rty
+    # the toe → trailing ankle direction d (the trailing ankle is the stance ankle)
+    dx, dy = sax - rtx, say - rty
     knee_stop, flat, toe = False, False, True
     status = HS_TOE
-    for _it in range(6):
-        m = 0
+    for _it in range(6):  # at most: knee stop, foot flat, release, knee stop again
         _hs_point_jacobian(b, 0, 2, pf1, pf2, 1.0, Gm, 0)          # front ankle pinned (2 rows)
         m = 2
         for i in range(n):
@@ -916,7 +914,7 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, out, w):
             return -1
         # multipliers: M(z1 − z0) = Gᵀ Λ, Λ = −s (project_velocity_kernel's s)
         so = n * n + n * m + n + m * m
-        if not knee_stop and stance_knee <= 1e-12 and z1[4] - z1[5] < 0.0:
+        if not knee_stop and stance_knee <= KNEE_STOP_EPS and z1[4] - z1[5] < 0.0:
             knee_stop = True
             continue
         if toe and not flat:
