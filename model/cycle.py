@@ -21,19 +21,15 @@ from scipy.integrate import solve_ivp
 from .anthropometry import Subject
 from .errors import ModelInputError
 from .initial import toe_off_state
-from .kernels import HEEL_DOWN_EPS_RAD, toe_stubs_at_toe_off, trailing_heel_comes_down
+from .transitions import (ANKLE_FREE, ANKLE_LOCKED, GROUND_EPS_M, HEEL_DOWN_EPS_RAD, HEEL_RATE_EPS,  # noqa: F401
+                          KNEE_EPS, swing_ankle_start_mode, toe_stubs_at_toe_off, trailing_heel_comes_down)
 from .params import MuscleParams
 from .phases import DoubleStance, StanceSwing, foot_points, heel_strike
 from .state import InitialConditions
 
 SIDE_NAME = {1: "left", 2: "right"}
 RTOL, ATOL = 1e-10, 1e-12
-KNEE_EPS = 1e-12
-# A foot point that starts swing on the ground (the toe always, by Eq. 11; the heel when β = 0)
-# and moves down must count as a contact at t0, not slip through by rounding: events fire at −1 nm.
-GROUND_EPS_M = 1e-9
-# A trailing-foot pitch rate (rad/s) below this after heel strike is roundoff, not the heel moving.
-HEEL_RATE_EPS = 1e-9
+# Every transition tolerance (KNEE_EPS, GROUND_EPS_M, HEEL_RATE_EPS, ...) is in model.transitions.
 
 # Machine-readable reasons a cycle is not a valid gait.
 REASONS = {
@@ -75,6 +71,7 @@ class GaitCycle:
     step_lengths_m: list[float] = field(default_factory=list)
     discontinuities: dict[str, float] = field(default_factory=dict)
     equations: str = "derived"
+    toe_force_n: np.ndarray | None = None  # trailing foot's normal ground reaction (N) in double stance, NaN elsewhere
 
     def _event_time(self, name: str, side: str, nth: int = 0) -> float:
         times = [e.t_s for e in self.events if e.name == name and e.side == side]
@@ -135,6 +132,37 @@ class GaitCycle:
         return max(peaks) if peaks else math.nan
 
     @property
+    def swing_knee_peak_deg(self) -> float:
+        """The largest swing-knee flexion over both swings, deg (Winter: about 65°)."""
+        peaks = [float(self.theta[m, col].max()) for side, col in (("left", 1), ("right", 4))
+                 if (m := self._swing_mask(side)).any()]
+        return max(peaks) if peaks else math.nan
+
+    def shank_rate_before_hs_deg_s(self, lead_s: float = 0.025) -> np.ndarray:
+        """The swing shank's rate θ̇_i1 − θ̇_i2 `lead_s` before (right, left) heel strike, deg/s."""
+        out = np.full(2, np.nan)
+        for k, (side, col) in enumerate((("right", 3), ("left", 0))):
+            t_hs = self._event_time("heel_strike", side)
+            m = self._swing_mask(side)
+            if np.isfinite(t_hs) and m.any():
+                tt, rate = self.t[m], self.dtheta[m, col] - self.dtheta[m, col + 1]
+                if tt[0] <= t_hs - lead_s:
+                    out[k] = float(np.interp(t_hs - lead_s, tt, rate))
+        return out
+
+    @property
+    def terminal_swing_shank_ratio(self) -> np.ndarray:
+        """|shank rate 25 ms before heel strike| / that swing's peak |shank rate|, (right, left)
+        (issue 9: under 1/2; the Dorschky stride: about 1/3)."""
+        out = np.full(2, np.nan)
+        rates = self.shank_rate_before_hs_deg_s()
+        for k, (side, col) in enumerate((("right", 3), ("left", 0))):
+            m = self._swing_mask(side)
+            if m.any() and np.isfinite(rates[k]):
+                out[k] = abs(rates[k]) / float(np.abs(self.dtheta[m, col] - self.dtheta[m, col + 1]).max())
+        return out
+
+    @property
     def thigh_rate_at_hs_deg_s(self) -> np.ndarray:
         """The swing thigh's rate θ̇_i1 just before (right, left) heel strike, deg/s; positive: the
         thigh still moving forward (Winter: about 0)."""
@@ -144,6 +172,62 @@ class GaitCycle:
             idx = np.flatnonzero(np.isclose(self.t, t_hs, rtol=0, atol=1e-12) & self._swing_mask(side))
             if len(idx):
                 out[k] = self.dtheta[idx[0], col]
+        return out
+
+    @property
+    def double_stance_s(self) -> np.ndarray:
+        """Durations (s) of the two double stances: right heel strike → left toe-off, left heel
+        strike → right toe-off (NaN where not reached; 0 where the trailing foot was released)."""
+        return np.array([self._event_time("toe_off", "left") - self._event_time("heel_strike", "right"),
+                         self._event_time("toe_off", "right", 1) - self._event_time("heel_strike", "left")])
+
+    @property
+    def double_stance_pct(self) -> np.ndarray:
+        """The two double stances as % of the cycle (Winter: about 10–12 % each)."""
+        return 100.0 * self.double_stance_s / self.cycle_time_s
+
+    @property
+    def contralateral_toe_off_pct(self) -> np.ndarray:
+        """The other foot's toe-off after each heel strike (right, left), % of the cycle after that
+        heel strike (normal: about 10–12 %). In this model a double stance ends with the other foot's
+        toe-off, so these equal `double_stance_pct`; they are listed under the clinical name."""
+        return self.double_stance_pct
+
+    @property
+    def toe_off_pct(self) -> float:
+        """The right toe-off, % of the cycle after the right heel strike (stance / cycle; Winter ~60 %)."""
+        return 100.0 * self.stance_time_s / self.cycle_time_s
+
+    def _at_event(self, name: str, side: str, nth: int, col: int) -> float:
+        t_e = self._event_time(name, side, nth)
+        if not np.isfinite(t_e):
+            return math.nan
+        idx = np.flatnonzero(np.isclose(self.t, t_e, rtol=0, atol=1e-12))
+        return float(self.theta[idx[0], col]) if len(idx) else math.nan
+
+    @property
+    def toe_off_knee_deg(self) -> np.ndarray:
+        """The trailing knee's flexion θ_i2 at each toe-off in the cycle: (left at t2, right at t4), deg
+        (Winter: about 35–40°)."""
+        return np.array([self._at_event("toe_off", "left", 0, 1), self._at_event("toe_off", "right", 1, 4)])
+
+    @property
+    def toe_off_ankle_deg(self) -> np.ndarray:
+        """The trailing ankle θ_i3 at each toe-off: (left at t2, right at t4), deg (dorsiflexion +;
+        Winter: about −15°)."""
+        return np.array([self._at_event("toe_off", "left", 0, 2), self._at_event("toe_off", "right", 1, 5)])
+
+    @property
+    def toe_force_min_n(self) -> np.ndarray:
+        """The smallest normal force (N) of the ground on the trailing foot in each double stance
+        (right in front, left in front), from the output samples; NaN where that stance did not last."""
+        out = np.full(2, np.nan)
+        if self.toe_force_n is None:
+            return out
+        for k, side in enumerate(("right", "left")):
+            m = np.array([p == f"double stance, {side} in front" for p in self.phase], dtype=bool) & np.isfinite(self.toe_force_n)
+            if m.any():
+                out[k] = float(self.toe_force_n[m].min())
         return out
 
     def summary(self, f: float = 0.1) -> dict:
@@ -161,6 +245,16 @@ class GaitCycle:
             "global_error": num(self.global_error(f)), "f": f,
             "swing_shank_peak_deg_s": num(self.swing_shank_peak_deg_s),
             "thigh_rate_at_hs_deg_s": [num(v) for v in self.thigh_rate_at_hs_deg_s],
+            "double_stance_s": [num(v) for v in self.double_stance_s],
+            "double_stance_pct": [num(v) for v in self.double_stance_pct],
+            "contralateral_toe_off_pct": [num(v) for v in self.contralateral_toe_off_pct],
+            "toe_off_pct": num(self.toe_off_pct),
+            "toe_off_knee_deg": [num(v) for v in self.toe_off_knee_deg],
+            "toe_off_ankle_deg": [num(v) for v in self.toe_off_ankle_deg],
+            "toe_force_min_n": [num(v) for v in self.toe_force_min_n],
+            "swing_knee_peak_deg": num(self.swing_knee_peak_deg),
+            "shank_rate_25ms_before_hs_deg_s": [num(v) for v in self.shank_rate_before_hs_deg_s()],
+            "terminal_swing_shank_ratio": [num(v) for v in self.terminal_swing_shank_ratio],
             "theta0_deg": None if self.theta0 is None else [num(v) for v in np.degrees(self.theta0)],
             "dtheta0_deg_s": None if self.dtheta0 is None else [num(v) for v in np.degrees(self.dtheta0)],
             "events": [{"name": e.name, "side": e.side, "t_s": num(e.t_s)} for e in self.events],
@@ -185,6 +279,7 @@ class _Recorder:
     def __init__(self, dt: float):
         self.dt = dt
         self.t, self.th, self.dth, self.ddth, self.hip, self.phase = [], [], [], [], [], []
+        self.toe_force = []
 
     def add(self, sol, t_end, system, phase_name, hip_of):
         t0 = sol.t[0]
@@ -205,6 +300,7 @@ class _Recorder:
         self.ddth.append(ddth)
         self.hip.append(hip_of(y))
         self.phase.append(phase_name)
+        self.toe_force.append(float(system.toe_force(y[:4], y[4:])[1]) if isinstance(system, DoubleStance) else math.nan)
 
 
 def _integrate(system, y0, t0, t_limit, events):
@@ -232,7 +328,8 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
     # The swing ankle: "held" at its toe-off angle (moving with the shank) until the toe has cleared
     # the ground by params.toe_clearance_m, then "free" (its return to the target angle), then "locked" there.
     ankle_target = math.radians(params.swing_ankle_target_deg)
-    ankle_mode = "locked" if abs(y[3] - ankle_target) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS else "held"
+    mode = swing_ankle_start_mode(float(y[3]), float(y[7]), ankle_target, bool(params.swing_ankle_early_return))
+    ankle_mode = {ANKLE_LOCKED: "locked", ANKLE_FREE: "free"}.get(int(mode), "held")
     if knee_locked:
         y = y.copy(); y[2] = 0.0; y[6] = 0.0
     first = True
@@ -411,7 +508,9 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
             steps.append(float(front_ankle[0] - ankle_xy[0]))
             front_knee = float(y_hs[2])
             q = np.array([y_hs[1], y_hs[0], stance_knee, -(y_hs[0] - stance_knee)])
-            contact, dq = heel_strike(body, ankle_xy, stance_knee, y_hs, rear_toe)
+            load_n = ss.foot_load(y_hs)  # the trailing foot's pre-impact load (the contact law)
+            contact, dq = heel_strike(body, ankle_xy, stance_knee, y_hs, rear_toe,
+                                      load_impulse_ns=load_n * params.heel_strike_contact_s)
             if contact == "released":
                 # The ground would have to pull the trailing toe down: it leaves at heel strike (a
                 # double stance of zero duration); its foot leaves flat, translating with the ankle.
@@ -444,7 +543,7 @@ def _result(valid, reason, detail, rec, events, steps, th0, dth0, equations) -> 
         t=np.array(rec.t), theta=deg(np.array(rec.th).reshape(n, 6)), dtheta=deg(np.array(rec.dth).reshape(n, 6)),
         ddtheta=deg(np.array(rec.ddth).reshape(n, 6)), hip_xy_m=np.array(rec.hip).reshape(n, 2),
         phase=np.array(rec.phase, dtype=object), events=events, theta0=th0, dtheta0=dth0,
-        step_lengths_m=steps, equations=equations,
+        step_lengths_m=steps, equations=equations, toe_force_n=np.array(rec.toe_force),
     )
     cyc.discontinuities = acceleration_jumps(cyc)
     return cyc

@@ -25,7 +25,8 @@ from numba import njit, prange
 
 from . import kernels as K
 from .anthropometry import Subject
-from .cycle import GROUND_EPS_M, HEEL_RATE_EPS, KNEE_EPS, REASONS
+from .cycle import REASONS
+from .transitions import GROUND_EPS_M, HEEL_RATE_EPS, KNEE_EPS
 from .errors import ModelInputError
 from .params import WALKING_IC_DEG, MuscleParams
 
@@ -66,7 +67,10 @@ O_THIGH_HS_R = 37  # swing thigh rate just before right heel strike (rad/s)
 O_THIGH_HS_L = 38  # ... before left heel strike
 O_KNEE_HS_R = 39   # swing knee flexion at right heel strike (rad)
 O_KNEE_HS_L = 40   # ... at left heel strike
-NO = 41
+O_TO_KNEE_L = 41   # trailing (left) knee flexion at left toe-off t2 (rad); the right one is O_TH_END + 4
+O_TO_ANKLE_L = 42  # trailing (left) ankle at t2 (rad)
+O_TOE_FORCE_MIN = 43  # smallest trailing-toe normal force (N) at accepted double-stance steps (toe pivot)
+NO = 44
 
 # Dormand-Prince 5(4), scipy.integrate.RK45's tableau and dense-output matrix
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -283,6 +287,10 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
         t_new = t + h
         if not _events(b, c, p, x, ev, nev, yn, g1, w, True, -1):
             return -1, -1, t
+        if ds:
+            for k in range(nev):
+                if ev[k] == EV_UNLOAD and g1[k] < counters[5]:
+                    counters[5] = g1[k]
         # solve_ivp's find_active_events: up = g <= 0 <= g_new, down = g >= 0 >= g_new
         first = -1
         t_first = 0.0
@@ -369,9 +377,10 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     evdir = buf[400:400 + MAX_EV]
     hstate = buf[240:241]
     hstate[0] = 0.0
-    counters = buf[410:415]
+    counters = buf[410:416]
     for i in range(5):
         counters[i] = 0.0
+    counters[5] = math.inf
     pts = buf[244:254]
     dq = buf[254:258]
     dqf = buf[258:262]
@@ -398,7 +407,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         # ---------------- single stance + swing ----------------
         knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
         ankle_target = p[K.P_ANKLE_TARGET]
-        ankle_mode = 2 if (abs(y[3] - ankle_target) <= KNEE_EPS and abs(y[7]) <= KNEE_EPS) else 0  # 0 held, 1 free, 2 locked
+        # 0 held, 1 free, 2 locked (model.transitions)
+        ankle_mode = K.swing_ankle_start_mode(y[3], y[7], ankle_target, p[K.P_ANKLE_EARLY] != 0.0)
         if knee_locked:
             y[2] = 0.0
             y[6] = 0.0
@@ -494,10 +504,14 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
         front_knee = y[2]
         q0, q1, q2, q3 = y[1], y[0], stance_knee, -(y[0] - stance_knee)
         yhs = buf[178:186]
-        hso = buf[186:190]
+        hso = buf[186:192]
         for i in range(8):
             yhs[i] = y[i]
-        contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, hso, w)
+        # the trailing foot's pre-impact load (the contact law, model.transitions)
+        f0 = buf[170:178]
+        _rhs(b, c, p, x, yhs, f0, 0, w)
+        load_impulse = K.stance_foot_load_kernel(b, ax, ay, stance_knee, yhs, f0) * p[K.P_HS_CONTACT_S]
+        contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, load_impulse, hso, w)
         if contact < 0:
             code = R_SINGULAR
             break
@@ -507,6 +521,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             y[4], y[5], y[6], y[7] = hso[0], hso[1], hso[2], -(hso[1] - hso[2])
             if half == 0:
                 out[O_T_TO_L] = t
+                out[O_TO_KNEE_L] = q2
+                out[O_TO_ANKLE_L] = q3
             else:
                 out[O_T_TO_R] = t
                 out[O_TH_END + 0] = q0
@@ -612,6 +628,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             break
         if half == 0:
             out[O_T_TO_L] = t
+            out[O_TO_KNEE_L] = y[2]
+            out[O_TO_ANKLE_L] = y[3]
         else:
             out[O_T_TO_R] = t
             # θ_s, θ̇_s at t4 (DS, left in front) and the hip
@@ -637,6 +655,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     out[O_NSTEPS_DS] = counters[2]
     out[O_NRHS_DS] = counters[3]
     out[O_SHANK_PEAK] = counters[4]
+    if counters[5] < math.inf:
+        out[O_TOE_FORCE_MIN] = counters[5]
     return code
 
 
@@ -670,7 +690,11 @@ class LaneResults:
     swing shank over both swings and thigh_rate_at_hs_deg_s (n, 2) the swing thigh's rate just
     before right and left heel strike and knee_at_hs_deg (n, 2) the swing knee's flexion there
     (the physiological checks of docs/validation.md, as
-    `GaitCycle.swing_shank_peak_deg_s` / `.thigh_rate_at_hs_deg_s`, sampled at accepted steps); steps / rhs_evals per lane (work counters).
+    `GaitCycle.swing_shank_peak_deg_s` / `.thigh_rate_at_hs_deg_s`, sampled at accepted steps);
+    double_stance_s, double_stance_pct, contralateral_toe_off_pct (n, 2), toe_off_knee_deg,
+    toe_off_ankle_deg (n, 2: left toe-off t2, right toe-off t4) as `GaitCycle`'s; toe_force_min_n (n,)
+    the smallest trailing-toe normal force at accepted double-stance steps on the toe pivot (NaN if
+    none); steps / rhs_evals per lane (work counters).
     """
 
     valid: np.ndarray
@@ -693,6 +717,12 @@ class LaneResults:
     swing_shank_peak_deg_s: np.ndarray = field(default=None)
     thigh_rate_at_hs_deg_s: np.ndarray = field(default=None)
     knee_at_hs_deg: np.ndarray = field(default=None)
+    double_stance_s: np.ndarray = field(default=None)
+    double_stance_pct: np.ndarray = field(default=None)
+    contralateral_toe_off_pct: np.ndarray = field(default=None)
+    toe_off_knee_deg: np.ndarray = field(default=None)
+    toe_off_ankle_deg: np.ndarray = field(default=None)
+    toe_force_min_n: np.ndarray = field(default=None)
     steps: np.ndarray = field(repr=False, default=None)
     rhs_evals: np.ndarray = field(repr=False, default=None)
     steps_ds: np.ndarray = field(repr=False, default=None)
@@ -777,7 +807,13 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     steps = np.where(np.isfinite(out[:, O_STEP2]), 0.5 * (out[:, O_STEP1] + out[:, O_STEP2]), np.nan)
     cycle_time = t_to_r.copy()
     speed = np.where(valid, (out[:, O_HIP_END] - out[:, O_HIP0]) / np.where(valid, cycle_time, 1.0), np.nan)
+    ds_s = np.stack([t_to_l - t_hs_r, t_to_r - t_hs_l], axis=1)
+    ds_pct = 100.0 * ds_s / cycle_time[:, None]
+    to_knee = deg(np.stack([out[:, O_TO_KNEE_L], out[:, O_TH_END + 4]], axis=1))
+    to_ankle = deg(np.stack([out[:, O_TO_ANKLE_L], out[:, O_TH_END + 5]], axis=1))
     return LaneResults(
+        double_stance_s=ds_s, double_stance_pct=ds_pct, contralateral_toe_off_pct=ds_pct.copy(),
+        toe_off_knee_deg=to_knee, toe_off_ankle_deg=to_ankle, toe_force_min_n=out[:, O_TOE_FORCE_MIN].copy(),
         valid=valid, reason=codes, t_hs_right=t_hs_r, t_to_left=t_to_l, t_hs_left=t_hs_l, t_to_right=t_to_r,
         theta0_deg=th0, dtheta0_deg_s=dth0, theta_end_deg=th1, dtheta_end_deg_s=dth1,
         error_theta=err_th, error_dtheta=err_dth, step_length_m=steps, swing_time_s=t_hs_r,

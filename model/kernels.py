@@ -29,6 +29,11 @@ import numpy as np
 from numba import njit
 
 from .anthropometry import G_M_S2
+# The contact rules at phase starts, the heel-strike contact law and every transition tolerance
+# live in `model.transitions` (one definition for both paths); re-exported here for callers.
+from .transitions import (CONTACT_HORIZON_S, CONTACT_TOL_M, HEEL_DOWN_EPS_RAD, KNEE_STOP_EPS,  # noqa: F401
+                          PITCH_RATE_EPS, heel_strike_keeps_contact, moves_below, swing_ankle_start_mode,
+                          toe_stubs_at_toe_off, trailing_heel_comes_down)
 
 HALF_PI = math.pi / 2
 G = G_M_S2
@@ -55,7 +60,12 @@ P_ANKLE_OMEGA = 2 * NPS + 3
 P_ANKLE_ZETA = 2 * NPS + 4
 P_TOE_CLEARANCE = 2 * NPS + 5  # swing toe height (m) at which the held ankle starts its return
 P_ANKLE_TARGET = 2 * NPS + 6   # the swing ankle's target angle θ*_i3 (rad)
-NP = 2 * NPS + 7
+P_HS_CONTACT_S = 2 * NPS + 7   # heel-strike contact time τ (s); 0: the rigid law (model.transitions)
+P_ANKLE_EARLY = 2 * NPS + 8    # 1: a swing ankle whose return lifts the toe starts it at toe-off
+P_BRAKE_REST = 2 * NPS + 9     # terminal-swing knee brake: active below this knee flexion (rad)
+P_BRAKE_K = 2 * NPS + 10       # its stiffness (Nm/rad)
+P_BRAKE_D = 2 * NPS + 11       # its damping at full extension (Nm·s/rad), ramping from 0 at the rest angle
+NP = 2 * NPS + 12
 
 WORK = 320  # scratch floats a kernel call may use
 
@@ -96,6 +106,11 @@ def param_vector(params) -> np.ndarray:
     v[P_ANKLE_ZETA] = params.swing_ankle_damping
     v[P_TOE_CLEARANCE] = float(getattr(params, "toe_clearance_m", 0.0))
     v[P_ANKLE_TARGET] = math.radians(params.swing_ankle_target_deg)
+    v[P_HS_CONTACT_S] = float(getattr(params, "heel_strike_contact_s", 0.0))
+    v[P_ANKLE_EARLY] = 1.0 if getattr(params, "swing_ankle_early_return", False) else 0.0
+    v[P_BRAKE_REST] = math.radians(float(getattr(params, "swing_knee_brake_deg", 0.0)))
+    v[P_BRAKE_K] = float(getattr(params, "swing_knee_brake_nm_per_deg", 0.0)) * 180.0 / math.pi
+    v[P_BRAKE_D] = float(getattr(params, "swing_knee_brake_nms_per_deg", 0.0)) * 180.0 / math.pi
     return v
 
 
@@ -345,46 +360,6 @@ def swing_toe_motion(b, ax, ay, knee, y, f):
     return h, v, a
 
 
-# Contact at a phase start. The swing toe leaves the ground at toe-off (Eq. 11 at t0; the closed
-# chain at t2), the trailing foot is flat when double stance starts: the point starts *on* the ground
-# with (nearly) zero velocity, and whether it goes into the ground is decided by its velocity and
-# acceleration, not by the sign of a roundoff-size starting height — which a sign-change event would
-# read, and which differs between integrators (constraint drift ~1e-8 m). The same rule decides in
-# both paths: the point's quadratic motion over CONTACT_HORIZON_S from a height of exactly 0.
-CONTACT_HORIZON_S = 2e-3
-CONTACT_TOL_M = 1e-6          # a toe this close to the ground at toe-off is on it
-HEEL_DOWN_EPS_RAD = 1e-9      # the trailing heel-down event fires at this pitch (toe up +)
-
-
-@njit(cache=True, inline='always')
-def moves_below(v, a, horizon, eps):
-    """Does a point at 0 moving with velocity v and acceleration a go below −eps within the horizon?"""
-    m = v * horizon + 0.5 * a * horizon * horizon
-    if a > 0.0:
-        ts = -v / a
-        if 0.0 < ts < horizon:
-            m = min(m, v * ts + 0.5 * a * ts * ts)
-    return m < -eps
-
-
-@njit(cache=True)
-def toe_stubs_at_toe_off(h, v, a, ground_eps):
-    """A swing toe that starts on the ground (within CONTACT_TOL_M) and moves into it (below
-    −ground_eps within CONTACT_HORIZON_S), or starts below it, has stubbed at once."""
-    if h > CONTACT_TOL_M:
-        return False
-    if h < -CONTACT_TOL_M:
-        return True
-    return moves_below(v, a, CONTACT_HORIZON_S, ground_eps)
-
-
-@njit(cache=True)
-def trailing_heel_comes_down(pitch_rate, pitch_accel):
-    """The trailing foot starts double stance flat (pitch 0): does its heel come down (pitch above
-    HEEL_DOWN_EPS_RAD within CONTACT_HORIZON_S)?"""
-    return moves_below(-pitch_rate, -pitch_accel, CONTACT_HORIZON_S, HEEL_DOWN_EPS_RAD)
-
-
 # ==============================================================================================
 # Single stance (Eq. 3) + swing (Eqs. 5-6)
 # ==============================================================================================
@@ -423,8 +398,21 @@ def swing_torques_kernel(p, side, th1, th2, dth1, dth2):
     """Hip and knee torques of the swing leg: −k(θ − θ⁰) − d θ̇ (k_i13, k_i23)."""
     o = (side - 1) * NPS
     t1 = -p[o + P_K13] * (th1 - p[o + P_R13]) - p[o + P_D1] * dth1
-    t2 = -p[o + P_K23] * (th2 - p[o + P_R23]) - p[o + P_D2] * dth2
+    t2 = -p[o + P_K23] * (th2 - p[o + P_R23]) - p[o + P_D2] * dth2 + knee_brake_kernel(p, th2, dth2)
     return t1, t2
+
+
+@njit(cache=True, inline='always')
+def knee_brake_kernel(p, th2, dth2):
+    """Terminal-swing knee brake (hamstrings): below the knee flexion θ_b a one-sided flexing
+    torque τ = max(0, k_b·δ − d_b·(δ/θ_b)·θ̇_2), δ = θ_b − θ_2 > 0; its damping ramps from 0 at θ_b to
+    d_b at full extension, so the torque is continuous in θ_2 (0 when k_b = d_b = 0, `paper()`)."""
+    rest = p[P_BRAKE_REST]
+    d = rest - th2
+    if d <= 0.0 or rest <= 0.0:
+        return 0.0
+    t = p[P_BRAKE_K] * d - p[P_BRAKE_D] * (d / rest) * dth2
+    return t if t > 0.0 else 0.0
 
 
 @njit(cache=True, inline='always')
@@ -807,13 +795,35 @@ def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, foot_fla
     return True
 
 
+@njit(cache=True)
+def stance_foot_load_kernel(b, ax, ay, knee, y, f):
+    """Vertical ground reaction (N) on the stance foot in single stance + swing, by Newton's law for
+    the whole body: F_y = Σ m (ÿ + g) over the stance shank, thigh and foot, the upper body M4 at
+    the hip, and the swing thigh, shank and foot (their accelerations as the model moves them; the
+    stance foot is at rest). y = [θ_s, θ_w1, θ_w2, θ_w3, rates], f = ẏ; stance knee locked at `knee`."""
+    L1, L2 = b[B_L1], b[B_L2]
+    M1, M2, M3, M4 = b[B_M1], b[B_M2], b[B_M3], b[B_M4]
+    ds, dds = y[4], f[4]
+    a1, a2 = y[0] - knee + HALF_PI, y[0] + HALF_PI        # stance shank, thigh (pointing up)
+    ys1 = L2 * (dds * math.cos(a1) - ds * ds * math.sin(a1))
+    ys2 = L1 * (dds * math.cos(a2) - ds * ds * math.sin(a2))
+    hip = ys1 + ys2
+    b1, b2 = y[1] - HALF_PI, y[1] - y[2] - HALF_PI         # swing thigh, shank (pointing down)
+    d1, d2 = y[5], y[5] - y[6]
+    e1, e2 = f[5], f[5] - f[6]
+    yw1 = L1 * (e1 * math.cos(b1) - d1 * d1 * math.sin(b1))
+    yw2 = L2 * (e2 * math.cos(b2) - d2 * d2 * math.sin(b2))
+    acc = M2 * ys1 / 2 + M1 * (ys1 + ys2 / 2) + M4 * hip
+    acc += M1 * (hip + yw1 / 2) + M2 * (hip + yw1 + yw2 / 2) + M3 * (hip + yw1 + yw2)
+    return acc + G * (M4 + 2 * (M1 + M2 + M3))
+
+
 # Heel strike in the whole body (floating hip), z = [ẋ_hip, ẏ_hip, φ̇_f1, φ̇_f2, φ̇_r1, φ̇_r2]: the
 # front (landing) leg's thigh and shank, the trailing (stance) leg's thigh and shank, absolute
 # angles from the vertical (forward +); M4 at the hip, M3 at each ankle (the feet carry no rotational
 # inertia). Before the strike the hip moves with the stance leg and the swing leg with its own rates.
 HS_TOE, HS_FLAT, HS_RELEASED = 0, 1, 2
 HS_NZ = 6
-KNEE_STOP_EPS = 1e-12  # a knee this close to 0 is at its stop (model.cycle.KNEE_EPS)
 
 
 @njit(cache=True)
@@ -835,17 +845,20 @@ def _hs_point_jacobian(b, leg, depth, phi1, phi2, frac, J, row):
 
 
 @njit(cache=True)
-def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, out, w):
+def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, out, w):
     """Heel strike as a perfectly plastic impact of the whole body (the landing foot pinned, its
     knee locked where it is; the trailing toe pinned, or the trailing foot flat if the toe pivot
     would drive its heel into the ground; the trailing knee stopped if it would hyper-extend), the
-    ground's impulses unilateral: if the trailing toe would have to be pulled down, it is released
-    and the trailing leg leaves the ground at heel strike (a double stance of zero duration).
+    ground's impulses unilateral by the contact law of `model.transitions`: the trailing toe (or flat
+    foot) is released, and the trailing leg leaves the ground at heel strike (a double stance of
+    zero duration), only if its vertical impulse P_y plus load_impulse = F_y·τ (its pre-impact load
+    over the contact time, N·s; 0: the rigid law) is negative.
     y: the single-stance + swing state [θ_s, θ_w1, θ_w2, θ_w3, rates] at heel strike, stance ankle
     (sax, say) with its knee locked at stance_knee, the trailing toe at (rtx, rty).
     Returns HS_TOE / HS_FLAT with the double-stance q̇ = [θ̇_f1, θ̇_r1, θ̇_r2, θ̇_r3] in out[0:4],
     HS_RELEASED with the next single stance + swing rates [θ̇_s, θ̇_w1, θ̇_w2, 0] in out[0:4],
-    or −1 if singular."""
+    or −1 if singular. out[4]: the rigid impact's vertical impulse P_y (N·s) on the trailing foot
+    in the last contact configuration tested (the kept one, or the one released)."""
     n = HS_NZ
     M = w[0:36]
     J = w[36:60]      # 4 rows × 6 (scratch point Jacobians)
@@ -886,6 +899,7 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, out, w):
     dx, dy = sax - rtx, say - rty
     knee_stop, flat, toe = False, False, True
     status = HS_TOE
+    out[4] = math.nan
     for _it in range(6):  # at most: knee stop, foot flat, release, knee stop again
         _hs_point_jacobian(b, 0, 2, pf1, pf2, 1.0, Gm, 0)          # front ankle pinned (2 rows)
         m = 2
@@ -922,15 +936,17 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, out, w):
             vx = J[0] * z1[0] + J[1] * z1[1] + J[2] * z1[2] + J[3] * z1[3] + J[4] * z1[4] + J[5] * z1[5]
             vy = J[6] * z1[0] + J[7] * z1[1] + J[8] * z1[2] + J[9] * z1[3] + J[10] * z1[4] + J[11] * z1[5]
             pitch_rate = (dx * vy - dy * vx) / (dx * dx + dy * dy)
-            if pitch_rate > 1e-9:
+            if pitch_rate > PITCH_RATE_EPS:
                 flat = True
                 continue
-            if -pw[so + i_toe] * dy < 0.0:   # the ground would pull the toe down: release it
+            out[4] = -pw[so + i_toe] * dy
+            if not heel_strike_keeps_contact(out[4], load_impulse):   # the ground would pull the toe down
                 toe = False
                 continue
             status = HS_TOE
         elif flat:
-            if -pw[so + i_ank + 1] < 0.0:     # the ground would pull the flat foot down: release it
+            out[4] = -pw[so + i_ank + 1]
+            if not heel_strike_keeps_contact(out[4], load_impulse):   # ... the flat foot down
                 flat = False
                 toe = False
                 continue

@@ -47,6 +47,15 @@ class MuscleParams:
         once it gets there; the return starts once the toe has risen ``toe_clearance_m`` (until
         then the ankle keeps its toe-off angle: the foot has no rotational inertia, and turning it
         toe-down while the toe is on the ground would push the toe into the floor).
+    heel_strike_contact_s: the heel strike's contact time τ (s) in the contact law of
+        `model.transitions`: the trailing foot stays on the ground if the rigid impact's vertical
+        impulse on it plus its pre-impact load × τ is ≥ 0. 0 is the rigid law (`paper()`).
+    swing_ankle_early_return: a swing ankle that leaves the ground plantar-flexed of its target
+        starts its return at toe-off (dorsiflexing lifts the toe); False (`paper()`): always held
+        until the toe has cleared.
+    swing_knee_brake_deg / _nm_per_deg / _nms_per_deg: the terminal-swing knee brake (hamstrings):
+        below this swing-knee flexion a one-sided flexing torque k_b·δ − d_b·(δ/θ_b)·θ̇_2 (δ the
+        extension past θ_b; never pulling) slows the shank before heel strike. 0: off (`paper()`).
     """
 
     stiffness_nm_per_deg: dict = field(default_factory=dict)
@@ -61,8 +70,18 @@ class MuscleParams:
     swing_ankle_damping: float = 0.7
     swing_ankle_target_deg: float = 11.0
     toe_clearance_m: float = 0.01
+    heel_strike_contact_s: float = 0.0
+    swing_ankle_early_return: bool = False
+    swing_knee_brake_deg: float | None = None
+    swing_knee_brake_nm_per_deg: float | None = None
+    swing_knee_brake_nms_per_deg: float | None = None
 
     def __post_init__(self) -> None:
+        default_set = not self.stiffness_nm_per_deg
+        for name, value in zip(("swing_knee_brake_deg", "swing_knee_brake_nm_per_deg", "swing_knee_brake_nms_per_deg"),
+                               DEFAULT_KNEE_BRAKE):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, float(value) if default_set else 0.0)
         if not self.stiffness_nm_per_deg:
             object.__setattr__(self, "stiffness_nm_per_deg", DEFAULT_STIFFNESS.copy())
             if not self.rest_deg:
@@ -85,6 +104,12 @@ class MuscleParams:
             raise ModelInputError(f"push_off_knee_fraction={self.push_off_knee_fraction}: expected 0..1")
         if self.swing_ankle_hz <= 0 or self.swing_ankle_damping <= 0:
             raise ModelInputError("swing_ankle_hz and swing_ankle_damping: expected positive numbers")
+        if not (0.0 <= self.swing_knee_brake_deg <= 90.0 and self.swing_knee_brake_nm_per_deg >= 0.0
+                and self.swing_knee_brake_nms_per_deg >= 0.0):
+            raise ModelInputError("swing_knee_brake_deg (0..90), swing_knee_brake_nm_per_deg, swing_knee_brake_nms_per_deg: "
+                                  "expected non-negative numbers")
+        if not (math.isfinite(self.heel_strike_contact_s) and 0.0 <= self.heel_strike_contact_s <= 0.1):
+            raise ModelInputError(f"heel_strike_contact_s={self.heel_strike_contact_s}: expected 0..0.1 s")
         if not (math.isfinite(self.swing_ankle_target_deg) and -30.0 <= self.swing_ankle_target_deg <= 30.0):
             raise ModelInputError(f"swing_ankle_target_deg={self.swing_ankle_target_deg}: expected a finite angle "
                                   "within ±30° (dorsiflexion +)")
@@ -102,6 +127,11 @@ class MuscleParams:
             damping_nms_per_deg={},
             swing_ankle_hz=2.5,
             swing_ankle_target_deg=0.0,
+            heel_strike_contact_s=0.0,
+            swing_ankle_early_return=False,
+            swing_knee_brake_deg=0.0,
+            swing_knee_brake_nm_per_deg=0.0,
+            swing_knee_brake_nms_per_deg=0.0,
         )
 
     # -- queries used by the phase equations -------------------------------------------------
@@ -143,6 +173,8 @@ class MuscleParams:
 # (Winter's shank speeds, the thigh still moving forward and the knee straight at heel strike).
 DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.3, (2, 2): 0.45, (1, 3): 2.8, (2, 3): 0.06})
 DEFAULT_REST = _symmetric({(1, 2): 11.0, (2, 2): 61.0, (1, 3): 17.0, (2, 3): 58.0})
+# The terminal-swing knee brake (deg, Nm/deg, Nm·s/deg), benchmarks/calibrate_gait.py.
+DEFAULT_KNEE_BRAKE = (0.0, 0.0, 0.0)
 # Viscous joint damping (§3.2's viscoelasticity), Nm·s/deg per "ij".
 DEFAULT_DAMPING = {"11": 0.065, "21": 0.065, "12": 0.0175, "22": 0.0175}
 # A walking cycle of the default set, inside Table 1's valid ranges: θ11, θ21, θ22 (deg),

@@ -186,6 +186,12 @@ class StanceSwing:
         y = np.ascontiguousarray(y, dtype=float)
         return K.swing_toe_motion(self._b, self._ax, self._ay, float(self.stance_knee), y, self.rhs(0.0, y))
 
+    def foot_load(self, y: np.ndarray) -> float:
+        """Vertical ground reaction (N) on the stance foot: Newton's law for the whole body
+        (`kernels.stance_foot_load_kernel`), the pre-impact load of the heel-strike contact law."""
+        y = np.ascontiguousarray(y, dtype=float)
+        return float(K.stance_foot_load_kernel(self._b, self._ax, self._ay, float(self.stance_knee), y, self.rhs(0.0, y)))
+
     def heel_toe_heights(self, y: np.ndarray) -> tuple[float, float]:
         """Heights (m) of the swing heel and toe: the heel-strike and toe-stub event functions."""
         return K.swing_heel_toe_y(self._b, self._ax, self._ay, float(self.stance_knee), np.ascontiguousarray(y, dtype=float))
@@ -371,15 +377,26 @@ class DoubleStance:
         return float(e)
 
 
-def heel_strike(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy) -> tuple[str, np.ndarray]:
+def heel_strike(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
+                load_impulse_ns: float = 0.0) -> tuple[str, np.ndarray]:
     """Heel strike as a plastic impact of the whole body with unilateral ground contacts
     (`kernels.hs_impact_kernel`): ("toe" | "flat", double-stance q̇) while the trailing foot stays on
-    the ground on its toe or flat, ("released", single-stance + swing rates) when the ground would
-    have to pull the trailing toe down, so that the trailing leg leaves the ground at heel strike."""
+    the ground on its toe or flat, ("released", single-stance + swing rates) when the contact law
+    (`model.transitions.heel_strike_keeps_contact`, with load_impulse_ns = F_y·τ) releases it, so
+    that the trailing leg leaves the ground at heel strike."""
+    status, dq, _ = heel_strike_impulse(body, stance_ankle_xy, stance_knee, y, rear_toe_xy, load_impulse_ns)
+    return status, dq
+
+
+def heel_strike_impulse(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
+                        load_impulse_ns: float = 0.0) -> tuple[str, np.ndarray, float]:
+    """`heel_strike` and the rigid impact's vertical impulse P_y (N·s) on the trailing foot in the
+    last contact configuration tested (negative: the ground would have to pull it)."""
     b, _ = _body_arrays(body)
-    out = np.empty(4)
+    out = np.empty(6)
     status = K.hs_impact_kernel(b, float(stance_ankle_xy[0]), float(stance_ankle_xy[1]), float(stance_knee),
-                                np.ascontiguousarray(y, dtype=float), float(rear_toe_xy[0]), float(rear_toe_xy[1]), out, _work())
+                                np.ascontiguousarray(y, dtype=float), float(rear_toe_xy[0]), float(rear_toe_xy[1]),
+                                float(load_impulse_ns), out, _work())
     if status < 0:
         _singular()
-    return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], out
+    return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], out[:4].copy(), float(out[4])

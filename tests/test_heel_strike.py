@@ -135,3 +135,79 @@ def test_heel_strike_keeping_the_trailing_toe_loads_it_along_the_foot():
     # the trailing ankle stays at its distance from the toe: its velocity is perpendicular to the foot
     v_ankle = pts1[2][2]
     assert abs(v_ankle @ foot) < 1e-9
+
+
+def _vertical_momentum(stance_ankle, y):
+    pts, rods, _, _ = _segments(stance_ankle, 0.0, y[:3], y[4:7])
+    return sum(m * v[1] for m, _, v in pts) + sum(m * v[1] for m, _, v, _, _ in rods)
+
+
+def test_stance_foot_load_is_the_whole_body_force_balance():
+    """The pre-impact load of the contact law (`StanceSwing.foot_load`) is the whole body's vertical
+    ground reaction: F_y = dP_y/dt + m g, with P_y summed here segment by segment and differentiated
+    along the integrated motion (central difference, solve_ivp at rtol 1e-12)."""
+    from scipy.integrate import solve_ivp
+
+    from model import MuscleParams
+    from model.phases import StanceSwing
+    stance_ankle = np.array([0.0, BODY.L3])
+    sys = StanceSwing(BODY, MuscleParams(), 1, stance_ankle)
+    y0 = np.array([*np.radians((-12.0, 15.0, 20.0, 5.0)), *np.radians((-95.0, 60.0, -250.0, 0.0))])
+    h = 1e-4
+    ys = [solve_ivp(sys.rhs, (0.0, dt), y0, rtol=1e-12, atol=1e-14).y[:, -1] if dt else y0 for dt in (0.0, h)]
+    yb = solve_ivp(lambda t, y: -sys.rhs(-t, y), (0.0, h), y0, rtol=1e-12, atol=1e-14).y[:, -1]
+    dp = (_vertical_momentum(stance_ankle, ys[1]) - _vertical_momentum(stance_ankle, yb)) / (2 * h)
+    mass = BODY.M4 + 2 * (BODY.M1 + BODY.M2 + BODY.M3)
+    from model.anthropometry import G_M_S2
+    assert sys.foot_load(y0) == pytest.approx(dp + mass * G_M_S2, rel=1e-5)
+    assert 200.0 < sys.foot_load(y0) < 1500.0
+
+
+def test_contact_time_keeps_the_toe_that_the_rigid_law_releases():
+    """The contact law: the trailing toe is released by the rigid law (P_y < 0, a small pull), kept
+    when its pre-impact load over the contact time outweighs the pull (P_y + F_y·τ ≥ 0), and the
+    kept branch's rates are the rigid impact's with the toe pinned."""
+    from model import MuscleParams
+    from model.phases import StanceSwing, heel_strike_impulse
+    stance_ankle = np.array([0.0, BODY.L3])
+    toe = foot_points(BODY, stance_ankle, 0.0)[1]
+    released = 0
+    for state in [(-14.0, 17.0, 0.0, -85.0, -84.0, 0.0), (-16.0, 22.0, 3.0, -110.0, 5.0, -40.0),
+                  (-20.0, 21.0, 8.0, -150.0, 20.0, -150.0), (-15.0, 18.0, 0.0, -98.0, 26.0, 0.0)]:
+        ts, tw1, tw2, ds, dw1, dw2 = np.radians(state)
+        y = np.array([ts, tw1, tw2, 0.0, ds, dw1, dw2, 0.0])
+        status, _, p_y = heel_strike_impulse(BODY, stance_ankle, 0.0, y, toe)
+        if status != "released":
+            continue
+        released += 1
+        assert p_y < 0
+        load = StanceSwing(BODY, MuscleParams(), 1, stance_ankle, knee_locked=True, ankle_locked=True).foot_load(y)
+        assert load > 300.0
+        tau = 0.01  # the default set's contact time (10 ms)
+        kept, dq, p_kept = heel_strike_impulse(BODY, stance_ankle, 0.0, y, toe, load * tau)
+        assert -p_y < 0.05 * load * tau  # the pull is tiny against the load carried over τ
+        assert kept in ("toe", "flat")
+        assert p_kept + load * tau >= 0
+        # exactly at the threshold the law flips
+        assert heel_strike_impulse(BODY, stance_ankle, 0.0, y, toe, 0.999 * -p_y)[0] == "released"
+    assert released >= 2
+    assert MuscleParams.paper().heel_strike_contact_s == 0.0
+
+
+@pytest.mark.parametrize("state", [
+    (-14.0, 17.0, 0.0, -85.0, -84.0, 0.0),
+    (-16.0, 22.0, 3.0, -110.0, 5.0, -40.0),
+    (-20.0, 21.0, 8.0, -150.0, 20.0, -150.0),
+])
+def test_a_released_foot_moves_upward(state):
+    """A trailing foot the contact law releases leaves the ground: after the impact its ankle (and
+    with it the flat foot) moves up, computed from the segments."""
+    ts, tw1, tw2, ds, dw1, dw2 = np.radians(state)
+    stance_ankle = np.array([0.0, BODY.L3])
+    y = np.array([ts, tw1, tw2, 0.0, ds, dw1, dw2, 0.0])
+    toe = foot_points(BODY, stance_ankle, 0.0)[1]
+    status, out = heel_strike(BODY, stance_ankle, 0.0, y, toe)
+    if status != "released":
+        pytest.skip(f"this state keeps the trailing toe on the ground ({status})")
+    pts1, _, _, _ = _post_strike_segments(stance_ankle, 0.0, (ts, tw1, tw2), tw2, out)
+    assert pts1[2][2][1] > 0.0

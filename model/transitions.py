@@ -1,0 +1,101 @@
+"""Phase transitions of the PPCLMP cycle, written once for both paths (issue 15 item 1).
+
+The readable path (`model.cycle`, `solve_ivp` events) and the fast engine (`model.engine`) both take
+from here every tolerance that decides a transition, the contact rules at phase starts and the
+heel-strike contact law; neither defines its own. docs/equations.md §4–5 states each rule.
+
+Tolerances
+    KNEE_EPS            a knee (or ankle at its target) this close to its stop is at it (rad, rad/s)
+    KNEE_STOP_EPS       the same test inside the heel-strike impact (a straight trailing knee at its stop)
+    GROUND_EPS_M        heel-strike / toe-stub events fire 1 nm below the ground, so a point that
+                        starts on the ground at a phase start is not missed by rounding
+    HEEL_RATE_EPS       a front-hip rate θ̇_f1 above −this after heel strike means the body stopped
+    HEEL_DOWN_EPS_RAD   the trailing heel-down event fires at this foot pitch (toe up +)
+    PITCH_RATE_EPS      a trailing-foot pitch rate above this at heel strike drives the heel down
+    CONTACT_HORIZON_S / CONTACT_TOL_M   the contact rule at phase starts (below)
+
+Heel-strike contact law (`heel_strike_keeps_contact`)
+    The rigid whole-body impact (`kernels.hs_impact_kernel`) gives the impulse P the ground must
+    apply to keep the trailing toe (or flat foot) on the ground; P_y < 0 means it would have to
+    pull. A real heel strike lasts a contact time τ (the heel pad's compression, ~10 ms), over
+    which the trailing foot keeps carrying its pre-impact load F_y (the whole body's vertical
+    ground reaction just before heel strike, `kernels.stance_foot_load_kernel`). The trailing
+    contact is kept when the net vertical impulse over the contact is non-negative,
+
+        P_y + F_y·τ ≥ 0,
+
+    and released otherwise. τ = 0 is the rigid law (P_y ≥ 0), `MuscleParams.paper()`'s setting.
+    The velocity jump itself is the rigid projection (τ is short against every phase), only the
+    unilateral decision counts the finite load.
+"""
+from __future__ import annotations
+
+from numba import njit
+
+KNEE_EPS = 1e-12
+KNEE_STOP_EPS = 1e-12
+GROUND_EPS_M = 1e-9
+HEEL_RATE_EPS = 1e-9
+HEEL_DOWN_EPS_RAD = 1e-9
+PITCH_RATE_EPS = 1e-9
+
+# Contact at a phase start. The swing toe leaves the ground at toe-off (Eq. 11 at t0; the closed
+# chain at t2), the trailing foot is flat when double stance starts: the point starts *on* the ground
+# with (nearly) zero velocity, and whether it goes into the ground is decided by its velocity and
+# acceleration, not by the sign of a roundoff-size starting height — which a sign-change event would
+# read, and which differs between integrators (constraint drift ~1e-8 m). The same rule decides in
+# both paths: the point's quadratic motion over CONTACT_HORIZON_S from a height of exactly 0.
+CONTACT_HORIZON_S = 2e-3
+CONTACT_TOL_M = 1e-6          # a toe this close to the ground at toe-off is on it
+
+
+@njit(cache=True, inline='always')
+def moves_below(v, a, horizon, eps):
+    """Does a point at 0 moving with velocity v and acceleration a go below −eps within the horizon?"""
+    m = v * horizon + 0.5 * a * horizon * horizon
+    if a > 0.0:
+        ts = -v / a
+        if 0.0 < ts < horizon:
+            m = min(m, v * ts + 0.5 * a * ts * ts)
+    return m < -eps
+
+
+@njit(cache=True)
+def toe_stubs_at_toe_off(h, v, a, ground_eps):
+    """A swing toe that starts on the ground (within CONTACT_TOL_M) and moves into it (below
+    −ground_eps within CONTACT_HORIZON_S), or starts below it, has stubbed at once."""
+    if h > CONTACT_TOL_M:
+        return False
+    if h < -CONTACT_TOL_M:
+        return True
+    return moves_below(v, a, CONTACT_HORIZON_S, ground_eps)
+
+
+@njit(cache=True)
+def trailing_heel_comes_down(pitch_rate, pitch_accel):
+    """The trailing foot starts double stance flat (pitch 0): does its heel come down (pitch above
+    HEEL_DOWN_EPS_RAD within CONTACT_HORIZON_S)?"""
+    return moves_below(-pitch_rate, -pitch_accel, CONTACT_HORIZON_S, HEEL_DOWN_EPS_RAD)
+
+
+@njit(cache=True, inline='always')
+def heel_strike_keeps_contact(impulse_y_ns, load_impulse_ns):
+    """The heel-strike contact law: the trailing foot stays on the ground when the rigid impact's
+    vertical impulse on it plus its pre-impact load over the contact time (F_y·τ, N·s) is ≥ 0."""
+    return impulse_y_ns + load_impulse_ns >= 0.0
+
+
+ANKLE_HELD, ANKLE_FREE, ANKLE_LOCKED = 0, 1, 2
+
+
+@njit(cache=True)
+def swing_ankle_start_mode(th3, dth3, target, early_return):
+    """The swing ankle's mode at toe-off: locked if it is already at its target at rest; free (its
+    return starts at once) if ``early_return`` and the return dorsiflexes the foot, which lifts the
+    toe; otherwise held at its toe-off angle until the toe has cleared the ground (turning the foot
+    toe-down while the toe is on the ground would push it into the floor)."""
+    if abs(th3 - target) <= KNEE_EPS and abs(dth3) <= KNEE_EPS:
+        return ANKLE_LOCKED
+    if early_return and th3 < target:
+        return ANKLE_FREE
+    return ANKLE_HELD
