@@ -178,13 +178,55 @@ def _dense(yo, Q, h, s, out):
         out[i] = yo[i] + h * (Q[i * 4] * s + Q[i * 4 + 1] * s2 + Q[i * 4 + 2] * s2 * s + Q[i * 4 + 3] * s2 * s2)
 
 
+@njit(cache=True, inline='always')
+def _dense_coeffs(Kst, Q):
+    """The step's interpolant coefficients Q = Kᵀ P (8×4 row-major)."""
+    for i in range(8):
+        for m in range(4):
+            acc = 0.0
+            for j in range(7):
+                acc += Kst[j * 8 + i] * _P[j, m]
+            Q[i * 4 + m] = acc
+
+
 @njit(cache=True)
-def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf, w, counters):
+def _sample_store(x, y, row):
+    """θ_s, θ̇_s (Eqs. 7–8, rad) of phase state y into row[0:12], as the phases' `joint_angles`:
+    y[0] the stance (SS) / front (DS) hip with its knee fixed at x[X_KNEE], y[1:4] the other leg."""
+    lead = 3 - int(x[X_SIDE]) if x[X_PHASE] == PH_SS else int(x[X_SIDE])
+    a = 0 if lead == 1 else 3
+    o = 3 - a
+    kn = x[X_KNEE]
+    row[a], row[a + 1], row[a + 2] = y[0], kn, -(y[0] - kn)
+    row[6 + a], row[6 + a + 1], row[6 + a + 2] = y[4], 0.0, -y[4]
+    for i in range(3):
+        row[o + i] = y[1 + i]
+        row[6 + o + i] = y[5 + i]
+
+
+@njit(cache=True)
+def _sample_step(x, y, Q, h, t, t_hi, samp, sst, tmp):
+    """Store the samples k·dt in (t, t_hi] of the step from (t, y) of size h (its dense output)."""
+    dt = sst[0]
+    while sst[2] < samp.shape[0]:
+        ts = sst[1] * dt
+        if ts > t_hi:
+            break
+        if ts > t:
+            _dense(y, Q, h, (ts - t) / h, tmp)
+            _sample_store(x, tmp, samp[int(sst[2])])
+            sst[2] += 1.0
+        sst[1] += 1.0
+
+
+@njit(cache=True)
+def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf, w, counters, samp, sst):
     """Integrate the phase from (t, y) until the first active event or t_end.
 
     Returns (status, event slot, t): status 1 event (y holds the state at the event), 0 reached
     t_end without an event, -1 singular system, -2 step size underflow. hstate[0] carries the step
-    size between phases."""
+    size between phases. sst = [dt, next sample index, samples written] of the optional sampled
+    trajectory (rows of samp; dt ≤ 0: off), filled on each accepted step's dense output."""
     Kst = buf[0:56]        # 7 stages × 8
     yn = buf[56:64]
     ys = buf[64:72]
@@ -332,6 +374,11 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
                 te = t + s_root * h
                 if first < 0 or te < t_first:
                     first, t_first = k, te
+        if sst[0] > 0.0:
+            if not have_q:
+                _dense_coeffs(Kst, Q)
+                have_q = True
+            _sample_step(x, y, Q, h, t, t_first if first >= 0 else t_new, samp, sst, yr)
         if first >= 0:
             s_root = (t_first - t) / h if h > 0 else 0.0
             _dense(y, Q, h, s_root, yr)
@@ -357,8 +404,9 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
 # ==============================================================================================
 
 @njit(cache=True)
-def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
-    """Simulate one cycle; fills out[0:NO] and returns the reason code (0: valid)."""
+def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp):
+    """Simulate one cycle; fills out[0:NO] (and samp's rows at t = k·dt_samp when dt_samp > 0) and
+    returns the reason code (0: valid)."""
     for i in range(NO):
         out[i] = math.nan
     for i in range(O_NSTEPS, O_SHANK_PEAK + 1):
@@ -376,6 +424,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     dq = buf[254:258]
     dqf = buf[258:262]
     ibuf = buf[270:]
+    sst = buf[420:423]
+    sst[0], sst[1], sst[2] = dt_samp, 0.0, 0.0
     status = K.toe_off_kernel(b, paper, ic, th, dth)
     if status != K.EQ11_OK:
         return R_EQ11
@@ -386,6 +436,10 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
     stance_knee = 0.0
     y[0], y[1], y[2], y[3] = th[0], th[3], th[4], th[5]
     y[4], y[5], y[6], y[7] = dth[0], dth[3], dth[4], 0.0  # swing ankle starts at rest (see cycle.py)
+    if dt_samp > 0.0 and samp.shape[0] > 0:
+        x[X_PHASE], x[X_SIDE], x[X_KNEE] = PH_SS, 2.0, 0.0
+        _sample_store(x, y, samp[0])
+        sst[1], sst[2] = 1.0, 1.0
     hx0, hy0 = K.stance_hip(b, ax, ay, 0.0, th[0])
     out[O_HIP0] = hx0
     t = 0.0
@@ -437,7 +491,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             elif ankle_mode == 1:
                 ev[nev], evdir[nev] = EV_ANKLE, 1.0 if y[3] < ankle_target else -1.0
                 nev += 1
-            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters)
+            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
             if st < 0:
                 code = R_SINGULAR if st == -1 else R_NO_HS
                 break
@@ -579,7 +633,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
             else:
                 ev[nev], evdir[nev] = EV_DS_KNEE, -1.0
             nev += 1
-            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters)
+            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
             if st < 0:
                 code = R_SINGULAR if st == -1 else R_NO_TO
                 break
@@ -641,7 +695,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev):
 
 
 @njit(cache=True, parallel=True)
-def _run_lanes(B, C, body_index, P, paper, IC, t_max, rtol, atol, out, codes, block):
+def _run_lanes(B, C, body_index, P, paper, IC, t_max, rtol, atol, out, codes, block, S, dt_samp, ns):
     n = IC.shape[0]
     nblocks = (n + block - 1) // block
     for kb in prange(nblocks):
@@ -652,7 +706,8 @@ def _run_lanes(B, C, body_index, P, paper, IC, t_max, rtol, atol, out, codes, bl
         hi = min(n, lo + block)
         for i in range(lo, hi):
             j = body_index[i]
-            codes[i] = _cycle(B[j], C[j], P, paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev)
+            codes[i] = _cycle(B[j], C[j], P, paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev, S[i], dt_samp)
+            ns[i] = int(buf[422])
 
 
 # ==============================================================================================
@@ -671,6 +726,11 @@ class LaneResults:
     before right and left heel strike and knee_at_hs_deg (n, 2) the swing knee's flexion there
     (the physiological checks of docs/validation.md, as
     `GaitCycle.swing_shank_peak_deg_s` / `.thigh_rate_at_hs_deg_s`, sampled at accepted steps); steps / rhs_evals per lane (work counters).
+
+    With ``simulate_lanes(..., sample_dt_s=dt)`` also the sampled trajectory: sample_t_s (m,) = k·dt,
+    sample_theta_deg / sample_dtheta_deg_s (n, m, 6) θ_s, θ̇_s (Eq. 7–8 order) from the integrator's
+    dense output at those instants from t0 to t4 (or to the failure), NaN after; n_samples (n,)
+    the rows filled. At an impact instant the sample is the state just before it.
     """
 
     valid: np.ndarray
@@ -694,6 +754,11 @@ class LaneResults:
     thigh_rate_at_hs_deg_s: np.ndarray = field(default=None)
     knee_at_hs_deg: np.ndarray = field(default=None)
     steps: np.ndarray = field(repr=False, default=None)
+    sample_dt_s: float | None = None
+    sample_t_s: np.ndarray | None = field(repr=False, default=None)
+    sample_theta_deg: np.ndarray | None = field(repr=False, default=None)
+    sample_dtheta_deg_s: np.ndarray | None = field(repr=False, default=None)
+    n_samples: np.ndarray | None = field(repr=False, default=None)
     rhs_evals: np.ndarray = field(repr=False, default=None)
     steps_ds: np.ndarray = field(repr=False, default=None)
     rhs_evals_ds: np.ndarray = field(repr=False, default=None)
@@ -724,12 +789,14 @@ def _lane_bodies(is_male, stature_m, mass_kg):
 
 def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | None = None,
                    equations: str = "derived", t_max_s: float = 3.0, rtol: float = DEFAULT_RTOL,
-                   atol: float = DEFAULT_ATOL, threads: int | None = None) -> LaneResults:
+                   atol: float = DEFAULT_ATOL, threads: int | None = None,
+                   sample_dt_s: float | None = None) -> LaneResults:
     """Simulate n gait cycles at once: is_male (n,) bool, stature_m (n,), mass_kg (n,) (scalars
     broadcast), ic_deg (n, 6) = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] in deg, deg/s (`model.IC_NAMES`).
 
     Same phase sequence, events and verdicts as `model.simulate_cycle` (see the module docstring);
-    ``threads`` limits numba's worker threads (default: all)."""
+    ``threads`` limits numba's worker threads (default: all). ``sample_dt_s``: also return the
+    trajectory sampled every dt from t0 (`LaneResults.sample_theta_deg`); off by default (no cost)."""
     params = MuscleParams() if params is None else params
     if not isinstance(params, MuscleParams):
         raise ModelInputError(f"params: expected model.MuscleParams, got {type(params).__name__}")
@@ -751,7 +818,12 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
         raise ModelInputError(f"is_male, stature_m, mass_kg: expected scalars or arrays of length {n}") from None
     if not (t_max_s > 0 and rtol > 0 and atol > 0):
         raise ModelInputError("t_max_s, rtol, atol: expected positive numbers")
+    if sample_dt_s is not None and not (math.isfinite(sample_dt_s) and sample_dt_s > 0):
+        raise ModelInputError(f"sample_dt_s={sample_dt_s!r}: expected a positive number of seconds or None")
     B, C, index = _lane_bodies(male, st, ma)
+    m = int(math.floor(t_max_s / sample_dt_s + 1e-9)) + 1 if sample_dt_s else 0
+    S = np.full((n, m, 12), np.nan)
+    ns = np.zeros(n, np.int64)
     P = K.param_vector(params)
     out = np.empty((n, NO))
     codes = np.zeros(n, np.int64)
@@ -763,7 +835,7 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
         try:
             block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
             _run_lanes(B, C, index, P, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
-                       float(rtol), float(atol), out, codes, block)
+                       float(rtol), float(atol), out, codes, block, S, float(sample_dt_s or 0.0), ns)
         finally:
             numba.set_num_threads(old)
     deg = np.degrees
@@ -777,7 +849,13 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     steps = np.where(np.isfinite(out[:, O_STEP2]), 0.5 * (out[:, O_STEP1] + out[:, O_STEP2]), np.nan)
     cycle_time = t_to_r.copy()
     speed = np.where(valid, (out[:, O_HIP_END] - out[:, O_HIP0]) / np.where(valid, cycle_time, 1.0), np.nan)
+    samples = {}
+    if sample_dt_s:
+        S = np.degrees(S)
+        samples = dict(sample_dt_s=float(sample_dt_s), sample_t_s=np.arange(m) * float(sample_dt_s),
+                       sample_theta_deg=S[:, :, :6], sample_dtheta_deg_s=S[:, :, 6:], n_samples=ns)
     return LaneResults(
+        **samples,
         valid=valid, reason=codes, t_hs_right=t_hs_r, t_to_left=t_to_l, t_hs_left=t_hs_l, t_to_right=t_to_r,
         theta0_deg=th0, dtheta0_deg_s=dth0, theta_end_deg=th1, dtheta_end_deg_s=dth1,
         error_theta=err_th, error_dtheta=err_dth, step_length_m=steps, swing_time_s=t_hs_r,
