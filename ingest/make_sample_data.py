@@ -3,8 +3,9 @@
 Synthetic files are made by `ingest.synthetic.synthesize_walk` with fixed seeds (byte-identical
 MCAP content on every run, except the writer's library string if mcap changes). Real files are
 converted from ../shared/data only where the source's licence allows redistribution (OpenCap:
-Apache-2.0). The Marpino data set has no licence and is therefore *not* redistributed; Dorschky /
-BioMAC is stride-averaged, not a raw recording, and is not included either.
+Apache-2.0). The Marpino data set has no licence and is therefore *not* redistributed. Dorschky /
+BioMAC (Apache-2.0) is a stride-averaged recording: `dorschky_walk` repeats its measured mean stride
+(shank and thigh IMUs of both sides) as a steady walk, ``dorschky_p01_walk.mcap``.
 """
 from __future__ import annotations
 
@@ -52,6 +53,43 @@ def _truth_files(out: Path, stem: str, walk, kwargs) -> None:
     np.savetxt(out / f"{stem}.truth.csv", cols, delimiter=",", header=header, comments="", fmt="%.6f")
 
 
+DORSCHKY_SEGMENTS = {("right", "shank"): "tibia_r", ("left", "shank"): "tibia_l",
+                     ("right", "thigh"): "femur_r", ("left", "thigh"): "femur_l"}
+
+
+def dorschky_walk(csv_path, n_strides: int = 12, rate_hz: float = 100.0, stride_s: float = 1.214,
+                  gyro_noise_rad_s: float = 0.005, seed: int = 4):
+    """A steady walk of Dorschky et al.'s participant P01 (male, 1.73 m, 73 kg): the measured
+    stride-mean IMU signals (100 samples per stride from right heel strike, segment frames: x
+    anterior, y proximal, z medio-lateral, z-rotation forward) of both shanks and thighs, as a
+    periodic cubic spline repeated ``n_strides`` times at ``rate_hz``, plus white gyro noise (the
+    stride mean has averaged the sensor noise out). Returns a `Recording`; stride k starts at right
+    heel strike, t = k·stride_s."""
+    from scipy.interpolate import CubicSpline
+
+    from .records import ImuRecording, Recording, SubjectInfo
+
+    data = np.genfromtxt(csv_path, delimiter=",", names=True)
+    rng = np.random.default_rng(seed)
+    u = np.arange(101) / 100.0
+    t = np.arange(int(round(n_strides * stride_s * rate_hz))) / rate_hz
+    phase = (t / stride_s) % 1.0
+    imus = []
+    for (side, segment), seg in DORSCHKY_SEGMENTS.items():
+        cols = {}
+        for kind in ("gyro", "acc"):
+            v = np.stack([data[f"{seg}_{kind}_{ax}_mean"] for ax in "xyz"], axis=1)
+            v = np.vstack([v, v[:1]])  # close the period: sample 101 is the next right heel strike
+            cols[kind] = CubicSpline(u, v, bc_type="periodic")(phase)
+        gyro = cols["gyro"] + gyro_noise_rad_s * rng.standard_normal(cols["gyro"].shape)
+        imus.append(ImuRecording(topic=f"/imu/{side}_{segment}", side=side, segment=segment, time_s=t, gyro_rad_s=gyro,
+                                 acc_m_s2=cols["acc"], ml_axis=2, ml_sign=1.0, long_axis=1, long_sign=1.0,
+                                 frame_id=f"{seg}_imu", source="Dorschky et al. 2019, P01 normal walking (stride mean)",
+                                 time_source="synthetic", axis_source="declared"))
+    return Recording(path=str(csv_path), imus=imus,
+                     subject=SubjectInfo(subject_id="P01", sex="male", stature_m=1.73, mass_kg=73.0))
+
+
 def make(out: Path, shared: Path | None) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -80,6 +118,15 @@ def make(out: Path, shared: Path | None) -> list[str]:
                 + "\n".join(",".join(r) for r in rows) + "\n")
         (out / "opencap_walk_ik_angles.csv").write_text(text)
         written += ["opencap_walk_legs.trc", "opencap_walk_ik_angles.csv"]
+    dorschky = None if shared is None else shared / "biomac_imu2d_dorschky" / "P01_normwalking.csv"
+    if dorschky is not None and dorschky.is_file():
+        rec = dorschky_walk(dorschky)
+        md = {"provenance": {"label": "real (stride mean, repeated)", "generator": "python -m ingest.make_sample_data",
+                             "source": "mad-lab-fau/BioMAC-Sim-Toolbox data/IMU2D/P01_normwalking.mat (Apache-2.0), "
+                                       "Dorschky et al. 2019 J Biomech 95:109278",
+                             "stride_s": "1.214", "speed_m_s": "1.292", "stride_start": "right heel strike"}}
+        write_imu_mcap(out / "dorschky_p01_walk.mcap", rec, encoding="ros2", metadata=md)
+        written.append("dorschky_p01_walk.mcap")
     return written
 
 

@@ -851,7 +851,7 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     speed = np.where(valid, (out[:, O_HIP_END] - out[:, O_HIP0]) / np.where(valid, cycle_time, 1.0), np.nan)
     samples = {}
     if sample_dt_s:
-        S = np.degrees(S)
+        np.degrees(S, out=S)
         samples = dict(sample_dt_s=float(sample_dt_s), sample_t_s=np.arange(m) * float(sample_dt_s),
                        sample_theta_deg=S[:, :, :6], sample_dtheta_deg_s=S[:, :, 6:], n_samples=ns)
     return LaneResults(

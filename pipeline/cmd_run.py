@@ -1,5 +1,5 @@
 """`ppclmp run RECORDING`: one recording end to end — events, toe-off initial conditions, the
-PPCLMP cycle they predict, and the predicted right-shank angular velocity beside the measured one."""
+PPCLMP cycle they predict, and the model fitted to the recording (its cycle beside the measured one)."""
 from __future__ import annotations
 
 import json
@@ -22,6 +22,7 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("-o", "--output", help="write the text/JSON output to this file (atomically)")
     p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording: predicted stick figure and angles, measured shank rates")
+    p.add_argument("--cycle-csv", metavar="FILE.csv", help="write the fitted cycle's trajectory (the columns of `ppclmp simulate --out`)")
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report (figures embedded)")
     p.add_argument("--winter", metavar="CSV", help="Winter normative angles for the report (default: ../shared/data if present)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
@@ -30,7 +31,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from .errors import UsageError
-    from .run import RunInputError, format_text, rerun_measured, run_recording, shown_cycle
+    from .run import RunInputError, format_text, rerun_fit_measured, rerun_measured, run_recording, shown_cycle
 
     show = not args.quiet and sys.stderr.isatty()
 
@@ -47,6 +48,11 @@ def run(args) -> int:
         write_text_atomic(args.output, text)
     else:
         sys.stdout.write(text)
+    if res.fit is not None and not res.fit.converged:
+        print(f"ppclmp run: warning: fit: {res.fit.reason}", file=sys.stderr)
+    if args.cycle_csv:
+        from .cmd_simulate import write_trajectory_csv
+        write_trajectory_csv(shown_cycle(res), args.cycle_csv)
     if args.report:
         from .report import write_report
         winter = Path(args.winter) if args.winter else DEFAULT_WINTER
@@ -55,5 +61,6 @@ def run(args) -> int:
         write_report(res, args.report, winter if winter.is_file() else None)
     if args.rerun:
         from .rerun_view import save_cycle_rrd
-        save_cycle_rrd(args.rerun, res.subject.body, shown_cycle(res), measured=rerun_measured(res))
+        save_cycle_rrd(args.rerun, res.subject.body, shown_cycle(res), measured=rerun_measured(res),
+                       measured_mean=rerun_fit_measured(res))
     return 0

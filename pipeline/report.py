@@ -1,9 +1,10 @@
 """A self-contained HTML report of one `ppclmp run` (figures embedded), for a clinician's file.
 
 Sections: subject and recording; strides (time, stance, swing, cadence, variability); the initial
-conditions at right toe-off with their uncertainty and source; the predicted cycle(s); the
-right-shank angular velocity predicted vs measured; the joint angles beside Winter's normative
-curves when those are at hand; warnings.
+conditions at right toe-off with their uncertainty and source; the predicted cycle(s); the model
+fitted to the recording (initial conditions, lumped parameters, per-signal RMS and correlation) and
+its segment angular velocities against the measured strides; the joint angles beside Winter's
+normative curves when those are at hand; warnings.
 """
 from __future__ import annotations
 
@@ -37,8 +38,36 @@ def _table(header, rows) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
+def _fit_figure(res: RunResult) -> str | None:
+    """The fitted cycle's segment rates against the measured stride mean ± SD, one panel per signal."""
+    fit = res.fit
+    if fit is None or not fit.predicted:
+        return None
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = list(fit.measured)
+    ncol = 2 if len(names) > 1 else 1
+    nrow = (len(names) + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(10, 3.0 * nrow), constrained_layout=True, squeeze=False)
+    color = {"right": "tab:green", "left": "tab:red"}
+    for ax, name in zip(axes.ravel(), names):
+        m, sd = fit.measured[name]
+        ax.fill_between(fit.pct, m - sd, m + sd, color="0.85", label="measured ± SD")
+        ax.plot(fit.pct, m, color="0.3", label="measured mean")
+        if name in fit.predicted:
+            ax.plot(fit.pct, fit.predicted[name], color=color[name.split("_")[0]],
+                    label=f"fitted (RMS {fit.rms_deg_s[name]:.0f} deg/s, r {fit.correlation[name]:.3f})")
+        ax.set_title(f"{name.replace('_', ' ')} angular velocity (deg/s)", fontsize=9)
+        ax.set_xlabel("% stride from right toe-off")
+        ax.legend(fontsize=7)
+    for ax in axes.ravel()[len(names):]:
+        ax.set_visible(False)
+    return _png(fig)
+
+
 def _shank_figure(res: RunResult) -> str | None:
-    cmp = res.refined_comparison if res.comparison is None else res.comparison
+    cmp = res.comparison
     if cmp is None:
         return None
     import matplotlib
@@ -48,7 +77,7 @@ def _shank_figure(res: RunResult) -> str | None:
     ax.fill_between(cmp.pct, cmp.measured_mean_deg_s - cmp.measured_sd_deg_s, cmp.measured_mean_deg_s + cmp.measured_sd_deg_s,
                     color="0.85", label="measured ± SD")
     ax.plot(cmp.pct, cmp.measured_mean_deg_s, color="0.3", label=f"measured mean ({cmp.n_strides} strides)")
-    ax.plot(cmp.pct, cmp.predicted_deg_s, color="tab:green", label=f"PPCLMP (RMS {cmp.rms_deg_s:.0f} deg/s)")
+    ax.plot(cmp.pct, cmp.predicted_deg_s, color="tab:green", label=f"PPCLMP from the measured ICs (RMS {cmp.rms_deg_s:.0f} deg/s)")
     ax.set_xlabel("% stride from right toe-off")
     ax.set_ylabel("right shank angular velocity (deg/s)")
     ax.legend(fontsize=8)
@@ -94,8 +123,7 @@ def render_html(res: RunResult, winter_csv: Path | None = None) -> str:
                      [[n, f"{m:.1f}", f"{sd:.1f}", src] for n, m, sd, src in zip(IC_NAMES, ic.mean, ic.sd, ic.source)])]
     rows = []
     for label, cyc in (("from the measured initial conditions", res.cycle),
-                       ("most periodic valid cycle within the 95 % ellipsoid",
-                        None if res.refinement is None else res.refinement.cycle)):
+                       ("fitted to the recording", None if res.fit is None else res.fit.cycle)):
         if cyc is None:
             continue
         d = cyc.summary()
@@ -106,7 +134,18 @@ def render_html(res: RunResult, winter_csv: Path | None = None) -> str:
             rows.append([label, f"no: {d['reason']}", "", "", "", "", ""])
     parts += ["<h2>Predicted gait cycle (PPCLMP)</h2>",
               _table(["cycle", "valid", "speed (m/s)", "step (m)", "swing (s)", "stance (s)", "E (Eq. 17)"], rows)]
-    for fig in (_shank_figure(res), _angles_figure(res, winter_csv)):
+    fit = res.fit
+    if fit is not None:
+        parts += ["<h2>Model fitted to the recording</h2>",
+                  f"<p>{'Converged' if fit.converged else 'Not converged'}: {html.escape(fit.reason)} "
+                  f"({fit.evaluations} cycles simulated, {fit.seconds:.1f} s; SD from the Jacobian at the optimum).</p>",
+                  _table(["variable", "fitted", "SD"],
+                         [[n, f"{v:.2f}", f"{sd:.2f}"] for n, v, sd in zip(IC_NAMES, fit.ic.as_array(), fit.ic_sd)]
+                         + [[n, f"{v:.4g}", f"{fit.params_sd[n]:.2g}"] for n, v in fit.params.items()]),
+                  _table(["signal", "RMS (deg/s)", "RMS (% of range)", "correlation"],
+                         [[n.replace("_", " "), f"{fit.rms_deg_s[n]:.1f}", f"{100 * fit.rms_deg_s[n] / fit.range_deg_s[n]:.1f}",
+                           f"{fit.correlation[n]:.3f}"] for n in fit.measured if n in fit.rms_deg_s])]
+    for fig in (_fit_figure(res), _shank_figure(res), _angles_figure(res, winter_csv)):
         if fig:
             parts.append(fig)
     if res.warnings:

@@ -24,7 +24,8 @@ def blueprint() -> rrb.Blueprint:
             rrb.Spatial2DView(origin="/figure", name="stick figure (sagittal, m)"),
             rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/angles/{j}", name=f"{j} θ_i{k} (deg)")
                            for k, j in enumerate(JOINT_NAMES, start=1)],
-                         rrb.TimeSeriesView(origin="/shank", name="shank angular velocity (deg/s)")),
+                         rrb.TimeSeriesView(origin="/shank", name="shank angular velocity (deg/s)"),
+                         rrb.TimeSeriesView(origin="/thigh", name="thigh angular velocity (deg/s)")),
             column_shares=[2, 3],
         ),
         collapse_panels=True,
@@ -53,6 +54,7 @@ def log_angles(rec: rr.RecordingStream, cycle, prefix: str = "predicted") -> Non
     for side, off in (("left", 0), ("right", 3)):
         shank = cycle.dtheta[:, off] - cycle.dtheta[:, off + 1]
         rec.send_columns(f"/shank/{prefix}_{side}", indexes=[times], columns=rr.Scalars.columns(scalars=shank))
+        rec.send_columns(f"/thigh/{prefix}_{side}", indexes=[times], columns=rr.Scalars.columns(scalars=cycle.dtheta[:, off]))
 
 
 def log_measured_shank(rec: rr.RecordingStream, side: str, time_s: np.ndarray, rate_deg_s: np.ndarray) -> None:
@@ -61,8 +63,18 @@ def log_measured_shank(rec: rr.RecordingStream, side: str, time_s: np.ndarray, r
                      columns=rr.Scalars.columns(scalars=np.asarray(rate_deg_s, float)))
 
 
-def save_cycle_rrd(path, body, cycle, measured: dict | None = None) -> None:
-    """Write an .rrd file of one cycle (atomically); `measured`: {side: (time_s, shank rate deg/s)}."""
+def log_measured_mean(rec: rr.RecordingStream, signal: str, time_s, mean_deg_s, sd_deg_s) -> None:
+    """A measured stride mean ± SD (e.g. what the model was fitted to), signal "right_shank" etc."""
+    side, seg = signal.split("_")
+    times = [rr.TimeColumn("time", duration=np.asarray(time_s, float))]
+    m, sd = np.asarray(mean_deg_s, float), np.asarray(sd_deg_s, float)
+    for name, v in (("mean", m), ("mean_minus_sd", m - sd), ("mean_plus_sd", m + sd)):
+        rec.send_columns(f"/{seg}/measured_{name}_{side}", indexes=times, columns=rr.Scalars.columns(scalars=v))
+
+
+def save_cycle_rrd(path, body, cycle, measured: dict | None = None, measured_mean: dict | None = None) -> None:
+    """Write an .rrd file of one cycle (atomically); `measured`: {side: (time_s, shank rate deg/s)};
+    `measured_mean`: {signal: (time_s, mean, SD)} of the strides the cycle was fitted to."""
     rec = rr.RecordingStream("ppclmp")
     with atomic_path(path) as tmp:
         rec.save(str(tmp), default_blueprint=blueprint())
@@ -70,5 +82,7 @@ def save_cycle_rrd(path, body, cycle, measured: dict | None = None) -> None:
         log_angles(rec, cycle)
         for side, (t, w) in (measured or {}).items():
             log_measured_shank(rec, side, t, w)
+        for signal, (t, m, sd) in (measured_mean or {}).items():
+            log_measured_mean(rec, signal, t, m, sd)
         rec.flush()
         rec.disconnect()

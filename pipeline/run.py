@@ -1,6 +1,8 @@
-"""One recording end to end: ingest → shank kinematics and events (fusion) → the initial
-conditions at right toe-off with their uncertainty → one PPCLMP cycle predicted from them → the
-predicted right-shank angular velocity beside the measured one, stride by stride.
+"""One recording end to end: ingest → shank (and thigh) kinematics and events (fusion) → the
+initial conditions at right toe-off with their uncertainty → one PPCLMP cycle predicted from them →
+the model fitted to the recording (`model.fit.fit_to_measurement`: initial conditions and lumped
+parameters matching the measured segment angular velocities, stride times and periodicity) → the
+fitted cycle beside the measured strides.
 
 This is the design card's main job: a wearable recording in, an understanding of the walk out.
 """
@@ -15,12 +17,12 @@ from fusion.recording import RecordingEvents, detect_events
 from fusion.shank_kf import ShankKalman, ShankKinematics
 from ingest.open import open_recording
 from ingest.records import Recording
-from model import IC_NAMES, GaitCycle, InitialConditions, Subject, simulate_cycle
-from model.batch import simulate_batch
+from model import IC_NAMES, GaitCycle, Subject, simulate_cycle
+from model.fit import FitResult, FitTarget, fit_to_measurement
 
 N_PCT = 101  # the stride resampled at 0, 1, …, 100 % from right toe-off
-CHI2_6_95 = 12.5916  # 95 % quantile of χ² with 6 degrees of freedom
-N_CANDIDATES = 2000
+N_PCT_FIT = 51  # the fit's grid: 0, 2, …, 100 %
+MIN_STRIDE_S, MAX_STRIDE_S = 0.5, 2.5  # a right toe-off to toe-off interval outside this is not one walking stride
 
 
 class RunInputError(ValueError):
@@ -40,19 +42,6 @@ class ShankComparison:
 
 
 @dataclass
-class Refinement:
-    """The most periodic valid cycle (smallest E, Eq. 17) among initial conditions consistent with
-    the measurement: draws from N(μ, Σ) of the toe-off estimate inside its 95 % ellipsoid."""
-
-    ic: InitialConditions | None
-    mahalanobis: float
-    E: float
-    n_candidates: int
-    n_valid: int
-    cycle: GaitCycle | None
-
-
-@dataclass
 class RunResult:
     path: str
     subject: Subject
@@ -62,8 +51,9 @@ class RunResult:
     initial_conditions: ToeOffEstimate
     cycle: GaitCycle
     comparison: ShankComparison | None
-    refinement: Refinement | None = None
-    refined_comparison: ShankComparison | None = None
+    fit: FitResult | None = None
+    fit_comparison: ShankComparison | None = None
+    thigh_kinematics: dict[str, ShankKinematics] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -75,13 +65,10 @@ class RunResult:
                     "swing_s": num(np.mean([s.swing_s for s in strides if s.swing_s])) if strides else None}
         def cmp_dict(c):
             return None if c is None else {"n_strides": c.n_strides, "rms_deg_s": num(c.rms_deg_s)}
-        ref = self.refinement
-        refined = None if ref is None else {
-            "n_candidates": ref.n_candidates, "n_valid": ref.n_valid,
-            "ic": None if ref.ic is None else dict(zip(IC_NAMES, map(float, ref.ic.as_array()))),
-            "mahalanobis": num(ref.mahalanobis), "E": num(ref.E),
-            "cycle": None if ref.cycle is None else ref.cycle.summary(),
-            "right_shank_rate_vs_measured": cmp_dict(self.refined_comparison)}
+        fit = None
+        if self.fit is not None:
+            fit = {**self.fit.summary(), "signals": list(self.fit.measured),
+                   "right_shank_rate_vs_measured": cmp_dict(self.fit_comparison)}
         return {"recording": self.path,
                 "subject": {"sex": self.subject.sex, "stature_m": self.subject.stature_m, "mass_kg": self.subject.mass_kg},
                 "events": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
@@ -89,7 +76,7 @@ class RunResult:
                 "initial_conditions": self.initial_conditions.to_dict(),
                 "cycle": self.cycle.summary(),
                 "right_shank_rate_vs_measured": cmp_dict(self.comparison),
-                "refined": refined,
+                "fit": fit,
                 "warnings": self.warnings}
 
 
@@ -124,22 +111,36 @@ def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.nda
                            float(np.sqrt(np.mean((predicted - mean) ** 2))))
 
 
-def refine(subject: Subject, est: ToeOffEstimate, n: int = N_CANDIDATES, seed: int = 0) -> Refinement:
-    """Search the measurement's 95 % ellipsoid for the valid cycle of smallest E (fast engine)."""
-    rng = np.random.default_rng(seed)
-    L = np.linalg.cholesky(est.covariance + 1e-9 * np.eye(6))
-    z = rng.standard_normal((4 * n, 6))
-    z = z[np.sum(z * z, axis=1) <= CHI2_6_95][:n]
-    cand = np.vstack([est.mean, est.mean + z @ L.T])
-    m = len(cand)
-    res = simulate_batch(np.full(m, subject.sex), np.full(m, subject.stature_m), np.full(m, subject.mass_kg), cand)
-    E = np.where(res.valid, res.E, np.inf)
-    if not np.isfinite(E).any():
-        return Refinement(None, float("nan"), float("nan"), len(cand), 0, None)
-    k = int(np.argmin(E))
-    d = np.linalg.solve(L, cand[k] - est.mean)
-    ic = InitialConditions.from_array(cand[k])
-    return Refinement(ic, float(np.sqrt(d @ d)), float(E[k]), len(cand), int(res.valid.sum()), simulate_cycle(subject, ic))
+def stride_matrix(kin: ShankKinematics, toe_offs: np.ndarray, pct: np.ndarray) -> np.ndarray:
+    """(n_strides, len(pct)) segment rate (deg/s) of each right toe-off → toe-off stride on a % grid."""
+    rows = [np.interp(a + pct / 100.0 * (b - a), kin.time_s, kin.rate_deg_s)
+            for a, b in zip(toe_offs[:-1], toe_offs[1:]) if MIN_STRIDE_S <= b - a <= MAX_STRIDE_S]
+    return np.array(rows).reshape(len(rows), len(pct))
+
+
+def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: RecordingEvents,
+                       est: ToeOffEstimate) -> FitTarget | None:
+    """The fit's target from the recording: each measured shank's and thigh's rate, mean and SD over
+    the right toe-off → toe-off strides, the right side's stride / stance / swing times, the fusion
+    prior on the initial conditions. None when there is not one whole stride."""
+    pct = np.linspace(0.0, 100.0, N_PCT_FIT)
+    rates = {}
+    for seg, group in (("shank", kin), ("thigh", thigh)):
+        for side, k in group.items():
+            m = stride_matrix(k, toe_offs, pct)
+            if len(m):
+                rates[f"{side}_{seg}"] = (m.mean(axis=0), m.std(axis=0))
+    if "right_shank" not in rates:
+        return None
+    strides = [s for s in events.strides if s.valid and s.side == "right" and MIN_STRIDE_S <= s.stride_s <= MAX_STRIDE_S]
+    d = np.diff(toe_offs)
+    d = d[(d >= MIN_STRIDE_S) & (d <= MAX_STRIDE_S)]
+    stance = [s.stance_s for s in strides if s.stance_s]
+    swing = [s.swing_s for s in strides if s.swing_s]
+    return FitTarget(pct=pct, rates=rates, stride_s=float(np.mean(d)),
+                     stance_s=float(np.mean(stance)) if stance else float("nan"),
+                     swing_s=float(np.mean(swing)) if swing else float("nan"),
+                     ic_mean=est.mean, ic_cov=est.covariance, n_strides=len(d))
 
 
 def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
@@ -156,6 +157,12 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
         if imu is not None:
             say(f"filtering the {side} shank")
             kin[side] = ShankKalman().fit(imu).result_
+    thigh: dict[str, ShankKinematics] = {}
+    for side in ("right", "left"):
+        imu = rec.imu(side, "thigh")
+        if imu is not None:  # the same gyro-bias filter: its rate is the thigh's (θ̇_i1)
+            say(f"filtering the {side} thigh")
+            thigh[side] = ShankKalman().fit(imu).result_
     if "right" not in kin:
         raise RunInputError(f"{path}: no right-shank IMU; the initial conditions at right toe-off need one "
                             "(map a sensor to side 'right', segment 'shank')")
@@ -170,12 +177,17 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
     if not cycle.valid:
         warnings.append(f"the cycle predicted from the measured initial conditions is not a valid gait: {cycle.reason} — {cycle.detail}")
     cmp = compare_right_shank(cycle, kin["right"], toe_offs)
-    say("searching the measurement's 95 % ellipsoid for the most periodic valid cycle")
-    ref = refine(subject, est)
-    ref_cmp = None if ref.cycle is None else compare_right_shank(ref.cycle, kin["right"], toe_offs)
-    if ref.cycle is None:
-        warnings.append(f"no valid cycle among {ref.n_candidates} initial conditions consistent with the measurement")
-    return RunResult(path, subject, rec, events, kin, est, cycle, cmp, ref, ref_cmp, warnings)
+    target = measurement_target(kin, thigh, toe_offs, events, est)
+    fit = fit_cmp = None
+    if target is None:
+        warnings.append("no whole right stride (toe-off to toe-off, 0.5-2.5 s): the model was not fitted")
+    else:
+        say(f"fitting the model to {', '.join(target.rates)} over {target.n_strides} strides")
+        fit = fit_to_measurement(subject, target, progress=lambda m: say(f"fit: {m}"))
+        if not fit.converged:
+            warnings.append(f"fit: {fit.reason}")
+        fit_cmp = compare_right_shank(fit.cycle, kin["right"], toe_offs)
+    return RunResult(path, subject, rec, events, kin, est, cycle, cmp, fit, fit_cmp, thigh, warnings)
 
 
 def format_text(res: RunResult) -> str:
@@ -195,25 +207,30 @@ def format_text(res: RunResult) -> str:
     if res.comparison is not None:
         lines.append(f"right shank angular velocity, predicted vs measured (mean of {res.comparison.n_strides} strides): "
                      f"RMS {res.comparison.rms_deg_s:.0f} deg/s")
-    ref = res.refinement
-    if ref is not None and ref.cycle is not None:
-        r = ref.cycle.summary()
-        lines.append(f"most periodic valid cycle within the measurement's 95 % ellipsoid ({ref.n_valid} of {ref.n_candidates} "
-                     f"candidates walk; {ref.mahalanobis:.1f} SD from the estimate):")
-        lines.append("  ic " + ", ".join(f"{n} {v:.1f}" for n, v in zip(IC_NAMES, ref.ic.as_array())))
-        lines.append(f"  speed {r['speed_m_s']:.2f} m/s, step {r['step_length_m']:.2f} m, swing {r['swing_time_s']:.2f} s, "
-                     f"stance {r['stance_time_s']:.2f} s, E {r['global_error']:.1f}")
-        if res.refined_comparison is not None:
-            lines.append(f"  right shank angular velocity vs measured: RMS {res.refined_comparison.rms_deg_s:.0f} deg/s")
+    fit = res.fit
+    if fit is not None:
+        r = fit.cycle.summary()
+        lines.append(f"model fitted to {', '.join(s.replace('_', ' ') for s in fit.measured)} "
+                     f"({'converged' if fit.converged else 'NOT converged'}: {fit.reason}; {fit.evaluations} cycles, {fit.seconds:.1f} s):")
+        lines.append("  ic " + ", ".join(f"{n} {v:.1f} ± {sd:.1f}" for n, v, sd in zip(IC_NAMES, fit.ic.as_array(), fit.ic_sd)))
+        lines.append("  params " + ", ".join(f"{n} {v:.3g} ± {fit.params_sd[n]:.2g}" for n, v in fit.params.items()))
+        if r["valid"]:
+            lines.append(f"  fitted cycle: speed {r['speed_m_s']:.2f} m/s, step {r['step_length_m']:.2f} m, cycle {r['cycle_time_s']:.3f} s, "
+                         f"swing {r['swing_time_s']:.2f} s, stance {r['stance_time_s']:.2f} s, E {r['global_error']:.1f}")
+        else:
+            lines.append(f"  nearest cycle found: invalid — {r['reason']}: {r['detail']}")
+        for s in fit.measured:
+            if s in fit.rms_deg_s:
+                lines.append(f"  {s.replace('_', ' ')} angular velocity, fitted vs measured mean: RMS {fit.rms_deg_s[s]:.0f} deg/s "
+                             f"({100 * fit.rms_deg_s[s] / fit.range_deg_s[s]:.1f} % of range), r {fit.correlation[s]:.3f}")
     lines += [f"warning: {w}" for w in res.warnings]
     return "\n".join(lines) + "\n"
 
 
 def shown_cycle(res: RunResult) -> GaitCycle:
-    """The cycle to draw: the measured initial conditions' if it walks, else the refined one."""
-    if res.cycle.valid or res.refinement is None or res.refinement.cycle is None:
-        return res.cycle
-    return res.refinement.cycle
+    """The cycle to draw: the fitted one (the nearest found when no valid gait is near the data),
+    else the one predicted from the measured initial conditions."""
+    return res.cycle if res.fit is None else res.fit.cycle
 
 
 def rerun_measured(res: RunResult) -> dict:
@@ -227,4 +244,14 @@ def rerun_measured(res: RunResult) -> dict:
         sel = (k.time_s >= t0) & (k.time_s <= t0 + max(shown_cycle(res).t[-1], 0.0) + 1e-9)
         out[side] = (k.time_s[sel] - t0, k.rate_deg_s[sel])
     return out
+
+
+def rerun_fit_measured(res: RunResult) -> dict:
+    """{signal: (time_s, mean, SD)} of the measured stride mean on the fitted cycle's time axis
+    (% of the stride × the fitted cycle time), for the Rerun overlay."""
+    fit = res.fit
+    if fit is None or not len(fit.cycle.t):
+        return {}
+    T = fit.cycle.cycle_time_s if fit.cycle.valid else float(fit.cycle.t[-1])
+    return {s: (fit.pct / 100.0 * T, m, sd) for s, (m, sd) in fit.measured.items()}
 

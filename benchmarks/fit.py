@@ -1,0 +1,267 @@
+"""The fit to a recording (`model.fit.fit_to_measurement`, issue 10): speed, self-consistency and
+real recordings.
+
+    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino] [--figure docs/figures/fit_dorschky.png]
+
+* self-consistency: targets synthesised from the model itself (`model.fit.synthetic_target`: the
+  readable cycle at known initial conditions and lumped parameters, 10 strides at 100 Hz, white gyro
+  noise 0.5 deg/s, a constant residual bias N(0, 1 deg/s) per sensor, the IC prior centred one draw of
+  N(0, diag(3°, 3°, 4°, 30, 30, 50 °/s)²) off the truth), fitted back with the periodicity weight 0
+  (the true cycles are not periodic: the model's cycles are not) — errors of the fitted ICs and
+  parameters against the truth, the fitted right-shank rate against the noise-free truth;
+* Dorschky P01 (`sample_data/dorschky_p01_walk.mcap`, the measured stride mean of both shanks and
+  thighs repeated): the `ppclmp run` pipeline's fit against the issue's targets, and the fitted
+  knee / hip angles against the stride's optical mocap angles (../shared/data);
+* Marpino (all five walks, ../shared/data; no subject metadata: male, 1.75 m, 70 kg as the tests).
+
+Seconds are wall time of one fit on this machine with the numba cache warm (the first call compiles).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from model import WALKING_IC_DEG, InitialConditions, MuscleParams, Subject, simulate_cycle  # noqa: E402
+from model.fit import (DEFAULT_PARAMETERS, LUMPED, FitWeights, cycle_rates, fit_to_measurement,  # noqa: E402
+                       synthetic_target)
+
+SHARED = REPO.parent / "shared" / "data"
+DORSCHKY_CSV = SHARED / "biomac_imu2d_dorschky" / "P01_normwalking.csv"
+DORSCHKY_MCAP = REPO / "sample_data" / "dorschky_p01_walk.mcap"
+DORSCHKY_STRIDE_S, DORSCHKY_SPEED = 1.214, 1.292
+IC_TRUTH_SD = np.array([2.0, 2.0, 2.0, 15.0, 15.0, 15.0])
+
+
+def truth_draw(rng, subject):
+    """Known initial conditions and parameters near the walking default that give a valid cycle."""
+    base = MuscleParams()
+    while True:
+        ic = np.array(WALKING_IC_DEG) + IC_TRUTH_SD * rng.standard_normal(6)
+        params, pv = base, {}
+        for name in DEFAULT_PARAMETERS:
+            lp = LUMPED[name]
+            v = float(np.clip(lp.get(base) + 0.3 * lp.prior_sd * rng.standard_normal(), lp.lo, lp.hi))
+            params, pv[name] = lp.set(params, v), v
+        cyc = simulate_cycle(subject, InitialConditions.from_array(ic), params=params)
+        if cyc.valid:
+            return ic, params, pv, cyc
+
+
+def self_consistency(n_seeds: int) -> tuple[str, dict]:
+    subject = Subject("male", 1.70, 88.0)
+    rows, stats = [], {"ic_err": [], "rms": [], "sec": [], "nfev": [], "conv": [], "p_err": []}
+    w = FitWeights(periodic=0.0)
+    for seed in range(n_seeds):
+        rng = np.random.default_rng(1000 + seed)
+        ic, params, pv, truth = truth_draw(rng, subject)
+        tg, _ = synthetic_target(subject, ic, params, rng=rng)
+        res = fit_to_measurement(subject, tg, weights=w, seed=seed)
+        clean = cycle_rates(truth, tg.pct)["right_shank"]
+        rms_truth = float(np.sqrt(np.mean((res.predicted.get("right_shank", np.nan) - clean) ** 2)))
+        err = res.ic.as_array() - ic
+        perr = {k: res.params[k] - pv[k] for k in pv}
+        stats["ic_err"].append(err)
+        stats["p_err"].append([perr[k] for k in DEFAULT_PARAMETERS])
+        stats["rms"].append(rms_truth)
+        stats["sec"].append(res.seconds)
+        stats["nfev"].append(res.evaluations)
+        stats["conv"].append(res.converged)
+        rows.append(f"| {seed} | {'yes' if res.converged else 'no'} | " + " | ".join(f"{e:+.1f}" for e in err)
+                    + f" | {perr['k_hip_swing_nm_per_deg']:+.2f} | {perr['rest_hip_swing_deg']:+.1f} | "
+                    f"{perr['k_knee_swing_nm_per_deg']:+.3f} | {perr['rest_knee_swing_deg']:+.1f} | {rms_truth:.1f} | "
+                    f"{res.evaluations} | {res.seconds:.2f} |")
+        print(rows[-1], file=sys.stderr)
+    e = np.abs(np.array(stats["ic_err"]))
+    pe = np.abs(np.array(stats["p_err"]))
+    head = ["| seed | converged | Δθ11 | Δθ21 | Δθ22 | Δθ̇11 | Δθ̇21 | Δθ̇22 | Δk_hip,sw | Δrest_hip,sw | Δk_knee,sw | Δrest_knee,sw "
+            "| right shank RMS vs truth (°/s) | cycles | s |", "|" + "---|" * 15]
+    summ = ["", f"Over {n_seeds} seeds: converged {sum(stats['conv'])}/{n_seeds}; |ΔIC| median "
+            + ", ".join(f"{v:.1f}" for v in np.median(e, axis=0)) + "; 90th percentile "
+            + ", ".join(f"{v:.1f}" for v in np.percentile(e, 90, axis=0))
+            + " (deg, deg/s); |Δparam| median " + ", ".join(f"{v:.3g}" for v in np.median(pe[:, :4], axis=0))
+            + f"; right-shank RMS vs the noise-free truth median {np.median(stats['rms']):.1f} °/s, max {np.max(stats['rms']):.1f}; "
+            f"seconds per fit median {np.median(stats['sec']):.2f} (max {np.max(stats['sec']):.2f}), "
+            f"cycles simulated median {int(np.median(stats['nfev']))}."]
+    return "\n".join(head + rows + summ), stats
+
+
+def mocap_angles(pct_to: float, pct: np.ndarray) -> dict:
+    """Dorschky's right hip flexion and knee flexion (deg, flexion +) at `pct` % of the stride from right
+    toe-off, the toe-off at `pct_to` % of their heel-strike-based stride."""
+    d = np.genfromtxt(DORSCHKY_CSV, delimiter=",", names=True)
+    u = np.arange(101)
+    out = {}
+    for name, col, sign in (("hip", "angle_hip_flexion_r_mean", 1.0), ("knee", "angle_knee_angle_r_mean", -1.0)):
+        v = np.degrees(sign * d[col])
+        v = np.r_[v, v[0]]
+        out[name] = np.interp((pct_to + pct) % 100.0, u, v)
+    return out
+
+
+def recording_row(path, label, sex=None, stature=None, mass=None, mocap=False):
+    from pipeline.run import run_recording
+    t = time.perf_counter()
+    res = run_recording(str(path), sex=sex, stature_m=stature, mass_kg=mass)
+    wall = time.perf_counter() - t
+    fit = res.fit
+    cyc = fit.cycle
+    s = cyc.summary()
+    row = {"label": label, "valid": cyc.valid, "converged": fit.converged, "reason": fit.reason,
+           "E": s["global_error"], "speed": s["speed_m_s"], "cycle_s": s["cycle_time_s"],
+           "stride_meas_s": res.fit.pct is not None and float(np.mean(np.diff(sorted(
+               e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off"))[:1])),
+           "seconds_fit": fit.seconds, "evaluations": fit.evaluations, "seconds_run": wall,
+           "signals": list(fit.measured)}
+    for side in ("right", "left"):
+        n = f"{side}_shank"
+        row[f"rms_{side}"] = fit.rms_deg_s.get(n, np.nan)
+        row[f"pct_{side}"] = 100 * fit.rms_deg_s.get(n, np.nan) / fit.range_deg_s.get(n, np.nan)
+        row[f"r_{side}"] = fit.correlation.get(n, np.nan)
+    if mocap and cyc.valid:
+        toe = sorted(e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off")
+        pct_to = 100.0 * ((toe[0] - res.kinematics["right"].time_s[0]) % DORSCHKY_STRIDE_S) / DORSCHKY_STRIDE_S
+        pct = np.linspace(0, 100, 101)
+        ref = mocap_angles(pct_to, pct)
+        tt = pct / 100.0 * cyc.cycle_time_s
+        keep = np.r_[True, np.diff(cyc.t) > 0]
+        knee = np.interp(tt, cyc.t[keep], cyc.theta[keep, 4])
+        hip = np.interp(tt, cyc.t[keep], cyc.theta[keep, 3])
+        row["knee_rmse"] = float(np.sqrt(np.mean((knee - ref["knee"]) ** 2)))
+        row["knee_r"] = float(np.corrcoef(knee, ref["knee"])[0, 1])
+        row["hip_r"] = float(np.corrcoef(hip, ref["hip"])[0, 1])
+        row["hip_rmse"] = float(np.sqrt(np.mean((hip - ref["hip"]) ** 2)))
+        row["pct_to"] = pct_to
+        row["_curves"] = (pct, knee, hip, ref)
+    row["_res"] = res
+    return row
+
+
+def fmt(v, spec):
+    return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def dorschky(figure: str | None) -> str:
+    if not DORSCHKY_MCAP.is_file():
+        return "(sample_data/dorschky_p01_walk.mcap missing)"
+    row = recording_row(DORSCHKY_MCAP, "Dorschky P01", mocap=DORSCHKY_CSV.is_file())
+    t = ["| quantity | target | fitted | met |", "|---|---|---|---|"]
+
+    def line(name, target, value, ok):
+        t.append(f"| {name} | {target} | {value} | {'yes' if ok else '**no**'} |")
+    line("fitted cycle valid", "yes", "yes" if row["valid"] else f"no ({row['reason']})", row["valid"])
+    line("right shank RMS", "≤ 8 % of range", f"{fmt(row['rms_right'], '.0f')} °/s = {fmt(row['pct_right'], '.1f')} %",
+         row["pct_right"] <= 8)
+    line("left shank RMS", "(reported)", f"{fmt(row['rms_left'], '.0f')} °/s = {fmt(row['pct_left'], '.1f')} %", True)
+    line("right shank r", "≥ 0.97", fmt(row["r_right"], ".3f"), row["r_right"] >= 0.97)
+    line("left shank r", "≥ 0.97", fmt(row["r_left"], ".3f"), row["r_left"] >= 0.97)
+    E = row["E"] if row["E"] is not None else np.nan
+    line("E (Eq. 17, f = 0.1)", "≤ 5", fmt(E, ".1f"), E <= 5)
+    sp = row["speed"] if row["speed"] is not None else np.nan
+    line("speed", "1.292 m/s ± 10 %", f"{fmt(sp, '.3f')} m/s ({fmt(100 * (sp / DORSCHKY_SPEED - 1), '+.0f')} %)",
+         abs(sp / DORSCHKY_SPEED - 1) <= 0.10)
+    ct = row["cycle_s"] if row["cycle_s"] is not None else np.nan
+    line("stride time", "1.214 s ± 5 %", f"{fmt(ct, '.3f')} s ({fmt(100 * (ct / DORSCHKY_STRIDE_S - 1), '+.1f')} %)",
+         abs(ct / DORSCHKY_STRIDE_S - 1) <= 0.05)
+    if "knee_rmse" in row:
+        line("knee RMSE vs mocap", "≤ 8°", f"{row['knee_rmse']:.1f}°", row["knee_rmse"] <= 8)
+        line("knee r vs mocap", "≥ 0.95", f"{row['knee_r']:.3f}", row["knee_r"] >= 0.95)
+        line("hip r vs mocap", "≥ 0.95", f"{row['hip_r']:.3f} (RMSE {row['hip_rmse']:.1f}°)", row["hip_r"] >= 0.95)
+    fit = row["_res"].fit
+    t.append("")
+    t.append(f"Signals fitted: {', '.join(row['signals'])}; {row['evaluations']} cycles simulated, fit {row['seconds_fit']:.2f} s "
+             f"(whole `ppclmp run` {row['seconds_run']:.1f} s); converged: {row['converged']} ({row['reason']}).")
+    t.append("Fitted: " + ", ".join(f"{k} {v:.1f}" for k, v in json.loads(json.dumps(fit.summary()["ic"])).items())
+             + "; " + ", ".join(f"{k} {v:.4g}" for k, v in fit.params.items()) + ".")
+    t.append("Other signals: " + ", ".join(f"{n.replace('_', ' ')} RMS {fit.rms_deg_s[n]:.0f} °/s "
+                                          f"({100 * fit.rms_deg_s[n] / fit.range_deg_s[n]:.1f} %), r {fit.correlation[n]:.3f}"
+                                          for n in fit.measured if "thigh" in n and n in fit.rms_deg_s) + ".")
+    if figure:
+        plot(row, figure)
+        t.append(f"\nFigure: `{figure}`.")
+    return "\n".join(t)
+
+
+def plot(row, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fit = row["_res"].fit
+    names = list(fit.measured)
+    n = len(names) + (2 if "_curves" in row else 0)
+    ncol = 2
+    nrow = (n + 1) // 2
+    fig, axes = plt.subplots(nrow, ncol, figsize=(10, 2.8 * nrow), constrained_layout=True, squeeze=False)
+    col = {"right": "tab:green", "left": "tab:red"}
+    axs = list(axes.ravel())
+    for ax, name in zip(axs, names):
+        m, sd = fit.measured[name]
+        ax.fill_between(fit.pct, m - sd, m + sd, color="0.85")
+        ax.plot(fit.pct, m, color="0.3", label="measured (Dorschky P01 IMU)")
+        if name in fit.predicted:
+            ax.plot(fit.pct, fit.predicted[name], color=col[name.split("_")[0]],
+                    label=f"fitted: RMS {fit.rms_deg_s[name]:.0f} °/s, r {fit.correlation[name]:.3f}")
+        ax.set_title(f"{name.replace('_', ' ')} angular velocity (°/s)", fontsize=9)
+        ax.legend(fontsize=7)
+    k = len(names)
+    if "_curves" in row:
+        pct, knee, hip, ref = row["_curves"]
+        for ax, name, pred in ((axs[k], "knee", knee), (axs[k + 1], "hip", hip)):
+            ax.plot(pct, ref[name], color="0.3", label="mocap (Dorschky P01)")
+            ax.plot(pct, pred, color="tab:green", label="fitted cycle θ22" if name == "knee" else "fitted cycle θ21")
+            ax.set_title(f"right {name} flexion (deg)", fontsize=9)
+            ax.legend(fontsize=7)
+        k += 2
+    for ax in axs[k:]:
+        ax.set_visible(False)
+    for ax in axs[:k]:
+        ax.set_xlabel("% stride from right toe-off (t = 0)", fontsize=8)
+    fig.suptitle(f"PPCLMP fitted to Dorschky P01 walking (x origin: right toe-off); cycle valid: {row['valid']}", fontsize=10)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+
+
+def marpino() -> str:
+    files = sorted((SHARED / "marpino_walking_dataset" / "csv").glob("*.csv"))
+    if not files:
+        return "(../shared/data/marpino_walking_dataset absent)"
+    t = ["| walk | valid | converged | right shank RMS °/s (% range) | r | left shank RMS °/s (% range) | r | E | speed m/s | "
+         "cycle s | cycles | fit s |", "|" + "---|" * 12]
+    for f in files:
+        row = recording_row(f, f.stem, "male", 1.75, 70.0)
+        t.append(f"| {f.stem} | {'yes' if row['valid'] else 'no'} | {'yes' if row['converged'] else 'no'} | "
+                 f"{fmt(row['rms_right'], '.0f')} ({fmt(row['pct_right'], '.1f')}) | {fmt(row['r_right'], '.3f')} | "
+                 f"{fmt(row['rms_left'], '.0f')} ({fmt(row['pct_left'], '.1f')}) | {fmt(row['r_left'], '.3f')} | "
+                 f"{fmt(row['E'], '.1f')} | {fmt(row['speed'], '.2f')} | {fmt(row['cycle_s'], '.3f')} | {row['evaluations']} | "
+                 f"{row['seconds_fit']:.2f} |")
+        print(t[-1], file=sys.stderr)
+    return "\n".join(t)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--only", choices=["self", "dorschky", "marpino"])
+    ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
+    a = ap.parse_args(argv)
+    from model.engine import warm_up
+    warm_up()
+    if a.only in (None, "dorschky"):
+        print("### Dorschky P01\n\n" + dorschky(a.figure) + "\n")
+    if a.only in (None, "marpino"):
+        print("### Marpino walks\n\n" + marpino() + "\n")
+    if a.only in (None, "self"):
+        text, _ = self_consistency(a.seeds)
+        print("### Self-consistency\n\n" + text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,544 @@
+"""Fit the model to a recording (§3.3's individualisation): the six initial conditions at right
+toe-off and a few subject-specific lumped parameters that make the predicted cycle follow the
+measured segment angular velocities, stride times and periodicity.
+
+Inputs are arrays (`FitTarget`): the time-normalised mean and SD over the stride from right toe-off
+of the sagittal angular velocity of each measured segment (both shanks: θ̇_i1 − θ̇_i2; thighs when
+present: θ̇_i1; forward rotation positive), the stride, stance and swing times, and the fusion
+prior N(μ, Σ) on the initial conditions (`fusion.initial_conditions`).
+
+Variables: x = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] (deg, deg/s; *not* boxed in by Table 1: the
+bounds are `IC_BOUNDS`, physiological limits) and the lumped parameters `LUMPED` named in
+``parameters`` (default `DEFAULT_PARAMETERS`: swing hip and knee stiffness and rest angle, push-off
+magnitude and its knee share, both sides alike), each with bounds and a population prior centred on
+the walking default set `MuscleParams()` (docs/equations.md §7).
+
+Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the residual blocks
+
+* rates (one per signal): (ŵ(p_k) − w̄(p_k)) / max(SD_k, ``rate_sd_floor_deg_s``) / √n at the stride
+  percentages p_k, the prediction time-normalised by its own cycle time t4 (so a block's cost is
+  ½·mean z²), times ``weights.rates``;
+* times: (T̂ − T)/``time_sd_s`` for stride, stance (right) and swing (right), times ``weights.times``;
+* periodic: the signed state residuals θ_s(t4) − θ_s(t0) / ``periodic_theta_sd_deg`` and
+  θ̇_s(t4) − θ̇_s(t0) / ``periodic_dtheta_sd_deg_s`` (the components of E, Eq. 17; the SD ratio 10 is
+  E's f = 0.1), times ``weights.periodic``;
+* ic_prior: L⁻¹(x − μ) with Σ = LLᵀ (Mahalanobis), times ``weights.ic_prior``;
+* param_prior: (p − p̄)/SD_p, times ``weights.param_prior``;
+* invalid: 0 for a valid gait; else a penalty above twice the start's cost that falls with the
+  part of the stride simulated before the failure, so an invalid start is climbed out of and a
+  valid start never steps into an invalid gait (least_squares only accepts steps that lower the
+  cost). The rates of an invalid cycle use its simulated part (held at the last value after it).
+
+Jacobians by forward differences on the fast engine (`model.engine.simulate_lanes` with its sampled
+trajectory): the base point and the six initial-condition steps in one batched call, one call per
+parameter step; a step that crosses into an invalid gait is taken backwards instead. Starts: the best
+valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
+default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets). The fitted
+cycle is re-simulated on the readable path (`simulate_cycle`) and reported from there.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .anthropometry import Subject
+from .cycle import GaitCycle, simulate_cycle
+from .errors import ModelInputError
+from .params import WALKING_IC_DEG, MuscleParams
+from .state import IC_NAMES, InitialConditions
+
+SIGNALS = ("right_shank", "left_shank", "right_thigh", "left_thigh")
+"""Measured signals the fit can use; model rate of each: shank θ̇_i1 − θ̇_i2, thigh θ̇_i1 (deg/s)."""
+_SIGNAL_COLS = {"right_shank": (3, 4), "left_shank": (0, 1), "right_thigh": (3, None), "left_thigh": (0, None)}
+
+# Physiological bounds on the initial conditions (deg, deg/s) — wider than Table 1's ranges, which
+# real toe-off states leave (θ̇11 of −3 to −35 °/s, θ̇22 up to 311 °/s: issue 10).
+IC_BOUNDS = (np.array([-10.0, -45.0, 0.0, -400.0, -200.0, -100.0]),
+             np.array([45.0, 25.0, 80.0, 250.0, 500.0, 700.0]))
+IC_SCALE = np.array([5.0, 5.0, 5.0, 50.0, 50.0, 50.0])  # Table 1's steps: the optimizer's unit per IC
+
+
+@dataclass(frozen=True)
+class LumpedParameter:
+    """One fitted lumped parameter: its MuscleParams fields (both sides alike), bounds and prior SD
+    (the prior mean is the base parameter set's value)."""
+
+    name: str
+    unit: str
+    lo: float
+    hi: float
+    prior_sd: float
+    doc: str
+
+    def get(self, p: MuscleParams) -> float:
+        kind, key = _FIELDS[self.name]
+        if kind == "push":
+            return float(p.push_off_nm_per_kg.get("2", 0.0))
+        if kind == "frac":
+            return float(p.push_off_knee_fraction)
+        d = p.stiffness_nm_per_deg if kind == "k" else p.rest_deg
+        return float(d.get("2" + key, 0.0))
+
+    def set(self, p: MuscleParams, value: float) -> MuscleParams:
+        kind, key = _FIELDS[self.name]
+        v = float(value)
+        if kind == "push":
+            return replace(p, push_off_nm_per_kg={"1": v, "2": v})
+        if kind == "frac":
+            return replace(p, push_off_knee_fraction=min(1.0, max(0.0, v)))
+        name = "stiffness_nm_per_deg" if kind == "k" else "rest_deg"
+        d = dict(getattr(p, name))
+        d["1" + key] = d["2" + key] = v
+        return replace(p, **{name: d})
+
+
+_FIELDS = {"k_hip_swing_nm_per_deg": ("k", "13"), "rest_hip_swing_deg": ("rest", "13"),
+           "k_knee_swing_nm_per_deg": ("k", "23"), "rest_knee_swing_deg": ("rest", "23"),
+           "push_off_nm_per_kg": ("push", None), "push_off_knee_fraction": ("frac", None),
+           "k_knee_ds_nm_per_deg": ("k", "22"), "rest_knee_ds_deg": ("rest", "22"),
+           "k_hip_ds_nm_per_deg": ("k", "12"), "rest_hip_ds_deg": ("rest", "12")}
+
+LUMPED = {p.name: p for p in (
+    LumpedParameter("k_hip_swing_nm_per_deg", "Nm/deg", 0.2, 10.0, 1.0, "swing hip spring k_i13"),
+    LumpedParameter("rest_hip_swing_deg", "deg", -20.0, 50.0, 8.0, "swing hip rest angle θ⁰_i13"),
+    LumpedParameter("k_knee_swing_nm_per_deg", "Nm/deg", 0.005, 1.0, 0.05, "swing knee spring k_i23"),
+    LumpedParameter("rest_knee_swing_deg", "deg", 0.0, 110.0, 15.0, "swing knee rest angle θ⁰_i23"),
+    LumpedParameter("push_off_nm_per_kg", "Nm/kg", 0.0, 3.0, 0.4, "push-off r_i32 (Eq. 4)"),
+    LumpedParameter("push_off_knee_fraction", "1", 0.0, 1.0, 0.3, "share of the push-off that flexes the trailing knee"),
+    LumpedParameter("k_knee_ds_nm_per_deg", "Nm/deg", 0.0, 5.0, 0.3, "trailing-knee spring in double stance k_i22"),
+    LumpedParameter("rest_knee_ds_deg", "deg", 0.0, 90.0, 15.0, "its rest angle θ⁰_i22"),
+    LumpedParameter("k_hip_ds_nm_per_deg", "Nm/deg", 0.0, 5.0, 0.6, "hip spring in double stance k_i12"),
+    LumpedParameter("rest_hip_ds_deg", "deg", -20.0, 40.0, 8.0, "its rest angle θ⁰_i12"),
+)}
+DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "k_knee_swing_nm_per_deg",
+                      "rest_knee_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction")
+
+
+@dataclass(frozen=True)
+class FitWeights:
+    """Weights of the residual blocks and the scales that make them dimensionless (module docstring)."""
+
+    rates: float = 1.0
+    times: float = 1.0
+    periodic: float = 1.0
+    ic_prior: float = 0.5
+    param_prior: float = 0.5
+    rate_sd_floor_deg_s: float = 15.0
+    time_sd_s: float = 0.02
+    periodic_theta_sd_deg: float = 2.0
+    periodic_dtheta_sd_deg_s: float = 20.0
+
+
+@dataclass
+class FitTarget:
+    """What the fit matches (arrays; deg/s, s). rates: {signal: (mean (n,), SD (n,))} on ``pct``
+    (0…100 % of the stride from right toe-off), signals of `SIGNALS`; times NaN where unknown."""
+
+    pct: np.ndarray
+    rates: dict
+    stride_s: float
+    stance_s: float
+    swing_s: float
+    ic_mean: np.ndarray
+    ic_cov: np.ndarray
+    n_strides: int = 1
+
+    def check(self) -> None:
+        self.pct = np.asarray(self.pct, float)
+        if self.pct.ndim != 1 or len(self.pct) < 5 or self.pct[0] < 0 or self.pct[-1] > 100 or np.any(np.diff(self.pct) <= 0):
+            raise ModelInputError("target.pct: expected increasing stride percentages within 0..100 (at least 5)")
+        if not self.rates or not set(self.rates) <= set(SIGNALS):
+            raise ModelInputError(f"target.rates: expected a dict with keys among {SIGNALS}")
+        for k, (m, s) in list(self.rates.items()):
+            m, s = np.asarray(m, float), np.asarray(s, float)
+            if m.shape != self.pct.shape or s.shape != self.pct.shape or not (np.all(np.isfinite(m)) and np.all(s >= 0)):
+                raise ModelInputError(f"target.rates[{k!r}]: expected finite mean and SD ≥ 0 on target.pct")
+            self.rates[k] = (m, s)
+        if not (self.stride_s > 0):
+            raise ModelInputError(f"target.stride_s={self.stride_s!r}: expected a positive stride time (s)")
+        self.ic_mean = np.asarray(self.ic_mean, float)
+        self.ic_cov = np.asarray(self.ic_cov, float)
+        if self.ic_mean.shape != (6,) or self.ic_cov.shape != (6, 6) or not np.all(np.isfinite(self.ic_cov)):
+            raise ModelInputError("target.ic_mean / ic_cov: expected (6,) and (6, 6) finite (deg, deg/s)")
+
+
+@dataclass
+class FitResult:
+    """The fit (`fit_to_measurement`); angles deg, rates deg/s. ``cycle`` is the readable path's
+    (`simulate_cycle`) cycle at the fitted point; the metrics below are computed from it."""
+
+    converged: bool
+    reason: str
+    cost: float
+    cost_terms: dict
+    rms_deg_s: dict
+    correlation: dict
+    range_deg_s: dict
+    evaluations: int
+    seconds: float
+    ic: InitialConditions
+    ic_sd: np.ndarray
+    params: dict
+    params_sd: dict
+    muscle_params: MuscleParams
+    cycle: GaitCycle
+    pct: np.ndarray
+    predicted: dict
+    measured: dict
+    E: float
+    n_starts: int
+    starts: list = field(default_factory=list)
+    optimizer_status: int = 0
+    engine_valid: bool = False
+
+    @property
+    def rms_shank_deg_s(self) -> dict:
+        return {s: self.rms_deg_s.get(f"{s}_shank") for s in ("right", "left") if f"{s}_shank" in self.rms_deg_s}
+
+    @property
+    def correlation_shank(self) -> dict:
+        return {s: self.correlation.get(f"{s}_shank") for s in ("right", "left") if f"{s}_shank" in self.correlation}
+
+    def summary(self, f: float = 0.1) -> dict:
+        def num(x, nd=4):
+            return None if x is None or not np.isfinite(x) else round(float(x), nd)
+        return {"converged": self.converged, "reason": self.reason, "cost": num(self.cost),
+                "cost_terms": {k: num(v) for k, v in self.cost_terms.items()},
+                "rms_shank_deg_s": {k: num(v, 2) for k, v in self.rms_shank_deg_s.items()},
+                "correlation_shank": {k: num(v) for k, v in self.correlation_shank.items()},
+                "rms_deg_s": {k: num(v, 2) for k, v in self.rms_deg_s.items()},
+                "rms_pct_of_range": {k: num(100 * v / self.range_deg_s[k], 2) for k, v in self.rms_deg_s.items()},
+                "correlation": {k: num(v) for k, v in self.correlation.items()},
+                "evaluations": self.evaluations, "seconds": num(self.seconds, 3), "n_starts": self.n_starts,
+                "ic": {n: num(v) for n, v in zip(IC_NAMES, self.ic.as_array())},
+                "ic_sd": {n: num(v) for n, v in zip(IC_NAMES, self.ic_sd)},
+                "params": {k: num(v, 6) for k, v in self.params.items()},
+                "params_sd": {k: num(v, 6) for k, v in self.params_sd.items()},
+                "E": num(self.E), "cycle": self.cycle.summary(f=f)}
+
+
+# ==============================================================================================
+# Predicted rates and residuals, vectorised over lanes
+# ==============================================================================================
+
+SAMPLE_DT_S = 0.005
+
+
+def _signal(dtheta: np.ndarray, name: str) -> np.ndarray:
+    a, b = _SIGNAL_COLS[name]
+    return dtheta[..., a] if b is None else dtheta[..., a] - dtheta[..., b]
+
+
+def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS) -> dict:
+    """The readable cycle's segment rates (deg/s) at ``pct`` % of its cycle time (of the simulated
+    part's end for an invalid cycle)."""
+    keep = np.r_[True, np.diff(cycle.t) > 0] if len(cycle.t) else np.zeros(0, bool)
+    t = cycle.t[keep]
+    T = cycle.cycle_time_s if cycle.valid else (t[-1] if len(t) else 0.0)
+    return {n: np.interp(np.asarray(pct) / 100.0 * T, t, _signal(cycle.dtheta[keep], n)) for n in names} if len(t) else {}
+
+
+class _Problem:
+    def __init__(self, subject, target, weights, names, base, rtol):
+        self.subject, self.target, self.w = subject, target, weights
+        self.names = tuple(names)
+        self.lumped = [LUMPED[n] for n in self.names]
+        self.base = base
+        self.rtol = rtol
+        self.signals = [s for s in SIGNALS if s in target.rates]
+        self.p0 = np.array([p.get(base) for p in self.lumped])
+        self.p_sd = np.array([p.prior_sd for p in self.lumped])
+        self.lo = np.r_[IC_BOUNDS[0], [p.lo for p in self.lumped]]
+        self.hi = np.r_[IC_BOUNDS[1], [p.hi for p in self.lumped]]
+        self.scale = np.r_[IC_SCALE, self.p_sd]
+        cov = target.ic_cov + 1e-6 * np.eye(6)
+        self.L = np.linalg.cholesky(cov)
+        self.n = 6 + len(self.lumped)
+        n_pct = len(target.pct)
+        self.blocks = [(s, n_pct) for s in self.signals] + [("times", 3), ("periodic", 12), ("ic_prior", 6),
+                                                            ("param_prior", len(self.lumped)), ("invalid", 1)]
+        self.m = sum(k for _, k in self.blocks)
+        self.evaluations = 0
+        self.penalty = 1e4
+        sd_floor = weights.rate_sd_floor_deg_s
+        self.inv_sd = {s: weights.rates / np.maximum(target.rates[s][1], sd_floor) / math.sqrt(n_pct) for s in self.signals}
+        self.times = np.array([target.stride_s, target.stance_s, target.swing_s], float)
+
+    def params_of(self, pvec) -> MuscleParams:
+        p = self.base
+        for lp, v in zip(self.lumped, pvec):
+            p = lp.set(p, v)
+        return p
+
+    def simulate(self, X: np.ndarray):
+        """Residuals (n, m) of the rows of X (n, 6 + n_params) and the lane results per row."""
+        from .engine import simulate_lanes
+        X = np.atleast_2d(X)
+        R = np.empty((len(X), self.m))
+        valid = np.zeros(len(X), bool)
+        pkeys = [tuple(np.round(x[6:], 12)) for x in X]
+        for key in dict.fromkeys(pkeys):
+            rows = np.array([i for i, k in enumerate(pkeys) if k == key])
+            params = self.params_of(np.array(key))
+            res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[rows, :6],
+                                 params=params, sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s,
+                                 rtol=self.rtol)
+            self.evaluations += len(rows)
+            R[rows] = self._residuals(res, X[rows])
+            valid[rows] = res.valid
+        return R, valid
+
+    def _residuals(self, res, X) -> np.ndarray:
+        tg, w = self.target, self.w
+        n = len(X)
+        out = np.zeros((n, self.m))
+        dt = res.sample_dt_s
+        T_meas = tg.stride_s
+        o = 0
+        t_fail = np.maximum(0.0, (res.n_samples - 1) * dt)
+        for s in self.signals:
+            mean = tg.rates[s][0]
+            sig = _signal(res.sample_dtheta_deg_s, s)
+            sig_end = _signal(res.dtheta_end_deg_s, s)
+            k = len(tg.pct)
+            for i in range(n):
+                ns = int(res.n_samples[i])
+                if ns == 0:
+                    pred = np.zeros(k)
+                else:
+                    t = res.sample_t_s[:ns]
+                    y = sig[i, :ns]
+                    if res.valid[i]:
+                        T = res.cycle_time_s[i]
+                        t, y = np.r_[t, T], np.r_[y, sig_end[i]]
+                    else:
+                        T = T_meas
+                    pred = np.interp(tg.pct / 100.0 * T, t, y)
+                out[i, o:o + k] = (pred - mean) * self.inv_sd[s]
+            o += k
+        pt = np.stack([res.cycle_time_s, res.stance_time_s, res.swing_time_s], axis=1)
+        for j in range(3):  # an event not reached: its time as if it came at the failure
+            pt[:, j] = np.where(np.isfinite(pt[:, j]), pt[:, j], t_fail)
+        dtime = (pt - self.times) / w.time_sd_s * w.times
+        out[:, o:o + 3] = np.where(np.isfinite(self.times), dtime, 0.0)
+        o += 3
+        dth = (res.theta_end_deg - res.theta0_deg) / w.periodic_theta_sd_deg
+        ddth = (res.dtheta_end_deg_s - res.dtheta0_deg_s) / w.periodic_dtheta_sd_deg_s
+        per = np.concatenate([dth, ddth], axis=1) * w.periodic
+        out[:, o:o + 12] = np.where(res.valid[:, None] & np.isfinite(per), per, 0.0)
+        o += 12
+        out[:, o:o + 6] = np.linalg.solve(self.L, (X[:, :6] - tg.ic_mean).T).T * w.ic_prior
+        o += 6
+        k = len(self.lumped)
+        out[:, o:o + k] = (X[:, 6:] - self.p0) / self.p_sd * w.param_prior
+        o += k
+        frac = np.clip(t_fail / T_meas, 0.0, 1.0)
+        out[:, o] = np.where(res.valid, 0.0, np.sqrt(2.0 * self.penalty * (2.0 - frac)))
+        return out
+
+    def cost_terms(self, r: np.ndarray) -> dict:
+        out, o = {}, 0
+        for name, k in self.blocks:
+            out[name] = 0.5 * float(np.sum(r[o:o + k] ** 2))
+            o += k
+        return out
+
+
+# ==============================================================================================
+# The fit
+# ==============================================================================================
+
+def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.ndarray:
+    """Initial conditions × parameter sets for the start scan (rows of x)."""
+    tg = prob.target
+    mu = np.clip(tg.ic_mean, IC_BOUNDS[0], IC_BOUNDS[1])
+    walk = np.array(WALKING_IC_DEG, float)
+    ics = [mu, walk]
+    for a in np.linspace(0.15, 0.85, 6):
+        ics.append((1 - a) * mu + a * walk)
+    n_rest = max(0, n_ic - len(ics))
+    z = rng.standard_normal((n_rest // 2, 6))
+    ics += list(mu + z @ prob.L.T)
+    mix = rng.random((n_rest - n_rest // 2, 1))
+    ics += list((1 - mix) * mu + mix * walk + rng.standard_normal((len(mix), 6)) * IC_SCALE * 0.6)
+    ics = np.clip(np.array(ics), IC_BOUNDS[0], IC_BOUNDS[1])
+    psets = [prob.p0]
+    for _ in range(n_param_sets - 1):
+        psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[6:], prob.hi[6:]))
+    return np.vstack([np.hstack([ics, np.tile(p, (len(ics), 1))]) for p in psets])
+
+
+def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
+                       base_params: MuscleParams | None = None, weights: FitWeights | None = None,
+                       n_starts: int = 3, n_scan_ic: int = 200, n_scan_param_sets: int = 3,
+                       max_iterations: int = 40, rtol: float = 1e-7, seed: int = 0,
+                       progress=None) -> FitResult:
+    """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
+    ``target`` (module docstring). ``base_params``: the set the fitted parameters replace values of
+    (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
+    scan lanes; ``max_iterations``: least_squares function evaluations per start. An invalid gait
+    is a result (``converged=False``, ``reason``, the nearest cycle found), not an exception."""
+    t_start = time.perf_counter()
+    say = progress or (lambda msg: None)
+    if not isinstance(subject, Subject):
+        raise ModelInputError(f"subject: expected model.Subject, got {type(subject).__name__}")
+    if not isinstance(target, FitTarget):
+        raise ModelInputError(f"target: expected model.fit.FitTarget, got {type(target).__name__}")
+    target.check()
+    unknown = [p for p in parameters if p not in LUMPED]
+    if unknown:
+        raise ModelInputError(f"parameters: unknown {unknown}; expected names of model.fit.LUMPED ({', '.join(LUMPED)})")
+    base = MuscleParams() if base_params is None else base_params
+    w = FitWeights() if weights is None else weights
+    prob = _Problem(subject, target, w, parameters, base, rtol)
+    rng = np.random.default_rng(seed)
+
+    # 1. The scan: one batched call per parameter set.
+    say("scanning start points")
+    cand = _scan_candidates(prob, rng, n_scan_ic, n_scan_param_sets)
+    R, valid = prob.simulate(cand)
+    cost = 0.5 * np.sum(R * R, axis=1)
+    order = np.argsort(np.where(valid, cost, np.inf + cost * 0) if valid.any() else cost, kind="stable")
+    if valid.any():
+        order = order[valid[order]]
+    starts_x = []
+    for i in order:
+        z = cand[i] / prob.scale
+        if all(np.linalg.norm(z - s / prob.scale) > 1.0 for s in starts_x):
+            starts_x.append(cand[i])
+        if len(starts_x) >= n_starts:
+            break
+
+    # 2. Local least-squares fits in scaled variables z = x / scale.
+    cache: dict = {}
+
+    def fun(z):
+        key = z.tobytes()
+        if key not in cache:
+            r, v = prob.simulate(z * prob.scale)
+            cache[key] = (r[0], bool(v[0]))
+        return cache[key][0]
+
+    def jac(z, h=0.02):
+        r0 = fun(z)
+        v0 = cache[z.tobytes()][1]
+        n = prob.n
+        zlo, zhi = prob.lo / prob.scale, prob.hi / prob.scale
+        step = np.where(z + h <= zhi, h, -h)
+        Z = z[None, :] + np.diag(step)
+        Rp, vp = prob.simulate(Z * prob.scale)
+        bad = vp != v0
+        if bad.any():  # crossed a validity boundary: take the other side
+            idx = np.flatnonzero(bad)
+            step[idx] = -step[idx]
+            step[idx] = np.where((z[idx] + step[idx] >= zlo[idx]) & (z[idx] + step[idx] <= zhi[idx]), step[idx], 0.0)
+            ok = idx[step[idx] != 0]
+            if len(ok):
+                Zb = z[None, :] + np.diag(step)[ok]
+                Rb, vb = prob.simulate(Zb * prob.scale)
+                Rp[ok] = np.where(vb[:, None] == v0, Rb, r0)
+            Rp[idx[step[idx] == 0]] = r0
+        J = ((Rp - r0[None, :]) / np.where(step == 0, 1.0, step)[:, None]).T
+        return J
+
+    runs = []
+    for k, x0 in enumerate(starts_x):
+        say(f"fitting from start {k + 1} of {len(starts_x)}")
+        z0 = np.clip(x0 / prob.scale, prob.lo / prob.scale, prob.hi / prob.scale)
+        r0 = fun(z0)
+        c0 = 0.5 * float(r0 @ r0)
+        prob.penalty = max(2.0 * c0, 100.0) if cache[z0.tobytes()][1] else 1e4
+        cache.clear()
+        try:
+            sol = least_squares(fun, z0, jac=jac, bounds=(prob.lo / prob.scale, prob.hi / prob.scale), method="trf",
+                                x_scale=1.0, max_nfev=max_iterations, xtol=1e-6, ftol=1e-6, gtol=1e-6)
+            zf, status, message = sol.x, int(sol.status), str(sol.message)
+        except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the start
+            zf, status, message = z0, -1, f"least_squares stopped: {exc}"
+        rf = fun(zf)
+        runs.append({"start_x": x0, "x": zf * prob.scale, "cost": 0.5 * float(rf @ rf), "valid": cache[zf.tobytes()][1],
+                     "status": status, "message": message, "penalty": prob.penalty, "z": zf})
+    if not runs:  # no start at all (cannot happen: the scan always has candidates)
+        raise ModelInputError("fit: no start point")
+    valid_runs = [r for r in runs if r["valid"]]
+    best = min(valid_runs or runs, key=lambda r: r["cost"])
+    prob.penalty = best["penalty"]
+    cache.clear()
+    zb = best["z"]
+    r_best = fun(zb)
+    J = jac(zb)
+    try:
+        cov_z = np.linalg.pinv(J.T @ J)
+        sd = np.sqrt(np.clip(np.diag(cov_z), 0.0, None)) * prob.scale
+    except np.linalg.LinAlgError:
+        sd = np.full(prob.n, np.nan)
+    xb = best["x"]
+    params = prob.params_of(xb[6:])
+    ic = InitialConditions.from_array(xb[:6])
+    say("checking the fitted cycle on the readable path")
+    cyc = simulate_cycle(subject, ic, params=params)
+    pred = cycle_rates(cyc, target.pct, prob.signals)
+    rms, corr, rng_ = {}, {}, {}
+    for s in prob.signals:
+        m = target.rates[s][0]
+        rng_[s] = float(np.ptp(m))
+        if s in pred:
+            rms[s] = float(np.sqrt(np.mean((pred[s] - m) ** 2)))
+            corr[s] = float(np.corrcoef(pred[s], m)[0, 1]) if np.std(pred[s]) > 0 else math.nan
+    if cyc.valid:
+        converged, reason = best["status"] > 0, best["message"]
+        if not best["valid"]:
+            converged, reason = False, "the engine judged the fitted point invalid, the readable path valid"
+    elif best["valid"]:
+        converged, reason = False, f"the readable path disagrees with the engine at the fitted point: {cyc.reason} — {cyc.detail}"
+    else:
+        converged, reason = False, f"no valid gait near the data: the nearest cycle found ends with {cyc.reason} — {cyc.detail}"
+    return FitResult(
+        converged=bool(converged), reason=reason, cost=0.5 * float(r_best @ r_best), cost_terms=prob.cost_terms(r_best),
+        rms_deg_s=rms, correlation=corr, range_deg_s=rng_, evaluations=prob.evaluations,
+        seconds=time.perf_counter() - t_start, ic=ic, ic_sd=sd[:6],
+        params={n: float(v) for n, v in zip(prob.names, xb[6:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[6:])},
+        muscle_params=params, cycle=cyc, pct=target.pct.copy(), predicted=pred,
+        measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error(0.1) if cyc.valid else math.nan,
+        n_starts=len(runs), starts=[{k: v for k, v in r.items() if k != "z"} for r in runs],
+        optimizer_status=best["status"], engine_valid=best["valid"])
+
+
+def synthetic_target(subject: Subject, ic, params: MuscleParams | None = None, *, rng=None, n_strides: int = 10,
+                     rate_hz: float = 100.0, gyro_noise_deg_s: float = 0.5, gyro_bias_sd_deg_s: float = 1.0,
+                     stride_jitter: float = 0.01, ic_prior_sd=(3.0, 3.0, 4.0, 30.0, 30.0, 50.0),
+                     pct=None, signals=SIGNALS) -> tuple[FitTarget, GaitCycle]:
+    """A target synthesised from the model itself (the self-consistency check): the readable cycle
+    at (ic, params) sampled at ``rate_hz`` per stride with each stride's duration jittered by
+    ``stride_jitter`` (relative SD), white gyro noise and a constant bias per sensor (the residual
+    after the shank filter's bias state), averaged over ``n_strides`` on the % grid; the IC prior
+    centred on the truth plus one draw of N(0, diag(ic_prior_sd²)). Returns (target, true cycle)."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    ic = ic if isinstance(ic, InitialConditions) else InitialConditions.from_array(ic)
+    cyc = simulate_cycle(subject, ic, params=MuscleParams() if params is None else params)
+    if not cyc.valid:
+        raise ModelInputError(f"synthetic_target: the true cycle is not a valid gait ({cyc.reason})")
+    pct = np.linspace(0.0, 100.0, 51) if pct is None else np.asarray(pct, float)
+    T = cyc.cycle_time_s
+    rates = {}
+    bias = {s: rng.normal(0.0, gyro_bias_sd_deg_s) for s in signals}
+    curves = {s: [] for s in signals}
+    for _ in range(n_strides):
+        Ts = T * (1.0 + stride_jitter * rng.standard_normal())
+        n = max(2, int(round(Ts * rate_hz)))
+        u = np.linspace(0.0, 100.0, n)
+        clean = cycle_rates(cyc, u, signals)
+        for s in signals:
+            meas = clean[s] + bias[s] + gyro_noise_deg_s * rng.standard_normal(n)
+            curves[s].append(np.interp(pct, u, meas))
+    for s in signals:
+        m = np.array(curves[s])
+        rates[s] = (m.mean(axis=0), m.std(axis=0))
+    sd = np.asarray(ic_prior_sd, float)
+    tg = FitTarget(pct=pct, rates=rates, stride_s=T, stance_s=cyc.stance_time_s, swing_s=cyc.swing_time_s,
+                   ic_mean=ic.as_array() + sd * rng.standard_normal(6), ic_cov=np.diag(sd ** 2), n_strides=n_strides)
+    return tg, cyc
