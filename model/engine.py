@@ -695,7 +695,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
 
 
 @njit(cache=True, parallel=True)
-def _run_lanes(B, C, body_index, P, paper, IC, t_max, rtol, atol, out, codes, block, S, dt_samp, ns):
+def _run_lanes(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, block, S, dt_samp, ns):
     n = IC.shape[0]
     nblocks = (n + block - 1) // block
     for kb in prange(nblocks):
@@ -706,7 +706,7 @@ def _run_lanes(B, C, body_index, P, paper, IC, t_max, rtol, atol, out, codes, bl
         hi = min(n, lo + block)
         for i in range(lo, hi):
             j = body_index[i]
-            codes[i] = _cycle(B[j], C[j], P, paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev, S[i], dt_samp)
+            codes[i] = _cycle(B[j], C[j], P[param_index[i]], paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev, S[i], dt_samp)
             ns[i] = int(buf[422])
 
 
@@ -790,16 +790,19 @@ def _lane_bodies(is_male, stature_m, mass_kg):
 def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | None = None,
                    equations: str = "derived", t_max_s: float = 3.0, rtol: float = DEFAULT_RTOL,
                    atol: float = DEFAULT_ATOL, threads: int | None = None,
-                   sample_dt_s: float | None = None) -> LaneResults:
+                   sample_dt_s: float | None = None, params_index=None) -> LaneResults:
     """Simulate n gait cycles at once: is_male (n,) bool, stature_m (n,), mass_kg (n,) (scalars
     broadcast), ic_deg (n, 6) = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] in deg, deg/s (`model.IC_NAMES`).
 
     Same phase sequence, events and verdicts as `model.simulate_cycle` (see the module docstring);
     ``threads`` limits numba's worker threads (default: all). ``sample_dt_s``: also return the
-    trajectory sampled every dt from t0 (`LaneResults.sample_theta_deg`); off by default (no cost)."""
+    trajectory sampled every dt from t0 (`LaneResults.sample_theta_deg`); off by default (no cost).
+    ``params`` may also be a sequence of MuscleParams with ``params_index`` (n,) naming each lane's."""
     params = MuscleParams() if params is None else params
-    if not isinstance(params, MuscleParams):
-        raise ModelInputError(f"params: expected model.MuscleParams, got {type(params).__name__}")
+    plist = list(params) if isinstance(params, (list, tuple)) else [params]
+    for q in plist:
+        if not isinstance(q, MuscleParams):
+            raise ModelInputError(f"params: expected model.MuscleParams (or a sequence of them), got {type(q).__name__}")
     if equations not in ("derived", "paper"):
         raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
     ic = np.asarray(ic_deg, dtype=float)
@@ -824,7 +827,15 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     m = int(math.floor(t_max_s / sample_dt_s + 1e-9)) + 1 if sample_dt_s else 0
     S = np.full((n, m, 12), np.nan)
     ns = np.zeros(n, np.int64)
-    P = K.param_vector(params)
+    P = np.stack([K.param_vector(q) for q in plist])
+    if params_index is None:
+        if len(plist) != 1:
+            raise ModelInputError("params_index: expected (n,) indices into params when params is a sequence")
+        pidx = np.zeros(n, np.int64)
+    else:
+        pidx = np.asarray(params_index, dtype=np.int64).ravel()
+        if pidx.shape != (n,) or (n and (pidx.min() < 0 or pidx.max() >= len(plist))):
+            raise ModelInputError(f"params_index: expected {n} indices in 0..{len(plist) - 1}")
     out = np.empty((n, NO))
     codes = np.zeros(n, np.int64)
     if n:
@@ -834,7 +845,7 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
             numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
         try:
             block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
-            _run_lanes(B, C, index, P, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
+            _run_lanes(B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
                        float(rtol), float(atol), out, codes, block, S, float(sample_dt_s or 0.0), ns)
         finally:
             numba.set_num_threads(old)

@@ -1,6 +1,7 @@
 """The engine's optional sampled trajectory (`simulate_lanes(..., sample_dt_s=dt)`): equal to the
 reference path's trajectory (`simulate_cycle`, recorded on the same k·dt grid) at every sample, and
-purely additive (the other outputs are bit-identical with sampling on or off)."""
+purely additive (the other outputs are bit-identical with sampling on or off); and per-lane
+parameter sets (`params=[...]`, `params_index`) equal to one call per set."""
 from __future__ import annotations
 
 import dataclasses
@@ -53,3 +54,17 @@ def test_sampling_is_additive():
         a = getattr(off, f.name)
         if isinstance(a, np.ndarray):
             np.testing.assert_array_equal(a, getattr(on, f.name), err_msg=f.name)
+
+
+def test_per_lane_params_equal_separate_calls():
+    """`params` as a sequence with `params_index`: each lane as if simulated with its own set."""
+    a, b = MuscleParams(), MuscleParams().with_stiffness(1, 1, 3, 2.0).with_stiffness(2, 1, 3, 2.0)
+    idx = np.array([0, 1, 1, 0])
+    both = simulate_lanes(True, 1.70, 88.0, ICS, params=[a, b], params_index=idx, sample_dt_s=0.01)
+    for q, p in enumerate((a, b)):
+        one = simulate_lanes(True, 1.70, 88.0, ICS[idx == q], params=p, sample_dt_s=0.01)
+        for name in ("reason", "t_hs_right", "t_to_right", "theta_end_deg", "dtheta_end_deg_s", "sample_dtheta_deg_s"):
+            np.testing.assert_array_equal(getattr(both, name)[idx == q], getattr(one, name), err_msg=name)
+    # the two sets differ where it matters (the swing hip spring changes the swing)
+    ref_b = simulate_lanes(True, 1.70, 88.0, ICS[idx == 0], params=b)
+    assert not np.allclose(both.t_hs_right[idx == 0], ref_b.t_hs_right, equal_nan=True)
