@@ -5,21 +5,25 @@ The default cycle (male 1.70 m 88 kg, `model.WALKING_IC_DEG`, what `ppclmp simul
 same initial conditions for a 1.62 m 60 kg female are simulated on the fast engine; a (1, 24)
 evolution strategy minimises a sum of hinge penalties, each zero inside its target range:
 
-* each double stance 9–14 % of the cycle (issue 9: 8–15 %; Winter ≈ 10–12 %), which here is also
+* each double stance 9–13 % of the cycle (issue 9: 8–15 %; Winter ≈ 10–12 %), which here is also
   the other foot's toe-off after heel strike (issue 9: 8–14 %);
-* trailing knee 32–43° and ankle −18° to −7° at each toe-off (issue 9: 30–45°, −5° to −20°;
-  Winter 38.7°, −13°);
+* trailing knee 33–42° and ankle −18° to −7° at each toe-off (issue 9: 30–45°, −5° to −20°;
+  Winter 38.7°, −13°); these targets weigh 5× the others;
 * right toe-off 58–66 % of the cycle after right heel strike (Winter ≈ 60 %); each swing
   0.36–0.48 s and the cycle 0.95–1.25 s (Winter: 0.46 s of 1.14 s);
 * trailing-toe normal force ≥ 50 N at the engine's accepted double-stance steps;
-* swing shank peak ≤ 420 °/s, knee < 10° at heel strike, speed 0.9–1.5 m/s, and E (Eq. 17)
-  weakly (the periodic solver needs a gait near closing).
+* swing shank peak ≤ 420 °/s, knee < 10° at heel strike, the swing thigh still moving forward at
+  heel strike, step length 0.45–0.74 m and speed 0.9–1.12 m/s (inside the paper's ranges), and E (Eq. 17)
+  weakly (the periodic solver needs a gait near closing);
+* from the engine's sampled trajectory: the right leg's RMS against Winter (hip ≤ 5°, knee and
+  ankle ≤ 8°; weighted 1/6 per degree), the swing knee peak 55–70°, and the swing shank's rate 25 ms before heel strike
+  under 0.45 of its swing peak (the terminal-swing brake).
 
 Then the readable path (`simulate_cycle`) reports every number of the best set, including Winter's
 RMS, the swing knee peak and the swing shank rate 25 ms before heel strike against its swing peak
 (the terminal-swing brake's target: under one half; Dorschky stride: one third).
 
-    python benchmarks/calibrate_gait.py [--seconds 240] [--seed 9] [--start default|current]
+    python benchmarks/calibrate_gait.py [--seconds 240] [--seed 9] [--explore 0] [--start RUN.json]
 """
 from __future__ import annotations
 
@@ -70,26 +74,77 @@ def hinge(x, lo, hi, scale):
     return float(np.sum(np.maximum(lo - x, 0) + np.maximum(x - hi, 0)) / scale)
 
 
-def penalty(params: MuscleParams) -> float:
-    total = 0.0
-    for male, st, ma, weight in SUBJECTS:
-        r = simulate_lanes(male, st, ma, np.array([WALKING_IC_DEG]), params)
-        if not r.valid[0]:
-            reached = np.isfinite([r.t_hs_right[0], r.t_to_left[0], r.t_hs_left[0]]).sum()
-            total += weight * (100.0 - 20.0 * reached)
+def _winter():
+    import csv
+    rows = list(csv.DictReader(open(WINTER)))
+    pct = np.array([float(r["gait_cycle_pct"]) for r in rows])
+    return pct, np.array([[float(r[c]) for c in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")]
+                          for r in rows])
+
+
+WINTER_PCT, WINTER_DEG = _winter() if WINTER.exists() else (None, None)
+SAMPLE_DT_S = 0.005
+
+
+def _trajectory_measures(r, k):
+    """Winter RMS (right hip, knee, ankle; cycle re-based to right heel strike), the swing knee
+    peak and the right swing shank's rate 25 ms before heel strike over its peak, from the engine's
+    sampled trajectory of lane k."""
+    n = int(r.n_samples[k])
+    t = r.sample_t_s[:n]
+    th, dth = r.sample_theta_deg[k, :n], r.sample_dtheta_deg_s[k, :n]
+    T, t_hs = r.cycle_time_s[k], r.t_hs_right[k]
+    right_swing = t <= t_hs
+    left_swing = (t >= r.t_to_left[k]) & (t <= r.t_hs_left[k])
+    knee_peak = max(th[right_swing, 4].max(), th[left_swing, 1].max() if left_swing.any() else 0.0)
+    shank = dth[right_swing, 3] - dth[right_swing, 4]
+    ratio = abs(np.interp(t_hs - 0.025, t[right_swing], shank)) / np.abs(shank).max()
+    rms = np.full(3, np.nan)
+    if WINTER_PCT is not None:
+        ph = ((t - t_hs) % T) / T * 100.0
+        o = np.argsort(ph)
+        pred = np.column_stack([np.interp(WINTER_PCT, ph[o], th[o, 3 + j], period=100.0) for j in range(3)])
+        rms = np.sqrt(np.mean((pred - WINTER_DEG) ** 2, axis=0))
+    return rms, knee_peak, ratio
+
+
+def penalties(cands: list) -> np.ndarray:
+    """The penalty of each candidate parameter set (one engine call for all candidates × subjects)."""
+    plist = [params_from(v) for v in cands]
+    male = np.tile([s[0] for s in SUBJECTS], len(cands))
+    st = np.tile([s[1] for s in SUBJECTS], len(cands))
+    ma = np.tile([s[2] for s in SUBJECTS], len(cands))
+    idx = np.repeat(np.arange(len(cands)), len(SUBJECTS))
+    r = simulate_lanes(male, st, ma, np.tile(WALKING_IC_DEG, (len(idx), 1)), plist, params_index=idx,
+                       t_max_s=2.5, sample_dt_s=SAMPLE_DT_S)
+    total = np.zeros(len(cands))
+    for k in range(len(idx)):
+        weight = SUBJECTS[k % len(SUBJECTS)][3]
+        if not r.valid[k]:
+            reached = np.isfinite([r.t_hs_right[k], r.t_to_left[k], r.t_hs_left[k]]).sum()
+            total[idx[k]] += weight * (300.0 - 50.0 * reached)
             continue
-        ds = r.double_stance_pct[0]
-        pen = hinge(ds, 9.0, 14.0, 1.0) + 0.05 * float(np.sum(np.abs(ds - 11.5)))
-        pen += hinge(r.toe_off_knee_deg[0], 32.0, 43.0, 2.0) + hinge(r.toe_off_ankle_deg[0], -18.0, -7.0, 2.0)
-        pen += hinge(100 * r.stance_time_s[0] / r.cycle_time_s[0], 58.0, 66.0, 2.0)
-        swings = np.array([r.t_hs_right[0], r.t_hs_left[0] - r.t_to_left[0]])
-        pen += hinge(swings, 0.36, 0.48, 0.02) + hinge(r.cycle_time_s[0], 0.95, 1.25, 0.03)
-        f = r.toe_force_min_n[0]
+        ds = r.double_stance_pct[k]
+        # the issue's hard targets, weighted 5x
+        pen = 5 * hinge(ds, 9.0, 13.0, 1.0) + 0.05 * float(np.sum(np.abs(ds - 11.5)))
+        pen += 5 * (hinge(r.toe_off_knee_deg[k], 33.0, 42.0, 2.0) + hinge(r.toe_off_ankle_deg[k], -18.0, -7.0, 2.0))
+        pen += hinge(100 * r.stance_time_s[k] / r.cycle_time_s[k], 58.0, 66.0, 2.0)
+        swings = np.array([r.t_hs_right[k], r.t_hs_left[k] - r.t_to_left[k]])
+        pen += hinge(swings, 0.36, 0.48, 0.02) + hinge(r.cycle_time_s[k], 0.95, 1.25, 0.03)
+        f = r.toe_force_min_n[k]
         pen += hinge(f if np.isfinite(f) else 0.0, 50.0, np.inf, 50.0)
-        pen += hinge(r.swing_shank_peak_deg_s[0], 0.0, 420.0, 20.0) + hinge(r.knee_at_hs_deg[0], -1.0, 10.0, 2.0)
-        pen += hinge(r.speed_m_s[0], 0.9, 1.5, 0.05) + 0.02 * float(r.global_error()[0])
-        total += weight * pen
+        pen += hinge(r.swing_shank_peak_deg_s[k], 0.0, 420.0, 20.0) + hinge(r.knee_at_hs_deg[k], -1.0, 10.0, 2.0)
+        pen += hinge(r.speed_m_s[k], 0.9, 1.12, 0.02) + 0.02 * float(r.global_error()[k])
+        pen += 2 * hinge(r.step_length_m[k], 0.45, 0.74, 0.02) + hinge(r.thigh_rate_at_hs_deg_s[k], 0.0, np.inf, 10.0)
+        rms, knee_peak, ratio = _trajectory_measures(r, k)
+        pen += hinge(rms, -np.inf, np.array([5.0, 8.0, 8.0]), 6.0) + hinge(knee_peak, 55.0, 70.0, 3.0)
+        pen += hinge(ratio, 0.0, 0.45, 0.05)
+        total[idx[k]] += weight * pen
     return total
+
+
+def penalty(params_values: dict) -> float:
+    return float(penalties([params_values])[0])
 
 
 def readable_report(params: MuscleParams) -> dict:
@@ -113,23 +168,32 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=9)
     ap.add_argument("--start", default=None, metavar="JSON",
                     help="start from the params of an earlier run's JSON output (default: the current default set)")
+    ap.add_argument("--explore", type=int, default=0, help="first evaluate this many uniform random sets")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     keys = list(BOUNDS)
     lo, hi = np.array([BOUNDS[k][0] for k in keys]), np.array([BOUNDS[k][1] for k in keys])
     start = values_of(MuscleParams()) if args.start is None else json.load(open(args.start))["params"]
     x = np.clip(np.array([float(start[k]) for k in keys]), lo, hi)
-    best = penalty(params_from(dict(zip(keys, x))))
+    best = penalty(dict(zip(keys, x)))
     print(f"start penalty {best:.3f}", file=sys.stderr)
+    for _ in range(args.explore // 256):  # global: uniform draws inside the bounds
+        cands = lo + (hi - lo) * rng.random((256, len(keys)))
+        scores = penalties([dict(zip(keys, c)) for c in cands])
+        i = int(np.argmin(scores))
+        if scores[i] < best:
+            x, best = cands[i], float(scores[i])
+        print(f"\rexplore: best penalty {best:.4f}", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
     sigma = 0.05 * (hi - lo)
     t0, it = time.time(), 0
     while time.time() - t0 < args.seconds and best > 0.0:
         it += 1
-        cands = [np.clip(x + sigma * rng.standard_normal(len(x)), lo, hi) for _ in range(24)]
-        scored = [(penalty(params_from(dict(zip(keys, c)))), i) for i, c in enumerate(cands)]
-        s, i = min(scored)
-        if s < best:
-            x, best, sigma = cands[i], s, sigma * 1.15
+        cands = [np.clip(x + sigma * rng.standard_normal(len(x)), lo, hi) for _ in range(32)]
+        scores = penalties([dict(zip(keys, c)) for c in cands])
+        i = int(np.argmin(scores))
+        if scores[i] < best:
+            x, best, sigma = cands[i], float(scores[i]), sigma * 1.15
         else:
             sigma = sigma * 0.92
         sigma = np.clip(sigma, 0.002 * (hi - lo), 0.2 * (hi - lo))
@@ -137,7 +201,7 @@ def main() -> None:
     print(file=sys.stderr)
     values = {k: round(float(v), 4) for k, v in zip(keys, x)}
     params = params_from(values)
-    print(json.dumps({"penalty": round(penalty(params), 4), "params": values, "default_cycle": readable_report(params)},
+    print(json.dumps({"penalty": round(penalty(values), 4), "params": values, "default_cycle": readable_report(params)},
                      indent=1))
 
 

@@ -62,16 +62,16 @@ class MuscleParams:
     rest_deg: dict = field(default_factory=dict)
     assist_nm_per_deg: dict = field(default_factory=dict)
     damping_nms_per_deg: dict = field(default_factory=dict)
-    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 0.93, "2": 0.93})
-    push_off_knee_fraction: float = 0.0
-    push_off_end_deg: float | None = -15.0
+    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 1.55, "2": 1.55})
+    push_off_knee_fraction: float = 0.15
+    push_off_end_deg: float | None = -7.0
     swing_knee_stop: str = "lock"
     swing_ankle_hz: float = 3.0
     swing_ankle_damping: float = 0.7
     swing_ankle_target_deg: float = 11.0
     toe_clearance_m: float = 0.01
-    heel_strike_contact_s: float = 0.0
-    swing_ankle_early_return: bool = False
+    heel_strike_contact_s: float = 0.01
+    swing_ankle_early_return: bool = True
     swing_knee_brake_deg: float | None = None
     swing_knee_brake_nm_per_deg: float | None = None
     swing_knee_brake_nms_per_deg: float | None = None
@@ -167,16 +167,17 @@ class MuscleParams:
         return asdict(self)
 
 
-# The default ("walking") set, docs/equations.md §7: double-stance springs and push-off fitted to
-# joint torque against joint angle (Dorschky et al., the paper's §2.1.2 method); the swing springs,
-# damping and swing-ankle target found by `benchmarks/param_search.py` for physiological swings
-# (Winter's shank speeds, the thigh still moving forward and the knee straight at heel strike).
-DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.3, (2, 2): 0.45, (1, 3): 2.8, (2, 3): 0.06})
-DEFAULT_REST = _symmetric({(1, 2): 11.0, (2, 2): 61.0, (1, 3): 17.0, (2, 3): 58.0})
-# The terminal-swing knee brake (deg, Nm/deg, Nm·s/deg), benchmarks/calibrate_gait.py.
+# The default ("walking") set, docs/equations.md §7: the push-off, double-stance springs, swing
+# springs and damping calibrated jointly by `benchmarks/calibrate_gait.py` so that the default cycle
+# has a physiological double stance (issue 9: each 8–15 % of the cycle, trailing knee 30–45° and
+# ankle −5° to −20° at toe-off); the swing knee carries no spring (k = 0), only damping.
+DEFAULT_STIFFNESS = _symmetric({(1, 2): 3.9, (2, 2): 1.6, (1, 3): 2.5, (2, 3): 0.0})
+DEFAULT_REST = _symmetric({(1, 2): -12.3, (2, 2): 18.7, (1, 3): 30.7, (2, 3): 0.0})
+# The terminal-swing knee brake (deg, Nm/deg, Nm·s/deg): available, off in the calibrated set
+# (benchmarks/calibrate_gait.py chose it off: the knee lock and the damping already slow the shank).
 DEFAULT_KNEE_BRAKE = (0.0, 0.0, 0.0)
 # Viscous joint damping (§3.2's viscoelasticity), Nm·s/deg per "ij".
-DEFAULT_DAMPING = {"11": 0.065, "21": 0.065, "12": 0.0175, "22": 0.0175}
+DEFAULT_DAMPING = {"11": 0.12, "21": 0.12, "12": 0.044, "22": 0.044}
 # A walking cycle of the default set, inside Table 1's valid ranges: θ11, θ21, θ22 (deg),
 # θ̇11, θ̇21, θ̇22 (deg/s) at right toe-off (docs/validation.md).
 WALKING_IC_DEG = (16.0, -8.0, 25.0, -100.0, 90.0, 145.0)

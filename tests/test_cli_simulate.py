@@ -15,7 +15,9 @@ def test_simulate_json_has_the_documented_keys(capsys):
         assert key in out
     assert out["valid"] is True and len(out["error_theta_deg"]) == 6 and len(out["error_dtheta_deg_s"]) == 6
     assert {"name", "side", "t_s"} <= set(out["events"][0])
-    assert 0.87 <= out["speed_m_s"] <= 1.15
+    assert 0.83 <= out["speed_m_s"] <= 1.36  # Table 2's speed range
+    for key in ("double_stance_s", "double_stance_pct", "contralateral_toe_off_pct", "toe_off_knee_deg", "toe_off_ankle_deg"):
+        assert len(out[key]) == 2 and all(v is not None for v in out[key])
 
 
 def test_simulate_writes_trajectory_csv(tmp_path, capsys):
