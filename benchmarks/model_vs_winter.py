@@ -34,6 +34,14 @@ def main() -> None:
     strikes = [e.t_s for e in cyc.events if e.name == "heel_strike"]
     released = sum(any(abs(e.t_s - t) < 1e-12 for t in strikes) for e in cyc.events if e.name == "toe_off")
     print(f"double stances of zero duration (trailing foot released at heel strike): {released} of 2")
+    ds, to_k, to_a = cyc.double_stance_s, cyc.toe_off_knee_deg, cyc.toe_off_ankle_deg
+    print(f"double stances {ds[0]:.3f} / {ds[1]:.3f} s = {cyc.double_stance_pct[0]:.1f} / {cyc.double_stance_pct[1]:.1f} % "
+          f"of the cycle (= the other foot's toe-off after heel strike); right toe-off at {cyc.toe_off_pct:.1f} %")
+    print(f"trailing leg at toe-off (left t2 / right t4): knee {to_k[0]:.1f} / {to_k[1]:.1f} deg, ankle {to_a[0]:.1f} / "
+          f"{to_a[1]:.1f} deg; smallest toe normal force in double stance {np.nanmin(cyc.toe_force_min_n):.0f} N")
+    ratio = cyc.terminal_swing_shank_ratio
+    print(f"swing knee peak {cyc.swing_knee_peak_deg:.1f} deg; shank rate 25 ms before heel strike / swing peak: "
+          f"right {ratio[0]:.2f}, left {ratio[1]:.2f}")
     print(f"peak swing shank angular velocity {cyc.swing_shank_peak_deg_s:.0f} deg/s; swing thigh rate at heel strike "
           f"right {thigh[0]:.1f}, left {thigh[1]:.1f} deg/s")
     print("RMS vs Winter (deg): " + ", ".join(f"{k} {v:.1f}" for k, v in cmp.rms_deg.items()))

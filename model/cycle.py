@@ -29,6 +29,7 @@ from .state import InitialConditions
 
 SIDE_NAME = {1: "left", 2: "right"}
 RTOL, ATOL = 1e-10, 1e-12
+SWING_MAX_STEP_S = 2e-3  # the reference's largest step in single stance + swing (grazing toe-stubs)
 # Every transition tolerance (KNEE_EPS, GROUND_EPS_M, HEEL_RATE_EPS, ...) is in model.transitions.
 
 # Machine-readable reasons a cycle is not a valid gait.
@@ -303,10 +304,10 @@ class _Recorder:
         self.toe_force.append(float(system.toe_force(y[:4], y[4:])[1]) if isinstance(system, DoubleStance) else math.nan)
 
 
-def _integrate(system, y0, t0, t_limit, events):
+def _integrate(system, y0, t0, t_limit, events, max_step=np.inf):
     try:
         return solve_ivp(system.rhs, (t0, t_limit), y0, method="DOP853", rtol=RTOL, atol=ATOL,
-                         events=events, dense_output=True)
+                         events=events, dense_output=True, max_step=max_step)
     except np.linalg.LinAlgError:
         raise _Failure("chain_singular") from None
 
@@ -352,7 +353,9 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
         elif ankle_mode == "free":
             direction = 1.0 if y[3] < ankle_target else -1.0
             names.append("ankle"); evs.append(_event(lambda t, y: y[3] - ankle_target, direction))
-        sol = _integrate(sys, y, t, t_limit, evs)
+        # DOP853 at rtol 1e-10 takes steps of tens of ms in swing; a toe that grazes the ground for a
+        # few ms between two steps would pass unseen (a sign-change event), so swing steps are capped.
+        sol = _integrate(sys, y, t, t_limit, evs, max_step=SWING_MAX_STEP_S)
         hit = _first_event(sol, names)
         t_end = hit[1] if hit else float(sol.t[-1])
         rec.add(sol, t_end, sys, label, lambda yy: sys.hip_xy(yy[0]))
