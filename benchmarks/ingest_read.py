@@ -7,9 +7,9 @@ length in a temporary folder, then times, each in a fresh process (so peak memor
   no decoding) — the physical limit for anything built on `mcap` in Python;
 * ``mcap-stream-records``: `mcap`'s ``StreamReader(f).records`` (sequential, no index use),
   counting Message records;
-* ``ppclmp-records``: this project's record walk (`ingest.mcap_io.iter_records`: chunk
+* ``ppclmp-records``: this project's record walk (`ingest.mcap_records.iter_records`: chunk
   decompression, CRC checks, message framing; no decoding) — the floor under our reader;
-* ``ppclmp-stream``: `ingest.mcap_io.iter_imu_messages` (record walk + CRC + CDR decode,
+* ``ppclmp-stream``: `ingest.mcap_read.iter_imu_messages` (record walk + CRC + CDR decode,
   nothing kept);
 * ``ppclmp-read``: `ingest.open_recording` (all of the above + SI units, resampling checks,
   axis detection: the arrays a user gets);
@@ -38,7 +38,7 @@ sys.path.insert(0, str(REPO))
 def make_log(path: Path, minutes: float, rate_hz: float) -> int:
     import numpy as np
 
-    from ingest.mcap_io import write_imu_mcap
+    from ingest import write_imu_mcap
     from ingest.records import ImuRecording, Recording
     from ingest.synthetic import synthesize_walk
 
@@ -61,7 +61,8 @@ def phase(name: str, path: str, sample: int) -> dict:
     from mcap_ros2.decoder import DecoderFactory
 
     from ingest import open_recording
-    from ingest.mcap_io import ScanState, iter_imu_messages, iter_records
+    from ingest.mcap_read import iter_imu_messages
+    from ingest.mcap_records import ScanState, iter_records
 
     t0 = time.perf_counter()
     n = 0

@@ -119,3 +119,6 @@ SCALAR_JSON_SCHEMA = {
     },
     "required": ["value"],
 }
+
+SENSORS_METADATA_NAME = "ppclmp.sensors"
+"""MCAP metadata record in which the writer declares each sensor's side, segment and axes."""

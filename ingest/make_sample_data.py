@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .keypoints import read_trc_raw, write_trc
-from .mcap_io import write_imu_mcap
+from .mcap_write import write_imu_mcap
 from .synthetic import synthesize_walk
 from .table import write_imu_csv
 

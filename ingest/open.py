@@ -75,7 +75,7 @@ def open_recording(
     path = os.fspath(path)
     fmt = detect_format(path)
     if fmt in ("mcap", "mcap_dir"):
-        from .mcap_io import read_mcap
+        from .mcap_read import read_mcap
 
         return read_mcap(path, sensor_map=sensor_map, subject_overrides=subject_overrides, time_source=time_source,
                          recover=recover, rate_hz=rate_hz)

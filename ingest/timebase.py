@@ -83,31 +83,11 @@ def count_saturated(values: np.ndarray, *, min_run: int = 3) -> int:
     return total
 
 
-def regularize(
-    t: np.ndarray,
-    values: dict[str, np.ndarray],
-    *,
-    rate_hz: float | None = None,
-    label: str = "",
-    saturation: dict[str, float] | None = None,
-) -> tuple[np.ndarray, dict[str, np.ndarray], TimebaseReport]:
-    """Clean time stamps `t` (s) and resample every array in `values` ((n, ...) each) onto a grid.
-
-    `rate_hz` forces the output rate (default: the nominal rate of the input). `saturation` maps a
-    key of `values` to a known full-scale magnitude (samples with |v| >= it count as saturated);
-    without it, saturation is detected as repeated extreme values. Returns ``(grid, resampled,
-    report)``; when nothing needs dropping or resampling, the input arrays themselves are returned
-    (no copy).
-    """
-    t = np.asarray(t, dtype=float)
+def _drop_bad_samples(t: np.ndarray, values: dict[str, np.ndarray], where: str, problems: dict, warnings: list):
+    """Drop samples with a non-finite time or value, duplicate stamps and non-monotonic stamps
+    (counted in `problems`, reported in `warnings`); returns the kept times and values
+    (the input arrays themselves when nothing is dropped)."""
     n_in = int(t.size)
-    where = f"{label}: " if label else ""
-    problems = {"gaps": 0, "duplicates": 0, "non_monotonic": 0, "saturated": 0, "non_finite": 0}
-    warnings: list[str] = []
-    if n_in < 2:
-        rep = TimebaseReport(float("nan"), float("nan"), n_in, n_in, problems, [f"{where}only {n_in} sample(s)"])
-        return t, {k: np.asarray(v, dtype=float) for k, v in values.items()}, rep
-
     keep = np.isfinite(t)
     for v in values.values():
         v = np.asarray(v, dtype=float)
@@ -135,6 +115,35 @@ def regularize(
         clean = {k: np.asarray(v, dtype=float) for k, v in values.items()}
     else:
         clean = {k: np.asarray(v, dtype=float)[idx] for k, v in values.items()}
+    return tc, clean
+
+
+def regularize(
+    t: np.ndarray,
+    values: dict[str, np.ndarray],
+    *,
+    rate_hz: float | None = None,
+    label: str = "",
+    saturation: dict[str, float] | None = None,
+) -> tuple[np.ndarray, dict[str, np.ndarray], TimebaseReport]:
+    """Clean time stamps `t` (s) and resample every array in `values` ((n, ...) each) onto a grid.
+
+    `rate_hz` forces the output rate (default: the nominal rate of the input). `saturation` maps a
+    key of `values` to a known full-scale magnitude (samples with |v| >= it count as saturated);
+    without it, saturation is detected as repeated extreme values. Returns ``(grid, resampled,
+    report)``; when nothing needs dropping or resampling, the input arrays themselves are returned
+    (no copy).
+    """
+    t = np.asarray(t, dtype=float)
+    n_in = int(t.size)
+    where = f"{label}: " if label else ""
+    problems = {"gaps": 0, "duplicates": 0, "non_monotonic": 0, "saturated": 0, "non_finite": 0}
+    warnings: list[str] = []
+    if n_in < 2:
+        rep = TimebaseReport(float("nan"), float("nan"), n_in, n_in, problems, [f"{where}only {n_in} sample(s)"])
+        return t, {k: np.asarray(v, dtype=float) for k, v in values.items()}, rep
+
+    tc, clean = _drop_bad_samples(t, values, where, problems, warnings)
 
     nominal = estimate_rate_hz(tc)
     out_rate = float(rate_hz) if rate_hz else output_rate_hz(nominal)
