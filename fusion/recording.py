@@ -20,9 +20,11 @@ class RecordingEvents:
     strides: list[Stride]
     summaries: dict[str, StrideSummary]
     params: dict = field(default_factory=dict)
+    time_origin: dict = field(default_factory=dict)
+    """The clock of every ``t_s`` (`ingest.records.TimeOrigin.to_dict`): MCAP log time / 1e9 for MCAPs."""
 
     def to_dict(self) -> dict:
-        return _clean({"recording": self.path, "source": self.source,
+        return _clean({"recording": self.path, "source": self.source, "time_origin": self.time_origin,
                        "events": [e.to_dict() for e in self.events],
                        "strides": [s.to_dict() for s in self.strides],
                        "summary": {side: s.to_dict() for side, s in self.summaries.items()},
@@ -68,7 +70,8 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
             strides += s
             summaries[side] = summarize(s, side)
     strides.sort(key=lambda s: s.start_s)
-    return RecordingEvents(path=rec.path, source=source, events=events, strides=strides, summaries=summaries, params=used)
+    return RecordingEvents(path=rec.path, source=source, events=events, strides=strides, summaries=summaries, params=used,
+                           time_origin=rec.origin().to_dict())
 
 
 @dataclass

@@ -96,4 +96,5 @@ def build_imu(
         axis_source=axis_source,
         input_units={"gyro": gyro_units, "acc": acc_units, "units_source": units_source},
         problems=dict(rep.problems, resampled=int(rep.resampled)),
+        grid_rate_hz=float(rep.rate_hz) if np.isfinite(rep.rate_hz) else None,
     )

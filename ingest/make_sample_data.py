@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .keypoints import read_trc_raw, write_trc
-from .mcap_io import write_imu_mcap
+from .mcap_io import DEFAULT_START_NS, write_imu_mcap
 from .synthetic import synthesize_walk
 from .table import write_imu_csv
 
@@ -34,10 +34,18 @@ SYNTHETIC = {
 }
 
 
-def _truth_files(out: Path, stem: str, walk, kwargs) -> None:
+def _time_origin(enc: str) -> dict:
+    """How the truth's times map onto the recording's clock (MCAP: log time / 1e9 from 1.7e9 s)."""
+    start = 0 if enc == "csv" else DEFAULT_START_NS
+    return {"t_s": "seconds from the synthetic walk's start", "recording_start_ns": start,
+            "recording_t_s": "truth t_s + recording_start_ns / 1e9" + (" (MCAP log time / 1e9)" if start else " (the table's time_s)")}
+
+
+def _truth_files(out: Path, stem: str, walk, kwargs, enc: str = "ros2") -> None:
     truth = {
         "label": "synthetic",
         "generator": "ingest.synthetic.synthesize_walk",
+        "time_origin": _time_origin(enc),
         "parameters": walk.parameters,
         "walking_interval_s": list(walk.walking_interval_s),
         "events": walk.truth_events,
@@ -65,7 +73,7 @@ def make(out: Path, shared: Path | None) -> list[str]:
         else:
             path = out / f"{stem}.mcap"
             write_imu_mcap(path, walk.recording, encoding=enc, metadata=md, **wkw)
-        _truth_files(out, stem, walk, kw)
+        _truth_files(out, stem, walk, kw, enc)
         written += [path.name, f"{stem}.truth.json", f"{stem}.truth.csv"]
     if shared is not None and (shared / "opencap_walk" / "walk.trc").is_file():
         header, t, names, xyz = read_trc_raw(str(shared / "opencap_walk" / "walk.trc"))

@@ -29,7 +29,7 @@ from .build import build_imu
 from .errors import IngestError
 from .imu_schema import (IMU_JSON_SCHEMA, JSON_SCHEMA_NAME, ROS2_IMU_MSGDEF, ROS2_IMU_NAMES, SCALAR_JSON_SCHEMA, SCALAR_JSON_SCHEMA_NAME,
                          SCALAR_TOPIC_PREFIX, imu_proto_class)
-from .records import Recording
+from .records import Recording, TimeOrigin
 from .sensors import ACC_UNITS, GYRO_UNITS, SensorSpec, guess_gyro_units, load_sensor_map, lookup
 from .subject import METADATA_NAME, apply_overrides, subject_from_metadata, subject_to_metadata
 
@@ -775,14 +775,30 @@ def read_mcap(
         if chosen == "header" and any(zero_stamps.get(t) for t in nonempty):
             bad = [t for t in nonempty if zero_stamps.get(t)]
             raise IngestError(f"{label}: channel {bad[0][0]}: {zero_stamps[bad[0]]} message(s) without a header stamp; time_source='header' needs one in every message (use 'log' or 'auto')")
+    # The clock of every time below: MCAP log time / 1e9 (the design's contract). Header-stamped
+    # samples keep their stamps' spacing and are moved onto the log clock by the median of
+    # (log time - header stamp) over all IMU messages, so the same instant has the same number
+    # whichever time source is used, and a logger whose stamps lag log time is not shifted early.
+    offset_ns = None
+    if chosen == "header":
+        lat = [np.median(np.frombuffer(b, dtype=float).reshape(-1, 8)[:, 0] * 1e9 - np.frombuffer(b, dtype=float).reshape(-1, 8)[:, 1])
+               for b in nonempty.values()]
+        offset_ns = int(round(float(np.median(lat)))) + (base_log - base_stamp)
+        start_ns = base_stamp + offset_ns
+    else:
+        start_ns = base_log
+    shift_s = start_ns * 1e-9
     rec = Recording(path=label)
+    rec.time_origin = TimeOrigin("mcap_log_time", int(start_ns), offset_ns,
+                                 "IMU samples timed by header stamps, moved onto the log clock by header_offset_ns "
+                                 "(median log time - header stamp)" if chosen == "header" else "IMU samples timed by MCAP log time")
     md_flat = {}
     for name, md in metadata_recs.items():
         for k, v in md.items():
             md_flat[f"{name}.{k}"] = v
     rec.metadata.update(md_flat)
     rec.metadata["time_source"] = f"{chosen} ({why})"
-    rec.metadata["start_time_unix_ns"] = str((base_stamp if chosen == "header" else base_log) or 0)
+    rec.metadata["start_time_unix_ns"] = str(start_ns)
     rec.metadata["format"] = "mcap"
     stored_specs: dict[str, dict] = {}
     for k, v in metadata_recs.get(SENSORS_METADATA_NAME, {}).items():
@@ -833,6 +849,7 @@ def read_mcap(
             lat = lat[np.isfinite(lat)]
             rec.metadata[f"latency_ms.{imu.topic}" + (f"[{frame}]" if shared else "")] = (
                 f"log time - header stamp: median {np.median(lat) * 1e3:.3f} ms, min {lat.min() * 1e3:.3f}, max {lat.max() * 1e3:.3f}")
+        imu.time_s = imu.time_s + shift_s  # onto the log clock (regularized above on relative time, exactly)
         rec.imus.append(imu)
         rec.warnings.extend(imu.warnings)
         del a, buf, t  # free this sensor's raw buffer before the next one is converted
@@ -845,7 +862,8 @@ def read_mcap(
         if a.shape[0] == 0:
             continue
         use_stamp = chosen == "header" and np.all(np.isfinite(a[:, 1]))
-        t = a[:, 1] * 1e-9 if use_stamp else a[:, 0] * 1e-9
+        # onto the same log clock as the IMUs: stamps + the header offset, or log time itself
+        t = (a[:, 1] * 1e-9 + (base_stamp + offset_ns) * 1e-9) if use_stamp else (a[:, 0] * 1e-9 + base_log * 1e-9)
         order = np.argsort(t, kind="stable")
         rec.channels[name] = (t[order], a[order, 2].copy())
     for name, n in bad_scalars.items():
@@ -868,6 +886,19 @@ def _cdr_imu_encode(stamp_ns: int, frame_id: str, g, a) -> bytes:
     return head + b"\x00" * pad + struct.pack("<4d9d3d9d3d9d", 0.0, 0.0, 0.0, 1.0, -1.0, *cov[1:], g[0], g[1], g[2], *cov, a[0], a[1], a[2], *cov)
 
 
+DEFAULT_START_NS = 1_700_000_000 * 1_000_000_000
+
+
+def _log_time_ns(rec: Recording, start_time_ns: int | None):
+    """time_s (s) -> MCAP log time (int ns) for `write_imu_mcap` (see there)."""
+    o = rec.time_origin
+    if o is not None and o.source == "mcap_log_time":
+        base_ns, ref_s = (o.start_ns if start_time_ns is None else int(start_time_ns)), o.start_ns * 1e-9
+    else:
+        base_ns, ref_s = (DEFAULT_START_NS if start_time_ns is None else int(start_time_ns)), 0.0
+    return lambda t: base_ns + np.round((np.asarray(t, dtype=float) - ref_s) * 1e9).astype(np.int64)
+
+
 def write_imu_mcap(
     path: str | os.PathLike,
     rec: Recording,
@@ -875,22 +906,28 @@ def write_imu_mcap(
     encoding: str = "ros2",
     compression: str = "zstd",
     chunk_size: int = 1 << 20,
-    start_time_ns: int = 1_700_000_000 * 1_000_000_000,
+    start_time_ns: int | None = None,
     metadata: dict[str, dict[str, str]] | None = None,
     gyro_units: str = "rad/s",
     acc_units: str = "m/s2",
     write_stamps: bool = True,
     write_channels: bool = True,
     progress=None,
+    stamp_offset_ns: int = 0,
 ) -> None:
     """Write `rec`'s IMUs to an MCAP file: ``encoding`` "ros2" (sensor_msgs/msg/Imu, CDR), "json"
     (ppclmp.Imu) or "protobuf" (ppclmp.Imu). Messages are interleaved in time order; header stamps
-    and log times are ``start_time_ns + time_s``. Subject metadata goes into a ``subject``
+    and log times are the recording's times in ns: for a recording read from an MCAP (its
+    ``time_origin`` is ``mcap_log_time``) the times themselves (``time_s`` is log time / 1e9), else
+    ``start_time_ns + time_s`` (default start 1.7e18 ns, 2023-11-14). An explicit `start_time_ns`
+    moves an MCAP-timed recording so that its start lies there. Subject metadata goes into a ``subject``
     metadata record, each sensor's side/segment/axes into ``ppclmp.sensors`` (so a read back
     declares them). JSON/protobuf can store non-SI units (`gyro_units`, `acc_units`), declared in
     every message; ROS 2 is always rad/s and m/s². Auxiliary `rec.channels` (e.g. foot pressure)
     are written as JSON ``ppclmp.Scalar`` channels ``/ppclmp/channels/<name>`` (after the IMU
-    messages) and read back into ``Recording.channels``."""
+    messages) and read back into ``Recording.channels``. `stamp_offset_ns` is added to every header
+    stamp (not to log time): a negative value makes the stamps lag log time, as a logger's
+    transport latency does."""
     from mcap.writer import CompressionType, Writer
 
     if encoding not in ("ros2", "json", "protobuf"):
@@ -903,6 +940,7 @@ def write_imu_mcap(
     if not rec.imus:
         raise IngestError(f"{path}: nothing to write (recording has no IMU)")
     gk, ak = 1.0 / GYRO_UNITS[gyro_units], 1.0 / ACC_UNITS[acc_units]
+    to_ns = _log_time_ns(rec, start_time_ns)
     with open(path, "wb") as fh:
         w = Writer(fh, chunk_size=chunk_size, compression=comp, enable_data_crcs=True)
         profile = "ros2" if encoding == "ros2" else ""
@@ -928,7 +966,7 @@ def write_imu_mcap(
         # time-ordered merge of all sensors
         streams = []
         for k, imu in enumerate(rec.imus):
-            tns = start_time_ns + np.round(np.asarray(imu.time_s, dtype=float) * 1e9).astype(np.int64)
+            tns = to_ns(imu.time_s)
             streams.append((tns, k))
         all_t = np.concatenate([s[0] for s in streams])
         all_k = np.concatenate([np.full(s[0].size, s[1]) for s in streams])
@@ -949,7 +987,7 @@ def write_imu_mcap(
                 progress(n_done, n_total)
             k, i, t = int(all_k[o]), int(all_i[o]), int(all_t[o])
             g, a = g_all[k][i], a_all[k][i]
-            stamp = t if write_stamps else 0
+            stamp = t + stamp_offset_ns if write_stamps else 0
             if encoding == "ros2":
                 data = _cdr_imu_encode(stamp, frames[k], g, a)
             elif encoding == "json":
@@ -972,7 +1010,7 @@ def write_imu_mcap(
             ssid = w.register_schema(SCALAR_JSON_SCHEMA_NAME, "jsonschema", json.dumps(SCALAR_JSON_SCHEMA).encode())
             for name, (tc, vc) in rec.channels.items():
                 cid = w.register_channel(SCALAR_TOPIC_PREFIX + name, "json", ssid)
-                tns = start_time_ns + np.round(np.asarray(tc, dtype=float) * 1e9).astype(np.int64)
+                tns = to_ns(tc)
                 for seq, (t, v) in enumerate(zip(tns.tolist(), np.asarray(vc, dtype=float).tolist())):
                     m = {"value": v}
                     if write_stamps:

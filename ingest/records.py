@@ -25,6 +25,44 @@ class SubjectInfo:
     mass_kg: float | None = None
 
 
+@dataclass(frozen=True)
+class TimeOrigin:
+    """The clock every ``time_s`` of a `Recording` is on, and where the recording starts on it.
+
+    ``source``: ``"mcap_log_time"`` (seconds = MCAP log time / 1e9, usually Unix time; samples
+    timed by header stamps are mapped onto it by the median log-minus-stamp offset, reported as
+    ``header_offset_ns``), ``"table"`` (the table's own time column, as written), ``"keypoints"``
+    (the keypoint file's frame times), ``"synthetic"`` (seconds from the synthetic walk's start).
+    ``start_ns``: the recording's first instant on that clock, in integer nanoseconds; a time
+    ``t_s`` is ``t_s - start_ns / 1e9`` seconds after the start.
+    """
+
+    source: str
+    start_ns: int
+    header_offset_ns: int | None = None
+    detail: str = ""
+
+    @property
+    def start_s(self) -> float:
+        return self.start_ns * 1e-9
+
+    def to_dict(self) -> dict:
+        d = {"source": self.source, "start_ns": int(self.start_ns), "start_s": self.start_s, "unit": "s",
+             "t_s": {"mcap_log_time": "MCAP log time / 1e9",
+                     "table": "the table's time column",
+                     "keypoints": "the keypoint file's frame times",
+                     "synthetic": "seconds from the synthetic walk's start"}.get(self.source, self.source)}
+        if self.source == "mcap_log_time" and 0 < self.start_ns < 4_102_444_800 * 10**9:  # before 2100: a Unix time
+            import datetime as _dt
+            d["start_utc"] = _dt.datetime.fromtimestamp(self.start_ns // 10**9, _dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S") + \
+                f".{self.start_ns % 10**9:09d}Z"
+        if self.header_offset_ns is not None:
+            d["header_offset_ns"] = int(self.header_offset_ns)
+        if self.detail:
+            d["detail"] = self.detail
+        return d
+
+
 @dataclass
 class ImuRecording:
     """One IMU on one segment, on a uniform time grid after ingest's resampling.
@@ -53,6 +91,9 @@ class ImuRecording:
     axis_source: str = "default"  # how ml_axis/ml_sign were chosen: "declared", "detected", "default"
     input_units: dict[str, str] = field(default_factory=dict)  # e.g. {"gyro": "deg/s", "acc": "g"}
     problems: dict[str, int] = field(default_factory=dict)  # counts: gaps, duplicates, non_monotonic, saturated, ...
+    # Added by issue 11: the rate ingest built the uniform grid at (exact; time_s on a Unix-time
+    # clock only resolves 0.24 µs, so (n - 1) / duration is off in the 8th digit). None: from time_s.
+    grid_rate_hz: float | None = None
 
     @property
     def n_samples(self) -> int:
@@ -62,6 +103,8 @@ class ImuRecording:
     def rate_hz(self) -> float:
         if self.n_samples < 2:
             return float("nan")
+        if self.grid_rate_hz is not None:
+            return float(self.grid_rate_hz)
         return float((self.n_samples - 1) / (self.time_s[-1] - self.time_s[0]))
 
     @property
@@ -118,6 +161,19 @@ class Recording:
     # Added by issue 4: what part of the file could not be read (truncated tail, corrupt chunks
     # skipped on request); empty for an intact file. Each entry also appears in `warnings`.
     damage: list[str] = field(default_factory=list)
+    # Added by issue 11: the clock of every time_s above (see TimeOrigin); readers set it, and
+    # `origin()` derives one (the first sample's time, on the file's own clock) where they did not.
+    time_origin: TimeOrigin | None = None
+
+    def origin(self) -> TimeOrigin:
+        """`time_origin`, or one derived from the first sample when the reader set none."""
+        if self.time_origin is not None:
+            return self.time_origin
+        starts = [float(i.time_s[0]) for i in self.imus if i.n_samples]
+        if self.keypoints is not None and self.keypoints.time_s.size:
+            starts.append(float(self.keypoints.time_s[0]))
+        source = "keypoints" if not self.imus and self.keypoints is not None else "table"
+        return TimeOrigin(source, int(round(min(starts) * 1e9)) if starts else 0)
 
     def imu(self, side: Side, segment: Segment = "shank") -> ImuRecording | None:
         for rec in self.imus:

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .records import ImuRecording, KeypointTrack, Recording, SubjectInfo
+from .records import ImuRecording, KeypointTrack, Recording, SubjectInfo, TimeOrigin
 
 # Winter normal-cadence means, % gait cycle 0, 2, ..., 98 from right heel strike (deg): hip flexion,
 # knee flexion, ankle dorsiflexion (copied from ../shared/data/winter_normative/winter_normal_cadence_2pct.csv).
@@ -292,7 +292,8 @@ def synthesize_walk(
                   misalignment_deg=misalignment_deg, off_axis_tilt_deg=off_axis_tilt_deg, stride_time_jitter=stride_time_jitter,
                   amplitude_jitter=amplitude_jitter, standing_s=standing_s, sensor_offset_frac=sensor_offset_frac)
     rec = Recording(path=f"synthetic:seed={seed}", imus=imus, subject=subject,
-                    metadata={"synthetic": "true", **{k: str(v) for k, v in params.items()}})
+                    metadata={"synthetic": "true", **{k: str(v) for k, v in params.items()}},
+                    time_origin=TimeOrigin("synthetic", 0))
     events = walk.events()
     ics = []
     for e in events:

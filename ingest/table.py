@@ -19,7 +19,7 @@ import numpy as np
 
 from .build import build_imu
 from .errors import IngestError
-from .records import Recording
+from .records import Recording, TimeOrigin
 from .sensors import SensorSpec, load_sensor_map, lookup
 from .subject import apply_overrides, subject_from_metadata, subject_to_metadata
 from .timebase import regularize
@@ -105,6 +105,7 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
     time_cols = [n for n in names if n.startswith("Time_") or n.startswith("Ext_time_")]
     t0 = min(float(np.nanmin(col[n][:3])) for n in time_cols)  # shared device clock, ms
     rec = Recording(path=path)
+    rec.time_origin = TimeOrigin("table", 0, detail=f"Marpino device clock: t_s = (Time_k - {t0:g}) / 1000, its first stamp {t0:g} ms as 0")
     rec.metadata.update({"format": "marpino_csv", "source": "Marpino/Walking-dataset (raw integers, 100 Hz)"})
     for k, (side, segment, axes) in MARPINO_SENSORS.items():
         req = [f"Time_{k}"] + [f"{q}_read_{a}_{k}" for q in ("Acc", "Gyro") for a in "xyz"]

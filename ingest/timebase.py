@@ -15,6 +15,9 @@ import numpy as np
 from .errors import IngestError
 
 GAP_FACTOR = 1.5
+# Stamps within 1 µs of a uniform grid are used as they are (no resampling): float64 seconds of
+# Unix time resolve 0.24 µs, so a round trip through an MCAP leaves sub-µs jitter on exact grids.
+UNIFORM_ATOL_S = 1e-6
 
 
 @dataclass
@@ -170,11 +173,11 @@ def regularize(
         raise IngestError(
             f"{where}{tc.size} samples spread over {span:.6g} s at a nominal {out_rate:.6g} Hz would need {n_est:.3g} grid points: "
             f"the time stamps are implausible (expected roughly uniform sampling, gaps covering less than 95 % of the span)")
-    n_out = int(np.floor(span * out_rate + 1e-9)) + 1
+    n_out = int(np.floor(span * out_rate + 1e-3)) + 1  # stamps rounded to whole ns (or µs) keep their last sample
     grid = tc[0] + np.arange(n_out) / out_rate
     jitter = np.max(np.abs((tc - tc[0]) * nominal - np.round((tc - tc[0]) * nominal))) if tc.size else 0.0
     already_uniform = (
-        n_out == tc.size and abs(out_rate - nominal) <= 1e-9 * nominal and np.allclose(tc, grid, rtol=0, atol=1e-9 * max(1.0, abs(tc[0])))
+        n_out == tc.size and abs(out_rate - nominal) <= 1e-9 * nominal and np.allclose(tc, grid, rtol=0, atol=UNIFORM_ATOL_S + 4 * np.spacing(max(abs(tc[0]), abs(tc[-1]))))
     )
     if already_uniform:
         grid = tc

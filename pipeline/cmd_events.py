@@ -1,7 +1,8 @@
 """`ppclmp events RECORDING [--json] [-o FILE]`: detected gait events and strides.
 
 Events come from the shank gyro of every shank IMU (or, for a keypoint-only recording, from the
-heel and toe keypoints). Times are seconds on the recording's own clock (for MCAP: log time / 1e9).
+heel and toe keypoints). Times are seconds on the recording's own clock (for MCAP: log time / 1e9;
+for a CSV table its time column; for keypoints the file's frame times), stated in ``time_origin``.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser("events", help="detect heel strikes, toe-offs and strides in a recording",
                               description=__doc__.split("\n\n")[0])
     p.add_argument("recording", help="MCAP log, IMU/Marpino CSV, or keypoint file (.trc, OpenPose, DLC)")
-    p.add_argument("--json", action="store_true", help="print JSON: {events: [...], strides: [...], summary: {...}}")
+    p.add_argument("--json", action="store_true", help="print JSON: {time_origin: {...}, events: [...], strides: [...], summary: {...}}")
     p.add_argument("-o", "--output", help="write the output to this file (atomically) instead of stdout")
     p.set_defaults(func=run)
 
@@ -25,14 +26,18 @@ def _fmt(x, spec="7.3f"):
 
 
 def format_text(res) -> str:
-    lines = [f"{res.path}: {len(res.events)} events ({sum(e.valid for e in res.events)} valid) from {res.source}", "",
-             "side   event        t_s       valid  reason"]
+    o = res.time_origin or {}
+    w = max([9] + [len(f"{e.t_s:.3f}") for e in res.events])
+    lines = [f"{res.path}: {len(res.events)} events ({sum(e.valid for e in res.events)} valid) from {res.source}",
+             f"times: {o.get('t_s', 'the recording clock')} (s); the recording starts at {o.get('start_ns', 0) / 1e9:.3f}"
+             + (f" = {o['start_utc']}" if o.get("start_utc") else ""), "",
+             f"side   event       {'t_s':>{w}s}  valid  reason"]
     for e in res.events:
-        lines.append(f"{e.side:6s} {e.name:11s} {e.t_s:9.3f}  {'yes' if e.valid else 'no ':5s}  {e.reason}")
-    lines += ["", "side   start_s   stride_s stance_s swing_s  stance%  cadence  valid"]
+        lines.append(f"{e.side:6s} {e.name:11s} {e.t_s:{w}.3f}  {'yes' if e.valid else 'no ':5s}  {e.reason}")
+    lines += ["", f"side   {'start_s':>{w}s}  stride_s stance_s swing_s  stance%  cadence  valid"]
     for s in res.strides:
         pct = None if s.stance_s is None else 100 * s.stance_s / s.stride_s
-        lines.append(f"{s.side:6s} {s.start_s:8.3f}  {s.stride_s:7.3f}  {_fmt(s.stance_s)} {_fmt(s.swing_s)}  "
+        lines.append(f"{s.side:6s} {s.start_s:{w}.3f}  {s.stride_s:7.3f}  {_fmt(s.stance_s)} {_fmt(s.swing_s)}  "
                      f"{_fmt(pct, '6.1f')}  {s.cadence_steps_min:6.1f}   {'yes' if s.valid else 'no ' + s.reason}")
     lines += ["", "side   n_valid  stride_s (mean ± SD, CV%)     stance%        cadence (steps/min)"]
     for side, m in res.summaries.items():

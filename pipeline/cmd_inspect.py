@@ -38,6 +38,7 @@ def report(rec: Recording) -> dict:
         sensors.append({
             "topic": imu.topic, "frame_id": imu.frame_id, "side": imu.side, "segment": imu.segment,
             "n_samples": imu.n_samples, "rate_hz": _num(imu.rate_hz), "duration_s": _num(imu.duration_s),
+            "start_s": _num(float(imu.time_s[0])) if imu.n_samples else None,
             "time_source": imu.time_source,
             "units": {"gyro": "rad/s", "acc": "m/s2", "input_gyro": imu.input_units.get("gyro"), "input_acc": imu.input_units.get("acc"),
                       "units_source": imu.input_units.get("units_source")},
@@ -55,7 +56,8 @@ def report(rec: Recording) -> dict:
               "scale_m_per_unit": k.scale_m_per_unit,
               "masked": {nm: int(k.mask[:, i].sum()) for i, nm in enumerate(k.names)}}
     return {
-        "path": rec.path, "format": rec.metadata.get("format"), "sensors": sensors, "keypoints": kp,
+        "path": rec.path, "format": rec.metadata.get("format"), "time_origin": rec.origin().to_dict(),
+        "sensors": sensors, "keypoints": kp,
         "subject": dataclasses.asdict(rec.subject), "metadata": rec.metadata,
         "channels": {name: {"n_samples": int(v[1].shape[0])} for name, v in rec.channels.items()},
         "warnings": rec.warnings, "damage": rec.damage,
@@ -63,7 +65,10 @@ def report(rec: Recording) -> dict:
 
 
 def _text(rep: dict) -> str:
-    out = [f"{rep['path']}  ({rep['format']})"]
+    o = rep["time_origin"]
+    out = [f"{rep['path']}  ({rep['format']})",
+           f"times: {o['t_s']} (s), starting at {o['start_ns'] / 1e9:.3f}" + (f" = {o['start_utc']}" if o.get("start_utc") else "")
+           + (f"; header stamps + {o['header_offset_ns'] / 1e6:.3f} ms" if o.get("header_offset_ns") is not None else "")]
     s = rep["subject"]
     out.append("subject: " + ", ".join(f"{k}={v}" for k, v in s.items() if v is not None) if any(v is not None for v in s.values())
                else "subject: (no metadata)")
@@ -98,7 +103,9 @@ def run(args) -> int:
 
         v = dataclasses.asdict(video_info(args.recording))
         if args.json:
-            print(json.dumps({"path": args.recording, "format": "video", "sensors": [], "keypoints": None, "video": v,
+            print(json.dumps({"path": args.recording, "format": "video",
+                              "time_origin": {"source": "video_frames", "start_ns": 0, "start_s": 0.0, "unit": "s", "t_s": "frame index / fps"},
+                              "sensors": [], "keypoints": None, "video": v,
                               "metadata": {}, "warnings": []}, indent=2))
         else:
             print(f"{args.recording}  (video): {v['width']}x{v['height']}, {v['fps']:.6g} fps, {v['n_frames']} frames; "

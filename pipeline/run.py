@@ -82,9 +82,13 @@ class RunResult:
             "mahalanobis": num(ref.mahalanobis), "E": num(ref.E),
             "cycle": None if ref.cycle is None else ref.cycle.summary(),
             "right_shank_rate_vs_measured": cmp_dict(self.refined_comparison)}
+        ev = self.events.to_dict()  # the same event and stride dicts as `ppclmp events --json`, same clock
         return {"recording": self.path,
+                "time_origin": ev["time_origin"],
                 "subject": {"sex": self.subject.sex, "stature_m": self.subject.stature_m, "mass_kg": self.subject.mass_kg},
-                "events": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
+                "events": ev["events"],
+                "strides": ev["strides"],
+                "event_counts": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
                 "measured_right_stride": measured,
                 "initial_conditions": self.initial_conditions.to_dict(),
                 "cycle": self.cycle.summary(),

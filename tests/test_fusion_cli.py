@@ -17,13 +17,16 @@ def test_events_json_matches_sample_truth(capsys, tmp_path):
     truth = json.loads((SAMPLE / "synthetic_walk_ros2.truth.json").read_text())
     assert main(["events", str(mcap), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) >= {"events", "strides", "summary"}
+    assert set(out) >= {"events", "strides", "summary", "time_origin"}
+    # times are MCAP log time / 1e9: the truth's walk-start seconds plus the file's start (1.7e9 s)
+    start_s = truth["time_origin"]["recording_start_ns"] / 1e9
+    assert out["time_origin"]["source"] == "mcap_log_time" and out["time_origin"]["start_ns"] == truth["time_origin"]["recording_start_ns"]
     ev = out["events"]
     assert ev and all(set(e) >= {"side", "name", "t_s", "valid"} for e in ev)
     assert {e["side"] for e in ev} == {"left", "right"} and {e["name"] for e in ev} == {"heel_strike", "toe_off"}
     for side in ("left", "right"):
         for name in ("heel_strike", "toe_off"):
-            ref = np.array([e["t_s"] for e in truth["events"] if e["side"] == side and e["name"] == name])
+            ref = start_s + np.array([e["t_s"] for e in truth["events"] if e["side"] == side and e["name"] == name])
             det = np.array([e["t_s"] for e in ev if e["side"] == side and e["name"] == name and e["valid"]])
             err = np.array([det[np.argmin(np.abs(det - r))] - r for r in ref])
             assert np.all(np.abs(err) < 0.06)  # same clock: synthetic offsets are +35 / −45 ms

@@ -32,7 +32,9 @@ def test_round_trip(tmp_path, walk, encoding, compression):
         assert got is not None and got.topic == src.topic
         assert got.n_samples == src.n_samples
         assert abs(got.rate_hz - 200.0) < 1e-6
-        np.testing.assert_allclose(got.time_s, src.time_s, atol=1e-9, rtol=0)
+        # times are MCAP log time / 1e9 (the writer's default start 1.7e9 s); float64 resolves Unix seconds to 0.24 µs
+        assert rec.time_origin.source == "mcap_log_time" and rec.time_origin.start_ns == 1_700_000_000 * 10**9
+        np.testing.assert_allclose(got.time_s - 1.7e9, src.time_s, atol=5e-7, rtol=0)
         np.testing.assert_allclose(got.gyro_rad_s, src.gyro_rad_s, atol=1e-9, rtol=0)
         np.testing.assert_allclose(got.acc_m_s2, src.acc_m_s2, atol=1e-9, rtol=0)
         assert (got.ml_axis, got.ml_sign, got.axis_source) == (2, src.ml_sign, "declared")
@@ -87,6 +89,11 @@ def test_library_written_ros2_file_is_read(tmp_path):
     rec_log = read_mcap(p, time_source="log")
     assert rec_log.imus[0].time_source == "log"
     assert rec.metadata["latency_ms./left/imu"].startswith("log time - header stamp: median 2.000 ms")
+    # either way the times are log time / 1e9: the header-stamped grid is moved onto the log clock
+    assert rec.time_origin.header_offset_ns == 2_000_000 and rec.time_origin.start_ns == 1_002_000_000
+    for imu in rec.imus:
+        np.testing.assert_allclose(imu.time_s, rec_log.imu(imu.side).time_s, atol=1e-9, rtol=0)
+        assert abs(imu.time_s[0] - 1.002) < 1e-9
 
 
 def test_time_source_auto_falls_back_to_log_time(tmp_path, walk):
@@ -137,9 +144,10 @@ def test_irregular_stamps_are_detected_and_resampled(tmp_path):
     assert imu.problems["gaps"] == 1 and imu.problems["duplicates"] == 1 and imu.problems["non_monotonic"] == 1
     assert imu.problems["resampled"] == 1
     assert abs(imu.rate_hz - 200.0) < 1e-6
-    assert np.allclose(np.diff(imu.time_s), 1 / 200.0, atol=1e-9)
-    ok = (imu.time_s < t[495] - t[0]) & (imu.time_s > 0.05)
-    np.testing.assert_allclose(imu.gyro_rad_s[ok, 2], np.interp(imu.time_s[ok] + t2[0], t, z), atol=0.02)
+    tr = imu.time_s - rec.time_origin.start_s  # seconds from the log's start
+    assert np.allclose(np.diff(tr), 1 / 200.0, atol=5e-7)  # float64 resolution of Unix seconds
+    ok = (tr < t[495] - t[0]) & (tr > 0.05)
+    np.testing.assert_allclose(imu.gyro_rad_s[ok, 2], np.interp(tr[ok] + t2[0], t, z), atol=0.02)
     text = " ".join(imu.warnings)
     assert "gap" in text and "duplicate" in text and "non-monotonic" in text
 

@@ -120,6 +120,7 @@ def test_convert_keeps_foot_pressure_channels(shared_data, tmp_path, capsys):
     a, b = read_marpino_csv(src), open_recording(out)
     assert set(b.channels) == set(a.channels)
     for name, (t, v) in a.channels.items():
-        np.testing.assert_allclose(b.channels[name][0], t, atol=1e-9)
+        # the MCAP's clock is log time / 1e9, starting at the writer's 1.7e9 s (float64: 0.24 µs resolution)
+        np.testing.assert_allclose(b.channels[name][0] - b.time_origin.start_s, t, atol=5e-7)
         np.testing.assert_array_equal(b.channels[name][1], v)
     assert "other_channels" not in b.metadata

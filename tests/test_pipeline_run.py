@@ -36,6 +36,11 @@ def test_run_reports_subject_events_and_cycle(result, capsys):
     assert set(out) >= {"subject", "initial_conditions", "cycle", "measured_right_stride", "warnings"}
     assert out["measured_right_stride"]["stride_s"] == pytest.approx(1.146, abs=0.05)
     assert out["cycle"]["valid"] == result.cycle.valid
+    # the time contract: the event list itself, on MCAP log time, with its origin (as `ppclmp events --json`)
+    assert out["time_origin"]["source"] == "mcap_log_time" and out["time_origin"]["start_ns"] == 1_700_000_000 * 10**9
+    assert out["events"] == json.loads(json.dumps(result.events.to_dict()["events"]))
+    assert out["event_counts"]["n_valid"] == sum(e["valid"] for e in out["events"])
+    assert all(1.7e9 < e["t_s"] < 1.7e9 + 30 for e in out["events"])
 
 
 def test_run_without_subject_metadata_names_the_missing_flags(shared_data, capsys):
