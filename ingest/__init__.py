@@ -11,7 +11,7 @@ import importlib
 
 from .errors import IngestError
 from .open import detect_format, open_recording
-from .records import ImuRecording, KeypointTrack, Recording, SubjectInfo
+from .records import ImuRecording, KeypointTrack, Recording, SubjectInfo, TimeOrigin
 
 _LAZY = {
     "read_mcap": "mcap_read", "scan_mcap": "mcap_read", "iter_imu_messages": "mcap_read", "iter_decoded": "mcap_read",
@@ -25,7 +25,7 @@ _LAZY = {
     "track_colored_markers": "video", "video_info": "video",
 }
 
-__all__ = ["IngestError", "ImuRecording", "KeypointTrack", "Recording", "SubjectInfo", "open_recording", "detect_format",
+__all__ = ["IngestError", "ImuRecording", "KeypointTrack", "Recording", "SubjectInfo", "TimeOrigin", "open_recording", "detect_format",
            *_LAZY]
 
 

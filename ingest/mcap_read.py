@@ -21,7 +21,7 @@ from .errors import IngestError
 from .imu_schema import JSON_SCHEMA_NAME, SCALAR_JSON_SCHEMA_NAME, SCALAR_TOPIC_PREFIX, SENSORS_METADATA_NAME
 from .mcap_decode import _cdr_imu_fast, _ImuDecoder, classify_channel, decode_scalar, imu_channel_problem
 from .mcap_records import ScanState, iter_records, mcap_files, open_state
-from .records import ImuRecording, Recording
+from .records import ImuRecording, Recording, TimeOrigin
 from .sensors import SensorSpec, guess_gyro_units, load_sensor_map, lookup
 from .subject import METADATA_NAME, apply_overrides, subject_from_metadata
 
@@ -242,6 +242,21 @@ class _Samples:
                               f"time_source='header' needs one in every message (use 'log' or 'auto')")
         return time_source, "requested"
 
+    def log_clock(self, chosen: str, nonempty) -> tuple[int | None, int]:
+        """``(header_offset_ns, start_ns)``: the clock of every time is MCAP log time / 1e9.
+        Header-stamped samples keep their stamps' spacing and are moved onto the log clock by the
+        median of (log time - header stamp) over all IMU messages, so the same instant has the
+        same number whichever time source is used, and a logger whose stamps lag log time is not
+        shifted early."""
+        if chosen != "header":
+            return None, self.base_log
+        lat = []
+        for b in nonempty.values():
+            a = np.frombuffer(b, dtype=float).reshape(-1, 8)
+            lat.append(np.median(a[:, 0] * 1e9 - a[:, 1]))
+        offset_ns = int(round(float(np.median(lat)))) + (self.base_log - self.base_stamp)
+        return offset_ns, self.base_stamp + offset_ns
+
 
 def _stored_sensor_map(label: str, s: _Samples) -> dict:
     """The sensor map the writer stored in the ``ppclmp.sensors`` metadata record."""
@@ -296,13 +311,14 @@ def _sensor(label: str, s: _Samples, rec: Recording, key, a: np.ndarray, chosen:
     return imu
 
 
-def _add_scalars(rec: Recording, s: _Samples, chosen: str, label: str) -> None:
+def _add_scalars(rec: Recording, s: _Samples, chosen: str, label: str, offset_ns: int | None) -> None:
     for name, buf in s.scalars.items():
         a = np.frombuffer(buf, dtype=float).reshape(-1, 3)
         if a.shape[0] == 0:
             continue
         use_stamp = chosen == "header" and np.all(np.isfinite(a[:, 1]))
-        t = a[:, 1] * 1e-9 if use_stamp else a[:, 0] * 1e-9
+        # onto the same log clock as the IMUs: stamps + the header offset, or log time itself
+        t = (a[:, 1] * 1e-9 + (s.base_stamp + offset_ns) * 1e-9) if use_stamp else (a[:, 0] * 1e-9 + s.base_log * 1e-9)
         order = np.argsort(t, kind="stable")
         rec.channels[name] = (t[order], a[order, 2].copy())
     for name, n in s.bad_scalars.items():
@@ -333,11 +349,15 @@ def read_mcap(
         s.summarize_file(f, s.read_file(f, recover))
     nonempty = s.nonempty(label)
     chosen, why = s.time_base(label, time_source, nonempty)
+    offset_ns, start_ns = s.log_clock(chosen, nonempty)
     rec = Recording(path=label)
+    rec.time_origin = TimeOrigin("mcap_log_time", int(start_ns), offset_ns,
+                                 "IMU samples timed by header stamps, moved onto the log clock by header_offset_ns "
+                                 "(median log time - header stamp)" if chosen == "header" else "IMU samples timed by MCAP log time")
     md_flat = {f"{name}.{k}": v for name, md in s.metadata.items() for k, v in md.items()}
     rec.metadata.update(md_flat)
     rec.metadata["time_source"] = f"{chosen} ({why})"
-    rec.metadata["start_time_unix_ns"] = str((s.base_stamp if chosen == "header" else s.base_log) or 0)
+    rec.metadata["start_time_unix_ns"] = str(start_ns)
     rec.metadata["format"] = "mcap"
     specs = (smap, _stored_sensor_map(label, s))
     n_frames: dict[str, int] = {}
@@ -348,6 +368,7 @@ def read_mcap(
         s.bufs.pop(key, None)
         a = np.frombuffer(buf, dtype=float).reshape(-1, 8)
         imu = _sensor(label, s, rec, key, a, chosen, n_frames[key[0]] > 1, specs, rate_hz)
+        imu.time_s = imu.time_s + start_ns * 1e-9  # onto the log clock (regularized above on relative time, exactly)
         rec.imus.append(imu)
         rec.warnings.extend(imu.warnings)
         del a, buf  # free this sensor's raw buffer before the next one is converted
@@ -355,7 +376,7 @@ def read_mcap(
     rec.damage = s.damage
     subj = {k.split(".", 1)[1]: v for k, v in md_flat.items() if k.startswith(METADATA_NAME + ".")}
     rec.subject = apply_overrides(subject_from_metadata(subj, f"{label}: metadata '{METADATA_NAME}'"), subject_overrides)
-    _add_scalars(rec, s, chosen, label)
+    _add_scalars(rec, s, chosen, label, offset_ns)
     other = {t: v for t, v in s.other_channels.items() if not v.startswith(SCALAR_JSON_SCHEMA_NAME)}
     if other:
         rec.metadata["other_channels"] = ", ".join(sorted(other))

@@ -24,6 +24,19 @@ def _cdr_imu_encode(stamp_ns: int, frame_id: str, g, a) -> bytes:
     return head + b"\x00" * pad + struct.pack("<4d9d3d9d3d9d", 0.0, 0.0, 0.0, 1.0, -1.0, *cov[1:], g[0], g[1], g[2], *cov, a[0], a[1], a[2], *cov)
 
 
+DEFAULT_START_NS = 1_700_000_000 * 1_000_000_000
+
+
+def _log_time_ns(rec: Recording, start_time_ns: int | None):
+    """time_s (s) -> MCAP log time (int ns) for `write_imu_mcap` (see there)."""
+    o = rec.time_origin
+    if o is not None and o.source == "mcap_log_time":
+        base_ns, ref_s = (o.start_ns if start_time_ns is None else int(start_time_ns)), o.start_ns * 1e-9
+    else:
+        base_ns, ref_s = (DEFAULT_START_NS if start_time_ns is None else int(start_time_ns)), 0.0
+    return lambda t: base_ns + np.round((np.asarray(t, dtype=float) - ref_s) * 1e9).astype(np.int64)
+
+
 def _json_stamp(stamp_ns: int) -> dict:
     return {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000}
 
@@ -66,11 +79,11 @@ def _register_channels(w, rec: Recording, encoding: str, gyro_units: str, acc_un
     return [by_topic[imu.topic] for imu in rec.imus]
 
 
-def _merge_order(rec: Recording, start_time_ns: int):
+def _merge_order(rec: Recording, to_ns):
     """``(time_ns, sensor, sample, order)`` of all sensors' samples merged in time order: on each
     stream's running maximum, so sensors interleave and a sensor's own (possibly non-monotonic)
     sample order is kept as it is."""
-    streams = [start_time_ns + np.round(np.asarray(imu.time_s, dtype=float) * 1e9).astype(np.int64) for imu in rec.imus]
+    streams = [to_ns(imu.time_s) for imu in rec.imus]
     all_t = np.concatenate(streams)
     all_k = np.concatenate([np.full(s.size, k) for k, s in enumerate(streams)])
     all_i = np.concatenate([np.arange(s.size) for s in streams])
@@ -101,11 +114,11 @@ def _imu_encoder(encoding: str, gyro_units: str, acc_units: str, write_stamps: b
     return encode_protobuf
 
 
-def _write_scalars(w, rec: Recording, start_time_ns: int, write_stamps: bool) -> None:
+def _write_scalars(w, rec: Recording, to_ns, write_stamps: bool) -> None:
     ssid = w.register_schema(SCALAR_JSON_SCHEMA_NAME, "jsonschema", json.dumps(SCALAR_JSON_SCHEMA).encode())
     for name, (tc, vc) in rec.channels.items():
         cid = w.register_channel(SCALAR_TOPIC_PREFIX + name, "json", ssid)
-        tns = start_time_ns + np.round(np.asarray(tc, dtype=float) * 1e9).astype(np.int64)
+        tns = to_ns(tc)
         for seq, (t, v) in enumerate(zip(tns.tolist(), np.asarray(vc, dtype=float).tolist())):
             m = {"value": v}
             if write_stamps:
@@ -135,32 +148,38 @@ def write_imu_mcap(
     encoding: str = "ros2",
     compression: str = "zstd",
     chunk_size: int = 1 << 20,
-    start_time_ns: int = 1_700_000_000 * 1_000_000_000,
+    start_time_ns: int | None = None,
     metadata: dict[str, dict[str, str]] | None = None,
     gyro_units: str = "rad/s",
     acc_units: str = "m/s2",
     write_stamps: bool = True,
     write_channels: bool = True,
     progress=None,
+    stamp_offset_ns: int = 0,
 ) -> None:
     """Write `rec`'s IMUs to an MCAP file: ``encoding`` "ros2" (sensor_msgs/msg/Imu, CDR), "json"
     (ppclmp.Imu) or "protobuf" (ppclmp.Imu). Messages are interleaved in time order; header stamps
-    and log times are ``start_time_ns + time_s``. Subject metadata goes into a ``subject``
+    and log times are the recording's times in ns: for a recording read from an MCAP (its
+    ``time_origin`` is ``mcap_log_time``) the times themselves (``time_s`` is log time / 1e9), else
+    ``start_time_ns + time_s`` (default start 1.7e18 ns, 2023-11-14). An explicit `start_time_ns`
+    moves an MCAP-timed recording so that its start lies there. Subject metadata goes into a ``subject``
     metadata record, each sensor's side/segment/axes into ``ppclmp.sensors`` (so a read back
     declares them). JSON/protobuf can store non-SI units (`gyro_units`, `acc_units`), declared in
     every message; ROS 2 is always rad/s and m/s². Auxiliary `rec.channels` (e.g. foot pressure)
     are written as JSON ``ppclmp.Scalar`` channels ``/ppclmp/channels/<name>`` (after the IMU
-    messages) and read back into ``Recording.channels``. `progress(done, total)` is called now
-    and then."""
+    messages) and read back into ``Recording.channels``. `stamp_offset_ns` is added to every header
+    stamp (not to log time): a negative value makes the stamps lag log time, as a logger's
+    transport latency does. `progress(done, total)` is called now and then."""
     from mcap.writer import Writer
 
     comp = _check_args(path, rec, encoding, compression, gyro_units, acc_units)
     gk, ak = 1.0 / GYRO_UNITS[gyro_units], 1.0 / ACC_UNITS[acc_units]
+    to_ns = _log_time_ns(rec, start_time_ns)
     with open(path, "wb") as fh:
         w = Writer(fh, chunk_size=chunk_size, compression=comp, enable_data_crcs=True)
         w.start(profile="ros2" if encoding == "ros2" else "", library="ppclmp ingest")
         chans = _register_channels(w, rec, encoding, gyro_units, acc_units)
-        all_t, all_k, all_i, order = _merge_order(rec, start_time_ns)
+        all_t, all_k, all_i, order = _merge_order(rec, to_ns)
         encode = _imu_encoder(encoding, gyro_units, acc_units, write_stamps)
         seqs = [0] * len(rec.imus)
         frames = [imu.frame_id or imu.topic.strip("/").replace("/", "_") for imu in rec.imus]
@@ -171,12 +190,12 @@ def write_imu_mcap(
             if progress is not None and n_done % 20000 == 0:
                 progress(n_done, n_total)
             k, i, t = int(all_k[o]), int(all_i[o]), int(all_t[o])
-            data = encode(t if write_stamps else 0, frames[k], g_all[k][i], a_all[k][i])
+            data = encode(t + stamp_offset_ns if write_stamps else 0, frames[k], g_all[k][i], a_all[k][i])
             w.add_message(chans[k], log_time=t, data=data, publish_time=t, sequence=seqs[k])
             seqs[k] += 1
         if progress is not None:
             progress(n_total, n_total)
         if write_channels and rec.channels:
-            _write_scalars(w, rec, start_time_ns, write_stamps)
+            _write_scalars(w, rec, to_ns, write_stamps)
         _write_metadata(w, rec, metadata)
         w.finish()
