@@ -28,9 +28,11 @@ from scipy.signal import butter, find_peaks, sosfiltfilt
 from ingest.records import ImuRecording
 
 from ._params import ParamsMixin
+from ._units import DEG_PER_RAD
 from .errors import FusionError
 
-RAD = 180.0 / math.pi
+STRIDE_TIME_RANGE_S = (0.6, 2.5)
+"""Durations (s) of one walking stride; a longer or shorter one is a turn, a stop or a missed event."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +49,7 @@ class GyroEventParams(ParamsMixin):
     to_max_deg_s: float = -20.0
     peak_rel_min: float = 0.5
     turn_rate_deg_s: float = 25.0
-    stride_time_range_s: tuple[float, float] = (0.6, 2.5)
+    stride_time_range_s: tuple[float, float] = STRIDE_TIME_RANGE_S
     hs_offset_ms: float = 0.0
     """Constant added to every heel-strike time (0: the gyro minimum itself)."""
     to_offset_ms: float = 0.0
@@ -66,8 +68,9 @@ class GyroEventParams(ParamsMixin):
 
 
 @dataclass(frozen=True)
-class GaitEvent:
-    """One event; ``t_s`` on the recording's own clock. ``reason`` says why it is not valid."""
+class DetectedEvent:
+    """One event detected in a recording; ``t_s`` on the recording's own clock, ``reason`` says
+    why it is not valid. (`model.GaitEvent` is a different thing: an event of a simulated cycle.)"""
 
     side: str
     name: str  # "heel_strike" | "toe_off"
@@ -90,7 +93,7 @@ class ShankEvents:
     midswing_t_s: np.ndarray
     midswing_deg_s: np.ndarray
     midswing_valid: np.ndarray
-    events: list[GaitEvent]
+    events: list[DetectedEvent]
     params: GyroEventParams = field(default_factory=GyroEventParams)
 
     def times(self, name: str, valid_only: bool = True) -> np.ndarray:
@@ -135,13 +138,13 @@ class GyroEventDetector:
         t = np.asarray(imu.time_s, dtype=float)
         if t.size < 10:
             raise FusionError(f"{name}: expected at least 10 samples, got {t.size}")
-        gyro = imu.sagittal_gyro_rad_s * RAD
+        gyro = imu.sagittal_gyro_rad_s * DEG_PER_RAD
         finite = np.isfinite(gyro)
         if not finite.all():  # short gaps: interpolate for filtering (events in gaps are flagged below)
             if finite.sum() < 10:
                 raise FusionError(f"{name}: sagittal gyro is almost all non-finite; expected rad/s samples")
             gyro = np.interp(t, t[finite], gyro[finite])
-        axial = np.nan_to_num(imu.long_sign * imu.gyro_rad_s[:, imu.long_axis] * RAD)
+        axial = np.nan_to_num(imu.long_sign * imu.gyro_rad_s[:, imu.long_axis] * DEG_PER_RAD)
         self.events_ = self.detect_arrays(t, gyro, axial, side=imu.side, topic=imu.topic, finite=finite)
         return self
 
@@ -175,7 +178,7 @@ class GyroEventDetector:
                         why.append("turning")
                 if why:
                     valid[j], reasons[j] = False, "+".join(why)
-        events: list[GaitEvent] = []
+        events: list[DetectedEvent] = []
         prev_hs = -1
         for j, k in enumerate(ms_idx):
             # toe-off: deepest minimum in [k - window, k), after the previous heel strike
@@ -200,7 +203,7 @@ class GyroEventDetector:
                 ok, why = bool(valid[j]), reasons[j]
                 if finite is not None and not finite[max(0, idx - 1):idx + 2].all():
                     ok, why = False, "+".join(filter(None, [why, "gyro_gap"]))
-                events.append(GaitEvent(side=side, name=kind, t_s=ts, valid=ok, reason=why))
+                events.append(DetectedEvent(side=side, name=kind, t_s=ts, valid=ok, reason=why))
             if hs_k is not None:
                 prev_hs = hs_k
         events.sort(key=lambda e: e.t_s)

@@ -149,8 +149,9 @@ def timing_covariance(f, t0: float, sd_t: float) -> np.ndarray:
 class ToeOffEstimator:
     """Initial conditions at each right toe-off from smoothed shank kinematics (one or both sides).
 
-    ``estimate(toe_off_times, right=kin_r, left=kin_l)`` sets ``per_stride_`` (list of
-    ToeOffEstimate) and ``recording_`` (the robust recording mean, a ToeOffEstimate).
+    ``estimate(toe_off_times, right=kin_r, left=kin_l)`` sets ``per_stride_`` (one ToeOffEstimate
+    per toe-off), ``estimate_`` (the recording's estimate from the robust mean over those toe-offs,
+    a ToeOffEstimate) and ``measurements_`` (the per-toe-off measurement vectors).
     """
 
     def __init__(self, params: ToeOffParams | None = None, prior: Prior | None = None):
@@ -217,10 +218,17 @@ class ToeOffEstimator:
             self.per_stride_.append(ToeOffEstimate(mean, 0.5 * (cov + cov.T), source, t_s=float(t0), sensors=tuple(kins),
                                                    prior=self.prior))
         self.measurements_ = np.array(zs)
-        self.recording_ = self._recording(np.array(zs), Rs, H, offset, extra, source, tuple(kins))
+        self.estimate_ = self._pooled(np.array(zs), Rs, H, offset, extra, source, tuple(kins))
         return self
 
-    def _recording(self, zs, Rs, H, offset, extra, source, sensors) -> ToeOffEstimate:
+    @property
+    def recording_(self) -> ToeOffEstimate:
+        """The former name of `estimate_` (kept for callers written before the rename)."""
+        return self.estimate_
+
+    def _pooled(self, zs, Rs, H, offset, extra, source, sensors) -> ToeOffEstimate:
+        """The recording's estimate: the prior updated with the robust (MAD-gated) mean of the
+        per-toe-off measurements, its scatter and the mean per-toe-off covariance."""
         pm, pc = np.array(self.prior.mean), self.prior.covariance
         if len(zs) == 0:
             return ToeOffEstimate(pm.copy(), pc.copy(), ("prior",) * 6, n_strides=0, sensors=sensors, prior=self.prior)

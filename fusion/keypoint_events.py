@@ -14,7 +14,7 @@ from ingest.records import KeypointTrack
 
 from ._params import ParamsMixin
 from .errors import FusionError
-from .events import GaitEvent, _parabolic
+from .events import DetectedEvent, _parabolic
 from .keypoint_smoother import KeypointSmoother, KeypointSmootherParams, SmoothedKeypoints
 
 
@@ -25,7 +25,7 @@ class KeypointEventParams(ParamsMixin):
 
 
 class KeypointEventDetector:
-    """``detect(track_or_smoothed)`` sets ``events_`` (list of GaitEvent)."""
+    """``detect(track_or_smoothed)`` sets ``events_`` (list of DetectedEvent)."""
 
     def __init__(self, params: KeypointEventParams | None = None, smoother: KeypointSmootherParams | None = None):
         self.params = params or KeypointEventParams()
@@ -41,7 +41,7 @@ class KeypointEventDetector:
         t = kp.time_s
         dt = float(np.median(np.diff(t)))
         dist = max(1, int(self.params.min_step_ms / 1000 / dt))
-        self.events_: list[GaitEvent] = []
+        self.events_: list[DetectedEvent] = []
         for side in ("left", "right"):
             for name, point, s in (("heel_strike", f"{side}_heel", 1.0), ("toe_off", f"{side}_toe", -1.0)):
                 if point not in kp.names:
@@ -58,6 +58,6 @@ class KeypointEventDetector:
                         continue
                     ts = float(t[k] + _parabolic(sig, k) * dt)
                     valid = not filled[max(0, k - 1):k + 2].any()
-                    self.events_.append(GaitEvent(side, name, ts, valid, "" if valid else "keypoint_gap", source="keypoints"))
+                    self.events_.append(DetectedEvent(side, name, ts, valid, "" if valid else "keypoint_gap", source="keypoints"))
         self.events_.sort(key=lambda e: e.t_s)
         return self

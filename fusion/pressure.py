@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._params import ParamsMixin
-from .events import GaitEvent
+from .events import DetectedEvent
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class PressureEventDetector:
 
     def detect(self, side: str, t_heel, heel, t_toe, toe, walking: tuple[float, float] | None = None) -> "PressureEventDetector":
         p = self.params
-        self.events_: list[GaitEvent] = []
+        self.events_: list[DetectedEvent] = []
         self.thresholds_: dict[str, float] = {}
         self.rejected_: dict[str, str] = {}
         for name, t, x, rising in (("heel_strike", t_heel, heel, True), ("toe_off", t_toe, toe, False)):
@@ -76,7 +76,7 @@ class PressureEventDetector:
             xs = np.where(np.isfinite(x), x, lo)
             for ts in crossings(t, xs, thr, rising, p.min_dwell_ms / 1000):
                 if walking is None or walking[0] <= ts <= walking[1]:
-                    self.events_.append(GaitEvent(side=side, name=name, t_s=float(ts), valid=True, source="foot_pressure"))
+                    self.events_.append(DetectedEvent(side=side, name=name, t_s=float(ts), valid=True, source="foot_pressure"))
         self.events_.sort(key=lambda e: e.t_s)
         return self
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from ingest.records import Recording
 
 from .errors import FusionError
-from .events import GaitEvent, GyroEventDetector, GyroEventParams
+from .events import DetectedEvent, GyroEventDetector, GyroEventParams
 from .strides import Stride, StrideSummary, strides_from_events, summarize
 
 
@@ -16,7 +16,7 @@ from .strides import Stride, StrideSummary, strides_from_events, summarize
 class RecordingEvents:
     path: str
     source: str  # "shank_gyro" | "keypoints"
-    events: list[GaitEvent]
+    events: list[DetectedEvent]
     strides: list[Stride]
     summaries: dict[str, StrideSummary]
     params: dict = field(default_factory=dict)
@@ -45,7 +45,7 @@ def _clean(obj):
 def detect_events(rec: Recording, params: GyroEventParams | None = None) -> RecordingEvents:
     params = params or GyroEventParams()
     shanks = [imu for imu in rec.imus if imu.segment == "shank"]
-    events: list[GaitEvent] = []
+    events: list[DetectedEvent] = []
     if shanks:
         source = "shank_gyro"
         for imu in shanks:
@@ -84,7 +84,7 @@ class RecordingInitialConditions:
     best: "ToeOffEstimate"
 
 
-def initial_conditions(rec: Recording, prior=None) -> RecordingInitialConditions:
+def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialConditions:
     """The six initial conditions at right toe-off for a whole recording (see
     `fusion.initial_conditions`): shank IMUs → Kalman smoother + gyro events + `ToeOffEstimator`;
     keypoints → smoother + joint angles + keypoint toe-offs + `estimate_from_angles` (robust mean
@@ -124,7 +124,11 @@ def initial_conditions(rec: Recording, prior=None) -> RecordingInitialConditions
         raise FusionError(f"{rec.path}: no right shank IMU and no usable keypoint toe-offs; the initial conditions at "
                           "right toe-off need a right shank IMU or keypoints with hip/knee/ankle/heel/toe")
     if imu_est is not None and kp_mean is not None:
-        best = fuse(imu_est.recording_, kp_mean)
+        best = fuse(imu_est.estimate_, kp_mean)
     else:
-        best = imu_est.recording_ if imu_est is not None else kp_mean
+        best = imu_est.estimate_ if imu_est is not None else kp_mean
     return RecordingInitialConditions(imu=imu_est, keypoints=kp_list, best=best)
+
+
+initial_conditions = estimate_initial_conditions
+"""The former name of `estimate_initial_conditions` (``fusion.initial_conditions`` is a module)."""

@@ -29,9 +29,9 @@ import numpy as np
 from ingest.records import ImuRecording
 
 from ._params import ParamsMixin
+from ._units import DEG_PER_RAD, RAD_PER_DEG
 from .errors import FusionError
 
-DEG = math.pi / 180.0
 
 
 @dataclass(frozen=True)
@@ -184,15 +184,15 @@ class ShankKalman:
     def matrices(self, dt: float) -> dict[str, np.ndarray]:
         """F, Q, H_gyro, H_acc, R_gyro, R_acc in SI units (rad, rad/s) for sample interval `dt`."""
         p = self.params
-        q_a = (p.angular_accel_density_deg_s2_rthz * DEG) ** 2
-        q_b = (p.bias_walk_deg_s_rtsec * DEG) ** 2
+        q_a = (p.angular_accel_density_deg_s2_rthz * RAD_PER_DEG) ** 2
+        q_b = (p.bias_walk_deg_s_rtsec * RAD_PER_DEG) ** 2
         F = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
         Q = np.array([[q_a * dt**3 / 3, q_a * dt**2 / 2, 0.0], [q_a * dt**2 / 2, q_a * dt, 0.0], [0.0, 0.0, q_b * dt]])
         return {
             "F": F, "Q": Q,
             "H_gyro": np.array([[0.0, 1.0, 1.0]]), "H_acc": np.array([[1.0, 0.0, 0.0]]),
-            "R_gyro": np.array([[(p.gyro_noise_density_deg_s_rthz * DEG) ** 2 / dt]]),
-            "R_acc": np.array([[(p.acc_angle_noise_deg * DEG) ** 2]]),
+            "R_gyro": np.array([[(p.gyro_noise_density_deg_s_rthz * RAD_PER_DEG) ** 2 / dt]]),
+            "R_acc": np.array([[(p.acc_angle_noise_deg * RAD_PER_DEG) ** 2]]),
         }
 
     def prepare(self, imu: ImuRecording) -> dict:
@@ -221,13 +221,13 @@ class ShankKalman:
         gyro_norm = np.linalg.norm(gyro, axis=1)
         alpha = np.abs(_angular_accel(w_sag, dt))
         ok = np.isfinite(incl)
-        static = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < p.static_gyro_deg_s * DEG) & \
-            (alpha < p.static_angular_accel_deg_s2 * DEG)
+        static = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < p.static_gyro_deg_s * RAD_PER_DEG) & \
+            (alpha < p.static_angular_accel_deg_s2 * RAD_PER_DEG)
         stance = np.zeros_like(static)
         if p.stance_updates:
-            stance = ok & ~static & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * DEG) & \
-                (alpha < p.stance_angular_accel_deg_s2 * DEG)
-        offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * DEG, False
+            stance = ok & ~static & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * RAD_PER_DEG) & \
+                (alpha < p.stance_angular_accel_deg_s2 * RAD_PER_DEG)
+        offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * RAD_PER_DEG, False
         if p.neutral_from_standing:
             min_len = int(round(p.standing_min_s / dt))
             for start, stop in _runs(static):
@@ -237,12 +237,12 @@ class ShankKalman:
                     calibrated = True
                     break
         z_acc = np.where(static | stance, incl - offset, np.nan)
-        r_acc = np.where(static, p.acc_angle_noise_deg * DEG, np.where(stance, p.stance_acc_angle_noise_deg * DEG, np.nan)) ** 2
+        r_acc = np.where(static, p.acc_angle_noise_deg * RAD_PER_DEG, np.where(stance, p.stance_acc_angle_noise_deg * RAD_PER_DEG, np.nan)) ** 2
         first = np.flatnonzero(np.isfinite(incl))
         angle0 = float(incl[first[0]] - offset) if first.size else 0.0
         rate0 = float(w_sag[0] - bias0) if np.isfinite(w_sag[0]) else 0.0
         x0 = np.array([angle0, rate0, bias0])
-        P0 = np.diag([(p.initial_angle_sd_deg * DEG) ** 2, (p.initial_rate_sd_deg_s * DEG) ** 2, bias0_sd**2])
+        P0 = np.diag([(p.initial_angle_sd_deg * RAD_PER_DEG) ** 2, (p.initial_rate_sd_deg_s * RAD_PER_DEG) ** 2, bias0_sd**2])
         return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "r_acc": r_acc, "static": static, "stance": stance,
                 "x0": x0, "P0": P0,
                 "offset": offset, "calibrated": calibrated}
@@ -356,13 +356,13 @@ class ShankKalman:
         return self
 
     def _result(self, imu, prep, xs, Ps, smoothed: bool) -> ShankKinematics:
-        scale = np.array([1.0, 1.0, 1.0]) / DEG
+        scale = np.array([1.0, 1.0, 1.0]) * DEG_PER_RAD
         return ShankKinematics(
             side=imu.side, topic=imu.topic, time_s=prep["time_s"],
-            angle_deg=xs[:, 0] / DEG, rate_deg_s=xs[:, 1] / DEG, bias_deg_s=xs[:, 2] / DEG,
+            angle_deg=xs[:, 0] * DEG_PER_RAD, rate_deg_s=xs[:, 1] * DEG_PER_RAD, bias_deg_s=xs[:, 2] * DEG_PER_RAD,
             covariance_deg=Ps * scale[None, :, None] * scale[None, None, :],
-            static_mask=prep["static"], stance_mask=prep["stance"], gyro_deg_s=prep["gyro"] / DEG,
-            mounting_offset_deg=prep["offset"] / DEG, calibrated_from_standing=prep["calibrated"],
+            static_mask=prep["static"], stance_mask=prep["stance"], gyro_deg_s=prep["gyro"] * DEG_PER_RAD,
+            mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
             smoothed=smoothed, params=self.params)
 
 

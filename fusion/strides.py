@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .events import GaitEvent
+from .events import STRIDE_TIME_RANGE_S, DetectedEvent
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ class StrideSummary:
         return asdict(self)
 
 
-def strides_from_events(events: list[GaitEvent], side: str, stride_time_range_s=(0.6, 2.5)) -> list[Stride]:
+def strides_from_events(events: list[DetectedEvent], side: str, stride_time_range_s=STRIDE_TIME_RANGE_S) -> list[Stride]:
     hs = [e for e in events if e.side == side and e.name == "heel_strike"]
     to = [e for e in events if e.side == side and e.name == "toe_off"]
     hs.sort(key=lambda e: e.t_s)

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fusion.events import STRIDE_TIME_RANGE_S
 from fusion.initial_conditions import ToeOffEstimate, ToeOffEstimator
 from fusion.recording import RecordingEvents, detect_events
 from fusion.shank_kf import ShankKalman, ShankKinematics
@@ -117,7 +118,7 @@ def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.nda
     predicted = np.interp(pct / 100.0 * cycle.cycle_time_s, t, w)
     strides = []
     for a, b in zip(toe_offs[:-1], toe_offs[1:]):
-        if not 0.5 <= b - a <= 2.5:  # not one walking stride (a turn, a stop, a missed toe-off)
+        if not STRIDE_TIME_RANGE_S[0] <= b - a <= STRIDE_TIME_RANGE_S[1]:  # not one walking stride (a turn, a stop, a missed toe-off)
             continue
         strides.append(np.interp(a + pct / 100.0 * (b - a), kin.time_s, kin.rate_deg_s))
     if not strides:

@@ -58,15 +58,15 @@ def test_per_stride_coverage_over_many_strides(walks, shift_sd):
 def test_sources_and_recording_mean(walks):
     w, kins, to = walks[0]
     both = ToeOffEstimator().estimate(to, right=kins["right"], left=kins["left"])
-    assert both.recording_.source == ("measured", "partial", "partial", "measured", "partial", "partial")
+    assert both.estimate_.source == ("measured", "partial", "partial", "measured", "partial", "partial")
     right_only = ToeOffEstimator().estimate(to, right=kins["right"])
-    assert right_only.recording_.source == ("prior", "partial", "partial", "prior", "partial", "partial")
-    assert list(right_only.recording_.measured) == [False, True, True, False, True, True]
+    assert right_only.estimate_.source == ("prior", "partial", "partial", "prior", "partial", "partial")
+    assert list(right_only.estimate_.measured) == [False, True, True, False, True, True]
     # prior-only components keep the prior's SD; measured ones shrink below it
-    assert np.isclose(right_only.recording_.sd[0], Prior().sd[0])
-    assert both.recording_.sd[0] < Prior().sd[0]
+    assert np.isclose(right_only.estimate_.sd[0], Prior().sd[0])
+    assert both.estimate_.sd[0] < Prior().sd[0]
     # the recording mean covers the mean of the truth
-    rec = both.recording_
+    rec = both.estimate_
     truth = w.truth_initial_conditions_array.mean(axis=0)
     assert np.all(np.abs(rec.mean - truth) < 2 * rec.sd)
     assert rec.n_strides >= 20
