@@ -184,15 +184,6 @@ def detect_long_axis(acc_m_s2: np.ndarray) -> tuple[int, float]:
     return axis, (1.0 if m[axis] >= 0 else -1.0)
 
 
-def guess_acc_units(acc: np.ndarray) -> str:
-    """'g' if the magnitude at rest is about 1, else 'm/s2' (used only when nothing declares it)."""
-    a = np.asarray(acc, dtype=float)
-    if a.size == 0:
-        return "m/s2"
-    mag = float(np.nanmedian(np.linalg.norm(a.reshape(a.shape[0], -1), axis=1)))
-    return "g" if 0.5 < mag < 2.0 else "m/s2"
-
-
 def guess_gyro_units(gyro: np.ndarray) -> str:
     """'deg/s' if walking rates exceed what rad/s can plausibly be (> 40 units), else 'rad/s'."""
     g = np.asarray(gyro, dtype=float)
