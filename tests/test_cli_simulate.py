@@ -4,6 +4,8 @@ from __future__ import annotations
 import csv
 import json
 
+import pytest
+
 from pipeline.cli import main
 
 
@@ -48,6 +50,7 @@ def test_outputs_get_ordinary_file_permissions(tmp_path, capsys):
     assert out.stat().st_mode & 0o777 == 0o666 & ~mask
 
 
+@pytest.mark.slow  # a subprocess
 def test_python_m_entry_point_gives_one_line_errors_too():
     import subprocess
     import sys

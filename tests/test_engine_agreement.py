@@ -19,6 +19,8 @@ import pytest
 from model import InitialConditions, MuscleParams, Subject, simulate_cycle
 from model.engine import REASON_CODES, simulate_lanes
 
+pytestmark = pytest.mark.slow  # the full engine/reference comparison set (~280 lanes; compiles the engine)
+
 STATURES, MASSES = (1.51, 1.70, 1.88), (51.0, 88.0, 125.0)
 LO = np.array([5.0, -30.0, 20.0, -200.0, 25.0, 75.0])
 HI = np.array([30.0, -5.0, 45.0, -100.0, 275.0, 275.0])

@@ -11,6 +11,8 @@ from ingest.mcap_io import MAGIC, write_imu_mcap
 from ingest.synthetic import synthesize_walk
 from ingest.timebase import regularize
 
+pytestmark = pytest.mark.slow  # fuzzing
+
 SETTINGS = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 

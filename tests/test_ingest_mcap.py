@@ -229,6 +229,7 @@ def test_attachments_and_metadata_do_not_disturb(tmp_path, walk):
     assert rec.imus[0].n_samples == 300 and abs(rec.imus[0].rate_hz - 200) < 1e-6 and rec.damage == []
 
 
+@pytest.mark.slow  # writes and streams long files
 def test_streaming_memory_does_not_grow_with_file_length(tmp_path):
     import tracemalloc
 

@@ -13,6 +13,8 @@ from ingest.video import MARKER_BGR, Calibration, draw_overlay, read_frames, tra
 PX_PER_M, W, H, FPS = 150.0, 640, 360, 30.0
 POINTS = ("hip", "knee", "ankle", "heel", "toe")
 
+pytestmark = pytest.mark.slow  # renders, encodes and tracks a video
+
 
 @pytest.fixture(scope="module")
 def video(tmp_path_factory):

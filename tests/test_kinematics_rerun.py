@@ -4,16 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+from model import Subject
 from model.kinematics import leg_points
 from pipeline.cli import main
 
 SUBJECT = Subject("male", 1.70, 88.0)
-
-
-@pytest.fixture(scope="module")
-def cycle():
-    return simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG))
 
 
 def test_feet_on_the_ground_at_toe_off_and_heel_strike(cycle):

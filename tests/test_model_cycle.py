@@ -12,11 +12,6 @@ SUBJECT = Subject("male", 1.70, 88.0)
 WALKING_IC = InitialConditions(*WALKING_IC_DEG)  # inside Table 1's valid ranges
 
 
-@pytest.fixture(scope="module")
-def cycle():
-    return simulate_cycle(SUBJECT, WALKING_IC)
-
-
 def test_default_set_walks_inside_the_papers_ranges(cycle):
     assert cycle.valid, cycle.detail
     assert 0.87 <= cycle.speed_m_s <= 1.15

@@ -7,19 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from model import InitialConditions, Subject, simulate_cycle
 from model.engine import simulate_lanes
 
 from model.params import WALKING_IC_DEG
 
-SUBJECT = Subject("male", 1.70, 88.0)
 TABLE1_RANGES = ((5, 30), (-10, -5), (25, 45), (-200, -100), (75, 175), (125, 275))
 WINTER_SHANK_PEAK_DEG_S = 371  # benchmarks/fit_swing_to_winter.py, Winter's natural cadence (1.1 s cycle)
-
-
-@pytest.fixture(scope="module")
-def cycle():
-    return simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG))
 
 
 def test_walking_ic_is_inside_table1s_valid_ranges():
@@ -62,6 +55,7 @@ def test_physiological_measures_match_finite_differences(cycle):
     assert cycle.swing_shank_peak_deg_s >= right_peak
 
 
+@pytest.mark.slow  # compiles the engine
 def test_engine_reports_the_same_measures(cycle):
     r = simulate_lanes(True, 1.70, 88.0, np.array([WALKING_IC_DEG]))
     assert r.valid[0]

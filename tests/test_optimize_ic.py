@@ -12,6 +12,8 @@ from model.grid import ic_grid
 from model.optimize import optimize_initial_conditions
 from pipeline.cli import main
 
+pytestmark = pytest.mark.slow  # the optimizer's refinement runs
+
 SUBJECT = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
 COARSE = {"theta11": [15, 17], "theta21": [-8], "theta22": [25, 27], "dtheta11": [-100], "dtheta21": [90],
           "dtheta22": [125, 145]}

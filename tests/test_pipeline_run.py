@@ -10,6 +10,8 @@ import pytest
 from pipeline.cli import main
 from pipeline.run import run_recording
 
+pytestmark = pytest.mark.slow  # the whole `ppclmp run` (compiles the engine for the refinement)
+
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "synthetic_walk_ros2.mcap"
 
 

@@ -94,6 +94,7 @@ def test_sensitivity_cli(small_sweep, tmp_path, capsys):
                 assert sum(v for v in p.values() if v is not None) == pytest.approx(res["r2_percent"][o], abs=1e-6)
 
 
+@pytest.mark.slow  # compiles the engine
 def test_fast_engine_mapping():
     """simulate_batch(engine="fast") is model.engine.simulate_lanes, mapped to BatchResult's columns
     (the engine's agreement with the reference path is tests/test_engine_agreement.py's business)."""

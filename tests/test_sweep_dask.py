@@ -12,6 +12,8 @@ from pipeline.cli import main
 from pipeline.sweep import run_sweep
 from test_sweep_resume import assert_same_rows
 
+pytestmark = pytest.mark.slow  # a Dask cluster and worker processes
+
 distributed = pytest.importorskip("distributed")
 
 GRID = {"theta11": [15, 20, 5], "theta21": -20, "theta22": [25, 30, 5], "dtheta11": -100, "dtheta21": 125,

@@ -70,6 +70,7 @@ def test_interrupt_and_resume(tmp_path, reference):
     assert not parts.exists()
 
 
+@pytest.mark.slow  # a process pool
 def test_pool_matches_in_process_and_stops_on_interrupt(tmp_path, reference):
     import multiprocessing
     out = tmp_path / "p.parquet"
