@@ -3,6 +3,8 @@ MCAP (or JSON / protobuf channels, or the project's IMU CSV), with subject metad
 atomically."""
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import json
 import sys
 from pathlib import Path
@@ -45,7 +47,7 @@ def common_kwargs(args) -> dict:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("convert", help="convert a CSV/table IMU recording into a ROS 2 IMU MCAP (with metadata)",
+    p = subparsers.add_parser("convert", help=COMMANDS["convert"],
                               description=__doc__)
     p.add_argument("input", help="IMU recording: Marpino CSV, ppclmp IMU CSV, or MCAP")
     p.add_argument("output", help="output .mcap (or .csv for the project's IMU CSV)")

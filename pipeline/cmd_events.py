@@ -6,6 +6,8 @@ for a CSV table its time column; for keypoints the file's frame times), stated i
 """
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import json
 import sys
 
@@ -13,7 +15,7 @@ from .atomic import write_text_atomic
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("events", help="detect heel strikes, toe-offs and strides in a recording",
+    p = subparsers.add_parser("events", help=COMMANDS["events"],
                               description=__doc__.split("\n\n")[0])
     p.add_argument("recording", help="MCAP log, IMU/Marpino CSV, or keypoint file (.trc, OpenPose, DLC)")
     p.add_argument("--json", action="store_true", help="print JSON: {time_origin: {...}, events: [...], strides: [...], summary: {...}}")

@@ -6,6 +6,8 @@ but something was recovered — the report is still printed and one warning line
 """
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import dataclasses
 import json
 import math
@@ -18,7 +20,7 @@ from .cmd_convert import add_common_options, common_kwargs
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("inspect", help="show what a recording holds (sensors, sides, rates, units, axes, problems)",
+    p = subparsers.add_parser("inspect", help=COMMANDS["inspect"],
                               description=__doc__.split("\n\n")[0])
     p.add_argument("recording", help="an .mcap file or rosbag2 folder, IMU .csv, .trc, keypoint .json or OpenPose folder")
     p.add_argument("--json", action="store_true", help="print one JSON object (sensors, metadata, warnings) instead of text")

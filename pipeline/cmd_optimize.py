@@ -1,6 +1,8 @@
 """`ppclmp optimize`: the initial conditions minimising the global error E (Eq. 17, §2.8)."""
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import json
 
 import numpy as np
@@ -16,7 +18,7 @@ from .sweep import SweepInputError, load_grid, pooled_batch
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("optimize", help="initial conditions minimising the global error E (Eq. 17) for one subject",
+    p = sub.add_parser("optimize", help=COMMANDS["optimize"],
                        description="Enumerate a grid of initial conditions (default Table 1's 19,440) for one subject, "
                                    "then refine the best ones by a continuous local search; report the optimum, E, the "
                                    "error vectors and the gait cycle.")

@@ -2,6 +2,8 @@
 PPCLMP cycle they predict, and the predicted right-shank angular velocity beside the measured one."""
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import json
 import sys
 
@@ -13,7 +15,7 @@ DEFAULT_WINTER = Path(__file__).resolve().parents[2] / "shared" / "data" / "wint
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("run", help="one recording end to end: events, initial conditions, predicted cycle",
+    p = sub.add_parser("run", help=COMMANDS["run"],
                        description=__doc__.split("\n\n")[0])
     p.add_argument("recording", help="MCAP log or IMU CSV with a right-shank IMU (and optionally a left one)")
     p.add_argument("--sex", choices=["male", "female"], help="override the recording's subject metadata")

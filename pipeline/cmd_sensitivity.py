@@ -1,6 +1,8 @@
 """`ppclmp sensitivity`: the paper's Table 3 from a sweep's Parquet file."""
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import csv
 import json
 import math
@@ -27,7 +29,7 @@ LABELS = {**{f"eps_theta{i}{j}": f"ε{i}{j} (deg)" for i in (1, 2) for j in (1, 
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("sensitivity", help="Table 3: output statistics and % variation explained per input, from a sweep",
+    p = sub.add_parser("sensitivity", help=COMMANDS["sensitivity"],
                        description="The paper's Table 3 from `ppclmp sweep` results: per output (ε, step length, swing and "
                                    "stance time) its mean, SD, min, max over the valid combinations and the percentage of "
                                    "its variation explained by each input (regression sums of squares, see "

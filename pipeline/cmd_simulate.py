@@ -1,6 +1,8 @@
 """`ppclmp simulate`: one PPCLMP gait cycle from the initial conditions at right toe-off."""
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import argparse
 import csv
 import json
@@ -23,7 +25,7 @@ def _ic(text: str) -> InitialConditions:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("simulate", help="predict one gait cycle from toe-off initial conditions",
+    p = sub.add_parser("simulate", help=COMMANDS["simulate"],
                        description="Predict one PPCLMP gait cycle (right toe-off to right toe-off).")
     p.add_argument("--sex", choices=["male", "female"], default="male")
     p.add_argument("--stature", type=float, default=1.70, metavar="M", help="stature in metres (default 1.70)")

@@ -1,6 +1,8 @@
 """`ppclmp sweep`: the sensitivity-analysis grid (Table 1) through the model, to one Parquet file."""
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import json
 
 from model import MuscleParams
@@ -11,7 +13,7 @@ from .sweep import DEFAULT_CHUNK, SweepInputError, load_grid, load_subjects, run
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("sweep", help="simulate every combination of initial conditions and subjects (Table 1) to Parquet",
+    p = sub.add_parser("sweep", help=COMMANDS["sweep"],
                        description="Simulate every combination of initial conditions × subjects (default: Table 1's "
                                    "349,920) and write one row per combination to a Parquet file, in chunks: an "
                                    "interrupted sweep resumes where it stopped when the same command is run again.")

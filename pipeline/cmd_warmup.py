@@ -1,0 +1,37 @@
+"""`ppclmp warmup`: compile the model's numba kernels once, into the cache, so that the first real
+`simulate`, `run` or `optimize` starts in seconds (for an install step or an image build)."""
+from __future__ import annotations
+
+import sys
+import time
+
+from .commands import COMMANDS
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("warmup", help=COMMANDS["warmup"], description=__doc__)
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .compile_notice import compile_notice
+
+    t0 = time.perf_counter()
+    with compile_notice("warmup", quiet=args.quiet):
+        import numpy as np
+
+        from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+        from model._numba_cache import STATE
+        from model.batch import simulate_batch
+
+        subject = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
+        simulate_cycle(subject, InitialConditions.from_array(WALKING_IC_DEG))  # the reference path (simulate, run)
+        ic = np.tile(np.asarray(WALKING_IC_DEG, dtype=float), (4, 1))
+        ic[1:, 3] += np.array([-10.0, 0.0, 10.0])
+        simulate_batch(np.full(4, "male"), np.full(4, 1.70), np.full(4, 88.0), ic)  # the fast engine (run, optimize)
+    where = {"numba": "numba's cache", "tmp": f"the temporary cache {STATE['dir']}",
+             "off": "nowhere (no writable cache folder: each process compiles again)"}.get(STATE["mode"], "numba's cache")
+    if not args.quiet:
+        print(f"ppclmp warmup: model compiled or loaded in {time.perf_counter() - t0:.1f} s; cached in {where}", file=sys.stderr)
+    return 0
