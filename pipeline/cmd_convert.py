@@ -13,7 +13,6 @@ from ingest import IngestError, open_recording
 from ingest.mcap_io import write_imu_mcap
 from ingest.table import write_imu_csv
 
-from .atomic import atomic_path
 
 
 def add_common_options(p) -> None:
@@ -54,6 +53,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--encoding", choices=["ros2", "json", "protobuf"], default="ros2", help="MCAP message encoding (default ros2)")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
     p.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
+    p.add_argument("--force", action="store_true", help="replace OUTPUT even when it does not look like a ppclmp output")
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -68,17 +68,28 @@ def _bar(done: int, total: int) -> None:
 
 
 def run(args) -> int:
+    from .atomic import OutputSet
+
+    outs = OutputSet(force=args.force, inputs=[args.input])
+    target = outs.add(args.output, "OUTPUT")
+    out = Path(args.output)
+    if out.suffix.lower() not in (".mcap", ".csv"):
+        print(f"ppclmp convert: warning: {args.output} does not end in .mcap; writing an MCAP file anyway "
+              "(name it .mcap so that other tools recognise it, or .csv for the IMU CSV)", file=sys.stderr)
     rec = open_recording(args.input, **common_kwargs(args))
     if not rec.imus:
         raise IngestError(f"{args.input}: holds no IMU data to convert (keypoint files cannot become an IMU MCAP)")
-    out = Path(args.output)
-    with atomic_path(out) as tmp:
+
+    def render(tmp):
         if out.suffix.lower() == ".csv":
-            write_imu_csv(tmp, rec)
+            write_imu_csv(tmp, rec, metadata={"generator": "ppclmp convert", "converted_from": str(args.input)})
         else:
             write_imu_mcap(tmp, rec, encoding=args.encoding, compression=args.compression,
                            metadata={"provenance": {"converted_from": str(args.input), "tool": "ppclmp convert"}},
                            progress=None if args.quiet or not sys.stderr.isatty() else _bar)
+
+    target.render = render
+    outs.commit()
     print(f"wrote {out}: " + ", ".join(f"{i.topic} ({i.side} {i.segment}, {i.n_samples} samples, {i.rate_hz:.6g} Hz)" for i in rec.imus))
     for w in rec.warnings:
         print(f"warning: {w}")

@@ -11,7 +11,7 @@ from .commands import COMMANDS
 import json
 import sys
 
-from .atomic import write_text_atomic
+from .options import add_output_options
 
 
 def add_parser(subparsers) -> None:
@@ -19,7 +19,7 @@ def add_parser(subparsers) -> None:
                               description=__doc__.split("\n\n")[0])
     p.add_argument("recording", help="MCAP log, IMU/Marpino CSV, or keypoint file (.trc, OpenPose, DLC)")
     p.add_argument("--json", action="store_true", help="print JSON: {time_origin: {...}, events: [...], strides: [...], summary: {...}}")
-    p.add_argument("-o", "--output", help="write the output to this file (atomically) instead of stdout")
+    add_output_options(p)
     p.set_defaults(func=run)
 
 
@@ -52,11 +52,14 @@ def run(args) -> int:
     from fusion.recording import detect_events
     from ingest.open import open_recording
 
+    from .atomic import STDOUT, OutputSet
+    from .options import generator
+
+    outs = OutputSet(force=args.force, inputs=[args.recording])
+    out = outs.add(args.output or STDOUT, "-o/--output")
     rec = open_recording(args.recording)
     res = detect_events(rec)
-    text = json.dumps(res.to_dict(), indent=2, allow_nan=False) + "\n" if args.json else format_text(res)
-    if args.output:
-        write_text_atomic(args.output, text)
-    else:
-        sys.stdout.write(text)
+    text = json.dumps({"generator": generator(), **res.to_dict()}, indent=2, allow_nan=False) + "\n" if args.json else format_text(res)
+    out.render = lambda path: path.write_text(text)
+    outs.commit()
     return 0

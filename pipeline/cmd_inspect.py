@@ -17,6 +17,7 @@ from ingest import open_recording
 from ingest.records import Recording
 
 from .cmd_convert import add_common_options, common_kwargs
+from .options import add_output_options
 
 
 def add_parser(subparsers) -> None:
@@ -25,6 +26,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("recording", help="an .mcap file or rosbag2 folder, IMU .csv, .trc, keypoint .json or OpenPose folder")
     p.add_argument("--json", action="store_true", help="print one JSON object (sensors, metadata, warnings) instead of text")
     add_common_options(p)
+    add_output_options(p)
     p.set_defaults(func=run)
 
 
@@ -100,22 +102,32 @@ def _text(rep: dict) -> str:
 def run(args) -> int:
     from ingest.open import detect_format
 
+    from .atomic import STDOUT, OutputSet
+    from .options import generator
+
+    outs = OutputSet(force=args.force, inputs=[args.recording])
+    out = outs.add(args.output or STDOUT, "-o/--output")
+
+    def emit(text: str) -> None:
+        out.render = lambda path: path.write_text(text + "\n")
+        outs.commit()
+
     if detect_format(args.recording) == "video":
         from ingest.video import video_info
 
         v = dataclasses.asdict(video_info(args.recording))
         if args.json:
-            print(json.dumps({"path": args.recording, "format": "video",
+            emit(json.dumps({"generator": generator(), "path": args.recording, "format": "video",
                               "time_origin": {"source": "video_frames", "start_ns": 0, "start_s": 0.0, "unit": "s", "t_s": "frame index / fps"},
                               "sensors": [], "keypoints": None, "video": v,
                               "metadata": {}, "warnings": []}, indent=2))
         else:
-            print(f"{args.recording}  (video): {v['width']}x{v['height']}, {v['fps']:.6g} fps, {v['n_frames']} frames; "
+            emit(f"{args.recording}  (video): {v['width']}x{v['height']}, {v['fps']:.6g} fps, {v['n_frames']} frames; "
                   f"no IMU or keypoints yet: track coloured markers (ingest.video) or extract a pose (ppclmp[pose])")
         return 0
     rec = open_recording(args.recording, recover=True, **common_kwargs(args))
     rep = report(rec)
-    print(json.dumps(rep, indent=2, default=str) if args.json else _text(rep))
+    emit(json.dumps({"generator": generator(), **rep}, indent=2, default=str) if args.json else _text(rep))
     if rec.damage:
         print(f"ppclmp inspect: warning: {rec.damage[0]}" + (f" (+{len(rec.damage) - 1} more)" if len(rec.damage) > 1 else ""), file=sys.stderr)
         return 1

@@ -1,61 +1,108 @@
 """`ppclmp run RECORDING`: one recording end to end — events, toe-off initial conditions, the
-PPCLMP cycle they predict, and the predicted right-shank angular velocity beside the measured one."""
-from __future__ import annotations
+PPCLMP cycle they predict, and the predicted right-shank angular velocity beside the measured one.
 
-from .commands import COMMANDS
+Outputs (the text or JSON on stdout or ``-o``, ``--report``, ``--rerun``, …) are checked before any
+work, then rendered to temporary files and moved into place together: an error or Ctrl-C leaves
+all of them or none."""
+from __future__ import annotations
 
 import json
 import sys
-
 from pathlib import Path
 
-from .atomic import write_text_atomic
+from .commands import COMMANDS
+from .options import add_output_options, add_subject_options
 
-DEFAULT_WINTER = Path(__file__).resolve().parents[2] / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
+# Winter's normative angles shipped inside the package (origin and licence: pipeline/data/README.md).
+DEFAULT_WINTER = Path(__file__).resolve().parent / "data" / "winter_normal_cadence_2pct.csv"
+
+
+def _render_text(path: Path, res, args) -> None:
+    from .options import generator
+    from .run import format_text
+
+    text = json.dumps({"generator": generator(), **res.to_dict()}, indent=2, allow_nan=False) + "\n" if args.json else format_text(res)
+    path.write_text(text)
+
+
+def _render_report(path: Path, res, args) -> None:
+    from .report import write_report
+
+    write_report(res, path, _winter(args))
+
+
+def _render_rerun(path: Path, res, args) -> None:
+    from .rerun_view import save_cycle_rrd
+    from .run import rerun_measured, shown_cycle
+
+    save_cycle_rrd(path, res.subject.body, shown_cycle(res), measured=rerun_measured(res))
+
+
+# Every output of `run`: (argparse dest, option as the user writes it, renderer(path, result, args)).
+# A new output is one line here plus its add_argument; `output` None means standard output.
+OUTPUTS = [
+    ("output", "-o/--output", _render_text),
+    ("report", "--report", _render_report),
+    ("rerun", "--rerun", _render_rerun),
+]
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("run", help=COMMANDS["run"],
-                       description=__doc__.split("\n\n")[0])
+    p = sub.add_parser("run", help=COMMANDS["run"], description=__doc__.split("\n\n")[0])
     p.add_argument("recording", help="MCAP log or IMU CSV with a right-shank IMU (and optionally a left one)")
-    p.add_argument("--sex", choices=["male", "female"], help="override the recording's subject metadata")
-    p.add_argument("--stature-m", type=float, help="override the recording's stature (m)")
-    p.add_argument("--mass-kg", type=float, help="override the recording's body mass (kg)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("-o", "--output", help="write the text/JSON output to this file (atomically)")
+    add_subject_options(p, what="; overrides the recording's subject metadata")
+    p.add_argument("--json", action="store_true", help="print one JSON object (time_origin, events, strides, initial conditions, cycle, …)")
+    add_output_options(p)
     p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording: predicted stick figure and angles, measured shank rates")
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report (figures embedded)")
-    p.add_argument("--winter", metavar="CSV", help="Winter normative angles for the report (default: ../shared/data if present)")
+    p.add_argument("--winter", metavar="CSV", help="Winter normative angles for the report (default: the copy shipped with ppclmp)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=run)
 
 
+def _winter(args) -> Path | None:
+    if args.winter:
+        return Path(args.winter)
+    return DEFAULT_WINTER if DEFAULT_WINTER.is_file() else None
+
+
+def declare_outputs(args, outputs=OUTPUTS, *, inputs=()):
+    """Check every output named on the command line (before any work) and return the OutputSet
+    with each one's renderer still to be bound to the result."""
+    from .atomic import STDOUT, OutputSet
+
+    outs = OutputSet(force=getattr(args, "force", False), inputs=inputs)
+    declared = []
+    for dest, option, render in outputs:
+        path = getattr(args, dest, None)
+        if dest == "output" and path is None:
+            path = STDOUT
+        o = outs.add(path, option)
+        if o is not None:
+            declared.append((o, render))
+    return outs, declared
+
+
 def run(args) -> int:
     from .errors import UsageError
-    from .run import RunInputError, format_text, rerun_measured, run_recording, shown_cycle
 
+    if args.winter and not Path(args.winter).is_file():
+        raise UsageError(f"--winter {args.winter}: no such file (expected winter_normal_cadence_2pct.csv)")
+    outs, declared = declare_outputs(args, inputs=[args.recording])
     show = not args.quiet and sys.stderr.isatty()
 
     def progress(msg):
         if show:
             print(f"ppclmp run: {msg} …", file=sys.stderr, flush=True)
 
+    from .run import RunInputError, run_recording
+
     try:
         res = run_recording(args.recording, sex=args.sex, stature_m=args.stature_m, mass_kg=args.mass_kg, progress=progress)
     except RunInputError as exc:
         raise UsageError(str(exc)) from None
-    text = json.dumps(res.to_dict(), indent=2, allow_nan=False) + "\n" if args.json else format_text(res)
-    if args.output:
-        write_text_atomic(args.output, text)
-    else:
-        sys.stdout.write(text)
-    if args.report:
-        from .report import write_report
-        winter = Path(args.winter) if args.winter else DEFAULT_WINTER
-        if args.winter and not winter.is_file():
-            raise UsageError(f"--winter {args.winter}: no such file (expected winter_normal_cadence_2pct.csv)")
-        write_report(res, args.report, winter if winter.is_file() else None)
-    if args.rerun:
-        from .rerun_view import save_cycle_rrd
-        save_cycle_rrd(args.rerun, res.subject.body, shown_cycle(res), measured=rerun_measured(res))
+    for o, render in declared:
+        o.render = lambda path, render=render: render(path, res, args)
+    progress("writing the outputs")
+    outs.commit()
     return 0

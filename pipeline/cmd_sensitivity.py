@@ -13,8 +13,9 @@ from model.batch import EPS_DTHETA_NAMES, EPS_THETA_NAMES
 from model.sensitivity import CODINGS, PAPER_N_VALID, SS_KINDS, paper_comparison_markdown, sensitivity_table
 from model.state import IC_NAMES
 
-from .atomic import atomic_path, write_text_atomic
+from .atomic import atomic_path
 from .errors import UsageError
+from .options import add_output_options
 from .sweep import SweepInputError, read_results
 
 INPUTS = (*IC_NAMES, "sex", "stature_m", "mass_kg")
@@ -46,6 +47,7 @@ def add_parser(sub) -> None:
                    help="add the paper's Table 3 beside ours (statistics; %% explained by ours and by single-input "
                         "regressions, as the paper's 'series of regressions')")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object instead of Markdown")
+    add_output_options(p, "the Markdown (or --json) output")
     p.set_defaults(func=run)
 
 
@@ -64,7 +66,35 @@ def compute(path, ss="type2", coding="linear"):
     inputs["mass_kg"] = np.asarray(cols["mass_kg"], dtype=float)
     outputs = {n: np.asarray(cols[n], dtype=float) for n in (*OUTPUTS, *EXTRA_OUTPUTS)}
     table = sensitivity_table(inputs, outputs, cols["valid"], cols["reason"], ss=ss, coding=coding)
+    table.collinear = collinear_inputs(inputs, np.asarray(cols["valid"], dtype=bool))
     return table, meta
+
+
+def collinear_inputs(inputs: dict, valid: np.ndarray, tol: float = 1e-9) -> list[str]:
+    """Inputs that vary but are an exact linear function of the other inputs over the valid rows
+    (e.g. stature and mass with only two subjects): their drop-one (type2) share is 0 by
+    construction, not because they do not matter."""
+    names = [k for k, v in inputs.items() if np.ptp(np.asarray(v, float)[valid]) > 0] if valid.any() else []
+    if len(names) < 2:
+        return []
+    X = np.column_stack([np.asarray(inputs[k], float)[valid] for k in names])
+    X = (X - X.mean(axis=0)) / X.std(axis=0)
+    out = []
+    for j, name in enumerate(names):
+        others = np.column_stack([np.ones(len(X)), np.delete(X, j, axis=1)])
+        coef, *_ = np.linalg.lstsq(others, X[:, j], rcond=None)
+        if np.sum((X[:, j] - others @ coef) ** 2) <= tol * len(X):
+            out.append(name)
+    return out
+
+
+def collinear_warning(table) -> str | None:
+    names = getattr(table, "collinear", [])
+    if not names:
+        return None
+    return (f"inputs {', '.join(names)} are collinear over the valid combinations (each a linear function of the others): "
+            f"their {table.ss} % explained is shared, not attributable (0 % for type2 by construction); vary them "
+            "independently in the sweep, or compare with --ss simple")
 
 
 def paper_section(path, ss, coding, table) -> str:
@@ -88,6 +118,9 @@ def markdown(table, meta, path) -> str:
              "| reason | count | % of all |", "|---|---:|---:|"]
     for r, c in table.reasons.items():
         lines.append(f"| {r} | {c:,} | {100 * c / table.n_total:.2f} |")
+    warn = collinear_warning(table)
+    if warn:
+        lines += ["", f"**Warning:** {warn}."]
     if table.valid_by_level:
         lines += ["", "## Valid fraction by input level", "", "| input | level: % valid |", "|---|---|"]
         for name, levels in table.valid_by_level.items():
@@ -112,18 +145,23 @@ def as_json(table, meta) -> dict:
             "stats": {o: {k: _num(v) for k, v in s.items()} for o, s in table.stats.items()},
             "percent": {o: {i: _num(v) for i, v in p.items()} for o, p in table.percent.items()},
             "r2_percent": {o: _num(v) for o, v in table.r2_percent.items()}, "reasons": table.reasons,
-            "valid_by_level": {i: {f"{lv:g}": fr for lv, fr in lv_map.items()} for i, lv_map in table.valid_by_level.items()}}
+            "valid_by_level": {i: {f"{lv:g}": fr for lv, fr in lv_map.items()} for i, lv_map in table.valid_by_level.items()},
+            "collinear_inputs": list(getattr(table, "collinear", []))}
 
 
 def write_csv(table, target) -> None:
     with atomic_path(target) as tmp, open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["quantity", *table.outputs])
-        for q in ("n", "mean", "sd", "min", "max"):
-            w.writerow([q, *[_fmt(table.stats[o][q]) for o in table.outputs]])
-        for i in table.inputs:
-            w.writerow([f"pct_{i}", *[_fmt(table.percent[o][i]) for o in table.outputs]])
-        w.writerow(["r2_percent", *[_fmt(table.r2_percent[o]) for o in table.outputs]])
+        _write_csv_rows(table, fh)
+
+
+def _write_csv_rows(table, fh) -> None:
+    w = csv.writer(fh)
+    w.writerow(["quantity", *table.outputs])
+    for q in ("n", "mean", "sd", "min", "max"):
+        w.writerow([q, *[_fmt(table.stats[o][q]) for o in table.outputs]])
+    for i in table.inputs:
+        w.writerow([f"pct_{i}", *[_fmt(table.percent[o][i]) for o in table.outputs]])
+    w.writerow(["r2_percent", *[_fmt(table.r2_percent[o]) for o in table.outputs]])
 
 
 def _fmt(v) -> str:
@@ -131,16 +169,30 @@ def _fmt(v) -> str:
 
 
 def run(args) -> int:
+    import sys
+
+    from .atomic import STDOUT, OutputSet
+    from .options import generator
+
+    outs = OutputSet(force=args.force, inputs=[args.results])
+    text_out = outs.add(args.output or STDOUT, "-o/--output")
+    md_out = outs.add(args.md, "--md")
+    csv_out = outs.add(args.csv, "--csv")
     table, meta = compute(args.results, ss=args.ss, coding=args.coding)
     md = markdown(table, meta, args.results)
     if args.paper:
         md += paper_section(args.results, args.ss, args.coding, table)
-    if args.md:
-        write_text_atomic(args.md, md)
-    if args.csv:
-        write_csv(table, args.csv)
-    if args.json:
-        print(json.dumps(as_json(table, meta)))
-    else:
-        print(md, end="")
+    warn = collinear_warning(table)
+    if warn:
+        print(f"ppclmp sensitivity: warning: {warn}", file=sys.stderr)
+    if md_out:
+        md_out.render = lambda path: path.write_text(md)
+    if csv_out:
+        def _csv(path):
+            with open(path, "w", newline="") as fh:
+                _write_csv_rows(table, fh)
+        csv_out.render = _csv
+    text = json.dumps({"generator": generator(), **as_json(table, meta)}) + "\n" if args.json else md
+    text_out.render = lambda path: path.write_text(text)
+    outs.commit()
     return 0

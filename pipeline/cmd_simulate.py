@@ -7,10 +7,11 @@ import argparse
 import csv
 import json
 
-from model import WALKING_IC_DEG, InitialConditions, MuscleParams, Subject, simulate_cycle
-from model.state import RATE_NAMES, STATE_NAMES
+from model.params import WALKING_IC_DEG
+from model.state import RATE_NAMES, STATE_NAMES, InitialConditions  # light: the model itself is imported by run()
 
 from .atomic import atomic_path
+from .options import add_output_options, add_subject_options
 
 
 def _ic(text: str) -> InitialConditions:
@@ -27,9 +28,7 @@ def _ic(text: str) -> InitialConditions:
 def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help=COMMANDS["simulate"],
                        description="Predict one PPCLMP gait cycle (right toe-off to right toe-off).")
-    p.add_argument("--sex", choices=["male", "female"], default="male")
-    p.add_argument("--stature", type=float, default=1.70, metavar="M", help="stature in metres (default 1.70)")
-    p.add_argument("--mass", type=float, default=88.0, metavar="KG", help="body mass in kg (default 88)")
+    add_subject_options(p, defaults={"sex": "male", "stature_m": 1.70, "mass_kg": 88.0})
     p.add_argument("--ic", type=_ic, default=_ic(",".join(f"{v:g}" for v in WALKING_IC_DEG)),
                    help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s (default: model.WALKING_IC_DEG, 16,-8,25,-100,90,145)")
     p.add_argument("--equations", choices=["derived", "paper"], default="derived",
@@ -38,25 +37,38 @@ def add_parser(sub) -> None:
                    help="lumped muscle parameters: the walking default set or Table 1 as printed")
     p.add_argument("--f", type=float, default=0.1, help="weight f of the rate error in E (Eq. 17), default 0.1")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    p.add_argument("--out", metavar="FILE.csv", help="write the trajectory (t, θ, θ̇, θ̈, hip) as CSV")
+    add_output_options(p)
+    p.add_argument("--trajectory-csv", "--out", dest="trajectory_csv", metavar="FILE.csv",
+                   help="write the trajectory (t, θ, θ̇, θ̈, hip) as CSV (--out: the old spelling)")
     p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording (stick figure + joint angles); open with `rerun FILE.rrd`")
+    p.add_argument("--quiet", action="store_true", help="no compile notices")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    subject = Subject(sex=args.sex, stature_m=args.stature, mass_kg=args.mass)
+    from model import MuscleParams, Subject, simulate_cycle
+
+    from .atomic import STDOUT, OutputSet
+    from .options import generator
+
+    outs = OutputSet(force=args.force)
+    text_out = outs.add(args.output or STDOUT, "-o/--output")
+    csv_out = outs.add(args.trajectory_csv, "--trajectory-csv")
+    rrd_out = outs.add(args.rerun, "--rerun")
+    subject = Subject(sex=args.sex, stature_m=args.stature_m, mass_kg=args.mass_kg)
     params = MuscleParams.paper() if args.params == "paper" else MuscleParams()
     cycle = simulate_cycle(subject, args.ic, params=params, equations=args.equations)
-    if args.out:
-        write_trajectory_csv(cycle, args.out)
-    if args.rerun:
-        from .rerun_view import save_cycle_rrd  # rerun-sdk loads slowly; only when asked
-        save_cycle_rrd(args.rerun, subject.body, cycle)
+    if csv_out:
+        csv_out.render = lambda path: write_trajectory_csv(cycle, path)
+    if rrd_out:
+        def _rrd(path):
+            from .rerun_view import save_cycle_rrd  # rerun-sdk loads slowly; only when asked
+            save_cycle_rrd(path, subject.body, cycle)
+        rrd_out.render = _rrd
     summary = cycle.summary(f=args.f)
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(format_summary(summary))
+    text = json.dumps({"generator": generator(), **summary}) if args.json else format_summary(summary)
+    text_out.render = lambda path: path.write_text(text + "\n")
+    outs.commit()
     return 0
 
 
@@ -74,7 +86,10 @@ def write_trajectory_csv(cycle, path) -> None:
 
 def format_summary(s: dict) -> str:
     if not s["valid"]:
-        lines = [f"invalid gait: {s['reason']} — {s['detail']}"]
+        reason, detail = str(s["reason"]), s.get("detail") or ""
+        if detail.startswith(reason):  # the detail often restates the reason: print it once
+            detail = detail[len(reason):].lstrip(" :—-")
+        lines = [f"invalid gait: {reason}" + (f" — {detail}" if detail else "")]
     else:
         lines = [f"valid gait cycle ({s['equations']} equations)",
                  f"  speed {s['speed_m_s']:.3f} m/s, step length {s['step_length_m']:.3f} m",
@@ -84,5 +99,6 @@ def format_summary(s: dict) -> str:
                  f"  E (f={s['f']}) = {s['global_error']:.3f}",
                  f"  swing shank peak {s['swing_shank_peak_deg_s']:.0f} deg/s; swing thigh rate at heel strike "
                  f"right {s['thigh_rate_at_hs_deg_s'][0]:.1f}, left {s['thigh_rate_at_hs_deg_s'][1]:.1f} deg/s"]
-    lines += ["  events: " + ", ".join(f"{e['side']} {e['name']} {e['t_s']:.4f} s" for e in s["events"])]
+    if s["events"]:
+        lines += ["  events: " + ", ".join(f"{e['side']} {e['name']} {e['t_s']:.4f} s" for e in s["events"])]
     return "\n".join(lines)

@@ -53,6 +53,9 @@ def run(args) -> int:
         raise UsageError(f"--f {args.f}: expected a non-negative number")
     if args.scheduler is not None and "://" not in args.scheduler:
         raise UsageError(f"--scheduler {args.scheduler!r}: expected an address like tcp://HOST:PORT")
+    from .atomic import check_output
+
+    check_output(args.out, "--out", force=True)  # before any work: a folder, an unwritable place (resuming is normal)
     try:
         ic = load_grid(args.grid)
         subjects = load_subjects(args.subjects)

@@ -102,8 +102,10 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
     values = {"sex": sex or s.sex, "stature_m": stature_m or s.stature_m, "mass_kg": mass_kg or s.mass_kg}
     missing = [k for k, v in values.items() if v is None]
     if missing:
-        flags = ", ".join(f"--{k.replace('_', '-')}" for k in missing)
-        raise RunInputError(f"{rec.path}: no subject {', '.join(missing)} in the recording's metadata; give {flags}")
+        flags = " ".join(f"--{k.replace('_', '-')} {dict(sex='male|female', stature_m='M', mass_kg='KG')[k]}" for k in missing)
+        raise RunInputError(f"{rec.path}: the recording's metadata has no subject {', '.join(missing)} (the model needs them; "
+                            f"no defaults are assumed): give {flags} on the command line, or store them in the file "
+                            f"(ppclmp convert IN OUT.mcap --sex … --stature-m … --mass-kg …)")
     return Subject(values["sex"], values["stature_m"], values["mass_kg"])
 
 

@@ -362,8 +362,9 @@ def run_sweep(out: str | os.PathLike, ic_deg: np.ndarray, subjects: Subjects, pa
 def _connect(address: str):
     try:
         from distributed import Client
-    except ImportError:  # pragma: no cover - a pinned dependency
-        raise SweepInputError("--scheduler needs the 'distributed' package") from None
+    except ImportError:  # the [cluster] extra is not installed
+        raise SweepInputError("--scheduler needs Dask's 'distributed' package, an optional extra: "
+                              "pip install 'ppclmp[cluster]'") from None
     try:
         return Client(address, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:

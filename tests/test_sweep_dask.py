@@ -12,7 +12,10 @@ from pipeline.cli import main
 from pipeline.sweep import run_sweep
 from test_sweep_resume import assert_same_rows
 
-distributed = pytest.importorskip("distributed")
+distributed = pytest.importorskip("distributed", reason="the [cluster] extra (dask, distributed) is not installed: pip install -e '.[cluster]'")
+# no dashboard and no fixed port: the scheduler's HTTP server (it starts one even without a
+# dashboard) on a free port, so a busy 8787 is neither used nor logged
+NO_DASHBOARD = {"dashboard_address": "127.0.0.1:0", "scheduler_kwargs": {"dashboard": False}}
 
 GRID = {"theta11": [15, 20, 5], "theta21": -20, "theta22": [25, 30, 5], "dtheta11": -100, "dtheta21": 125,
         "dtheta22": [125, 225, 100]}
@@ -21,7 +24,7 @@ GRID = {"theta11": [15, 20, 5], "theta21": -20, "theta22": [25, 30, 5], "dtheta1
 @pytest.fixture(scope="module")
 def cluster():
     with distributed.LocalCluster(host="127.0.0.1", n_workers=1, threads_per_worker=2, processes=False,
-                                  protocol="tcp://", dashboard_address=None) as c:
+                                  protocol="tcp://", **NO_DASHBOARD) as c:
         yield c
 
 
@@ -63,7 +66,7 @@ def test_dask_worker_processes_default_engine(tmp_path):
                   "dtheta22": [225]})
     subj = Subjects(np.array(["male", "female"], dtype=object), [1.7, 1.6], [88.0, 60.0])
     with distributed.LocalCluster(host="127.0.0.1", n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as c:
+                                  **NO_DASHBOARD) as c:
         res = run_sweep(tmp_path / "d.parquet", ic, subj, chunk_size=3, scheduler=c.scheduler_address, progress=False)
     local = run_sweep(tmp_path / "l.parquet", ic, subj, chunk_size=3, workers=1, progress=False)
     assert res.engine == local.engine and res.n_combinations == 8
