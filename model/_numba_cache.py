@@ -30,8 +30,9 @@ def _writable(folder: str | os.PathLike) -> bool:
         return False
 
 
-def _user_wide() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+def _user_wide(env) -> Path:
+    """numba's per-user cache folder (appdirs: $XDG_CACHE_HOME/numba, else $HOME/.cache/numba)."""
+    base = env.get("XDG_CACHE_HOME") or os.path.join(env.get("HOME") or os.path.expanduser("~"), ".cache")
     return Path(base) / "numba"
 
 
@@ -49,7 +50,7 @@ def plan(env: dict | None = None, package_dir: str | os.PathLike | None = None) 
     if not locators or "InTreeCacheLocator" in locators:
         chain.append(package_dir / "__pycache__")
     if not locators or "UserWideCacheLocator" in locators:
-        chain.append(_user_wide())
+        chain.append(_user_wide(env))
     if any(_writable(p) for p in chain):
         return "numba", None
     uid = os.getuid() if hasattr(os, "getuid") else "user"

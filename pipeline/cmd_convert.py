@@ -3,8 +3,6 @@ MCAP (or JSON / protobuf channels, or the project's IMU CSV), with subject metad
 atomically."""
 from __future__ import annotations
 
-from .commands import COMMANDS
-
 import json
 import sys
 from pathlib import Path
@@ -12,6 +10,8 @@ from pathlib import Path
 from ingest import IngestError, open_recording
 from ingest.mcap_io import write_imu_mcap
 from ingest.table import write_imu_csv
+
+from .commands import COMMANDS
 
 
 

@@ -6,11 +6,10 @@ for a CSV table its time column; for keypoints the file's frame times), stated i
 """
 from __future__ import annotations
 
-from .commands import COMMANDS
-
 import json
-import sys
+import math
 
+from .commands import COMMANDS
 from .options import add_output_options
 
 
@@ -25,6 +24,15 @@ def add_parser(subparsers) -> None:
 
 def _fmt(x, spec="7.3f"):
     return "      –" if x is None else format(x, spec)
+
+
+def _ms(v, mean_spec: str, sd_spec: str, cv: bool = False) -> str:
+    """mean ± SD (CV %); with fewer than two values, the mean alone (no '± nan')."""
+    if not math.isfinite(v.mean):
+        return "–"
+    if not math.isfinite(v.sd):
+        return f"{v.mean:{mean_spec}} (1 stride)" if v.n == 1 else f"{v.mean:{mean_spec}}"
+    return f"{v.mean:{mean_spec}} ± {v.sd:{sd_spec}}" + (f" ({v.cv_pct:4.1f}%)" if cv else "")
 
 
 def format_text(res) -> str:
@@ -43,20 +51,22 @@ def format_text(res) -> str:
                      f"{_fmt(pct, '6.1f')}  {s.cadence_steps_min:6.1f}   {'yes' if s.valid else 'no ' + s.reason}")
     lines += ["", "side   n_valid  stride_s (mean ± SD, CV%)     stance%        cadence (steps/min)"]
     for side, m in res.summaries.items():
-        lines.append(f"{side:6s} {m.n_valid:3d}/{m.n_strides:<3d} {m.stride_s.mean:6.3f} ± {m.stride_s.sd:5.3f} ({m.stride_s.cv_pct:4.1f}%)   "
-                     f"{m.stance_pct.mean:5.1f} ± {m.stance_pct.sd:4.1f}   {m.cadence_steps_min.mean:6.1f} ± {m.cadence_steps_min.sd:4.1f}")
+        lines.append(f"{side:6s} {m.n_valid:3d}/{m.n_strides:<3d} {_ms(m.stride_s, '6.3f', '5.3f', cv=True)}   "
+                     f"{_ms(m.stance_pct, '5.1f', '4.1f')}   {_ms(m.cadence_steps_min, '6.1f', '4.1f')}")
+    if any(not math.isfinite(m.stride_s.sd) for m in res.summaries.values()):
+        lines.append("(SD and CV need two valid strides or more)")
     return "\n".join(lines) + "\n"
 
 
 def run(args) -> int:
-    from fusion.recording import detect_events
-    from ingest.open import open_recording
-
     from .atomic import STDOUT, OutputSet
     from .options import generator
 
-    outs = OutputSet(force=args.force, inputs=[args.recording])
+    outs = OutputSet(force=args.force, inputs=[args.recording])  # before any work
     out = outs.add(args.output or STDOUT, "-o/--output")
+
+    from fusion.recording import detect_events
+    from ingest.open import open_recording
     rec = open_recording(args.recording)
     res = detect_events(rec)
     text = json.dumps({"generator": generator(), **res.to_dict()}, indent=2, allow_nan=False) + "\n" if args.json else format_text(res)

@@ -6,8 +6,6 @@ but something was recovered — the report is still printed and one warning line
 """
 from __future__ import annotations
 
-from .commands import COMMANDS
-
 import dataclasses
 import json
 import math
@@ -16,6 +14,7 @@ import sys
 from ingest import open_recording
 from ingest.records import Recording
 
+from .commands import COMMANDS
 from .cmd_convert import add_common_options, common_kwargs
 from .options import add_output_options
 

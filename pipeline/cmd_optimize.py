@@ -1,8 +1,6 @@
 """`ppclmp optimize`: the initial conditions minimising the global error E (Eq. 17, §2.8)."""
 from __future__ import annotations
 
-from .commands import COMMANDS
-
 import json
 import sys
 
@@ -13,6 +11,7 @@ from model.batch import DEFAULT_F, ENGINES, resolve_engine
 from model.optimize import METHODS, optimize_initial_conditions
 from model.state import IC_NAMES
 
+from .commands import COMMANDS
 from .errors import UsageError
 from .options import add_output_options, add_subject_options
 from .cmd_simulate import format_summary, write_trajectory_csv

@@ -66,11 +66,12 @@ def _winter(args) -> Path | None:
     return DEFAULT_WINTER if DEFAULT_WINTER.is_file() else None
 
 
-def declare_outputs(args, outputs=OUTPUTS, *, inputs=()):
+def declare_outputs(args, outputs=None, *, inputs=()):
     """Check every output named on the command line (before any work) and return the OutputSet
-    with each one's renderer still to be bound to the result."""
+    with each one's renderer still to be bound to the result; `outputs` defaults to `OUTPUTS`."""
     from .atomic import STDOUT, OutputSet
 
+    outputs = OUTPUTS if outputs is None else outputs
     outs = OutputSet(force=getattr(args, "force", False), inputs=inputs)
     declared = []
     for dest, option, render in outputs:

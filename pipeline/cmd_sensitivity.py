@@ -1,25 +1,25 @@
 """`ppclmp sensitivity`: the paper's Table 3 from a sweep's Parquet file."""
 from __future__ import annotations
 
-from .commands import COMMANDS
-
 import csv
 import json
 import math
 
 import numpy as np
 
-from model.batch import EPS_DTHETA_NAMES, EPS_THETA_NAMES
 from model.sensitivity import CODINGS, PAPER_N_VALID, SS_KINDS, paper_comparison_markdown, sensitivity_table
 from model.state import IC_NAMES
 
+from .commands import COMMANDS
 from .atomic import atomic_path
 from .errors import UsageError
 from .options import add_output_options
-from .sweep import SweepInputError, read_results
 
 INPUTS = (*IC_NAMES, "sex", "stature_m", "mass_kg")
-OUTPUTS = (*EPS_THETA_NAMES, *EPS_DTHETA_NAMES, "step_length_m", "swing_time_s", "stance_time_s")
+# model.batch's EPS_THETA_NAMES, EPS_DTHETA_NAMES (spelled out: importing model.batch loads the
+# numba model, which `ppclmp sensitivity` does not need; tests/test_sweep_sensitivity checks they agree)
+OUTPUTS = (*(f"eps_theta{i}{j}" for i in (1, 2) for j in (1, 2, 3)), *(f"eps_dtheta{i}{j}" for i in (1, 2) for j in (1, 2, 3)),
+           "step_length_m", "swing_time_s", "stance_time_s")
 EXTRA_OUTPUTS = ("cycle_time_s", "speed_m_s", "E")
 LABELS = {**{f"eps_theta{i}{j}": f"ε{i}{j} (deg)" for i in (1, 2) for j in (1, 2, 3)},
           **{f"eps_dtheta{i}{j}": f"ε̇{i}{j} (deg/s)" for i in (1, 2) for j in (1, 2, 3)},
@@ -52,6 +52,8 @@ def add_parser(sub) -> None:
 
 
 def compute(path, ss="type2", coding="linear"):
+    from .sweep import SweepInputError, read_results
+
     need = [*INPUTS, "valid", "reason", *OUTPUTS, *EXTRA_OUTPUTS]
     try:
         cols, meta = read_results(path)

@@ -1,8 +1,6 @@
 """`ppclmp simulate`: one PPCLMP gait cycle from the initial conditions at right toe-off."""
 from __future__ import annotations
 
-from .commands import COMMANDS
-
 import argparse
 import csv
 import json
@@ -10,6 +8,7 @@ import json
 from model.params import WALKING_IC_DEG
 from model.state import RATE_NAMES, STATE_NAMES, InitialConditions  # light: the model itself is imported by run()
 
+from .commands import COMMANDS
 from .atomic import atomic_path
 from .options import add_output_options, add_subject_options
 
@@ -46,15 +45,15 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from model import MuscleParams, Subject, simulate_cycle
-
     from .atomic import STDOUT, OutputSet
     from .options import generator
 
-    outs = OutputSet(force=args.force)
+    outs = OutputSet(force=args.force)  # before any work
     text_out = outs.add(args.output or STDOUT, "-o/--output")
     csv_out = outs.add(args.trajectory_csv, "--trajectory-csv")
     rrd_out = outs.add(args.rerun, "--rerun")
+
+    from model import MuscleParams, Subject, simulate_cycle
     subject = Subject(sex=args.sex, stature_m=args.stature_m, mass_kg=args.mass_kg)
     params = MuscleParams.paper() if args.params == "paper" else MuscleParams()
     cycle = simulate_cycle(subject, args.ic, params=params, equations=args.equations)

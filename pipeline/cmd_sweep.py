@@ -1,13 +1,12 @@
 """`ppclmp sweep`: the sensitivity-analysis grid (Table 1) through the model, to one Parquet file."""
 from __future__ import annotations
 
-from .commands import COMMANDS
-
 import json
 
 from model import MuscleParams
 from model.batch import DEFAULT_F, ENGINES
 
+from .commands import COMMANDS
 from .errors import UsageError
 from .sweep import DEFAULT_CHUNK, SweepInputError, load_grid, load_subjects, run_sweep
 

@@ -76,3 +76,10 @@ def test_table_over_valid_rows_and_reasons():
     md = t.to_markdown()
     assert md.splitlines()[0] == "| | y |" and "| % all (R²) | 100 |" in md
     assert reason_counts([True, False, False], ["", "a", None]) == {"a": 1, "unknown": 1}
+
+
+def test_sensitivity_command_outputs_match_the_batch_columns():
+    from model.batch import EPS_DTHETA_NAMES, EPS_THETA_NAMES
+    from pipeline.cmd_sensitivity import OUTPUTS
+
+    assert OUTPUTS[:12] == (*EPS_THETA_NAMES, *EPS_DTHETA_NAMES)

@@ -1,0 +1,64 @@
+"""Cold and warm wall / CPU time of the `ppclmp` commands (issue 12: docs/performance.md).
+
+Cold: NUMBA_CACHE_DIR set to a new empty folder (nothing compiled, as on a fresh install) — the
+first command of each kind compiles what it needs; warm: the same command again on that cache.
+Each command runs in a fresh process; CPU = user + system of that process and its children.
+
+    python benchmarks/cli_startup.py [--repeat 2] [--only help,inspect,events,simulate,run]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "sample_data" / "synthetic_walk_ros2.mcap"
+COMMANDS = {
+    "help": ["--help"],
+    "inspect": ["inspect", str(SAMPLE)],
+    "events": ["events", str(SAMPLE)],
+    "simulate": ["simulate"],
+    "run": ["run", str(SAMPLE), "--quiet"],
+}
+
+
+def timed(argv, env) -> tuple[float, float, int]:
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "pipeline.cli", *argv], env=env, cwd=REPO, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, p.returncode
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=2, help="warm runs per command (the best is reported)")
+    ap.add_argument("--only", default=",".join(COMMANDS))
+    a = ap.parse_args()
+    names = a.only.split(",")
+    cache = tempfile.mkdtemp(prefix="ppclmp-bench-numba-")
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(REPO))
+    print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; cold cache {cache}")
+    print("| command | cold wall (s) | cold CPU (s) | warm wall (s) | warm CPU (s) |")
+    print("|---|---:|---:|---:|---:|")
+    for name in names:
+        argv = COMMANDS[name]
+        cw, cc, rc = timed(argv, env)
+        warm = [timed(argv, env) for _ in range(a.repeat)]
+        ww, wc, _ = min(warm)
+        label = "ppclmp " + " ".join(x if not x.startswith("/") else Path(x).name for x in argv)
+        print(f"| `{label}` | {cw:.1f} | {cc:.1f} | {ww:.2f} | {wc:.2f} |" + ("" if rc == 0 else f" (exit {rc})"), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
