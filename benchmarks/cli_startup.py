@@ -1,7 +1,7 @@
 """Cold and warm wall / CPU time of the `ppclmp` commands (issue 12: docs/performance.md).
 
-Cold: NUMBA_CACHE_DIR set to a new empty folder (nothing compiled, as on a fresh install) — the
-first command of each kind compiles what it needs; warm: the same command again on that cache.
+Cold: NUMBA_CACHE_DIR set to a new empty folder per command (nothing compiled, as on a fresh
+install); warm: the same command again on that folder (best of --repeat).
 Each command runs in a fresh process; CPU = user + system of that process and its children.
 
     python benchmarks/cli_startup.py [--repeat 2] [--only help,inspect,events,simulate,run]
@@ -45,18 +45,18 @@ def main() -> int:
     ap.add_argument("--only", default=",".join(COMMANDS))
     a = ap.parse_args()
     names = a.only.split(",")
-    cache = tempfile.mkdtemp(prefix="ppclmp-bench-numba-")
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(REPO))
-    print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; cold cache {cache}")
+    print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start")
     print("| command | cold wall (s) | cold CPU (s) | warm wall (s) | warm CPU (s) |")
     print("|---|---:|---:|---:|---:|")
     for name in names:
+        env = dict(os.environ, NUMBA_CACHE_DIR=tempfile.mkdtemp(prefix="ppclmp-bench-numba-"), PYTHONPATH=str(REPO))
         argv = COMMANDS[name]
         cw, cc, rc = timed(argv, env)
         warm = [timed(argv, env) for _ in range(a.repeat)]
         ww, wc, _ = min(warm)
         label = "ppclmp " + " ".join(x if not x.startswith("/") else Path(x).name for x in argv)
-        print(f"| `{label}` | {cw:.1f} | {cc:.1f} | {ww:.2f} | {wc:.2f} |" + ("" if rc == 0 else f" (exit {rc})"), flush=True)
+        print(f"| `{label}` | {cw:.1f} | {cc:.1f} | {ww:.2f} | {wc:.2f} |" + ("" if rc == 0 else f" (exit {rc})")
+              + f" load {os.getloadavg()[0]:.1f}", flush=True)
     return 0
 
 
