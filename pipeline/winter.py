@@ -1,4 +1,4 @@
-"""Compare a predicted cycle's right-leg angles with Winter's normative curves (../shared/data).
+"""Compare a predicted cycle's right-leg angles with Winter's normative curves (shipped: pipeline/data/).
 
 Winter's curves start at right heel strike (0 %); a PPCLMP cycle starts at right toe-off. The
 predicted θ21, θ22, θ23 are re-based to right heel strike and resampled at Winter's 2 % grid.

@@ -208,10 +208,11 @@ def test_run_outputs_all_or_none_on_an_error(tmp_path, monkeypatch, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in (j, h, r))
 
 
-# The interpreter's own start (before any ppclmp code runs) is CPython's; from the first import of
-# pipeline.cli on, Ctrl-C is ours. The child says "ready" just before that import.
-_CHILD = ("import sys\nsys.stderr.write('ready\\n'); sys.stderr.flush()\n"
-          "from pipeline._entry import main\nsys.exit(main())\n")  # what the `ppclmp` console script runs
+# What the `ppclmp` console script runs (pipeline._entry.main). The interpreter's own start and the
+# few statements before pipeline._entry installs its handler are CPython's; from there on (all of
+# the imports of pipeline.cli, the command, numba, scipy) Ctrl-C is ours. "ready" marks that point.
+_CHILD = ("import sys\nimport pipeline._entry as entry\nsys.stderr.write('ready\\n'); sys.stderr.flush()\n"
+          "sys.exit(entry.main())\n")
 
 
 def test_ctrl_c_at_any_moment_leaves_all_or_none(tmp_path):
