@@ -57,15 +57,17 @@ def truth_draw(rng, subject):
 
 def self_consistency(n_seeds: int) -> tuple[str, dict]:
     subject = Subject("male", 1.70, 88.0)
-    rows, stats = [], {"ic_err": [], "rms": [], "sec": [], "nfev": [], "conv": [], "p_err": []}
+    rows, stats = [], {"ic_err": [], "rms": [], "rms_left": [], "sec": [], "nfev": [], "conv": [], "p_err": []}
     w = FitWeights(periodic=0.0)
     for seed in range(n_seeds):
         rng = np.random.default_rng(1000 + seed)
         ic, params, pv, truth = truth_draw(rng, subject)
         tg, _ = synthetic_target(subject, ic, params, rng=rng)
         res = fit_to_measurement(subject, tg, weights=w, seed=seed)
-        clean = cycle_rates(truth, tg.pct)["right_shank"]
-        rms_truth = float(np.sqrt(np.mean((res.predicted.get("right_shank", np.nan) - clean) ** 2)))
+        clean = cycle_rates(truth, tg.pct)
+        rms_truth = float(np.sqrt(np.mean((res.predicted.get("right_shank", np.nan) - clean["right_shank"]) ** 2)))
+        rms_left = float(np.sqrt(np.mean((res.predicted.get("left_shank", np.nan) - clean["left_shank"]) ** 2)))
+        stats["rms_left"].append(rms_left)
         err = res.ic.as_array() - ic
         perr = {k: res.params[k] - pv[k] for k in pv}
         stats["ic_err"].append(err)
@@ -76,18 +78,20 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
         stats["conv"].append(res.converged)
         rows.append(f"| {seed} | {'yes' if res.converged else 'no'} | " + " | ".join(f"{e:+.1f}" for e in err)
                     + f" | {perr['k_hip_swing_nm_per_deg']:+.2f} | {perr['rest_hip_swing_deg']:+.1f} | "
-                    f"{perr['k_knee_swing_nm_per_deg']:+.3f} | {perr['rest_knee_swing_deg']:+.1f} | {rms_truth:.1f} | "
+                    f"{perr['k_knee_swing_nm_per_deg']:+.3f} | {perr['rest_knee_swing_deg']:+.1f} | {rms_truth:.1f} / {rms_left:.1f} | "
                     f"{res.evaluations} | {res.seconds:.2f} |")
         print(rows[-1], file=sys.stderr)
     e = np.abs(np.array(stats["ic_err"]))
     pe = np.abs(np.array(stats["p_err"]))
     head = ["| seed | converged | Δθ11 | Δθ21 | Δθ22 | Δθ̇11 | Δθ̇21 | Δθ̇22 | Δk_hip,sw | Δrest_hip,sw | Δk_knee,sw | Δrest_knee,sw "
-            "| right shank RMS vs truth (°/s) | cycles | s |", "|" + "---|" * 15]
+            "| shank RMS vs truth, right / left (°/s) | cycles | s |", "|" + "---|" * 15]
     summ = ["", f"Over {n_seeds} seeds: converged {sum(stats['conv'])}/{n_seeds}; |ΔIC| median "
             + ", ".join(f"{v:.1f}" for v in np.median(e, axis=0)) + "; 90th percentile "
             + ", ".join(f"{v:.1f}" for v in np.percentile(e, 90, axis=0))
             + " (deg, deg/s); |Δparam| median " + ", ".join(f"{v:.3g}" for v in np.median(pe[:, :4], axis=0))
-            + f"; right-shank RMS vs the noise-free truth median {np.median(stats['rms']):.1f} °/s, max {np.max(stats['rms']):.1f}; "
+            + f"; shank RMS vs the noise-free truth: right median {np.median(stats['rms']):.1f} °/s, 90th percentile "
+            f"{np.percentile(stats['rms'], 90):.1f}, max {np.max(stats['rms']):.1f}; left median {np.median(stats['rms_left']):.1f}, "
+            f"90th percentile {np.percentile(stats['rms_left'], 90):.1f}, max {np.max(stats['rms_left']):.1f}; "
             f"seconds per fit median {np.median(stats['sec']):.2f} (max {np.max(stats['sec']):.2f}), "
             f"cycles simulated median {int(np.median(stats['nfev']))}."]
     return "\n".join(head + rows + summ), stats

@@ -16,8 +16,11 @@ the walking default set `MuscleParams()` (docs/equations.md §7).
 Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the residual blocks
 
 * rates (one per signal): (ŵ(p_k) − w̄(p_k)) / max(SD_k, ``rate_sd_floor_deg_s``) / √n at the stride
-  percentages p_k, the prediction time-normalised by its own cycle time t4 (so a block's cost is
-  ½·mean z²), times ``weights.rates``;
+  percentages p_k, the prediction time-normalised by its own cycle time t4 and averaged over each
+  p_k's bin (½ grid step either side; the model's rates jump at impacts, and a bin mean moves
+  continuously with a jump where a point value would not), so a block's cost is ½·mean z²; times
+  ``weights.rates`` (and ``weights.thigh`` for a thigh: the model's thigh is the hip angle on a
+  pelvis that does not move, so it is trusted less than the shanks);
 * times: (T̂ − T)/``time_sd_s`` for stride, stance (right) and swing (right), times ``weights.times``;
 * periodic: the signed state residuals θ_s(t4) − θ_s(t0) / ``periodic_theta_sd_deg`` and
   θ̇_s(t4) − θ̇_s(t0) / ``periodic_dtheta_sd_deg_s`` (the components of E, Eq. 17; the SD ratio 10 is
@@ -123,6 +126,7 @@ class FitWeights:
     """Weights of the residual blocks and the scales that make them dimensionless (module docstring)."""
 
     rates: float = 1.0
+    thigh: float = 0.5
     times: float = 1.0
     periodic: float = 1.0
     ic_prior: float = 0.5
@@ -226,6 +230,7 @@ class FitResult:
 # ==============================================================================================
 
 SAMPLE_DT_S = 0.005
+FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
 
 
 def _signal(dtheta: np.ndarray, name: str) -> np.ndarray:
@@ -243,12 +248,13 @@ def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS) -> dict:
 
 
 class _Problem:
-    def __init__(self, subject, target, weights, names, base, rtol):
+    def __init__(self, subject, target, weights, names, base, rtol, threads):
         self.subject, self.target, self.w = subject, target, weights
         self.names = tuple(names)
         self.lumped = [LUMPED[n] for n in self.names]
         self.base = base
         self.rtol = rtol
+        self.threads = threads
         self.signals = [s for s in SIGNALS if s in target.rates]
         self.p0 = np.array([p.get(base) for p in self.lumped])
         self.p_sd = np.array([p.prior_sd for p in self.lumped])
@@ -265,14 +271,22 @@ class _Problem:
         self.evaluations = 0
         self.penalty = 1e4
         sd_floor = weights.rate_sd_floor_deg_s
-        self.inv_sd = {s: weights.rates / np.maximum(target.rates[s][1], sd_floor) / math.sqrt(n_pct) for s in self.signals}
+        self.inv_sd = {s: weights.rates * (weights.thigh if s.endswith("thigh") else 1.0) / np.maximum(target.rates[s][1], sd_floor) / math.sqrt(n_pct) for s in self.signals}
         self.times = np.array([target.stride_s, target.stance_s, target.swing_s], float)
+        half = 0.5 * np.gradient(target.pct) / 100.0
+        self.bins = (np.clip(target.pct / 100.0 - half, 0.0, 1.0), np.clip(target.pct / 100.0 + half, 0.0, 1.0))
+        self._params: dict = {}
 
     def params_of(self, pvec) -> MuscleParams:
-        p = self.base
-        for lp, v in zip(self.lumped, pvec):
-            p = lp.set(p, v)
-        return p
+        key = tuple(np.round(np.asarray(pvec, float), 12))
+        if key not in self._params:
+            p = self.base
+            for lp, v in zip(self.lumped, key):
+                p = lp.set(p, v)
+            if len(self._params) > 4096:
+                self._params.clear()
+            self._params[key] = p
+        return self._params[key]
 
     def simulate(self, X: np.ndarray):
         """Residuals (n, m) of the rows of X (n, 6 + n_params) and the lane results per row."""
@@ -280,16 +294,15 @@ class _Problem:
         X = np.atleast_2d(X)
         R = np.empty((len(X), self.m))
         valid = np.zeros(len(X), bool)
-        pkeys = [tuple(np.round(x[6:], 12)) for x in X]
-        for key in dict.fromkeys(pkeys):
-            rows = np.array([i for i, k in enumerate(pkeys) if k == key])
-            params = self.params_of(np.array(key))
-            res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[rows, :6],
-                                 params=params, sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s,
-                                 rtol=self.rtol)
-            self.evaluations += len(rows)
-            R[rows] = self._residuals(res, X[rows])
-            valid[rows] = res.valid
+        keys = [tuple(np.round(x[6:], 12)) for x in X]
+        uniq = list(dict.fromkeys(keys))
+        where = {k: q for q, k in enumerate(uniq)}
+        res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :6],
+                             params=[self.params_of(np.array(k)) for k in uniq], params_index=[where[k] for k in keys],
+                             sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s, rtol=self.rtol, threads=self.threads)
+        self.evaluations += len(X)
+        R = self._residuals(res, X)
+        valid = res.valid
         return R, valid
 
     def _residuals(self, res, X) -> np.ndarray:
@@ -300,25 +313,34 @@ class _Problem:
         T_meas = tg.stride_s
         o = 0
         t_fail = np.maximum(0.0, (res.n_samples - 1) * dt)
-        for s in self.signals:
-            mean = tg.rates[s][0]
-            sig = _signal(res.sample_dtheta_deg_s, s)
-            sig_end = _signal(res.dtheta_end_deg_s, s)
-            k = len(tg.pct)
-            for i in range(n):
-                ns = int(res.n_samples[i])
-                if ns == 0:
-                    pred = np.zeros(k)
-                else:
-                    t = res.sample_t_s[:ns]
-                    y = sig[i, :ns]
-                    if res.valid[i]:
-                        T = res.cycle_time_s[i]
-                        t, y = np.r_[t, T], np.r_[y, sig_end[i]]
-                    else:
-                        T = T_meas
-                    pred = np.interp(tg.pct / 100.0 * T, t, y)
-                out[i, o:o + k] = (pred - mean) * self.inv_sd[s]
+        k = len(tg.pct)
+        sigs = self.signals
+        Y = np.stack([_signal(res.sample_dtheta_deg_s, s) for s in sigs], axis=-1)  # (n, m, nsig)
+        Y_end = np.stack([_signal(res.dtheta_end_deg_s, s) for s in sigs], axis=-1)  # (n, nsig)
+        pred = np.zeros((n, len(sigs), k))
+        u_lo, u_hi = self.bins
+        for i in range(n):
+            ns = int(res.n_samples[i])
+            if ns == 0:
+                continue
+            t = res.sample_t_s[:ns]
+            y = Y[i, :ns]
+            if res.valid[i]:
+                T = res.cycle_time_s[i]
+                t, y = np.r_[t, T], np.vstack([y, Y_end[i]])
+            else:
+                T = T_meas
+            # the mean over each grid point's bin, not the value at it: the rates jump at impacts
+            # (heel strike, knee lock), and a jump passing a grid point would make the residual
+            # discontinuous in the variables; the bin mean moves continuously with it
+            F = np.vstack([np.zeros(len(sigs)), np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t)[:, None], axis=0)])
+            e = np.r_[u_lo, u_hi] * T
+            j = np.clip(np.searchsorted(t, e) - 1, 0, len(t) - 2)
+            a = np.clip((e - t[j]) / np.maximum(t[j + 1] - t[j], 1e-12), 0.0, 1.0)[:, None]
+            Fe = F[j] * (1 - a) + F[j + 1] * a
+            pred[i] = ((Fe[k:] - Fe[:k]) / np.maximum(e[k:] - e[:k], 1e-9)[:, None]).T
+        for q, s in enumerate(sigs):
+            out[:, o:o + k] = (pred[:, q] - tg.rates[s][0]) * self.inv_sd[s]
             o += k
         pt = np.stack([res.cycle_time_s, res.stance_time_s, res.swing_time_s], axis=1)
         for j in range(3):  # an event not reached: its time as if it came at the failure
@@ -374,14 +396,16 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
 
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
-                       n_starts: int = 3, n_scan_ic: int = 200, n_scan_param_sets: int = 3,
-                       max_iterations: int = 40, rtol: float = 1e-7, seed: int = 0,
+                       n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
+                       max_iterations: int = 60, rtol: float = 1e-7, seed: int = 0, threads: int | None = 1,
                        progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
     ``target`` (module docstring). ``base_params``: the set the fitted parameters replace values of
     (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
     scan lanes; ``max_iterations``: least_squares function evaluations per start. An invalid gait
-    is a result (``converged=False``, ``reason``, the nearest cycle found), not an exception."""
+    is a result (``converged=False``, ``reason``, the nearest cycle found), not an exception.
+    ``threads``: the engine's worker threads (default 1: the fit's batches are small, and a second
+    thread costs more than it saves on a busy 2-core machine; None: all)."""
     t_start = time.perf_counter()
     say = progress or (lambda msg: None)
     if not isinstance(subject, Subject):
@@ -394,7 +418,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         raise ModelInputError(f"parameters: unknown {unknown}; expected names of model.fit.LUMPED ({', '.join(LUMPED)})")
     base = MuscleParams() if base_params is None else base_params
     w = FitWeights() if weights is None else weights
-    prob = _Problem(subject, target, w, parameters, base, rtol)
+    prob = _Problem(subject, target, w, parameters, base, rtol, threads)
     rng = np.random.default_rng(seed)
 
     # 1. The scan: one batched call per parameter set.
@@ -423,7 +447,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             cache[key] = (r[0], bool(v[0]))
         return cache[key][0]
 
-    def jac(z, h=0.02):
+    def jac(z, h=FD_STEP):
         r0 = fun(z)
         v0 = cache[z.tobytes()][1]
         n = prob.n
@@ -453,23 +477,48 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         c0 = 0.5 * float(r0 @ r0)
         prob.penalty = max(2.0 * c0, 100.0) if cache[z0.tobytes()][1] else 1e4
         cache.clear()
-        try:
-            sol = least_squares(fun, z0, jac=jac, bounds=(prob.lo / prob.scale, prob.hi / prob.scale), method="trf",
-                                x_scale=1.0, max_nfev=max_iterations, xtol=1e-6, ftol=1e-6, gtol=1e-6)
-            zf, status, message = sol.x, int(sol.status), str(sol.message)
-        except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the start
-            zf, status, message = z0, -1, f"least_squares stopped: {exc}"
+        zf, status, message, left = z0, -1, "no iteration", max_iterations
+        for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
+            try:
+                sol = least_squares(fun, zf, jac=jac, bounds=(prob.lo / prob.scale, prob.hi / prob.scale), method="trf",
+                                    x_scale=1.0, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
+            except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the last point
+                status, message = -1, f"least_squares stopped: {exc}"
+                break
+            gain = 0.5 * float(fun(zf) @ fun(zf)) - float(sol.cost)
+            zf, status, message, left = sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
+            if left <= 0 or status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9):
+                break
         rf = fun(zf)
         runs.append({"start_x": x0, "x": zf * prob.scale, "cost": 0.5 * float(rf @ rf), "valid": cache[zf.tobytes()][1],
                      "status": status, "message": message, "penalty": prob.penalty, "z": zf})
     if not runs:  # no start at all (cannot happen: the scan always has candidates)
         raise ModelInputError("fit: no start point")
-    valid_runs = [r for r in runs if r["valid"]]
-    best = min(valid_runs or runs, key=lambda r: r["cost"])
+    # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
+    #    fit presses against it), where the engine's rtol and the reference's can disagree; then the
+    #    point is moved back toward its start until the readable cycle walks too.
+    say("checking the fitted cycle on the readable path")
+    best, cyc, checked = None, None, 0
+    for run in sorted(runs, key=lambda r: (not r["valid"], r["cost"])):
+        z_start = np.clip(run["start_x"] / prob.scale, prob.lo / prob.scale, prob.hi / prob.scale)
+        for a in (1.0, 0.99, 0.95, 0.85, 0.6, 0.0) if run["valid"] else (1.0,):
+            z = z_start + a * (run["z"] - z_start)
+            x = z * prob.scale
+            c = simulate_cycle(subject, InitialConditions.from_array(x[:6]), params=prob.params_of(x[6:]))
+            checked += 1
+            if c.valid or not run["valid"]:
+                if a != 1.0:
+                    run = {**run, "z": z, "x": x, "message": run["message"] + f" (moved {100 * (1 - a):.0f} % back "
+                           "toward its start: the readable path's cycle did not walk at the optimum)"}
+                best, cyc = run, c
+                break
+        if best is not None and (cyc.valid or not run["valid"]):
+            break
     prob.penalty = best["penalty"]
     cache.clear()
     zb = best["z"]
     r_best = fun(zb)
+    best["valid"] = cache[zb.tobytes()][1]
     J = jac(zb)
     try:
         cov_z = np.linalg.pinv(J.T @ J)
@@ -479,8 +528,6 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     xb = best["x"]
     params = prob.params_of(xb[6:])
     ic = InitialConditions.from_array(xb[:6])
-    say("checking the fitted cycle on the readable path")
-    cyc = simulate_cycle(subject, ic, params=params)
     pred = cycle_rates(cyc, target.pct, prob.signals)
     rms, corr, rng_ = {}, {}, {}
     for s in prob.signals:

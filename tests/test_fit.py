@@ -1,0 +1,128 @@
+"""The fit to a recording (`model.fit.fit_to_measurement`, issue 10).
+
+* self-consistency: targets synthesised from the model itself (known initial conditions and lumped
+  parameters, gyro noise 0.5 °/s, a residual bias N(0, 1 °/s) per sensor, an IC prior one draw off
+  the truth) are fitted back: the fitted right-shank rate within 15 °/s RMS of the noise-free truth
+  (the measured range is ~550 °/s), the angles within 5°, the cost no worse than twice the truth's
+  (benchmarks/fit.py prints the table over 20 seeds);
+* an invalid start is a result, not an exception; bad targets are clear errors;
+* `ppclmp run --json` carries `fit` with the issue's keys; `--cycle-csv` writes the fitted cycle;
+* Dorschky P01 (the sample recording; its mocap needs ../shared/data): the numbers are in
+  docs/validation.md — here only what today's model does reach (valid cycle, shank correlation).
+"""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from model import WALKING_IC_DEG, InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
+from model.fit import (DEFAULT_PARAMETERS, LUMPED, FitTarget, FitWeights, _Problem, cycle_rates, fit_to_measurement,
+                       synthetic_target)
+
+SUBJECT = Subject("male", 1.70, 88.0)
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "dorschky_p01_walk.mcap"
+
+
+def _truth(seed):
+    rng = np.random.default_rng(1000 + seed)
+    base = MuscleParams()
+    while True:
+        ic = np.array(WALKING_IC_DEG) + np.array([2.0, 2.0, 2.0, 15.0, 15.0, 15.0]) * rng.standard_normal(6)
+        params, pv = base, {}
+        for name in DEFAULT_PARAMETERS:
+            lp = LUMPED[name]
+            v = float(np.clip(lp.get(base) + 0.3 * lp.prior_sd * rng.standard_normal(), lp.lo, lp.hi))
+            params, pv[name] = lp.set(params, v), v
+        if simulate_cycle(SUBJECT, InitialConditions.from_array(ic), params=params).valid:
+            return rng, ic, params, pv
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_self_consistency(seed):
+    rng, ic, params, pv = _truth(seed)
+    tg, truth = synthetic_target(SUBJECT, ic, params, rng=rng)
+    w = FitWeights(periodic=0.0)  # the true cycle is not periodic (no cycle of today's model is)
+    res = fit_to_measurement(SUBJECT, tg, weights=w, seed=seed)
+    assert res.cycle.valid and res.engine_valid
+    clean = cycle_rates(truth, tg.pct)
+    for s in ("right_shank", "left_shank"):
+        rms = np.sqrt(np.mean((res.predicted[s] - clean[s]) ** 2))
+        assert rms < 15.0, (s, rms)
+        assert res.correlation[s] > 0.99
+    assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < 5.0)
+    prob = _Problem(SUBJECT, tg, w, DEFAULT_PARAMETERS, MuscleParams(), 1e-7, 1)
+    R, valid = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS]][None])
+    assert valid[0] and res.cost <= 2.0 * 0.5 * float(R[0] @ R[0]) + 0.5
+    assert set(res.cost_terms) >= {"right_shank", "left_shank", "right_thigh", "left_thigh", "times", "periodic",
+                                   "ic_prior", "param_prior", "invalid"}
+    assert res.cost == pytest.approx(sum(res.cost_terms.values()), rel=1e-9)
+    assert np.all(np.isfinite(res.ic_sd)) and np.all(res.ic_sd > 0)
+    assert res.evaluations > 100
+
+
+def test_a_target_far_from_any_gait_is_a_result_not_an_exception():
+    tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG, rng=np.random.default_rng(0), n_strides=3)
+    tg.rates = {k: (-3.0 * m, s) for k, (m, s) in tg.rates.items()}  # walking backwards
+    tg.ic_mean = np.array([-5.0, 20.0, 5.0, 150.0, -150.0, -50.0])
+    res = fit_to_measurement(SUBJECT, tg, n_starts=1, n_scan_ic=40, n_scan_param_sets=1, max_iterations=10)
+    assert isinstance(res.reason, str) and res.reason
+    assert res.cycle is not None
+    if not res.cycle.valid:
+        assert not res.converged and "no valid gait" in res.reason
+
+
+def test_bad_targets_are_clear_errors():
+    tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG, rng=np.random.default_rng(0), n_strides=2)
+    with pytest.raises(ModelInputError, match="parameters"):
+        fit_to_measurement(SUBJECT, tg, parameters=("k_nope",))
+    bad = FitTarget(pct=tg.pct, rates={"right_knee": tg.rates["right_shank"]}, stride_s=1.1, stance_s=0.7, swing_s=0.4,
+                    ic_mean=tg.ic_mean, ic_cov=tg.ic_cov)
+    with pytest.raises(ModelInputError, match="target.rates"):
+        fit_to_measurement(SUBJECT, bad)
+
+
+@pytest.fixture(scope="module")
+def run_json(tmp_path_factory):
+    from pipeline.cli import main
+    out = tmp_path_factory.mktemp("fit")
+    csv_path = out / "cycle.csv"
+    js = out / "run.json"
+    assert main(["run", str(SAMPLE), "--json", "--quiet", "-o", str(js), "--cycle-csv", str(csv_path)]) == 0
+    return json.loads(js.read_text()), csv_path
+
+
+def test_run_json_carries_the_fit(run_json):
+    out, _ = run_json
+    fit = out["fit"]
+    assert set(fit) >= {"converged", "reason", "cost_terms", "rms_shank_deg_s", "correlation_shank", "evaluations",
+                        "seconds", "ic", "ic_sd", "params", "params_sd", "cycle", "E"}
+    assert set(fit["rms_shank_deg_s"]) == {"right", "left"} and set(fit["correlation_shank"]) == {"right", "left"}
+    assert set(fit["signals"]) == {"right_shank", "left_shank", "right_thigh", "left_thigh"}  # thigh IMUs used
+    assert set(fit["ic"]) == {"theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22"}
+    assert set(fit["params"]) == set(DEFAULT_PARAMETERS)
+    assert set(fit["cycle"]) >= {"valid", "speed_m_s", "cycle_time_s", "events", "global_error"}  # `simulate --json`
+    assert "refined" not in out
+
+
+def test_run_on_dorschky_reaches_a_valid_cycle_that_follows_the_shanks(run_json):
+    """What today's model reaches on Dorschky P01 (docs/validation.md has the full table; the
+    issue's targets RMS ≤ 8 %, r ≥ 0.97, E ≤ 5, speed and stride time are not all met)."""
+    fit = run_json[0]["fit"]
+    assert fit["cycle"]["valid"]
+    assert fit["correlation_shank"]["right"] > 0.85
+    assert fit["rms_pct_of_range"]["right_shank"] < 20.0
+    assert abs(fit["cycle"]["cycle_time_s"] - 1.214) < 0.15
+
+
+def test_cycle_csv_is_the_fitted_cycle(run_json):
+    out, path = run_json
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    header = rows[0]
+    assert header[:2] == ["t_s", "theta11_deg"] and header[-1] == "phase" and len(header) == 1 + 18 + 3
+    t = np.array([float(r[0]) for r in rows[1:]])
+    assert t[0] == 0.0 and t[-1] == pytest.approx(out["fit"]["cycle"]["cycle_time_s"], abs=1e-5)
