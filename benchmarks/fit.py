@@ -57,7 +57,7 @@ def truth_draw(rng, subject):
 
 def self_consistency(n_seeds: int) -> tuple[str, dict]:
     subject = Subject("male", 1.70, 88.0)
-    rows, stats = [], {"ic_err": [], "rms": [], "rms_left": [], "sec": [], "nfev": [], "conv": [], "p_err": []}
+    rows, stats = [], {"ic_err": [], "rms": [], "rms_left": [], "rms_bin": [], "cost_ratio": [], "sec": [], "nfev": [], "conv": [], "p_err": []}
     w = FitWeights(periodic=0.0)
     for seed in range(n_seeds):
         rng = np.random.default_rng(1000 + seed)
@@ -65,6 +65,14 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
         tg, _ = synthetic_target(subject, ic, params, rng=rng)
         res = fit_to_measurement(subject, tg, weights=w, seed=seed)
         clean = cycle_rates(truth, tg.pct)
+        cb, fb = cycle_rates(truth, tg.pct, bin_mean=True), cycle_rates(res.cycle, tg.pct, bin_mean=True)
+        rms_bin = max(float(np.sqrt(np.mean((fb[s] - cb[s]) ** 2))) for s in ("right_shank", "left_shank"))
+        from model.fit import _Problem
+        prob = _Problem(subject, tg, w, DEFAULT_PARAMETERS, MuscleParams(), 1e-7, 1)
+        R, _v = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS]][None])
+        c_truth = 0.5 * float(R[0] @ R[0])
+        stats["rms_bin"].append(rms_bin)
+        stats["cost_ratio"].append(res.cost <= 1.5 * c_truth + 0.5)
         rms_truth = float(np.sqrt(np.mean((res.predicted.get("right_shank", np.nan) - clean["right_shank"]) ** 2)))
         rms_left = float(np.sqrt(np.mean((res.predicted.get("left_shank", np.nan) - clean["left_shank"]) ** 2)))
         stats["rms_left"].append(rms_left)
@@ -78,13 +86,14 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
         stats["conv"].append(res.converged)
         rows.append(f"| {seed} | {'yes' if res.converged else 'no'} | " + " | ".join(f"{e:+.1f}" for e in err)
                     + f" | {perr['k_hip_swing_nm_per_deg']:+.2f} | {perr['rest_hip_swing_deg']:+.1f} | "
-                    f"{perr['k_knee_swing_nm_per_deg']:+.3f} | {perr['rest_knee_swing_deg']:+.1f} | {rms_truth:.1f} / {rms_left:.1f} | "
+                    f"{perr['k_knee_swing_nm_per_deg']:+.3f} | {perr['rest_knee_swing_deg']:+.1f} | {rms_truth:.1f} / {rms_left:.1f} | {rms_bin:.1f} | "
+                    f"{res.cost:.2f} / {c_truth:.2f} | "
                     f"{res.evaluations} | {res.seconds:.2f} |")
         print(rows[-1], file=sys.stderr)
     e = np.abs(np.array(stats["ic_err"]))
     pe = np.abs(np.array(stats["p_err"]))
     head = ["| seed | converged | Δθ11 | Δθ21 | Δθ22 | Δθ̇11 | Δθ̇21 | Δθ̇22 | Δk_hip,sw | Δrest_hip,sw | Δk_knee,sw | Δrest_knee,sw "
-            "| shank RMS vs truth, right / left (°/s) | cycles | s |", "|" + "---|" * 15]
+            "| shank RMS vs truth, right / left (°/s) | worse shank, bin means (°/s) | cost fit / truth | cycles | s |", "|" + "---|" * 17]
     summ = ["", f"Over {n_seeds} seeds: converged {sum(stats['conv'])}/{n_seeds}; |ΔIC| median "
             + ", ".join(f"{v:.1f}" for v in np.median(e, axis=0)) + "; 90th percentile "
             + ", ".join(f"{v:.1f}" for v in np.percentile(e, 90, axis=0))
@@ -92,6 +101,9 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
             + f"; shank RMS vs the noise-free truth: right median {np.median(stats['rms']):.1f} °/s, 90th percentile "
             f"{np.percentile(stats['rms'], 90):.1f}, max {np.max(stats['rms']):.1f}; left median {np.median(stats['rms_left']):.1f}, "
             f"90th percentile {np.percentile(stats['rms_left'], 90):.1f}, max {np.max(stats['rms_left']):.1f}; "
+            f"worse shank's bin-mean RMS (what the fit compares) median {np.median(stats['rms_bin']):.1f} °/s, "
+            f"{sum(np.array(stats['rms_bin']) < 12)}/{n_seeds} below 12 °/s; the fit's cost ≤ 1.5× the truth's + 0.5 in "
+            f"{sum(stats['cost_ratio'])}/{n_seeds}; "
             f"seconds per fit median {np.median(stats['sec']):.2f} (max {np.max(stats['sec']):.2f}), "
             f"cycles simulated median {int(np.median(stats['nfev']))}."]
     return "\n".join(head + rows + summ), stats

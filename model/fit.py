@@ -238,13 +238,27 @@ def _signal(dtheta: np.ndarray, name: str) -> np.ndarray:
     return dtheta[..., a] if b is None else dtheta[..., a] - dtheta[..., b]
 
 
-def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS) -> dict:
+def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool = False) -> dict:
     """The readable cycle's segment rates (deg/s) at ``pct`` % of its cycle time (of the simulated
-    part's end for an invalid cycle)."""
-    keep = np.r_[True, np.diff(cycle.t) > 0] if len(cycle.t) else np.zeros(0, bool)
+    part's end for an invalid cycle); ``bin_mean``: the mean over each point's bin instead (what
+    the fit compares, see the module docstring)."""
+    if not len(cycle.t):
+        return {}
+    keep = np.r_[True, np.diff(cycle.t) > 0]
     t = cycle.t[keep]
-    T = cycle.cycle_time_s if cycle.valid else (t[-1] if len(t) else 0.0)
-    return {n: np.interp(np.asarray(pct) / 100.0 * T, t, _signal(cycle.dtheta[keep], n)) for n in names} if len(t) else {}
+    T = cycle.cycle_time_s if cycle.valid else t[-1]
+    pct = np.asarray(pct, float)
+    out = {}
+    for n in names:
+        y = _signal(cycle.dtheta[keep], n)
+        if not bin_mean:
+            out[n] = np.interp(pct / 100.0 * T, t, y)
+            continue
+        half = 0.5 * np.gradient(pct) / 100.0
+        lo, hi = np.clip(pct / 100.0 - half, 0, 1) * T, np.clip(pct / 100.0 + half, 0, 1) * T
+        F = np.r_[0.0, np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))]
+        out[n] = (np.interp(hi, t, F) - np.interp(lo, t, F)) / np.maximum(hi - lo, 1e-9)
+    return out
 
 
 class _Problem:
@@ -430,6 +444,11 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     if valid.any():
         order = order[valid[order]]
     starts_x = []
+    # the first start: the best walking candidate near the fusion estimate (Mahalanobis ≤ 2.5)
+    d = np.linalg.solve(prob.L, (cand[:, :6] - target.ic_mean).T)
+    near = np.flatnonzero(valid & (np.sqrt(np.sum(d * d, axis=0)) <= 2.5))
+    if len(near):
+        starts_x.append(cand[near[np.argmin(cost[near])]])
     for i in order:
         z = cand[i] / prob.scale
         if all(np.linalg.norm(z - s / prob.scale) > 1.0 for s in starts_x):

@@ -2,9 +2,10 @@
 
 * self-consistency: targets synthesised from the model itself (known initial conditions and lumped
   parameters, gyro noise 0.5 °/s, a residual bias N(0, 1 °/s) per sensor, an IC prior one draw off
-  the truth) are fitted back: the fitted right-shank rate within 15 °/s RMS of the noise-free truth
-  (the measured range is ~550 °/s), the angles within 5°, the cost no worse than twice the truth's
-  (benchmarks/fit.py prints the table over 20 seeds);
+  the truth) are fitted back: both shanks' rates (bin means, as fitted) within 12 °/s RMS of the
+  noise-free truth (the range is ~550 °/s), swing / stance / cycle times within 10 ms, the angles
+  within 5°, the cost at most 1.5× the truth's + 0.5. Seeds 0-2 here; benchmarks/fit.py prints the
+  table over 20 seeds, where some fits end in a local minimum worse than the truth (docs/validation.md);
 * an invalid start is a result, not an exception; bad targets are clear errors;
 * `ppclmp run --json` carries `fit` with the issue's keys; `--cycle-csv` writes the fitted cycle;
 * Dorschky P01 (the sample recording; its mocap needs ../shared/data): the numbers are in
@@ -48,15 +49,18 @@ def test_self_consistency(seed):
     w = FitWeights(periodic=0.0)  # the true cycle is not periodic (no cycle of today's model is)
     res = fit_to_measurement(SUBJECT, tg, weights=w, seed=seed)
     assert res.cycle.valid and res.engine_valid
-    clean = cycle_rates(truth, tg.pct)
+    clean = cycle_rates(truth, tg.pct, bin_mean=True)
+    fitted = cycle_rates(res.cycle, tg.pct, bin_mean=True)  # bin means: what the fit compares
     for s in ("right_shank", "left_shank"):
-        rms = np.sqrt(np.mean((res.predicted[s] - clean[s]) ** 2))
-        assert rms < 15.0, (s, rms)
+        rms = np.sqrt(np.mean((fitted[s] - clean[s]) ** 2))
+        assert rms < 12.0, (s, rms)
         assert res.correlation[s] > 0.99
     assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < 5.0)
+    for name in ("swing_time_s", "stance_time_s", "cycle_time_s"):
+        assert abs(getattr(res.cycle, name) - getattr(truth, name)) < 0.010, name
     prob = _Problem(SUBJECT, tg, w, DEFAULT_PARAMETERS, MuscleParams(), 1e-7, 1)
     R, valid = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS]][None])
-    assert valid[0] and res.cost <= 2.0 * 0.5 * float(R[0] @ R[0]) + 0.5
+    assert valid[0] and res.cost <= 1.5 * 0.5 * float(R[0] @ R[0]) + 0.5  # as good an explanation as the truth
     assert set(res.cost_terms) >= {"right_shank", "left_shank", "right_thigh", "left_thigh", "times", "periodic",
                                    "ic_prior", "param_prior", "invalid"}
     assert res.cost == pytest.approx(sum(res.cost_terms.values()), rel=1e-9)

@@ -52,19 +52,24 @@ def test_run_on_a_real_recording_with_overrides(shared_data, capsys):
     assert out["initial_conditions"]["n_strides"] >= 2
 
 
-def test_refinement_finds_a_valid_cycle_consistent_with_the_measurement(result):
-    ref = result.refinement
-    assert ref is not None and ref.cycle is not None and ref.cycle.valid
-    assert ref.mahalanobis <= np.sqrt(12.5916) + 1e-9  # inside the 95 % ellipsoid
-    assert ref.E == pytest.approx(ref.cycle.global_error(0.1), rel=1e-3)  # fast engine agrees with the reference
-    assert result.refined_comparison is not None and result.refined_comparison.n_strides >= 8
+def test_the_model_is_fitted_to_the_recording(result):
+    """The fit replaces the random refinement: a valid cycle whose right-shank rate follows the
+    measured strides better than the one predicted from the measured initial conditions."""
+    fit = result.fit
+    assert fit is not None and fit.cycle.valid
+    assert set(fit.measured) == {"right_shank", "left_shank"}  # no thigh IMUs in this recording
+    assert result.fit_comparison is not None and result.fit_comparison.n_strides >= 8
+    if result.comparison is not None:
+        assert result.fit_comparison.rms_deg_s < result.comparison.rms_deg_s
+    assert fit.correlation["right_shank"] > 0.8
+    assert fit.E == pytest.approx(fit.cycle.global_error(0.1))
 
 
 def test_html_report_is_self_contained(tmp_path, capsys, shared_data):
     out = tmp_path / "report.html"
     assert main(["run", str(SAMPLE), "--quiet", "--report", str(out)]) == 0
     text = out.read_text()
-    for section in ("Strides", "Initial conditions at right toe-off", "Predicted gait cycle (PPCLMP)"):
+    for section in ("Strides", "Initial conditions at right toe-off", "Predicted gait cycle (PPCLMP)", "Model fitted to the recording"):
         assert f"<h2>{section}</h2>" in text
     assert text.count("data:image/png;base64,") >= 2  # shank rate and Winter figures embedded
     assert "http" not in text.split("<small>")[0]  # nothing fetched from elsewhere
