@@ -95,7 +95,8 @@ def run_json(tmp_path_factory):
     out = tmp_path_factory.mktemp("fit")
     csv_path = out / "cycle.csv"
     js = out / "run.json"
-    assert main(["run", str(SAMPLE), "--json", "--quiet", "-o", str(js), "--cycle-csv", str(csv_path)]) == 0
+    assert main(["run", str(SAMPLE), "--json", "--quiet", "-o", str(js), "--cycle-csv", str(csv_path),
+                 "--report", str(out / "r.html"), "--rerun", str(out / "r.rrd")]) == 0
     return json.loads(js.read_text()), csv_path
 
 
@@ -130,3 +131,31 @@ def test_cycle_csv_is_the_fitted_cycle(run_json):
     assert header[:2] == ["t_s", "theta11_deg"] and header[-1] == "phase" and len(header) == 1 + 18 + 3
     t = np.array([float(r[0]) for r in rows[1:]])
     assert t[0] == 0.0 and t[-1] == pytest.approx(out["fit"]["cycle"]["cycle_time_s"], abs=1e-5)
+
+
+def test_report_and_rerun_show_the_fit(run_json):
+    out = run_json[1].parent
+    html = (out / "r.html").read_text()
+    assert "<h2>Model fitted to the recording</h2>" in html and "right thigh" in html
+    assert html.count("data:image/png;base64,") >= 2
+    assert (out / "r.rrd").stat().st_size > 10_000
+
+
+def test_dorschky_fitted_angles_against_mocap(run_json, shared_data):
+    """The fitted cycle's right hip and knee against the stride's optical mocap (flexion +), aligned
+    at the detected right toe-off (59.9 % of the heel-strike stride in the sample). Today's model:
+    hip r ≈ 0.97, knee r ≈ 0.9 but RMSE ≈ 20° (no stance-knee flexion); docs/validation.md."""
+    d = np.genfromtxt(shared_data / "biomac_imu2d_dorschky" / "P01_normwalking.csv", delimiter=",", names=True)
+    cyc = run_json[0]["fit"]["cycle"]
+    rows = list(csv.reader(open(run_json[1], newline="")))
+    t = np.array([float(r[0]) for r in rows[1:]])
+    hip, knee = (np.array([float(r[rows[0].index(c)]) for r in rows[1:]]) for c in ("theta21_deg", "theta22_deg"))
+    pct = np.linspace(0, 100, 101)
+    keep = np.r_[True, np.diff(t) > 0]
+    tt = pct / 100 * cyc["cycle_time_s"]
+    u = (59.9 + pct) % 100
+    ref_hip = np.interp(u, np.arange(101), np.degrees(np.r_[d["angle_hip_flexion_r_mean"], d["angle_hip_flexion_r_mean"][0]]))
+    ref_knee = np.interp(u, np.arange(101), -np.degrees(np.r_[d["angle_knee_angle_r_mean"], d["angle_knee_angle_r_mean"][0]]))
+    r_hip = np.corrcoef(np.interp(tt, t[keep], hip[keep]), ref_hip)[0, 1]
+    r_knee = np.corrcoef(np.interp(tt, t[keep], knee[keep]), ref_knee)[0, 1]
+    assert r_hip > 0.9 and r_knee > 0.8, (r_hip, r_knee)
