@@ -411,12 +411,15 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
-                       max_iterations: int = 60, rtol: float = 1e-7, seed: int = 0, threads: int | None = 1,
+                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-7,
+                       seed: int = 0, threads: int | None = 1,
                        progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
     ``target`` (module docstring). ``base_params``: the set the fitted parameters replace values of
     (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
-    scan lanes; ``max_iterations``: least_squares function evaluations per start. An invalid gait
+    scan lanes; ``max_iterations``: least_squares function evaluations per start; ``n_hops``
+    refits of the best point kicked by N(0, ``hop_sd``) in the scaled variables (Table 1 steps,
+    prior SDs), half the budget each. An invalid gait
     is a result (``converged=False``, ``reason``, the nearest cycle found), not an exception.
     ``threads``: the engine's worker threads (default 1: the fit's batches are small, and a second
     thread costs more than it saves on a busy 2-core machine; None: all)."""
@@ -488,15 +491,13 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         J = ((Rp - r0[None, :]) / np.where(step == 0, 1.0, step)[:, None]).T
         return J
 
-    runs = []
-    for k, x0 in enumerate(starts_x):
-        say(f"fitting from start {k + 1} of {len(starts_x)}")
+    def local(x0, budget):
         z0 = np.clip(x0 / prob.scale, prob.lo / prob.scale, prob.hi / prob.scale)
         r0 = fun(z0)
         c0 = 0.5 * float(r0 @ r0)
         prob.penalty = max(2.0 * c0, 100.0) if cache[z0.tobytes()][1] else 1e4
         cache.clear()
-        zf, status, message, left = z0, -1, "no iteration", max_iterations
+        zf, status, message, left = z0, -1, "no iteration", budget
         for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
             try:
                 sol = least_squares(fun, zf, jac=jac, bounds=(prob.lo / prob.scale, prob.hi / prob.scale), method="trf",
@@ -509,8 +510,23 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             if left <= 0 or status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9):
                 break
         rf = fun(zf)
-        runs.append({"start_x": x0, "x": zf * prob.scale, "cost": 0.5 * float(rf @ rf), "valid": cache[zf.tobytes()][1],
-                     "status": status, "message": message, "penalty": prob.penalty, "z": zf})
+        return {"start_x": x0, "x": zf * prob.scale, "cost": 0.5 * float(rf @ rf), "valid": cache[zf.tobytes()][1],
+                "status": status, "message": message, "penalty": prob.penalty, "z": zf}
+
+    runs = []
+    for k, x0 in enumerate(starts_x):
+        say(f"fitting from start {k + 1} of {len(starts_x)}")
+        runs.append(local(x0, max_iterations))
+    # hops: the best fit so far, kicked by N(0, hop_sd) in the scaled variables and refitted (a fit
+    # often stalls against the edge of the valid region; a kick can land it on a better side)
+    for k in range(n_hops):
+        pool = [r for r in runs if r["valid"]]
+        if not pool:
+            break
+        best_run = min(pool, key=lambda r: r["cost"])
+        x = np.clip(best_run["x"] + hop_sd * prob.scale * rng.standard_normal(prob.n), prob.lo, prob.hi)
+        say(f"hop {k + 1} of {n_hops}")
+        runs.append(local(x, max_iterations // 2))
     if not runs:  # no start at all (cannot happen: the scan always has candidates)
         raise ModelInputError("fit: no start point")
     # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
