@@ -108,7 +108,7 @@ _FIELDS = {"k_hip_swing_nm_per_deg": ("k", "13"), "rest_hip_swing_deg": ("rest",
 LUMPED = {p.name: p for p in (
     LumpedParameter("k_hip_swing_nm_per_deg", "Nm/deg", 0.2, 10.0, 1.0, "swing hip spring k_i13"),
     LumpedParameter("rest_hip_swing_deg", "deg", -20.0, 50.0, 8.0, "swing hip rest angle θ⁰_i13"),
-    LumpedParameter("k_knee_swing_nm_per_deg", "Nm/deg", 0.005, 1.0, 0.05, "swing knee spring k_i23"),
+    LumpedParameter("k_knee_swing_nm_per_deg", "Nm/deg", 0.0, 1.0, 0.05, "swing knee spring k_i23"),
     LumpedParameter("rest_knee_swing_deg", "deg", 0.0, 110.0, 15.0, "swing knee rest angle θ⁰_i23"),
     LumpedParameter("push_off_nm_per_kg", "Nm/kg", 0.0, 3.0, 0.4, "push-off r_i32 (Eq. 4)"),
     LumpedParameter("push_off_knee_fraction", "1", 0.0, 1.0, 0.3, "share of the push-off that flexes the trailing knee"),
@@ -302,7 +302,7 @@ class _Problem:
             self._params[key] = p
         return self._params[key]
 
-    def simulate(self, X: np.ndarray):
+    def simulate(self, X: np.ndarray, threads="fit"):
         """Residuals (n, m) of the rows of X (n, 6 + n_params) and the lane results per row."""
         from .engine import simulate_lanes
         X = np.atleast_2d(X)
@@ -313,7 +313,8 @@ class _Problem:
         where = {k: q for q, k in enumerate(uniq)}
         res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :6],
                              params=[self.params_of(np.array(k)) for k in uniq], params_index=[where[k] for k in keys],
-                             sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s, rtol=self.rtol, threads=self.threads)
+                             sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s, rtol=self.rtol,
+                             threads=self.threads if threads == "fit" else threads)
         self.evaluations += len(X)
         R = self._residuals(res, X)
         valid = res.valid
@@ -411,7 +412,7 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
-                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-7,
+                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
                        seed: int = 0, threads: int | None = 1,
                        progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
@@ -421,8 +422,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     refits of the best point kicked by N(0, ``hop_sd``) in the scaled variables (Table 1 steps,
     prior SDs), half the budget each. An invalid gait
     is a result (``converged=False``, ``reason``, the nearest cycle found), not an exception.
-    ``threads``: the engine's worker threads (default 1: the fit's batches are small, and a second
-    thread costs more than it saves on a busy 2-core machine; None: all)."""
+    ``threads``: the engine's worker threads for the small batches of the local fits (default 1: a
+    second thread costs more than it saves on a busy 2-core machine; None: all); the scan uses all."""
     t_start = time.perf_counter()
     say = progress or (lambda msg: None)
     if not isinstance(subject, Subject):
@@ -441,7 +442,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     # 1. The scan: one batched call per parameter set.
     say("scanning start points")
     cand = _scan_candidates(prob, rng, n_scan_ic, n_scan_param_sets)
-    R, valid = prob.simulate(cand)
+    R, valid = prob.simulate(cand, threads=None)  # a big batch: all threads
     cost = 0.5 * np.sum(R * R, axis=1)
     order = np.argsort(np.where(valid, cost, np.inf + cost * 0) if valid.any() else cost, kind="stable")
     if valid.any():

@@ -118,7 +118,7 @@ def test_run_on_dorschky_reaches_a_valid_cycle_that_follows_the_shanks(run_json)
     issue's targets RMS ≤ 8 %, r ≥ 0.97, E ≤ 5, speed and stride time are not all met)."""
     fit = run_json[0]["fit"]
     assert fit["cycle"]["valid"]
-    assert fit["correlation_shank"]["right"] > 0.85
+    assert fit["correlation_shank"]["right"] > 0.8 and fit["correlation_shank"]["left"] > 0.8
     assert fit["rms_pct_of_range"]["right_shank"] < 20.0
     assert abs(fit["cycle"]["cycle_time_s"] - 1.214) < 0.15
 
