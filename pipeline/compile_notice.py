@@ -54,7 +54,8 @@ class _Watch:
             pass
 
     def loop(self) -> None:
-        while not self.stop.wait(0.25):
+        poll = max(0.02, min(0.25, self.first_s / 2, self.every_s / 4))
+        while not self.stop.wait(poll):
             with self.lock:
                 busy = self.depth > 0
                 spell = time.monotonic() - self.started if busy else 0.0

@@ -304,3 +304,28 @@ def test_winter_data_is_inside_the_package(tmp_path):
 
     names = zipfile.ZipFile(next(tmp_path.glob("ppclmp-*.whl"))).namelist()
     assert "pipeline/data/winter_normal_cadence_2pct.csv" in names and "pipeline/data/README.md" in names
+
+
+# ------------------------------------------------------------------------------ compile notices
+def test_compile_notice_speaks_while_numba_compiles_and_only_then():
+    import inspect
+    import io
+
+    from numba.core import event as ev
+
+    from pipeline.compile_notice import compile_notice
+
+    defaults = inspect.signature(compile_notice).parameters
+    assert defaults["first_s"].default <= 5 and defaults["every_s"].default <= 15  # the bounds
+    quiet = io.StringIO()
+    with compile_notice("run", stream=quiet, first_s=0.1, every_s=0.3):
+        time.sleep(0.5)  # no compile (a warm cache): nothing said
+    assert quiet.getvalue() == ""
+    out = io.StringIO()
+    with compile_notice("run", stream=out, first_s=0.1, every_s=0.3):
+        ev.start_event("numba:compile", data={"dispatcher": None, "args": (), "return_type": None})
+        time.sleep(1.5)  # numba's own event, as a cache miss broadcasts it
+        ev.end_event("numba:compile", data={"dispatcher": None, "args": (), "return_type": None})
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("ppclmp run: compiling the PPCLMP model") and "warmup" in lines[0]
+    assert sum("still compiling" in x for x in lines) >= 2 and lines[-1].startswith("ppclmp run: compiled in")
