@@ -302,8 +302,19 @@ def test_winter_data_is_inside_the_package(tmp_path):
         pytest.skip(f"cannot build a wheel here (no build backend available offline): {p.stderr.strip().splitlines()[-1:]}")
     import zipfile
 
-    names = zipfile.ZipFile(next(tmp_path.glob("ppclmp-*.whl"))).namelist()
+    wheel = next(tmp_path.glob("ppclmp-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
     assert "pipeline/data/winter_normal_cadence_2pct.csv" in names and "pipeline/data/README.md" in names
+    # installed from the wheel (no checkout on the path), the report's default finds it
+    site = tmp_path / "site"
+    p = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-index", "--target", str(site), str(wheel)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    code = ("import pipeline.cmd_run as c, pipeline.winter as w; assert '/site/' in c.__file__, c.__file__\n"
+            "print(c.DEFAULT_WINTER.is_file(), w.load_winter(c.DEFAULT_WINTER)[0].size)")
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(site)),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.split() == ["True", "50"], p.stderr
 
 
 # ------------------------------------------------------------------------------ compile notices
