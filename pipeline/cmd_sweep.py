@@ -6,12 +6,13 @@ import json
 from model import MuscleParams
 from model.batch import DEFAULT_F, ENGINES
 
+from .commands import COMMANDS
 from .errors import UsageError
 from .sweep import DEFAULT_CHUNK, SweepInputError, load_grid, load_subjects, run_sweep
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("sweep", help="simulate every combination of initial conditions and subjects (Table 1) to Parquet",
+    p = sub.add_parser("sweep", help=COMMANDS["sweep"],
                        description="Simulate every combination of initial conditions × subjects (default: Table 1's "
                                    "349,920) and write one row per combination to a Parquet file, in chunks: an "
                                    "interrupted sweep resumes where it stopped when the same command is run again.")
@@ -51,6 +52,9 @@ def run(args) -> int:
         raise UsageError(f"--f {args.f}: expected a non-negative number")
     if args.scheduler is not None and "://" not in args.scheduler:
         raise UsageError(f"--scheduler {args.scheduler!r}: expected an address like tcp://HOST:PORT")
+    from .atomic import check_output
+
+    check_output(args.out, "--out", force=True)  # before any work: a folder, an unwritable place (resuming is normal)
     try:
         ic = load_grid(args.grid)
         subjects = load_subjects(args.subjects)
