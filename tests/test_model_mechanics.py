@@ -228,3 +228,36 @@ def test_work_energy_balance_with_push_off():
         work = -T * (y[3] - y0[3]) + SPRINGS_PUSH.push_off_knee_fraction * T * (y[2] - y0[2])
         assert ds.energy(y) - ds.energy(y0) == pytest.approx(work, rel=1e-6, abs=1e-6)
     assert abs(work) > 1.0  # the push-off did real work
+
+
+def test_heel_strike_whole_body_mass_matrix_against_segment_kinetic_energy():
+    """The floating-hip mass matrix of the heel-strike impact (`kernels.hs_impact_kernel`, left in
+    its work buffer w[0:36]) in z = [ẋ_hip, ẏ_hip, φ̇ of front thigh, shank, rear thigh, shank]
+    against ½ Σ m v² + ½ I ω² of the segments (M4 at the hip, rods, M3 at both ankles), for random z."""
+    from model import kernels as K
+    from model.phases import _body_arrays, foot_points
+    b = BODY
+    bv, _ = _body_arrays(b)
+    stance_ankle = np.array([0.0, b.L3])
+    toe = foot_points(b, stance_ankle, 0.0)[1]
+    y = np.array([*np.radians((-14.0, 18.0, 6.0, 0.0)), *np.radians((-95.0, 30.0, -40.0, 0.0))])
+    w = np.zeros(K.WORK)
+    K.hs_impact_kernel(bv, 0.0, b.L3, 0.0, y, toe[0], toe[1], 0.0, np.empty(6), w)
+    M = w[:36].reshape(6, 6)
+    phis = (y[1], y[1] - y[2], y[0], y[0])  # front thigh, shank; trailing thigh, shank (absolute, forward +)
+    n = lambda a: np.array([math.cos(a), math.sin(a)])   # noqa: E731  d/dφ of a link's direction
+    for _ in range(3):
+        z = RNG.uniform(-2, 2, 6)
+        v_hip = z[:2]
+        ke = 0.5 * b.M4 * v_hip @ v_hip
+        for leg in (0, 1):
+            p1, p2 = phis[2 * leg], phis[2 * leg + 1]
+            w1, w2 = z[2 + 2 * leg], z[3 + 2 * leg]
+            v_knee = v_hip + b.L1 * w1 * n(p1)
+            v_thigh = v_hip + b.L1 / 2 * w1 * n(p1)
+            v_shank = v_knee + b.L2 / 2 * w2 * n(p2)
+            v_ankle = v_knee + b.L2 * w2 * n(p2)
+            ke += 0.5 * b.M1 * v_thigh @ v_thigh + 0.5 * b.M1 * b.L1 ** 2 / 12 * w1 ** 2
+            ke += 0.5 * b.M2 * v_shank @ v_shank + 0.5 * b.M2 * b.L2 ** 2 / 12 * w2 ** 2
+            ke += 0.5 * b.M3 * v_ankle @ v_ankle
+        assert 0.5 * z @ M @ z == pytest.approx(ke, rel=1e-12)
