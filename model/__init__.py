@@ -5,7 +5,8 @@ from .anthropometry import Body, Subject
 from .cycle import GaitCycle, GaitEvent, simulate_cycle
 from .errors import ModelInputError
 from .params import WALKING_IC_DEG, MuscleParams
+from .periodic import PeriodicGait, find_periodic_gait
 from .state import IC_NAMES, STATE_NAMES, InitialConditions
 
 __all__ = ["Body", "Subject", "GaitCycle", "GaitEvent", "simulate_cycle", "ModelInputError", "MuscleParams",
-           "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG"]
+           "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG", "find_periodic_gait", "PeriodicGait"]

@@ -17,7 +17,7 @@ from model.errors import ModelInputError
 from .errors import UsageError  # noqa: F401  (re-exported for the command modules)
 
 # Order is the order in `ppclmp --help`.
-COMMANDS = ["simulate", "run", "inspect", "convert", "events", "sweep", "sensitivity", "optimize"]
+COMMANDS = ["simulate", "run", "inspect", "convert", "events", "sweep", "sensitivity", "optimize", "periodic"]
 
 USER_ERRORS = (IngestError, ModelInputError, FusionError, FileNotFoundError, IsADirectoryError, PermissionError)
 

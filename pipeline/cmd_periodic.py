@@ -1,0 +1,97 @@
+"""`ppclmp periodic`: the initial conditions (and optionally 1–3 lumped parameters) of a periodic
+gait, θ_s(t4) = θ_s(t0) and θ̇_s(t4) = θ̇_s(t0) (Eqs. 9–10), by Gauss–Newton shooting
+(`model.periodic.find_periodic_gait`)."""
+from __future__ import annotations
+
+import json
+import sys
+
+from model import MuscleParams, Subject
+from model.periodic import FREE_PARAMETERS, check_free_names, find_periodic_gait
+from model.state import IC_NAMES
+
+from .cmd_simulate import format_summary, write_trajectory_csv
+from .errors import UsageError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("periodic", help="find a periodic gait (a fixed point of the stride map) for one subject",
+                       description="Solve for the initial conditions at right toe-off whose gait cycle ends where it "
+                                   "started (Eqs. 9-10 zero), by Gauss-Newton shooting on the fast engine, verified by "
+                                   "the readable path; optionally free 1-3 lumped parameters to reach a target speed. "
+                                   "Reports residuals, E (Eq. 17), the Floquet multipliers and the cycle. Exit status 1 "
+                                   "if it does not converge.")
+    p.add_argument("--sex", choices=["male", "female"], required=True)
+    p.add_argument("--stature-m", "--stature", dest="stature_m", type=float, required=True, metavar="M",
+                   help="stature in metres")
+    p.add_argument("--mass-kg", "--mass", dest="mass_kg", type=float, required=True, metavar="KG", help="body mass in kg")
+    p.add_argument("--speed", type=float, default=None, metavar="M_S",
+                   help="target walking speed (m/s); frees 'push_off' unless --free names parameters")
+    p.add_argument("--free", default="", metavar="NAMES",
+                   help="comma-separated lumped parameters to solve for as well (at most 3): " + ", ".join(FREE_PARAMETERS))
+    p.add_argument("--seed-ic", default=None, metavar="IC",
+                   help="start θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 (deg, deg/s); default: the best points of Table 1's grid")
+    p.add_argument("--equations", choices=["derived", "paper"], default="derived")
+    p.add_argument("--params", choices=["default", "paper"], default="default")
+    p.add_argument("--max-iterations", type=int, default=40, metavar="N", help="Gauss-Newton iterations per start (default 40)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--out", metavar="FILE.csv", help="write the periodic cycle's trajectory as CSV (as `ppclmp simulate --out`)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=run)
+
+
+def _seed(text):
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--seed-ic {text!r}: expected six comma-separated numbers {','.join(IC_NAMES)}") from None
+    if len(values) != 6:
+        raise UsageError(f"--seed-ic {text!r}: expected 6 values, got {len(values)}")
+    return values
+
+
+def run(args) -> int:
+    if not (args.stature_m > 0):
+        raise UsageError(f"--stature-m {args.stature_m}: expected positive metres")
+    if not (args.mass_kg > 0):
+        raise UsageError(f"--mass-kg {args.mass_kg}: expected positive kilograms")
+    if args.speed is not None and not (0.1 <= args.speed <= 3.0):
+        raise UsageError(f"--speed {args.speed}: expected 0.1..3 m/s")
+    if args.max_iterations < 1:
+        raise UsageError(f"--max-iterations {args.max_iterations}: expected 1 or more")
+    names = [n.strip() for n in args.free.split(",") if n.strip()]
+    try:
+        free = check_free_names(names)
+    except Exception as exc:  # ModelInputError: name the argument
+        raise UsageError(f"--free {args.free!r}: {exc}") from None
+    seed = _seed(args.seed_ic)
+    subject = Subject(sex=args.sex, stature_m=args.stature_m, mass_kg=args.mass_kg)
+    params = MuscleParams.paper() if args.params == "paper" else MuscleParams()
+
+    def progress(line: str) -> None:
+        if not args.quiet:
+            print(f"ppclmp periodic: {line}", file=sys.stderr, flush=True)
+
+    res = find_periodic_gait(subject, params=params, seed_ic=seed, free=free, target_speed_m_s=args.speed,
+                             equations=args.equations, max_iterations=args.max_iterations, progress=progress)
+    if args.out and res.cycle is not None:
+        write_trajectory_csv(res.cycle, args.out)
+    s = res.summary()
+    if args.json:
+        print(json.dumps(s))
+        return 0 if res.converged else 1
+    print(f"{'periodic gait found' if res.converged else 'no periodic gait'}: {res.reason}")
+    if res.ic is not None:
+        print("  ic: " + ", ".join(f"{n} {v:.4f}" for n, v in zip(IC_NAMES, res.ic.as_array())))
+    print(f"  residuals (readable path): max |eps_theta| {res.residual_theta_deg:.3g} deg, "
+          f"max |eps_dtheta| {res.residual_dtheta_deg_s:.3g} deg/s, E {res.E:.4g}")
+    if res.free:
+        print("  free: " + ", ".join(f"{k} {v:.5g}" for k, v in res.free.items()))
+    print("  Floquet multipliers |lambda|: " + ", ".join(f"{v:.4g}" for v in s["floquet_multipliers"])
+          + (" (stable)" if res.stable else " (unstable)"))
+    print(f"  {res.evaluations} cycles simulated, {res.iterations} iterations, {res.seconds:.1f} s")
+    if res.cycle is not None:
+        print(format_summary(res.cycle.summary(f=res.f)))
+    return 0 if res.converged else 1
