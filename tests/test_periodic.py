@@ -1,0 +1,202 @@
+"""The periodic-gait solver (issue 9): the shooting machinery on maps with known fixed points, then
+the PPCLMP stride map, `find_periodic_gait` and `ppclmp periodic`."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from model import InitialConditions, ModelInputError, MuscleParams, Subject, find_periodic_gait, simulate_cycle
+from model.periodic import (FREE_PARAMETERS, StrideMap, check_free_names, gauss_newton_shooting, repeat_strides,
+                            with_free_values)
+from model.state import IC_NAMES
+from tests.conftest import REPO
+
+# ---------------------------------------------------------------------------------------------
+# The machinery, on a map with a known fixed point (independent of the gait model)
+# ---------------------------------------------------------------------------------------------
+
+X_STAR = np.array([10.0, -8.0, 30.0, -12.0, 9.0, 14.0])
+LAMBDA = np.array([0.0, 0.4, -0.7, 1.8, 3.0, 0.2])  # the map's multipliers at X_STAR: stable and unstable
+
+
+def _known_map(kink_at: float | None = None, invalid_outside: float | None = None, invalid_slab=None):
+    rng = np.random.default_rng(0)
+    Q, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    A = Q @ np.diag(LAMBDA) @ Q.T
+
+    def P(X):
+        d = X - X_STAR
+        Y = X_STAR + d @ A.T + 0.05 * np.sin(d) ** 2 * np.array([1, -1, 1, 1, -1, 1]) + 0.01 * d[:, [1]] * d[:, [2]]
+        if kink_at is not None:  # an "event": the map's slope in x0 changes beyond kink_at (continuous, not smooth)
+            Y = Y + np.where(X[:, [0]] > kink_at, 0.3 * (X[:, [0]] - kink_at), 0.0)
+        return Y
+
+    def evaluate(U):
+        ok = np.ones(len(U), bool) if invalid_outside is None else np.max(np.abs(U - X_STAR), axis=1) < invalid_outside
+        if invalid_slab is not None:  # no valid gait for lo < x0 − x0* < hi (between the start and the answer)
+            d0 = U[:, 0] - X_STAR[0]
+            ok &= ~((d0 > invalid_slab[0]) & (d0 < invalid_slab[1]))
+        R = P(U) - U
+        R[~ok] = np.nan  # an invalid gait has no end state
+        return R, ok
+    return evaluate
+
+
+def test_machinery_finds_the_known_fixed_point_and_its_multipliers():
+    res = gauss_newton_shooting(_known_map(), X_STAR + np.array([3, 2.5, -3, 2, -2, 1.0]), tol=1e-10)
+    assert res.converged, res.reason
+    np.testing.assert_allclose(res.u, X_STAR, atol=1e-9)
+    moduli = np.sort(np.abs(np.linalg.eigvals(np.eye(6) + res.jacobian)))
+    np.testing.assert_allclose(moduli, np.sort(np.abs(LAMBDA)), atol=1e-5)
+    assert res.iterations <= 10
+
+
+def test_machinery_rejects_invalid_trials_and_copes_with_a_kink():
+    # No valid gait in a slab between the start and the fixed point (trial steps that land there
+    # must be rejected and the solver must jump over it), and a kink exactly at the start (its
+    # Jacobian column has different one-sided slopes).
+    start = X_STAR + np.array([3.5, 2.5, -3, 2, -2, 1.0])
+    res = gauss_newton_shooting(_known_map(kink_at=X_STAR[0] + 3.5, invalid_slab=(1.0, 2.0)), start, tol=1e-10)
+    assert res.converged, res.reason
+    np.testing.assert_allclose(res.u, X_STAR, atol=1e-9)
+    assert any(h["valid_trials"] < h["trials"] for h in res.history), "no trial left the valid region: the test tests nothing"
+    assert res.kinked_columns >= 1
+
+
+def test_machinery_reports_a_map_without_fixed_point():
+    def evaluate(U):  # r = c + 0.1 sin(u): |r| >= 0.4 everywhere, a least-squares minimum but no root
+        return np.full_like(U, 0.5) + 0.1 * np.sin(U), np.ones(len(U), bool)
+    res = gauss_newton_shooting(evaluate, np.zeros(6), tol=1e-8, max_iterations=30)
+    assert not res.converged
+    assert "stalled" in res.reason
+    assert np.max(np.abs(res.r)) == pytest.approx(0.4, abs=1e-3)
+
+
+def test_machinery_refuses_an_invalid_start():
+    res = gauss_newton_shooting(_known_map(invalid_outside=1.0), X_STAR + 5.0)
+    assert not res.converged and "not a valid gait" in res.reason
+
+
+# ---------------------------------------------------------------------------------------------
+# The stride map and the parameter map
+# ---------------------------------------------------------------------------------------------
+
+def test_free_parameter_names_and_values():
+    assert check_free_names(["push_off", "swing_hip_k"]) == ("push_off", "swing_hip_k")
+    with pytest.raises(ModelInputError, match="bogus"):
+        check_free_names(["bogus"])
+    with pytest.raises(ModelInputError, match="at most 3"):
+        check_free_names(list(FREE_PARAMETERS)[:4])
+    p = with_free_values(MuscleParams(), ("swing_hip_k", "push_off"), (3.5, 1.1))
+    assert p.stiffness_nm_per_deg["113"] == p.stiffness_nm_per_deg["213"] == 3.5
+    assert p.push_off_nm_per_kg == {"1": 1.1, "2": 1.1}
+    assert p.stiffness_nm_per_deg["123"] == MuscleParams().stiffness_nm_per_deg["123"]
+
+
+def test_stride_map_residual_is_the_readable_paths_eq9_10():
+    """The engine's residual rows equal simulate_cycle's signed θ_s(t4) − θ_s(t0), f·(θ̇_s(t4) − θ̇_s(t0))."""
+    subject = Subject("male", 1.70, 88.0)
+    params = MuscleParams()
+    smap = StrideMap(subject, params)
+    ic = np.array([16.0, -8.0, 25.0, -100.0, 90.0, 145.0])
+    R, ok = smap(smap.to_u(ic)[None, :])
+    cyc = simulate_cycle(subject, InitialConditions.from_array(ic), params=params)
+    assert ok[0] == cyc.valid
+    if not cyc.valid:
+        pytest.skip(f"the walking default is not a valid cycle on this model ({cyc.reason})")
+    d_th = cyc.theta[-1] - cyc.theta[0]
+    d_dth = cyc.dtheta[-1] - np.degrees(cyc.dtheta0)
+    expect = np.concatenate([d_th[[0, 3, 4]], 0.1 * d_dth[[0, 3, 4]], d_th[[1, 2, 5]], 0.1 * d_dth[[1, 2, 5]]])
+    np.testing.assert_allclose(R[0], expect, atol=2e-3)
+    np.testing.assert_allclose(smap.from_u(smap.to_u(ic))[0], ic)
+
+
+# ---------------------------------------------------------------------------------------------
+# The real model (issue 9's targets)
+# ---------------------------------------------------------------------------------------------
+
+CASES = {
+    "male_1.70_88": dict(subject=Subject("male", 1.70, 88.0)),
+    "female_1.62_60": dict(subject=Subject("female", 1.62, 60.0)),
+    "male_speed_1.0": dict(subject=Subject("male", 1.70, 88.0), target_speed_m_s=1.0),
+    "male_speed_1.3": dict(subject=Subject("male", 1.70, 88.0), target_speed_m_s=1.3),
+}
+_SOLVED: dict = {}
+
+
+def _solve(name):
+    if name not in _SOLVED:
+        kw = dict(CASES[name])
+        _SOLVED[name] = find_periodic_gait(kw.pop("subject"), **kw)
+    return _SOLVED[name]
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_periodic_gait_converges(name):
+    res = _solve(name)
+    assert res.converged, res.reason
+    assert res.residual_theta_deg < 0.01 and res.residual_dtheta_deg_s < 0.1
+    assert res.E < 0.05
+    assert res.cycle.valid and 0.9 <= res.cycle.speed_m_s <= 1.5
+    if res.target_speed_m_s is not None:
+        assert res.cycle.speed_m_s == pytest.approx(res.target_speed_m_s, abs=0.005)
+    assert len(res.floquet_multipliers) == 6
+
+
+@pytest.mark.parametrize("name", ["male_1.70_88", "female_1.62_60"])
+def test_five_strides_repeat(name):
+    res = _solve(name)
+    if not res.converged:
+        pytest.fail(f"no periodic gait to repeat: {res.reason}")
+    cycles, dev = repeat_strides(CASES[name]["subject"], res.ic, res.params, n=5)
+    assert len(dev) == 5 and all(c.valid for c in cycles)
+    assert np.max(dev) < 0.05, f"stride deviations {dev} deg (Floquet |lambda| {np.abs(res.floquet_multipliers)})"
+
+
+# ---------------------------------------------------------------------------------------------
+# The command line
+# ---------------------------------------------------------------------------------------------
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "pipeline.cli", "periodic", *args], capture_output=True, text=True,
+                          cwd=REPO, env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
+
+
+def test_cli_json_keys_and_csv(tmp_path):
+    out = tmp_path / "periodic.csv"
+    p = _cli("--sex", "male", "--stature-m", "1.70", "--mass-kg", "88", "--seed-ic", "16,-8,25,-100,90,145",
+             "--max-iterations", "2", "--json", "--quiet", "--out", str(out))
+    assert p.returncode in (0, 1), p.stderr
+    assert p.stderr == ""  # --quiet
+    s = json.loads(p.stdout)
+    for key in ("converged", "reason", "ic", "residual_theta_deg", "residual_dtheta_deg_s", "E", "floquet_multipliers",
+                "free", "evaluations", "seconds", "cycle"):
+        assert key in s, key
+    assert list(s["ic"]) == list(IC_NAMES)
+    assert (p.returncode == 0) == s["converged"]
+    # `cycle` is exactly `ppclmp simulate --json` for those initial conditions
+    ic = ",".join(repr(s["ic"][n]) for n in IC_NAMES)
+    sim = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--ic", ic, "--json"], capture_output=True,
+                         text=True, cwd=REPO, env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
+    assert sim.returncode == 0, sim.stderr
+    sim_s = json.loads(sim.stdout)
+    assert set(sim_s) == set(s["cycle"])
+    assert sim_s["valid"] == s["cycle"]["valid"]
+    if s["cycle"]["valid"]:
+        assert sim_s["global_error"] == pytest.approx(s["cycle"]["global_error"], abs=1e-4)
+        assert s["E"] == pytest.approx(s["cycle"]["global_error"], abs=1e-6)
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[0] == "t_s" and header[-1] == "phase" and "theta22_deg" in header
+
+
+def test_cli_bad_free_name_is_one_line_exit_2():
+    p = _cli("--sex", "male", "--stature-m", "1.70", "--mass-kg", "88", "--free", "push_off,knee_magic", "--quiet")
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--free" in lines[0] and "knee_magic" in lines[0]
+    assert "Traceback" not in p.stderr
