@@ -482,10 +482,46 @@ def _seeds(smap: StrideMap, params: MuscleParams, k: int, f: float) -> list[np.n
     return seeds
 
 
+def _reference_rows(smap: StrideMap, u) -> tuple[np.ndarray | None, GaitCycle]:
+    """The residual rows of `StrideMap` computed by the readable path `simulate_cycle`."""
+    ic_deg, pvals = smap.from_u(u)
+    params = smap.params_for(pvals) if smap.free else smap.params
+    if params is None:
+        raise ModelInputError("free parameters outside their bounds")
+    cyc = simulate_cycle(smap.subject, InitialConditions.from_array(ic_deg), params=params, equations=smap.equations)
+    if not cyc.valid:
+        return None, cyc
+    f = smap.f
+    d_th = cyc.theta[-1] - cyc.theta[0]
+    d_dth = cyc.dtheta[-1] - np.degrees(cyc.dtheta0)
+    fi, di = list(FREE_IDX), list(DEP_IDX)
+    rows = [d_th[fi], f * d_dth[fi], d_th[di], f * d_dth[di]]
+    if smap.target is not None:
+        rows.append([(cyc.speed_m_s - smap.target) / SPEED_SCALE_M_S])
+    return np.concatenate(rows), cyc
+
+
+def _polish(smap: StrideMap, u, J, steps: int):
+    """Newton steps on the readable path's residual with the engine's Jacobian J (kept while each
+    step lowers ‖r‖). Returns (u, its simulate_cycle GaitCycle, cycles simulated)."""
+    r, cyc = _reference_rows(smap, u)
+    n = 1
+    for _ in range(steps):
+        if r is None or J is None:
+            break
+        s = -np.linalg.lstsq(J, r, rcond=None)[0]
+        r2, cyc2 = _reference_rows(smap, u + s)
+        n += 1
+        if r2 is None or np.linalg.norm(r2) >= np.linalg.norm(r):
+            break
+        u, r, cyc = u + s, r2, cyc2
+    return u, cyc, n
+
+
 def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, seed_ic=None, free: Sequence[str] = (),
                        target_speed_m_s: float | None = None, *, f: float = DEFAULT_F, equations: str = "derived",
                        tol_theta_deg: float = 0.01, tol_dtheta_deg_s: float = 0.1, search_tol: float = 1e-6,
-                       max_iterations: int = 40, starts: int = 3, h: float = 1e-4,
+                       max_iterations: int = 40, starts: int = 3, h: float = 1e-4, polish_steps: int = 3,
                        progress: Callable[[str], None] | None = None) -> PeriodicGait:
     """The initial conditions at right toe-off (and optionally 1–3 lumped parameters, `free`, names
     of `FREE_PARAMETERS`) of a periodic PPCLMP gait: θ_s(t4) = θ_s(t0), θ̇_s(t4) = θ̇_s(t0)
@@ -496,7 +532,11 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     points of Table 1's grid with the smallest E (Eq. 17), then `WALKING_IC_DEG`, tried in turn
     until one converges. search_tol: max |r| the shooting must reach on the engine; the answer is
     `converged` when the readable path's max |ε_θ| ≤ tol_theta_deg and max |ε_θ̇| ≤
-    tol_dtheta_deg_s (and the speed within 0.005 m/s of a target). progress: called with one line
+    tol_dtheta_deg_s (and the speed within 0.005 m/s of a target). polish_steps: after the engine
+    has converged, up to this many Newton steps on the readable path's own residual (with the
+    engine's Jacobian), so that the answer is a fixed point of `simulate_cycle` to its tolerance,
+    not only of the engine (matters where a multiplier is large: the error grows by |λ| a stride).
+    progress: called with one line
     per iteration (the CLI prints them on stderr).
     """
     t_start = time.perf_counter()
@@ -544,11 +584,13 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
         if res.converged:
             break
     res, seed = best
-    ic_deg, pvals = smap.from_u(res.u)
+    u, cycle, n_polish = _polish(smap, res.u, res.jacobian, polish_steps if res.converged else 0)
+    evaluations += n_polish
+    if n_polish > 1:
+        say(f"  polished on the readable path: {n_polish - 1} Newton step(s) with the engine's Jacobian")
+    ic_deg, pvals = smap.from_u(u)
     final_params = with_free_values(params, free, pvals) if free else params
     ic = InitialConditions.from_array(ic_deg)
-    cycle = simulate_cycle(subject, ic, params=final_params, equations=equations)
-    evaluations += 1
     # Floquet multipliers: DP = I + ∂r_free/∂x (same units in and out), at the answer.
     fm = np.array([], complex)
     cond = math.nan

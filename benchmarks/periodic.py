@@ -1,0 +1,114 @@
+"""The periodic-gait solver on issue 9's cases: evaluations, seconds and results per case, and the
+periodic cycle's right-leg angles against Winter (docs/validation.md, "Periodic gait").
+
+    python benchmarks/periodic.py [--cases male,female,speed1.0,speed1.3] [--free NAMES] [--figure docs/figures/periodic_vs_winter.png]
+
+Per case: converged / reason, iterations, cycles simulated, seconds, the readable path's residuals
+max |ε_θ|, max |ε_θ̇| and E (Eq. 17), the Floquet multipliers' moduli, the speed, five strides
+repeated from the answer (largest angle deviation per stride), then against Winter
+(../shared/data/winter_normative): hip / knee / ankle RMS, the stance knee's peak and its timing,
+the swing knee's peak, and the swing shank's rate 25 ms before heel strike against its swing peak.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from model import Subject  # noqa: E402
+from model.periodic import find_periodic_gait, repeat_strides  # noqa: E402
+from pipeline.winter import compare_with_winter, plot_comparison  # noqa: E402
+
+WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
+CASES = {
+    "male": (Subject("male", 1.70, 88.0), None),
+    "female": (Subject("female", 1.62, 60.0), None),
+    "speed1.0": (Subject("male", 1.70, 88.0), 1.0),
+    "speed1.3": (Subject("male", 1.70, 88.0), 1.3),
+}
+
+
+def landmarks(cycle) -> dict:
+    """Right-leg landmarks from right heel strike: stance knee peak (0–30 % of the cycle) and its
+    timing, swing knee peak, and the right shank's rate (θ̇21 − θ̇22, its absolute inclination) 25 ms
+    before right heel strike against its peak |rate| in that swing."""
+    t = cycle.t
+    T = cycle.cycle_time_s
+    hs = next(e.t_s for e in cycle.events if e.name == "heel_strike" and e.side == "right")
+    keep = np.r_[True, np.diff(t) > 0]
+    tt, th, dth, ph = t[keep], cycle.theta[keep], cycle.dtheta[keep], cycle.phase[keep]
+    pct = ((tt - hs) % T) / T * 100.0
+    knee = th[:, 4]
+    st = pct <= 30.0
+    i = int(np.argmax(np.where(st, knee, -np.inf)))
+    sw = np.array([p.endswith("right swing") for p in ph])
+    shank = dth[:, 3] - dth[:, 4]
+    swing_peak = float(np.max(np.abs(shank[sw]))) if sw.any() else math.nan
+    m = sw & (tt < hs)
+    before = float(np.interp(hs - 0.025, tt[m], shank[m])) if m.sum() > 1 else math.nan
+    return {"stance_knee_peak_deg": float(knee[i]), "stance_knee_peak_pct": float(pct[i]),
+            "swing_knee_peak_deg": float(np.max(knee[sw])) if sw.any() else math.nan,
+            "shank_rate_25ms_before_hs_deg_s": before, "shank_swing_peak_deg_s": swing_peak,
+            "shank_ratio": abs(before) / swing_peak if swing_peak else math.nan}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--free", default="", help="comma-separated FREE_PARAMETERS names for every case")
+    ap.add_argument("--figure", default=str(REPO / "docs" / "figures" / "periodic_vs_winter.png"))
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args()
+    free = tuple(n for n in args.free.split(",") if n)
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+    for name in args.cases.split(","):
+        subject, speed = CASES[name]
+        t0 = time.perf_counter()
+        res = find_periodic_gait(subject, free=free, target_speed_m_s=speed,
+                                 progress=None if args.quiet else (lambda s: print("   ", s, file=sys.stderr)))
+        wall = time.perf_counter() - t0
+        s = res.summary()
+        print(f"\n== {name}: {subject.sex} {subject.stature_m} m {subject.mass_kg} kg"
+              + (f", target {speed} m/s" if speed else ""))
+        print(f"  converged {res.converged}: {res.reason}")
+        print(f"  {res.iterations} iterations, {res.evaluations} cycles simulated, {wall:.1f} s")
+        print("  ic: " + ", ".join(f"{k} {v:.3f}" for k, v in s["ic"].items()))
+        if res.free:
+            print("  free: " + ", ".join(f"{k} {v:.4g}" for k, v in res.free.items()))
+        print(f"  readable path: max |eps_theta| {res.residual_theta_deg:.3g} deg, max |eps_dtheta| "
+              f"{res.residual_dtheta_deg_s:.3g} deg/s, E {res.E:.4g}; speed {s['speed_m_s']} m/s")
+        print("  signed residuals: " + ", ".join(f"{k} {v:+.3g}" for k, v in s["residual_components"].items()))
+        print(f"  Floquet |lambda|: {s['floquet_multipliers']} ({'stable' if res.stable else 'unstable'}); "
+              f"cond(J) {res.jacobian_condition:.3g}")
+        if res.cycle is None or not res.cycle.valid:
+            continue
+        c = res.cycle.summary()
+        print(f"  cycle: {c['cycle_time_s']} s, swing {c['swing_time_s']} s, step {c['step_length_m']} m")
+        _, dev = repeat_strides(subject, res.ic, res.params, n=5)
+        print(f"  five strides from the answer: largest angle deviation per stride {np.round(dev, 4).tolist()} deg")
+        if WINTER.is_file():
+            cmp = compare_with_winter(res.cycle, WINTER)
+            lm = landmarks(res.cycle)
+            print("  vs Winter: RMS " + ", ".join(f"{k} {v:.1f}" for k, v in cmp.rms_deg.items()) + " deg; "
+                  f"stance knee peak {lm['stance_knee_peak_deg']:.1f} deg at {lm['stance_knee_peak_pct']:.0f} %; "
+                  f"swing knee peak {lm['swing_knee_peak_deg']:.1f} deg; shank 25 ms before HS "
+                  f"{lm['shank_rate_25ms_before_hs_deg_s']:.0f} of peak {lm['shank_swing_peak_deg_s']:.0f} deg/s "
+                  f"(ratio {lm['shank_ratio']:.2f})")
+            if name == "male" and args.figure:
+                plot_comparison(cmp, args.figure, title=f"periodic PPCLMP gait (default set), male 1.70 m 88 kg"
+                                + ("" if res.converged else " — NOT converged"))
+                print(f"  wrote {args.figure}")
+        else:
+            print(f"  (Winter data not found at {WINTER})")
+
+
+if __name__ == "__main__":
+    main()
