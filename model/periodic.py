@@ -180,7 +180,7 @@ def gauss_newton_shooting(evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.
                 info = {"iteration": it, "evaluations": evals, "residual_norm": float(np.linalg.norm(r)),
                         "residual_max": float(np.max(np.abs(r))), "step": name, "step_norm": float(sn),
                         "radius": float(radius), "valid_trials": int(okt.sum()), "trials": len(trials),
-                        "kinked_columns": kinks, "condition": float(np.linalg.cond(J))}
+                        "kinked_columns": kinks, "condition": _condition(J)}
                 history.append(info)
                 if callback is not None:
                     callback(info)
@@ -190,12 +190,22 @@ def gauss_newton_shooting(evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.
             g = J.T @ r
             reason = (f"stalled: no valid trial step lowers the residual (max |r| {np.max(np.abs(r)):.3g}, "
                       f"|J^T r|/(|J| |r|) {np.linalg.norm(g) / max(np.linalg.norm(J, 2) * np.linalg.norm(r), 1e-300):.1e}, "
-                      f"trust radius down to {radius:.2e}, Jacobian condition {np.linalg.cond(J):.3g})")
+                      f"trust radius down to {radius:.2e}, Jacobian condition {_condition(J):.3g})")
             return ShootingResult(False, reason, u, r, J, it, evals, history, kinks_total)
     ok = np.max(np.abs(r)) <= tol
     return ShootingResult(bool(ok), f"max |r| {np.max(np.abs(r)):.2e} after {max_iterations} iterations"
                           + ("" if ok else f" (tolerance {tol:g} not reached)"), u, r, J, max_iterations, evals,
                           history, kinks_total)
+
+
+def _condition(J: np.ndarray) -> float:
+    """σ_max/σ_min over the singular values above 1e-10 σ_max (the redundant rows of Eqs. 9–10 and
+    an underdetermined set of free parameters make J rank-deficient by construction)."""
+    s = np.linalg.svd(J, compute_uv=False)
+    if s.size == 0 or not np.isfinite(s).all() or s[0] == 0:
+        return math.inf
+    s = s[s > 1e-10 * s[0]]
+    return float(s[0] / s[-1])
 
 
 def _jacobian(run, u, r, hv, kink_tol):
@@ -385,7 +395,7 @@ class PeriodicGait:
     residual_dtheta_deg_s: float
     E: float
     floquet_multipliers: np.ndarray  # complex eigenvalues of DP at the answer
-    jacobian_condition: float
+    jacobian_condition: float  # cond(DP − I) of the stride map at the answer
     evaluations: int
     iterations: int
     seconds: float
@@ -597,7 +607,7 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     if res.jacobian is not None:
         J = res.jacobian
         fm = np.linalg.eigvals(np.eye(6) + J[:6, :6])
-        cond = float(np.linalg.cond(J))
+        cond = float(np.linalg.cond(J[:6, :6]))  # cond(DP − I): how well the six ICs determine the fixed point
     rt, rd = cycle_residuals(cycle)
     E = cycle.global_error(f) if cycle.valid else math.nan
     speed_ok = target_speed_m_s is None or (cycle.valid and abs(cycle.speed_m_s - target_speed_m_s) <= 0.005)
