@@ -6,6 +6,8 @@ but something was recovered — the report is still printed and one warning line
 """
 from __future__ import annotations
 
+from .commands import COMMANDS
+
 import dataclasses
 import json
 import math
@@ -15,14 +17,16 @@ from ingest import open_recording
 from ingest.records import Recording
 
 from .cmd_convert import add_common_options, common_kwargs
+from .options import add_output_options
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("inspect", help="show what a recording holds (sensors, sides, rates, units, axes, problems)",
+    p = subparsers.add_parser("inspect", help=COMMANDS["inspect"],
                               description=__doc__.split("\n\n")[0])
     p.add_argument("recording", help="an .mcap file or rosbag2 folder, IMU .csv, .trc, keypoint .json or OpenPose folder")
     p.add_argument("--json", action="store_true", help="print one JSON object (sensors, metadata, warnings) instead of text")
     add_common_options(p)
+    add_output_options(p)
     p.set_defaults(func=run)
 
 
@@ -38,6 +42,7 @@ def report(rec: Recording) -> dict:
         sensors.append({
             "topic": imu.topic, "frame_id": imu.frame_id, "side": imu.side, "segment": imu.segment,
             "n_samples": imu.n_samples, "rate_hz": _num(imu.rate_hz), "duration_s": _num(imu.duration_s),
+            "start_s": _num(float(imu.time_s[0])) if imu.n_samples else None,
             "time_source": imu.time_source,
             "units": {"gyro": "rad/s", "acc": "m/s2", "input_gyro": imu.input_units.get("gyro"), "input_acc": imu.input_units.get("acc"),
                       "units_source": imu.input_units.get("units_source")},
@@ -55,7 +60,8 @@ def report(rec: Recording) -> dict:
               "scale_m_per_unit": k.scale_m_per_unit,
               "masked": {nm: int(k.mask[:, i].sum()) for i, nm in enumerate(k.names)}}
     return {
-        "path": rec.path, "format": rec.metadata.get("format"), "sensors": sensors, "keypoints": kp,
+        "path": rec.path, "format": rec.metadata.get("format"), "time_origin": rec.origin().to_dict(),
+        "sensors": sensors, "keypoints": kp,
         "subject": dataclasses.asdict(rec.subject), "metadata": rec.metadata,
         "channels": {name: {"n_samples": int(v[1].shape[0])} for name, v in rec.channels.items()},
         "warnings": rec.warnings, "damage": rec.damage,
@@ -63,7 +69,10 @@ def report(rec: Recording) -> dict:
 
 
 def _text(rep: dict) -> str:
-    out = [f"{rep['path']}  ({rep['format']})"]
+    o = rep["time_origin"]
+    out = [f"{rep['path']}  ({rep['format']})",
+           f"times: {o['t_s']} (s), starting at {o['start_ns'] / 1e9:.3f}" + (f" = {o['start_utc']}" if o.get("start_utc") else "")
+           + (f"; header stamps + {o['header_offset_ns'] / 1e6:.3f} ms" if o.get("header_offset_ns") is not None else "")]
     s = rep["subject"]
     out.append("subject: " + ", ".join(f"{k}={v}" for k, v in s.items() if v is not None) if any(v is not None for v in s.values())
                else "subject: (no metadata)")
@@ -93,20 +102,32 @@ def _text(rep: dict) -> str:
 def run(args) -> int:
     from ingest.open import detect_format
 
+    from .atomic import STDOUT, OutputSet
+    from .options import generator
+
+    outs = OutputSet(force=args.force, inputs=[args.recording])
+    out = outs.add(args.output or STDOUT, "-o/--output")
+
+    def emit(text: str) -> None:
+        out.render = lambda path: path.write_text(text + "\n")
+        outs.commit()
+
     if detect_format(args.recording) == "video":
         from ingest.video import video_info
 
         v = dataclasses.asdict(video_info(args.recording))
         if args.json:
-            print(json.dumps({"path": args.recording, "format": "video", "sensors": [], "keypoints": None, "video": v,
+            emit(json.dumps({"generator": generator(), "path": args.recording, "format": "video",
+                              "time_origin": {"source": "video_frames", "start_ns": 0, "start_s": 0.0, "unit": "s", "t_s": "frame index / fps"},
+                              "sensors": [], "keypoints": None, "video": v,
                               "metadata": {}, "warnings": []}, indent=2))
         else:
-            print(f"{args.recording}  (video): {v['width']}x{v['height']}, {v['fps']:.6g} fps, {v['n_frames']} frames; "
+            emit(f"{args.recording}  (video): {v['width']}x{v['height']}, {v['fps']:.6g} fps, {v['n_frames']} frames; "
                   f"no IMU or keypoints yet: track coloured markers (ingest.video) or extract a pose (ppclmp[pose])")
         return 0
     rec = open_recording(args.recording, recover=True, **common_kwargs(args))
     rep = report(rec)
-    print(json.dumps(rep, indent=2, default=str) if args.json else _text(rep))
+    emit(json.dumps({"generator": generator(), **rep}, indent=2, default=str) if args.json else _text(rep))
     if rec.damage:
         print(f"ppclmp inspect: warning: {rec.damage[0]}" + (f" (+{len(rec.damage) - 1} more)" if len(rec.damage) > 1 else ""), file=sys.stderr)
         return 1

@@ -82,9 +82,13 @@ class RunResult:
             "mahalanobis": num(ref.mahalanobis), "E": num(ref.E),
             "cycle": None if ref.cycle is None else ref.cycle.summary(),
             "right_shank_rate_vs_measured": cmp_dict(self.refined_comparison)}
+        ev = self.events.to_dict()  # the same event and stride dicts as `ppclmp events --json`, same clock
         return {"recording": self.path,
+                "time_origin": ev["time_origin"],
                 "subject": {"sex": self.subject.sex, "stature_m": self.subject.stature_m, "mass_kg": self.subject.mass_kg},
-                "events": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
+                "events": ev["events"],
+                "strides": ev["strides"],
+                "event_counts": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
                 "measured_right_stride": measured,
                 "initial_conditions": self.initial_conditions.to_dict(),
                 "cycle": self.cycle.summary(),
@@ -98,8 +102,10 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
     values = {"sex": sex or s.sex, "stature_m": stature_m or s.stature_m, "mass_kg": mass_kg or s.mass_kg}
     missing = [k for k, v in values.items() if v is None]
     if missing:
-        flags = ", ".join(f"--{k.replace('_', '-')}" for k in missing)
-        raise RunInputError(f"{rec.path}: no subject {', '.join(missing)} in the recording's metadata; give {flags}")
+        flags = " ".join(f"--{k.replace('_', '-')} {dict(sex='male|female', stature_m='M', mass_kg='KG')[k]}" for k in missing)
+        raise RunInputError(f"{rec.path}: the recording's metadata has no subject {', '.join(missing)} (the model needs them; "
+                            f"no defaults are assumed): give {flags} on the command line, or store them in the file "
+                            f"(ppclmp convert IN OUT.mcap --sex … --stature-m … --mass-kg …)")
     return Subject(values["sex"], values["stature_m"], values["mass_kg"])
 
 

@@ -185,13 +185,19 @@ def test_cli_json_keys_and_csv(tmp_path):
                          text=True, cwd=REPO, env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
     assert sim.returncode == 0, sim.stderr
     sim_s = json.loads(sim.stdout)
-    assert set(sim_s) == set(s["cycle"])
+    assert s["generator"].startswith("ppclmp")
+    assert set(sim_s) - {"generator"} == set(s["cycle"])
     assert sim_s["valid"] == s["cycle"]["valid"]
     if s["cycle"]["valid"]:
         assert sim_s["global_error"] == pytest.approx(s["cycle"]["global_error"], abs=1e-4)
         assert s["E"] == pytest.approx(s["cycle"]["global_error"], abs=1e-6)
     header = out.read_text().splitlines()[0].split(",")
     assert header[0] == "t_s" and header[-1] == "phase" and "theta22_deg" in header
+
+
+def test_cli_lists_every_free_parameter():
+    from pipeline.cmd_periodic import FREE_NAMES
+    assert FREE_NAMES == tuple(FREE_PARAMETERS)
 
 
 def test_cli_bad_free_name_is_one_line_exit_2():
