@@ -51,6 +51,9 @@ DEFAULT_F = 0.1
 SPEED_SCALE_M_S = 0.01  # 1 cm/s of speed error weighs like 1° of posture error
 FREE_IDX = (0, 3, 4)  # θ11, θ21, θ22 in the Eq. 7 order
 DEP_IDX = (1, 2, 5)  # θ12, θ13, θ23
+# Residual rows: "all" twelve components of Eqs. 9–10 (least squares where the six free initial
+# conditions cannot close the dependent ones), or only the six "free" ones (a square Newton system).
+ROWS = ("all", "free")
 
 # name → (MuscleParams field, keys set together (None: a scalar field), scale of one unit of u, bounds, meaning)
 FREE_PARAMETERS: dict[str, tuple] = {
@@ -303,9 +306,12 @@ class StrideMap:
 
     def __init__(self, subject: Subject, params: MuscleParams, free: tuple[str, ...] = (),
                  target_speed_m_s: float | None = None, f: float = DEFAULT_F, equations: str = "derived",
-                 rtol: float = 1e-10, atol: float = 1e-12):
+                 rtol: float = 1e-10, atol: float = 1e-12, rows: str = "all"):
         from . import engine
+        if rows not in ROWS:
+            raise ModelInputError(f"rows={rows!r}: expected one of {ROWS}")
         self._engine = engine
+        self.rows = rows
         self.subject, self.params, self.free = subject, params, free
         self.target, self.f, self.equations = target_speed_m_s, f, equations
         self.rtol, self.atol = rtol, atol
@@ -341,20 +347,29 @@ class StrideMap:
         return self._engine.simulate_lanes(np.full(n, s.sex == "male"), s.stature_m, s.mass_kg, ic_deg, params,
                                            equations=self.equations, rtol=self.rtol, atol=self.atol)
 
-    def residual_rows(self, lanes) -> np.ndarray:
+    @property
+    def n_rows(self) -> int:
+        return (12 if self.rows == "all" else 6) + (self.target is not None)
+
+    def rows_of(self, d_th, d_dth, speed) -> np.ndarray:
+        """Residual rows (k, n_rows) from signed θ_s(t4) − θ_s(t0) (k, 6), θ̇_s(t4) − θ̇_s(t0) (k, 6), speed (k,)."""
         f = self.f
-        th0, th1 = lanes.theta0_deg, lanes.theta_end_deg
-        d0, d1 = lanes.dtheta0_deg_s, lanes.dtheta_end_deg_s
         fi, di = list(FREE_IDX), list(DEP_IDX)
-        cols = [th1[:, fi] - th0[:, fi], f * (d1[:, fi] - d0[:, fi]), th1[:, di] - th0[:, di], f * (d1[:, di] - d0[:, di])]
+        cols = [d_th[:, fi], f * d_dth[:, fi]]
+        if self.rows == "all":
+            cols += [d_th[:, di], f * d_dth[:, di]]
         if self.target is not None:
-            cols.append(((lanes.speed_m_s - self.target) / SPEED_SCALE_M_S)[:, None])
+            cols.append(((np.asarray(speed, float) - self.target) / SPEED_SCALE_M_S).reshape(-1, 1))
         return np.hstack(cols)
+
+    def residual_rows(self, lanes) -> np.ndarray:
+        return self.rows_of(lanes.theta_end_deg - lanes.theta0_deg, lanes.dtheta_end_deg_s - lanes.dtheta0_deg_s,
+                            lanes.speed_m_s)
 
     def __call__(self, U):
         U = np.atleast_2d(np.asarray(U, float))
         k = len(U)
-        m = 12 + (self.target is not None)
+        m = self.n_rows
         R = np.full((k, m), np.nan)
         ok = np.zeros(k, bool)
         speed = np.full(k, np.nan)
@@ -403,6 +418,7 @@ class PeriodicGait:
     f: float = DEFAULT_F
     seed_ic: InitialConditions | None = None
     search_residual_max: float = math.nan  # max |r| as the engine computed it at the answer
+    rows: str = "all"
     history: list = field(default_factory=list)
     starts: list = field(default_factory=list)
 
@@ -414,6 +430,20 @@ class PeriodicGait:
         d_th = self.cycle.theta[-1] - self.cycle.theta[0]
         d_dth = self.cycle.dtheta[-1] - np.degrees(self.cycle.dtheta0)
         return {**{n: float(v) for n, v in zip(STATE_NAMES, d_th)}, **{n: float(v) for n, v in zip(RATE_NAMES, d_dth)}}
+
+    def free_residuals(self) -> tuple[float, float]:
+        """max |ε| over the six free components only (θ11, θ21, θ22 deg; their rates deg/s)."""
+        rc = self.residual_components
+        if not rc:
+            return math.nan, math.nan
+        return (max(abs(rc[n]) for n in ("theta11", "theta21", "theta22")),
+                max(abs(rc[n]) for n in ("dtheta11", "dtheta21", "dtheta22")))
+
+    def stalled_components(self, tol_theta_deg: float = 0.01, tol_dtheta_deg_s: float = 0.1) -> list[str]:
+        """Names of the Eq. 9–10 components above the tolerances (largest first, in units of the tolerance)."""
+        rc = self.residual_components
+        over = [(abs(v) / (tol_dtheta_deg_s if k.startswith("d") else tol_theta_deg), k) for k, v in rc.items()]
+        return [k for q, k in sorted(over, reverse=True) if q > 1.0]
 
     @property
     def stable(self) -> bool:
@@ -439,6 +469,9 @@ class PeriodicGait:
             "seed_ic": None if self.seed_ic is None else {n: num(v) for n, v in zip(IC_NAMES, self.seed_ic.as_array())},
             "search_residual_max": num(self.search_residual_max),
             "residual_components": {k: num(v) for k, v in self.residual_components.items()},
+            "residual_free_theta_deg": num(self.free_residuals()[0]),
+            "residual_free_dtheta_deg_s": num(self.free_residuals()[1]),
+            "stalled_components": self.stalled_components(), "rows": self.rows,
             "starts": self.starts,
             "cycle": None if self.cycle is None else self.cycle.summary(f=self.f),
         }
@@ -501,14 +534,9 @@ def _reference_rows(smap: StrideMap, u) -> tuple[np.ndarray | None, GaitCycle]:
     cyc = simulate_cycle(smap.subject, InitialConditions.from_array(ic_deg), params=params, equations=smap.equations)
     if not cyc.valid:
         return None, cyc
-    f = smap.f
     d_th = cyc.theta[-1] - cyc.theta[0]
     d_dth = cyc.dtheta[-1] - np.degrees(cyc.dtheta0)
-    fi, di = list(FREE_IDX), list(DEP_IDX)
-    rows = [d_th[fi], f * d_dth[fi], d_th[di], f * d_dth[di]]
-    if smap.target is not None:
-        rows.append([(cyc.speed_m_s - smap.target) / SPEED_SCALE_M_S])
-    return np.concatenate(rows), cyc
+    return smap.rows_of(d_th[None, :], d_dth[None, :], [cyc.speed_m_s])[0], cyc
 
 
 def _polish(smap: StrideMap, u, J, steps: int):
@@ -532,7 +560,7 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
                        target_speed_m_s: float | None = None, *, f: float = DEFAULT_F, equations: str = "derived",
                        tol_theta_deg: float = 0.01, tol_dtheta_deg_s: float = 0.1, search_tol: float = 1e-6,
                        max_iterations: int = 40, starts: int = 3, h: float = 1e-4, polish_steps: int = 3,
-                       progress: Callable[[str], None] | None = None) -> PeriodicGait:
+                       rows: str = "all", progress: Callable[[str], None] | None = None) -> PeriodicGait:
     """The initial conditions at right toe-off (and optionally 1–3 lumped parameters, `free`, names
     of `FREE_PARAMETERS`) of a periodic PPCLMP gait: θ_s(t4) = θ_s(t0), θ̇_s(t4) = θ̇_s(t0)
     (Eqs. 9–10), optionally at `target_speed_m_s` (which frees `DEFAULT_SPEED_FREE` if `free` is
@@ -546,6 +574,9 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     has converged, up to this many Newton steps on the readable path's own residual (with the
     engine's Jacobian), so that the answer is a fixed point of `simulate_cycle` to its tolerance,
     not only of the engine (matters where a multiplier is large: the error grows by |λ| a stride).
+    rows: "all" (default) drives all twelve components of Eqs. 9–10 to zero (least squares when
+    θ23, θ̇23 cannot follow the free six), "free" only the six free ones (a square Newton system;
+    the reported residuals are still all twelve).
     progress: called with one line
     per iteration (the CLI prints them on stderr).
     """
@@ -564,7 +595,7 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     if equations not in ("derived", "paper"):
         raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
     p0 = [_param_value(params, n) for n in free]
-    smap = StrideMap(subject, params, free, target_speed_m_s, f, equations)
+    smap = StrideMap(subject, params, free, target_speed_m_s, f, equations, rows=rows)
     if seed_ic is not None:
         seed = seed_ic.as_array() if isinstance(seed_ic, InitialConditions) else np.asarray(seed_ic, float).ravel()
         if seed.shape != (6,) or not np.isfinite(seed).all():
@@ -619,13 +650,18 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     else:
         reason = (f"{res.reason}; readable path: max |eps_theta| {rt:.3g} deg, max |eps_dtheta| {rd:.3g} deg/s"
                   + ("" if speed_ok else f", speed {cycle.speed_m_s:.4f} vs target {target_speed_m_s:.4f} m/s"))
-    return PeriodicGait(
+    out = PeriodicGait(
         converged=converged, reason=reason, ic=ic, params=final_params,
         free={n: float(v) for n, v in zip(free, pvals)}, target_speed_m_s=target_speed_m_s,
         residual_theta_deg=rt, residual_dtheta_deg_s=rd, E=E, floquet_multipliers=fm, jacobian_condition=cond,
         evaluations=evaluations, iterations=sum(1 for _ in res.history), seconds=time.perf_counter() - t_start,
         cycle=cycle, f=f, seed_ic=InitialConditions.from_array(seed), search_residual_max=float(np.max(np.abs(res.r))),
+        rows=rows,
         history=res.history, starts=start_log)
+    stalled = out.stalled_components(tol_theta_deg, tol_dtheta_deg_s)
+    if stalled:
+        out.reason += "; above tolerance: " + ", ".join(stalled)
+    return out
 
 
 __all__ = ["find_periodic_gait", "PeriodicGait", "gauss_newton_shooting", "ShootingResult", "StrideMap",

@@ -31,6 +31,9 @@ def add_parser(sub) -> None:
                    help="comma-separated lumped parameters to solve for as well (at most 3): " + ", ".join(FREE_NAMES))
     p.add_argument("--seed-ic", default=None, metavar="IC",
                    help="start θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 (deg, deg/s); default: the best points of Table 1's grid")
+    p.add_argument("--rows", choices=["all", "free"], default="all",
+                   help="residual to drive to zero: all twelve components of Eqs. 9-10 (default, least squares) or the "
+                        "six free ones (square Newton); the reported residuals are always all twelve")
     p.add_argument("--equations", choices=["derived", "paper"], default="derived")
     p.add_argument("--params", choices=["default", "paper"], default="default")
     p.add_argument("--max-iterations", type=int, default=40, metavar="N", help="Gauss-Newton iterations per start (default 40)")
@@ -88,7 +91,8 @@ def run(args) -> int:
             print(f"ppclmp periodic: {line}", file=sys.stderr, flush=True)
 
     res = find_periodic_gait(subject, params=params, seed_ic=seed, free=free, target_speed_m_s=args.speed,
-                             equations=args.equations, max_iterations=args.max_iterations, progress=progress)
+                             equations=args.equations, max_iterations=args.max_iterations, rows=args.rows,
+                             progress=progress)
     if csv_out is not None:
         if res.cycle is None or not res.cycle.valid:
             outs.items.remove(csv_out)
