@@ -68,6 +68,7 @@ FREE_PARAMETERS: dict[str, tuple] = {
     "push_off": ("push_off_nm_per_kg", ("1", "2"), 0.05, (0.0, 5.0), "push-off r_i32 (Nm/kg, Eq. 4), both sides"),
     "push_off_knee_fraction": ("push_off_knee_fraction", None, 0.05, (0.0, 1.0), "share of the push-off that flexes the trailing knee"),
     "push_off_end": ("push_off_end_deg", None, 1.0, (-40.0, 10.0), "trailing-ankle angle that ends the push-off (deg)"),
+    "swing_ankle_target": ("swing_ankle_target_deg", None, 1.0, (-30.0, 30.0), "swing-ankle target angle (deg, dorsiflexion +)"),
 }
 # With a target speed and no named parameter, this one is freed.
 DEFAULT_SPEED_FREE = ("push_off",)

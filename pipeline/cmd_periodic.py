@@ -14,7 +14,7 @@ from .options import add_output_options, add_subject_options
 
 # The names of model.periodic.FREE_PARAMETERS, for --help without importing the model (checked by a test).
 FREE_NAMES = ("swing_hip_k", "swing_hip_rest", "swing_knee_k", "swing_knee_rest", "ds_hip_k", "ds_hip_rest",
-              "ds_knee_k", "ds_knee_rest", "push_off", "push_off_knee_fraction", "push_off_end")
+              "ds_knee_k", "ds_knee_rest", "push_off", "push_off_knee_fraction", "push_off_end", "swing_ankle_target")
 
 
 def add_parser(sub) -> None:
