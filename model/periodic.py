@@ -614,7 +614,7 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
         def cb(info, k=k):
             say(f"  iteration {info['iteration']}: max |r| {info['residual_max']:.3e} (|r| {info['residual_norm']:.3e}), "
                 f"step {info['step']} |s| {info['step_norm']:.2e}, {info['valid_trials']}/{info['trials']} trials valid, "
-                f"cond(J) {info['condition']:.2e}, {info['evaluations']} cycles")
+                f"cond(J) {info['condition']:.2e}, {info['kinked_columns']} kinked columns, {info['evaluations']} cycles")
         res = gauss_newton_shooting(smap, smap.to_u(seed, p0), h=h, tol=search_tol, max_iterations=max_iterations,
                                     callback=cb)
         evaluations += res.evaluations
