@@ -70,8 +70,12 @@ FREE_PARAMETERS: dict[str, tuple] = {
     "push_off_end": ("push_off_end_deg", None, 1.0, (-40.0, 10.0), "trailing-ankle angle that ends the push-off (deg)"),
     "swing_ankle_target": ("swing_ankle_target_deg", None, 1.0, (-30.0, 30.0), "swing-ankle target angle (deg, dorsiflexion +)"),
 }
-# With a target speed and no named parameter, this one is freed.
-DEFAULT_SPEED_FREE = ("push_off",)
+# With a target speed and no named parameter, these are freed: the push-off sets the speed; the
+# swing-ankle target sets the foot's pitch at heel strike, hence the height at which the front
+# ankle stays through the next stance (the foot is set flat about its ankle, docs/equations.md §4),
+# and the t4 geometry matches Eq. 11 only when both heel strikes leave it at the same height (one
+# condition more than the six initial conditions can meet; docs/validation.md "Periodic gait").
+DEFAULT_SPEED_FREE = ("push_off", "swing_ankle_target")
 
 
 # ==============================================================================================

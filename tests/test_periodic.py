@@ -119,20 +119,57 @@ def test_stride_map_residual_is_the_readable_paths_eq9_10():
 # ---------------------------------------------------------------------------------------------
 # The real model (issue 9's targets)
 # ---------------------------------------------------------------------------------------------
+# The six initial conditions alone meet all twelve components of Eqs. 9–10 only if both heel
+# strikes leave the front ankle at the same height (the foot is set flat about its ankle, so the
+# stance foot keeps its heel-contact height); that is a seventh condition, met by freeing the
+# swing ankle's target (docs/validation.md, "Periodic gait"). With a target speed the push-off is
+# freed as well (DEFAULT_SPEED_FREE).
+
+MALE, FEMALE = Subject("male", 1.70, 88.0), Subject("female", 1.62, 60.0)
+FREE = ("swing_ankle_target",)
+# A double-stance parameter set (heel-strike contact time 10 ms, push-off, knee brake), from the
+# gait calibration of issue 9 (benchmarks/calibrate_gait.py, a candidate of 12:17): the solver's
+# check on a model with double stance whatever the default set is.
+DS_VALUES = {"r32": 1.6551, "knee_frac": 0.0929, "push_end": -7.0004, "k12": 3.1757, "r12": -9.0552, "k22": 1.993,
+             "r22": 26.9907, "k13": 3.228, "r13": 27.1898, "c1": 0.12, "k23": 0.0, "r23": 64.6864, "c2": 0.0485,
+             "brake_deg": 2.5088, "brake_k": 0.6178, "brake_d": 0.0903}
+
+
+def ds_params() -> MuscleParams:
+    import dataclasses
+    v = DS_VALUES
+    p = MuscleParams()
+    for side in (1, 2):
+        p = (p.with_stiffness(side, 1, 2, v["k12"], v["r12"]).with_stiffness(side, 2, 2, v["k22"], v["r22"])
+             .with_stiffness(side, 1, 3, v["k13"], v["r13"]).with_stiffness(side, 2, 3, v["k23"], v["r23"]))
+    return dataclasses.replace(
+        p, damping_nms_per_deg={**p.damping_nms_per_deg, "11": v["c1"], "21": v["c1"], "12": v["c2"], "22": v["c2"]},
+        push_off_nm_per_kg={"1": v["r32"], "2": v["r32"]}, push_off_knee_fraction=v["knee_frac"],
+        push_off_end_deg=v["push_end"], swing_knee_brake_deg=v["brake_deg"], swing_knee_brake_nm_per_deg=v["brake_k"],
+        swing_knee_brake_nms_per_deg=v["brake_d"], heel_strike_contact_s=0.01, swing_ankle_early_return=True)
+
 
 CASES = {
-    "male_1.70_88": dict(subject=Subject("male", 1.70, 88.0)),
-    "female_1.62_60": dict(subject=Subject("female", 1.62, 60.0)),
-    "male_speed_1.0": dict(subject=Subject("male", 1.70, 88.0), target_speed_m_s=1.0),
-    "male_speed_1.3": dict(subject=Subject("male", 1.70, 88.0), target_speed_m_s=1.3),
+    "default-male": (MALE, "default", None),
+    "default-female": (FEMALE, "default", None),
+    "default-male-1.0": (MALE, "default", 1.0),
+    "default-male-1.3": (MALE, "default", 1.3),
+    "ds-male": (MALE, "ds", None),
+    "ds-female": (FEMALE, "ds", None),
+    "ds-male-1.0": (MALE, "ds", 1.0),
 }
 _SOLVED: dict = {}
 
 
 def _solve(name):
     if name not in _SOLVED:
-        kw = dict(CASES[name])
-        _SOLVED[name] = find_periodic_gait(kw.pop("subject"), **kw)
+        subject, pset, speed = CASES[name]
+        params = MuscleParams() if pset == "default" else ds_params()
+        seed = None
+        if speed is not None and f"{pset}-male" in _SOLVED and _SOLVED[f"{pset}-male"].converged:
+            seed = _SOLVED[f"{pset}-male"].ic  # continue from the free-speed gait
+        _SOLVED[name] = find_periodic_gait(subject, params=params, free=() if speed is not None else FREE,
+                                           target_speed_m_s=speed, seed_ic=seed)
     return _SOLVED[name]
 
 
@@ -146,16 +183,29 @@ def test_periodic_gait_converges(name):
     if res.target_speed_m_s is not None:
         assert res.cycle.speed_m_s == pytest.approx(res.target_speed_m_s, abs=0.005)
     assert len(res.floquet_multipliers) == 6
+    # the map's image lies on the toe-off surface: one multiplier is (numerically) zero
+    assert np.min(np.abs(res.floquet_multipliers)) < 1e-3
 
 
-@pytest.mark.parametrize("name", ["male_1.70_88", "female_1.62_60"])
+@pytest.mark.parametrize("name", ["default-male", "default-female", "ds-male", "ds-female"])
 def test_five_strides_repeat(name):
     res = _solve(name)
     if not res.converged:
         pytest.fail(f"no periodic gait to repeat: {res.reason}")
-    cycles, dev = repeat_strides(CASES[name]["subject"], res.ic, res.params, n=5)
+    cycles, dev = repeat_strides(CASES[name][0], res.ic, res.params, n=5)
     assert len(dev) == 5 and all(c.valid for c in cycles)
     assert np.max(dev) < 0.05, f"stride deviations {dev} deg (Floquet |lambda| {np.abs(res.floquet_multipliers)})"
+
+
+def test_six_initial_conditions_alone_leave_the_ankle_height_condition():
+    """Without a free parameter the least-squares optimum of Eqs. 9–10 is not a fixed point, and
+    what is left is in θ23 / θ̇23 or spread by the least squares, as docs/validation.md states;
+    the square system on the six free rows closes them exactly but leaves θ23, θ̇23."""
+    res = find_periodic_gait(MALE, params=ds_params(), seed_ic=_solve("ds-male").ic if _solve("ds-male").converged
+                             else None, rows="free", polish_steps=0)
+    rc = res.residual_components
+    assert res.free_residuals()[0] < 1e-4 and res.free_residuals()[1] < 1e-3
+    assert abs(rc["theta23"]) > 0.05 or abs(rc["dtheta23"]) > 1.0, rc
 
 
 # ---------------------------------------------------------------------------------------------
