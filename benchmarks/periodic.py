@@ -1,7 +1,12 @@
 """The periodic-gait solver on issue 9's cases: evaluations, seconds and results per case, and the
 periodic cycle's right-leg angles against Winter (docs/validation.md, "Periodic gait").
 
-    python benchmarks/periodic.py [--cases male,female,speed1.0,speed1.3] [--free NAMES] [--figure docs/figures/periodic_vs_winter.png]
+    python benchmarks/periodic.py [--cases male,female,speed1.0,speed1.3] [--free swing_ankle_target]
+                                  [--params default|RUN.json] [--figure docs/figures/periodic_vs_winter.png]
+
+--free applies to the cases without a target speed (default: swing_ankle_target, see
+docs/validation.md); the speed cases free `model.periodic.DEFAULT_SPEED_FREE`. --params RUN.json
+takes a parameter set written by benchmarks/calibrate_gait.py (its "params" values).
 
 Per case: converged / reason, iterations, cycles simulated, seconds, the readable path's residuals
 max |ε_θ|, max |ε_θ̇| and E (Eq. 17), the Floquet multipliers' moduli, the speed, five strides
@@ -22,6 +27,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
 
 from model import Subject  # noqa: E402
 from model.periodic import find_periodic_gait, repeat_strides  # noqa: E402
@@ -63,16 +69,36 @@ def landmarks(cycle) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", default=",".join(CASES))
-    ap.add_argument("--free", default="", help="comma-separated FREE_PARAMETERS names for every case")
+    ap.add_argument("--free", default="swing_ankle_target", help="comma-separated FREE_PARAMETERS names ('' for none)")
+    ap.add_argument("--params", default="default", help="default, or a benchmarks/calibrate_gait.py JSON")
+    ap.add_argument("--override", default="", help="MuscleParams scalar fields, e.g. heel_strike_contact_s=0.01,swing_ankle_early_return=1")
     ap.add_argument("--figure", default=str(REPO / "docs" / "figures" / "periodic_vs_winter.png"))
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
     free = tuple(n for n in args.free.split(",") if n)
+    params = None
+    if args.params != "default":
+        import dataclasses
+        import json
+        from calibrate_gait import params_from
+        run = json.load(open(args.params))
+        params = params_from(run["params"])
+        print(f"parameters: {args.params} {run['params']}")
+    if args.override:
+        import dataclasses
+        from model import MuscleParams
+        base = params or MuscleParams()
+        extra = {}
+        for item in args.override.split(","):
+            k, v = item.split("=")
+            extra[k] = type(getattr(base, k))(float(v)) if not isinstance(getattr(base, k), bool) else bool(float(v))
+        params = dataclasses.replace(base, **extra)
+        print(f"overrides: {extra}")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
     for name in args.cases.split(","):
         subject, speed = CASES[name]
         t0 = time.perf_counter()
-        res = find_periodic_gait(subject, free=free, target_speed_m_s=speed,
+        res = find_periodic_gait(subject, params=params, free=() if speed else free, target_speed_m_s=speed,
                                  progress=None if args.quiet else (lambda s: print("   ", s, file=sys.stderr)))
         wall = time.perf_counter() - t0
         s = res.summary()
@@ -103,7 +129,9 @@ def main() -> None:
                   f"{lm['shank_rate_25ms_before_hs_deg_s']:.0f} of peak {lm['shank_swing_peak_deg_s']:.0f} deg/s "
                   f"(ratio {lm['shank_ratio']:.2f})")
             if name == "male" and args.figure:
-                plot_comparison(cmp, args.figure, title=f"periodic PPCLMP gait (default set), male 1.70 m 88 kg"
+                plot_comparison(cmp, args.figure, title=f"periodic PPCLMP gait ({args.params} set"
+                                + (f", free {', '.join(f'{k} {v:.2f}' for k, v in res.free.items())}" if res.free else "")
+                                + "), male 1.70 m 88 kg"
                                 + ("" if res.converged else " — NOT converged"))
                 print(f"  wrote {args.figure}")
         else:
