@@ -173,6 +173,7 @@ def _solve(name):
     return _SOLVED[name]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(CASES))
 def test_periodic_gait_converges(name):
     res = _solve(name)
@@ -187,6 +188,7 @@ def test_periodic_gait_converges(name):
     assert np.min(np.abs(res.floquet_multipliers)) < 1e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["default-male", "default-female", "ds-male", "ds-female"])
 def test_five_strides_repeat(name):
     res = _solve(name)
@@ -197,6 +199,7 @@ def test_five_strides_repeat(name):
     assert np.max(dev) < 0.05, f"stride deviations {dev} deg (Floquet |lambda| {np.abs(res.floquet_multipliers)})"
 
 
+@pytest.mark.slow
 def test_six_initial_conditions_alone_leave_the_ankle_height_condition():
     """Without a free parameter the least-squares optimum of Eqs. 9–10 is not a fixed point, and
     what is left is in θ23 / θ̇23 or spread by the least squares, as docs/validation.md states;
@@ -217,6 +220,7 @@ def _cli(*args):
                           cwd=REPO, env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
 
 
+@pytest.mark.slow
 def test_cli_json_keys_and_csv(tmp_path):
     out = tmp_path / "periodic.csv"
     p = _cli("--sex", "male", "--stature-m", "1.70", "--mass-kg", "88", "--seed-ic", "16,-8,25,-100,90,145",
