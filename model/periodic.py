@@ -424,6 +424,7 @@ class PeriodicGait:
     seed_ic: InitialConditions | None = None
     search_residual_max: float = math.nan  # max |r| as the engine computed it at the answer
     rows: str = "all"
+    blocked_by: str | None = None  # if not converged: the verdicts along the Gauss–Newton step (see _probe_newton_step)
     history: list = field(default_factory=list)
     starts: list = field(default_factory=list)
 
@@ -476,7 +477,7 @@ class PeriodicGait:
             "residual_components": {k: num(v) for k, v in self.residual_components.items()},
             "residual_free_theta_deg": num(self.free_residuals()[0]),
             "residual_free_dtheta_deg_s": num(self.free_residuals()[1]),
-            "stalled_components": self.stalled_components(), "rows": self.rows,
+            "stalled_components": self.stalled_components(), "rows": self.rows, "blocked_by": self.blocked_by,
             "starts": self.starts,
             "cycle": None if self.cycle is None else self.cycle.summary(f=self.f),
         }
@@ -666,7 +667,35 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     stalled = out.stalled_components(tol_theta_deg, tol_dtheta_deg_s)
     if stalled:
         out.reason += "; above tolerance: " + ", ".join(stalled)
+    if not res.converged and res.jacobian is not None:
+        out.blocked_by = _probe_newton_step(smap, res.u, res.r, res.jacobian)
+        evaluations += 4
+        out.evaluations = evaluations
+        if out.blocked_by:
+            out.reason += f"; the Gauss-Newton step toward the fixed point is {out.blocked_by}"
     return out
+
+
+def _probe_newton_step(smap: StrideMap, u, r, J) -> str | None:
+    """Why the solver could not go on: the verdicts of the engine along the full Gauss–Newton step
+    from u (fractions 1e-5, 1e-3, 0.1, 1), e.g. "toe_stub at every fraction" when the fixed point
+    the linear model points to is not a valid gait; None if every point is valid."""
+    s = -np.linalg.lstsq(J, r, rcond=None)[0]
+    fr = (1e-5, 1e-3, 0.1, 1.0)
+    reasons = []
+    for t in fr:
+        ic, pv = smap.from_u(u + t * s)
+        params = smap.params_for(pv) if smap.free else smap.params
+        if params is None:
+            reasons.append("outside the parameter bounds")
+            continue
+        lane = smap.lanes(ic[None, :], params)
+        reasons.append(lane.reason_names()[0] or "valid")
+    if all(x == "valid" for x in reasons):
+        return None
+    if len(set(reasons)) == 1:
+        return f"{reasons[0]} at every fraction {fr} of it"
+    return "; ".join(f"{t:g}: {x}" for t, x in zip(fr, reasons))
 
 
 __all__ = ["find_periodic_gait", "PeriodicGait", "gauss_newton_shooting", "ShootingResult", "StrideMap",
