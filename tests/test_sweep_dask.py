@@ -12,6 +12,8 @@ from pipeline.cli import main
 from pipeline.sweep import run_sweep
 from test_sweep_resume import assert_same_rows
 
+pytestmark = pytest.mark.slow  # a Dask cluster and worker processes
+
 distributed = pytest.importorskip("distributed", reason="the [cluster] extra (dask, distributed) is not installed: pip install -e '.[cluster]'")
 # no dashboard and no fixed port: the scheduler's HTTP server (it starts one even without a
 # dashboard) on a free port, so a busy 8787 is neither used nor logged
