@@ -74,8 +74,9 @@ FREE_PARAMETERS: dict[str, tuple] = {
 # swing-ankle target sets the foot's pitch at heel strike, hence the height at which the front
 # ankle stays through the next stance (the foot is set flat about its ankle, docs/equations.md §4),
 # and the t4 geometry matches Eq. 11 only when both heel strikes leave it at the same height (one
-# condition more than the six initial conditions can meet; docs/validation.md "Periodic gait").
-DEFAULT_SPEED_FREE = ("push_off", "swing_ankle_target")
+# condition more than the six initial conditions can meet); the swing hip's rest angle lifts the
+# swing foot where the fixed point would otherwise stub its toe (docs/validation.md "Periodic gait").
+DEFAULT_SPEED_FREE = ("push_off", "swing_ankle_target", "swing_hip_rest")
 
 
 # ==============================================================================================
@@ -649,8 +650,12 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     E = cycle.global_error(f) if cycle.valid else math.nan
     speed_ok = target_speed_m_s is None or (cycle.valid and abs(cycle.speed_m_s - target_speed_m_s) <= 0.005)
     converged = bool(cycle.valid and rt <= tol_theta_deg and rd <= tol_dtheta_deg_s and speed_ok)
-    if converged:
+    if converged and res.converged:
         reason = f"periodic: {res.reason}; verified by simulate_cycle"
+    elif converged:
+        reason = (f"periodic within tolerance on simulate_cycle (max |eps_theta| {rt:.2g} <= {tol_theta_deg:g} deg, "
+                  f"max |eps_dtheta| {rd:.2g} <= {tol_dtheta_deg_s:g} deg/s), though the shooting did not reach "
+                  f"{search_tol:g}: {res.reason}")
     elif not cycle.valid:
         reason = f"{res.reason}; the answer is not a valid cycle on the readable path ({cycle.reason})"
     else:

@@ -26,7 +26,7 @@ def add_parser(sub) -> None:
                                    "if it does not converge.")
     add_subject_options(p, required=True)
     p.add_argument("--speed", type=float, default=None, metavar="M_S",
-                   help="target walking speed (m/s); frees push_off and swing_ankle_target unless --free names parameters")
+                   help="target walking speed (m/s); frees push_off, swing_ankle_target and swing_hip_rest unless --free names parameters")
     p.add_argument("--free", default="", metavar="NAMES",
                    help="comma-separated lumped parameters to solve for as well (at most 3): " + ", ".join(FREE_NAMES))
     p.add_argument("--seed-ic", default=None, metavar="IC",
