@@ -1,5 +1,5 @@
 """`ppclmp run RECORDING`: one recording end to end — events, toe-off initial conditions, the
-PPCLMP cycle they predict, and the predicted right-shank angular velocity beside the measured one.
+PPCLMP cycle they predict, and the model fitted to the recording (its cycle beside the measured one).
 
 Outputs (the text or JSON on stdout or ``-o``, ``--report``, ``--rerun``, …) are checked before any
 work, then rendered to temporary files and moved into place together: an error or Ctrl-C leaves
@@ -33,9 +33,17 @@ def _render_report(path: Path, res, args) -> None:
 
 def _render_rerun(path: Path, res, args) -> None:
     from .rerun_view import save_cycle_rrd
-    from .run import rerun_measured, shown_cycle
+    from .run import rerun_fit_measured, rerun_measured, shown_cycle
 
-    save_cycle_rrd(path, res.subject.body, shown_cycle(res), measured=rerun_measured(res))
+    save_cycle_rrd(path, res.subject.body, shown_cycle(res), measured=rerun_measured(res),
+                   measured_mean=rerun_fit_measured(res))
+
+
+def _render_cycle_csv(path: Path, res, args) -> None:
+    from .cmd_simulate import write_trajectory_csv
+    from .run import shown_cycle
+
+    write_trajectory_csv(shown_cycle(res), path)
 
 
 # Every output of `run`: (argparse dest, option as the user writes it, renderer(path, result, args)).
@@ -44,6 +52,7 @@ OUTPUTS = [
     ("output", "-o/--output", _render_text),
     ("report", "--report", _render_report),
     ("rerun", "--rerun", _render_rerun),
+    ("cycle_csv", "--cycle-csv", _render_cycle_csv),
 ]
 
 
@@ -54,6 +63,7 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object (time_origin, events, strides, initial conditions, cycle, …)")
     add_output_options(p)
     p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording: predicted stick figure and angles, measured shank rates")
+    p.add_argument("--cycle-csv", metavar="FILE.csv", help="write the fitted cycle's trajectory (the columns of `ppclmp simulate --out`)")
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report (figures embedded)")
     p.add_argument("--winter", metavar="CSV", help="Winter normative angles for the report (default: the copy shipped with ppclmp)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
@@ -102,6 +112,8 @@ def run(args) -> int:
         res = run_recording(args.recording, sex=args.sex, stature_m=args.stature_m, mass_kg=args.mass_kg, progress=progress)
     except RunInputError as exc:
         raise UsageError(str(exc)) from None
+    if res.fit is not None and not res.fit.converged:
+        print(f"ppclmp run: warning: fit: {res.fit.reason}", file=sys.stderr)
     for o, render in declared:
         o.render = lambda path, render=render: render(path, res, args)
     progress("writing the outputs")

@@ -302,5 +302,41 @@ def test_winter_data_is_inside_the_package(tmp_path):
         pytest.skip(f"cannot build a wheel here (no build backend available offline): {p.stderr.strip().splitlines()[-1:]}")
     import zipfile
 
-    names = zipfile.ZipFile(next(tmp_path.glob("ppclmp-*.whl"))).namelist()
+    wheel = next(tmp_path.glob("ppclmp-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
     assert "pipeline/data/winter_normal_cadence_2pct.csv" in names and "pipeline/data/README.md" in names
+    # installed from the wheel (no checkout on the path), the report's default finds it
+    site = tmp_path / "site"
+    p = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-index", "--target", str(site), str(wheel)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    code = ("import pipeline.cmd_run as c, pipeline.winter as w; assert '/site/' in c.__file__, c.__file__\n"
+            "print(c.DEFAULT_WINTER.is_file(), w.load_winter(c.DEFAULT_WINTER)[0].size)")
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(site)),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.split() == ["True", "50"], p.stderr
+
+
+# ------------------------------------------------------------------------------ compile notices
+def test_compile_notice_speaks_while_numba_compiles_and_only_then():
+    import inspect
+    import io
+
+    from numba.core import event as ev
+
+    from pipeline.compile_notice import compile_notice
+
+    defaults = inspect.signature(compile_notice).parameters
+    assert defaults["first_s"].default <= 5 and defaults["every_s"].default <= 15  # the bounds
+    quiet = io.StringIO()
+    with compile_notice("run", stream=quiet, first_s=0.1, every_s=0.3):
+        time.sleep(0.5)  # no compile (a warm cache): nothing said
+    assert quiet.getvalue() == ""
+    out = io.StringIO()
+    with compile_notice("run", stream=out, first_s=0.1, every_s=0.3):
+        ev.start_event("numba:compile", data={"dispatcher": None, "args": (), "return_type": None})
+        time.sleep(1.5)  # numba's own event, as a cache miss broadcasts it
+        ev.end_event("numba:compile", data={"dispatcher": None, "args": (), "return_type": None})
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("ppclmp run: compiling the PPCLMP model") and "warmup" in lines[0]
+    assert sum("still compiling" in x for x in lines) >= 2 and lines[-1].startswith("ppclmp run: compiled in")
