@@ -1,11 +1,11 @@
 """The periodic-gait solver on issue 9's cases: evaluations, seconds and results per case, and the
 periodic cycle's right-leg angles against Winter (docs/validation.md, "Periodic gait").
 
-    python benchmarks/periodic.py [--cases male,female,speed1.0,speed1.3] [--free swing_ankle_target]
+    python benchmarks/periodic.py [--cases male,female,speed1.0,speed1.3] [--free NAMES]
                                   [--params default|RUN.json] [--figure docs/figures/periodic_vs_winter.png]
 
---free applies to the cases without a target speed (default: swing_ankle_target, see
-docs/validation.md); the speed cases free `model.periodic.DEFAULT_SPEED_FREE`. --params RUN.json
+--free replaces the free parameters of the cases without a target speed (default: each case's
+own, see CASES); the speed cases free `model.periodic.DEFAULT_SPEED_FREE`. --params RUN.json
 takes a parameter set written by benchmarks/calibrate_gait.py (its "params" values).
 
 Per case: converged / reason, iterations, cycles simulated, seconds, the readable path's residuals
@@ -34,11 +34,14 @@ from model.periodic import find_periodic_gait, repeat_strides  # noqa: E402
 from pipeline.winter import compare_with_winter, plot_comparison  # noqa: E402
 
 WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
+# case: (subject, target speed, free parameters solved for unless --free is given; () with a
+# target speed = model.periodic.DEFAULT_SPEED_FREE). The free sets are the smallest found to close
+# the default set's cycle (docs/validation.md "Periodic gait").
 CASES = {
-    "male": (Subject("male", 1.70, 88.0), None),
-    "female": (Subject("female", 1.62, 60.0), None),
-    "speed1.0": (Subject("male", 1.70, 88.0), 1.0),
-    "speed1.3": (Subject("male", 1.70, 88.0), 1.3),
+    "male": (Subject("male", 1.70, 88.0), None, ("swing_ankle_target", "push_off")),
+    "female": (Subject("female", 1.62, 60.0), None, ("swing_ankle_target", "push_off", "swing_hip_k")),
+    "speed1.0": (Subject("male", 1.70, 88.0), 1.0, ()),
+    "speed1.3": (Subject("male", 1.70, 88.0), 1.3, ()),
 }
 
 
@@ -69,13 +72,14 @@ def landmarks(cycle) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", default=",".join(CASES))
-    ap.add_argument("--free", default="swing_ankle_target", help="comma-separated FREE_PARAMETERS names ('' for none)")
+    ap.add_argument("--free", default=None, help="comma-separated FREE_PARAMETERS names for the cases without a target "
+                                               "speed ('' for none; default: each case's own set)")
     ap.add_argument("--params", default="default", help="default, or a benchmarks/calibrate_gait.py JSON")
     ap.add_argument("--override", default="", help="MuscleParams scalar fields, e.g. heel_strike_contact_s=0.01,swing_ankle_early_return=1")
     ap.add_argument("--figure", default=str(REPO / "docs" / "figures" / "periodic_vs_winter.png"))
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
-    free = tuple(n for n in args.free.split(",") if n)
+    free_all = None if args.free is None else tuple(n for n in args.free.split(",") if n)
     params = None
     if args.params != "default":
         import dataclasses
@@ -96,7 +100,9 @@ def main() -> None:
         print(f"overrides: {extra}")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
     for name in args.cases.split(","):
-        subject, speed = CASES[name]
+        subject, speed, free = CASES[name]
+        if free_all is not None and not speed:
+            free = free_all
         t0 = time.perf_counter()
         res = find_periodic_gait(subject, params=params, free=() if speed else free, target_speed_m_s=speed,
                                  progress=None if args.quiet else (lambda s: print("   ", s, file=sys.stderr)))

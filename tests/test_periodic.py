@@ -163,14 +163,13 @@ def ds_params() -> MuscleParams:
 
 # name: (subject, parameter set, free parameters, target speed). With a target speed, free=()
 # means DEFAULT_SPEED_FREE. Without one, the male closes with the swing-ankle target (the heel-strike
-# ankle height) and the push-off (which moves the fixed point off the toe-stub boundary).
-FEMALE_XFAIL = ("measured 2026-12-17 on the 1a35332 set: with swing_ankle_target + push_off the shooting stalls on "
-                "the toe-stub boundary at max |eps_theta| 0.0147 deg (theta21), E 0.024; adding swing_hip_rest: "
-                "max |eps_dtheta| 2.4 deg/s (dtheta23), E 0.26; the Gauss-Newton step leads into toe_stub")
+# ankle height) and the push-off (which moves the fixed point off the toe-stub boundary), the
+# female needs the swing hip's stiffness as well.
 CASES = {
     "male": (MALE, "gait", ("swing_ankle_target", "push_off"), None),
-    "female": pytest.param((FEMALE, "gait", ("swing_ankle_target", "push_off"), None),
-                           marks=pytest.mark.xfail(reason=FEMALE_XFAIL, strict=False)),
+    # with swing_ankle_target + push_off only, the female's shooting stalls on the toe-stub boundary
+    # (max |eps_theta| 0.0147 deg, E 0.024): the swing hip's stiffness moves it off
+    "female": (FEMALE, "gait", ("swing_ankle_target", "push_off", "swing_hip_k"), None),
     "male-1.0": (MALE, "gait", (), 1.0),
     "male-1.3": (MALE, "gait", (), 1.3),
     "ds-male": (MALE, "ds", ("swing_ankle_target",), None),
@@ -207,7 +206,7 @@ def test_periodic_gait_converges(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["male", "male-1.3", "ds-male"])
+@pytest.mark.parametrize("name", ["male", "female", "male-1.3", "ds-male"])
 def test_five_strides_repeat(name):
     res = _solve(name)
     if not res.converged:
