@@ -11,10 +11,11 @@ _numba_cache.configure()  # a writable compile cache, or none, before any numba 
 # scipy.integrate and numba (the CLI's --help, inspect and convert need neither).
 _EXPORTS = {"Body": "anthropometry", "Subject": "anthropometry", "GaitCycle": "cycle", "GaitEvent": "cycle",
             "simulate_cycle": "cycle", "ModelInputError": "errors", "MuscleParams": "params", "WALKING_IC_DEG": "params",
-            "IC_NAMES": "state", "STATE_NAMES": "state", "InitialConditions": "state"}
+            "IC_NAMES": "state", "STATE_NAMES": "state", "InitialConditions": "state",
+            "find_periodic_gait": "periodic", "PeriodicGait": "periodic"}
 
 __all__ = ["Body", "Subject", "GaitCycle", "GaitEvent", "simulate_cycle", "ModelInputError", "MuscleParams",
-           "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG"]
+           "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG", "find_periodic_gait", "PeriodicGait"]
 
 
 def __getattr__(name: str):

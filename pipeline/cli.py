@@ -17,7 +17,7 @@ from .errors import UsageError  # noqa: F401  (re-exported for the command modul
 
 
 # Commands that run the numba model in this process (sweep compiles in its workers, with its own bar).
-COMPILING = {"simulate", "run", "optimize"}
+COMPILING = {"simulate", "run", "optimize", "periodic"}
 
 
 def _version() -> str:

@@ -14,5 +14,6 @@ COMMANDS: dict[str, str] = {
     "sweep": "simulate every combination of initial conditions and subjects (Table 1) to Parquet",
     "sensitivity": "Table 3: output statistics and %% variation explained per input, from a sweep",
     "optimize": "initial conditions minimising the global error E (Eq. 17) for one subject",
+    "periodic": "a periodic gait (fixed point of the stride map) for one subject, with its Floquet multipliers",
     "warmup": "compile the model once (for an install or an image build), so the first real command starts fast",
 }
