@@ -64,12 +64,12 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
         ic, params, pv, truth = truth_draw(rng, subject)
         tg, _ = synthetic_target(subject, ic, params, rng=rng)
         res = fit_to_measurement(subject, tg, weights=w, seed=seed)
-        clean = cycle_rates(truth, tg.pct)
-        cb, fb = cycle_rates(truth, tg.pct, bin_mean=True), cycle_rates(res.cycle, tg.pct, bin_mean=True)
+        clean = cycle_rates(truth, tg.pct)  # vs res.predicted, which carries the fitted toe-off offset
+        cb, fb = cycle_rates(truth, tg.pct, bin_mean=True), cycle_rates(res.cycle, tg.pct, bin_mean=True, shift_s=res.toe_off_shift_s)
         rms_bin = max(float(np.sqrt(np.mean((fb[s] - cb[s]) ** 2))) for s in ("right_shank", "left_shank"))
         from model.fit import _Problem
         prob = _Problem(subject, tg, w, DEFAULT_PARAMETERS, MuscleParams(), 1e-7, 1)
-        R, _v = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS]][None])
+        R, _v = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS], [0.0]][None])
         c_truth = 0.5 * float(R[0] @ R[0])
         stats["rms_bin"].append(rms_bin)
         stats["cost_ratio"].append(res.cost <= 1.5 * c_truth + 0.5)
@@ -146,7 +146,7 @@ def recording_row(path, label, sex=None, stature=None, mass=None, mocap=False):
         pct_to = 100.0 * ((toe[0] - res.kinematics["right"].time_s[0]) % DORSCHKY_STRIDE_S) / DORSCHKY_STRIDE_S
         pct = np.linspace(0, 100, 101)
         ref = mocap_angles(pct_to, pct)
-        tt = pct / 100.0 * cyc.cycle_time_s
+        tt = (pct / 100.0 * cyc.cycle_time_s + fit.toe_off_shift_s) % cyc.cycle_time_s  # the fitted toe-off offset
         keep = np.r_[True, np.diff(cyc.t) > 0]
         knee = np.interp(tt, cyc.t[keep], cyc.theta[keep, 4])
         hip = np.interp(tt, cyc.t[keep], cyc.theta[keep, 3])
@@ -192,6 +192,8 @@ def dorschky(figure: str | None) -> str:
         line("hip r vs mocap", "≥ 0.95", f"{row['hip_r']:.3f} (RMSE {row['hip_rmse']:.1f}°)", row["hip_r"] >= 0.95)
     fit = row["_res"].fit
     t.append("")
+    t.append(f"Toe-off offset fitted: the model's t0 {1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms "
+             "after the detected right toe-off (the comparisons above use it).")
     t.append(f"Signals fitted: {', '.join(row['signals'])}; {row['evaluations']} cycles simulated, fit {row['seconds_fit']:.2f} s "
              f"(whole `ppclmp run` {row['seconds_run']:.1f} s); converged: {row['converged']} ({row['reason']}).")
     t.append("Fitted: " + ", ".join(f"{k} {v:.1f}" for k, v in json.loads(json.dumps(fit.summary()["ic"])).items())

@@ -11,7 +11,10 @@ Variables: x = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] (deg, deg/s; *not* box
 bounds are `IC_BOUNDS`, physiological limits) and the lumped parameters `LUMPED` named in
 ``parameters`` (default `DEFAULT_PARAMETERS`: swing hip and knee stiffness and rest angle, push-off
 magnitude and its knee share, both sides alike), each with bounds and a population prior centred on
-the walking default set `MuscleParams()` (docs/equations.md §7).
+the walking default set `MuscleParams()` (docs/equations.md §7), and (``fit_shift``) the toe-off
+timing offset δ: the measured stride's 0 % lies δ before the model's t0 (prior N(0, 40 ms), bounds
+±150 ms; the shank-gyro toe-off detector runs 25–100 ms early against foot pressure,
+docs/validation.md), the model's cycle wrapped round periodically for the comparison.
 
 Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the residual blocks
 
@@ -26,7 +29,7 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
   θ̇_s(t4) − θ̇_s(t0) / ``periodic_dtheta_sd_deg_s`` (the components of E, Eq. 17; the SD ratio 10 is
   E's f = 0.1), times ``weights.periodic``;
 * ic_prior: L⁻¹(x − μ) with Σ = LLᵀ (Mahalanobis), times ``weights.ic_prior``;
-* param_prior: (p − p̄)/SD_p, times ``weights.param_prior``;
+* param_prior: (p − p̄)/SD_p (and δ/40 ms), times ``weights.param_prior``;
 * invalid: 0 for a valid gait; else a penalty above twice the start's cost that falls with the
   part of the stride simulated before the failure, so an invalid start is climbed out of and a
   valid start never steps into an invalid gait (least_squares only accepts steps that lower the
@@ -198,6 +201,8 @@ class FitResult:
     starts: list = field(default_factory=list)
     optimizer_status: int = 0
     engine_valid: bool = False
+    toe_off_shift_s: float = 0.0
+    toe_off_shift_sd_s: float = 0.0
 
     @property
     def rms_shank_deg_s(self) -> dict:
@@ -222,6 +227,7 @@ class FitResult:
                 "ic_sd": {n: num(v) for n, v in zip(IC_NAMES, self.ic_sd)},
                 "params": {k: num(v, 6) for k, v in self.params.items()},
                 "params_sd": {k: num(v, 6) for k, v in self.params_sd.items()},
+                "toe_off_shift_s": num(self.toe_off_shift_s), "toe_off_shift_sd_s": num(self.toe_off_shift_sd_s),
                 "E": num(self.E), "cycle": self.cycle.summary(f=f)}
 
 
@@ -230,6 +236,7 @@ class FitResult:
 # ==============================================================================================
 
 SAMPLE_DT_S = 0.005
+SHIFT_SD_S, SHIFT_BOUND_S = 0.04, 0.15  # prior SD and bound of the toe-off timing offset (s)
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
 
 
@@ -238,10 +245,11 @@ def _signal(dtheta: np.ndarray, name: str) -> np.ndarray:
     return dtheta[..., a] if b is None else dtheta[..., a] - dtheta[..., b]
 
 
-def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool = False) -> dict:
+def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool = False, shift_s: float = 0.0) -> dict:
     """The readable cycle's segment rates (deg/s) at ``pct`` % of its cycle time (of the simulated
-    part's end for an invalid cycle); ``bin_mean``: the mean over each point's bin instead (what
-    the fit compares, see the module docstring)."""
+    part's end for an invalid cycle) after ``shift_s`` (the measured stride's 0 % lies ``shift_s``
+    before the model's t0; wrapped round the cycle); ``bin_mean``: the mean over each point's bin
+    instead (what the fit compares, see the module docstring)."""
     if not len(cycle.t):
         return {}
     keep = np.r_[True, np.diff(cycle.t) > 0]
@@ -252,17 +260,22 @@ def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool
     for n in names:
         y = _signal(cycle.dtheta[keep], n)
         if not bin_mean:
-            out[n] = np.interp(pct / 100.0 * T, t, y)
+            out[n] = np.interp((pct / 100.0 * T + shift_s) % T if cycle.valid else pct / 100.0 * T, t, y)
             continue
         half = 0.5 * np.gradient(pct) / 100.0
-        lo, hi = np.clip(pct / 100.0 - half, 0, 1) * T, np.clip(pct / 100.0 + half, 0, 1) * T
+        d = shift_s if cycle.valid else 0.0
+        lo, hi = np.clip(pct / 100.0 - half, 0, 1) * T + d, np.clip(pct / 100.0 + half, 0, 1) * T + d
         F = np.r_[0.0, np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))]
-        out[n] = (np.interp(hi, t, F) - np.interp(lo, t, F)) / np.maximum(hi - lo, 1e-9)
+
+        def G(x):  # the integral of the periodic extension
+            k = np.floor(x / T) if cycle.valid else 0.0
+            return np.interp(x - k * T, t, F) + k * F[-1]
+        out[n] = (G(hi) - G(lo)) / np.maximum(hi - lo, 1e-9)
     return out
 
 
 class _Problem:
-    def __init__(self, subject, target, weights, names, base, rtol, threads):
+    def __init__(self, subject, target, weights, names, base, rtol, threads, fit_shift=True):
         self.subject, self.target, self.w = subject, target, weights
         self.names = tuple(names)
         self.lumped = [LUMPED[n] for n in self.names]
@@ -272,15 +285,18 @@ class _Problem:
         self.signals = [s for s in SIGNALS if s in target.rates]
         self.p0 = np.array([p.get(base) for p in self.lumped])
         self.p_sd = np.array([p.prior_sd for p in self.lumped])
-        self.lo = np.r_[IC_BOUNDS[0], [p.lo for p in self.lumped]]
-        self.hi = np.r_[IC_BOUNDS[1], [p.hi for p in self.lumped]]
-        self.scale = np.r_[IC_SCALE, self.p_sd]
+        self.np_ = len(self.lumped)
+        self.shift = bool(fit_shift)
+        sh = [SHIFT_BOUND_S] if self.shift else []
+        self.lo = np.r_[IC_BOUNDS[0], [p.lo for p in self.lumped], [-b for b in sh]]
+        self.hi = np.r_[IC_BOUNDS[1], [p.hi for p in self.lumped], sh]
+        self.scale = np.r_[IC_SCALE, self.p_sd, [SHIFT_SD_S] * len(sh)]
         cov = target.ic_cov + 1e-6 * np.eye(6)
         self.L = np.linalg.cholesky(cov)
-        self.n = 6 + len(self.lumped)
+        self.n = 6 + self.np_ + (1 if self.shift else 0)
         n_pct = len(target.pct)
         self.blocks = [(s, n_pct) for s in self.signals] + [("times", 3), ("periodic", 12), ("ic_prior", 6),
-                                                            ("param_prior", len(self.lumped)), ("invalid", 1)]
+                                                            ("param_prior", self.n - 6), ("invalid", 1)]
         self.m = sum(k for _, k in self.blocks)
         self.evaluations = 0
         self.penalty = 1e4
@@ -308,7 +324,7 @@ class _Problem:
         X = np.atleast_2d(X)
         R = np.empty((len(X), self.m))
         valid = np.zeros(len(X), bool)
-        keys = [tuple(np.round(x[6:], 12)) for x in X]
+        keys = [tuple(np.round(x[6:6 + self.np_], 12)) for x in X]
         uniq = list(dict.fromkeys(keys))
         where = {k: q for q, k in enumerate(uniq)}
         res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :6],
@@ -349,10 +365,13 @@ class _Problem:
             # (heel strike, knee lock), and a jump passing a grid point would make the residual
             # discontinuous in the variables; the bin mean moves continuously with it
             F = np.vstack([np.zeros(len(sigs)), np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t)[:, None], axis=0)])
-            e = np.r_[u_lo, u_hi] * T
+            e = np.r_[u_lo, u_hi] * T + (X[i, -1] if self.shift else 0.0)
+            wrap = np.floor(e / T) if res.valid[i] else np.zeros_like(e)  # the periodic extension past t4
+            e = e - wrap * T
             j = np.clip(np.searchsorted(t, e) - 1, 0, len(t) - 2)
             a = np.clip((e - t[j]) / np.maximum(t[j + 1] - t[j], 1e-12), 0.0, 1.0)[:, None]
-            Fe = F[j] * (1 - a) + F[j + 1] * a
+            Fe = F[j] * (1 - a) + F[j + 1] * a + wrap[:, None] * F[-1]
+            e = e + wrap * T
             pred[i] = ((Fe[k:] - Fe[:k]) / np.maximum(e[k:] - e[:k], 1e-9)[:, None]).T
         for q, s in enumerate(sigs):
             out[:, o:o + k] = (pred[:, q] - tg.rates[s][0]) * self.inv_sd[s]
@@ -370,8 +389,8 @@ class _Problem:
         o += 12
         out[:, o:o + 6] = np.linalg.solve(self.L, (X[:, :6] - tg.ic_mean).T).T * w.ic_prior
         o += 6
-        k = len(self.lumped)
-        out[:, o:o + k] = (X[:, 6:] - self.p0) / self.p_sd * w.param_prior
+        k = self.n - 6
+        out[:, o:o + k] = (X[:, 6:] - np.r_[self.p0, [0.0] * (k - self.np_)]) / self.scale[6:] * w.param_prior
         o += k
         frac = np.clip(t_fail / T_meas, 0.0, 1.0)
         out[:, o] = np.where(res.valid, 0.0, np.sqrt(2.0 * self.penalty * (2.0 - frac)))
@@ -405,22 +424,24 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
     ics = np.clip(np.array(ics), IC_BOUNDS[0], IC_BOUNDS[1])
     psets = [prob.p0]
     for _ in range(n_param_sets - 1):
-        psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[6:], prob.hi[6:]))
-    return np.vstack([np.hstack([ics, np.tile(p, (len(ics), 1))]) for p in psets])
+        psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[6:6 + prob.np_], prob.hi[6:6 + prob.np_]))
+    extra = np.zeros((len(ics), prob.n - 6 - len(prob.p0)))
+    return np.vstack([np.hstack([ics, np.tile(p, (len(ics), 1)), extra]) for p in psets])
 
 
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
                        max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
-                       seed: int = 0, threads: int | None = 1,
+                       seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
                        progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
     ``target`` (module docstring). ``base_params``: the set the fitted parameters replace values of
     (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
     scan lanes; ``max_iterations``: least_squares function evaluations per start; ``n_hops``
     refits of the best point kicked by N(0, ``hop_sd``) in the scaled variables (Table 1 steps,
-    prior SDs), half the budget each. An invalid gait
+    prior SDs), half the budget each; ``fit_shift``: also fit the toe-off timing offset (module
+    docstring). An invalid gait
     is a result (``converged=False``, ``reason``, the nearest cycle found), not an exception.
     ``threads``: the engine's worker threads for the small batches of the local fits (default 1: a
     second thread costs more than it saves on a busy 2-core machine; None: all); the scan uses all."""
@@ -436,7 +457,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         raise ModelInputError(f"parameters: unknown {unknown}; expected names of model.fit.LUMPED ({', '.join(LUMPED)})")
     base = MuscleParams() if base_params is None else base_params
     w = FitWeights() if weights is None else weights
-    prob = _Problem(subject, target, w, parameters, base, rtol, threads)
+    prob = _Problem(subject, target, w, parameters, base, rtol, threads, fit_shift)
     rng = np.random.default_rng(seed)
 
     # 1. The scan: one batched call per parameter set.
@@ -540,7 +561,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         for a in (1.0, 0.99, 0.95, 0.85, 0.6, 0.0) if run["valid"] else (1.0,):
             z = z_start + a * (run["z"] - z_start)
             x = z * prob.scale
-            c = simulate_cycle(subject, InitialConditions.from_array(x[:6]), params=prob.params_of(x[6:]))
+            c = simulate_cycle(subject, InitialConditions.from_array(x[:6]), params=prob.params_of(x[6:6 + prob.np_]))
             checked += 1
             if c.valid or not run["valid"]:
                 if a != 1.0:
@@ -562,9 +583,10 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     except np.linalg.LinAlgError:
         sd = np.full(prob.n, np.nan)
     xb = best["x"]
-    params = prob.params_of(xb[6:])
+    params = prob.params_of(xb[6:6 + prob.np_])
+    shift = float(xb[-1]) if prob.shift else 0.0
     ic = InitialConditions.from_array(xb[:6])
-    pred = cycle_rates(cyc, target.pct, prob.signals)
+    pred = cycle_rates(cyc, target.pct, prob.signals, shift_s=shift)
     rms, corr, rng_ = {}, {}, {}
     for s in prob.signals:
         m = target.rates[s][0]
@@ -585,6 +607,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         rms_deg_s=rms, correlation=corr, range_deg_s=rng_, evaluations=prob.evaluations,
         seconds=time.perf_counter() - t_start, ic=ic, ic_sd=sd[:6],
         params={n: float(v) for n, v in zip(prob.names, xb[6:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[6:])},
+        toe_off_shift_s=shift, toe_off_shift_sd_s=float(sd[-1]) if prob.shift else 0.0,
         muscle_params=params, cycle=cyc, pct=target.pct.copy(), predicted=pred,
         measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error(0.1) if cyc.valid else math.nan,
         n_starts=len(runs), starts=[{k: v for k, v in r.items() if k != "z"} for r in runs],

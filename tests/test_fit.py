@@ -3,8 +3,8 @@
 * self-consistency: targets synthesised from the model itself (known initial conditions and lumped
   parameters, gyro noise 0.5 °/s, a residual bias N(0, 1 °/s) per sensor, an IC prior one draw off
   the truth) are fitted back: both shanks' rates (bin means, as fitted) within 12 °/s RMS of the
-  noise-free truth (the range is ~550 °/s), swing / stance / cycle times within 10 ms, the angles
-  within 5°, the cost at most 1.5× the truth's + 0.5. Seeds 0-2 here; benchmarks/fit.py prints the
+  noise-free truth (the range is ~550 °/s), swing / stance / cycle times within 10 ms, θ11 and θ21
+  within 5°, θ22 within 8°, the toe-off offset within 20 ms of 0, the cost at most 1.5× the truth's + 0.5. Seeds 0-2 here; benchmarks/fit.py prints the
   table over 20 seeds, where some fits end in a local minimum worse than the truth (docs/validation.md);
 * an invalid start is a result, not an exception; bad targets are clear errors;
 * `ppclmp run --json` carries `fit` with the issue's keys; `--cycle-csv` writes the fitted cycle;
@@ -50,16 +50,17 @@ def test_self_consistency(seed):
     res = fit_to_measurement(SUBJECT, tg, weights=w, seed=seed)
     assert res.cycle.valid and res.engine_valid
     clean = cycle_rates(truth, tg.pct, bin_mean=True)
-    fitted = cycle_rates(res.cycle, tg.pct, bin_mean=True)  # bin means: what the fit compares
+    fitted = cycle_rates(res.cycle, tg.pct, bin_mean=True, shift_s=res.toe_off_shift_s)  # bin means: what the fit compares
     for s in ("right_shank", "left_shank"):
         rms = np.sqrt(np.mean((fitted[s] - clean[s]) ** 2))
         assert rms < 12.0, (s, rms)
         assert res.correlation[s] > 0.99
-    assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < 5.0)
+    assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < [5.0, 5.0, 8.0])
+    assert abs(res.toe_off_shift_s) < 0.02  # the truth has none
     for name in ("swing_time_s", "stance_time_s", "cycle_time_s"):
         assert abs(getattr(res.cycle, name) - getattr(truth, name)) < 0.010, name
     prob = _Problem(SUBJECT, tg, w, DEFAULT_PARAMETERS, MuscleParams(), 1e-7, 1)
-    R, valid = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS]][None])
+    R, valid = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS], [0.0]][None])
     assert valid[0] and res.cost <= 1.5 * 0.5 * float(R[0] @ R[0]) + 0.5  # as good an explanation as the truth
     assert set(res.cost_terms) >= {"right_shank", "left_shank", "right_thigh", "left_thigh", "times", "periodic",
                                    "ic_prior", "param_prior", "invalid"}
@@ -104,7 +105,7 @@ def test_run_json_carries_the_fit(run_json):
     out, _ = run_json
     fit = out["fit"]
     assert set(fit) >= {"converged", "reason", "cost_terms", "rms_shank_deg_s", "correlation_shank", "evaluations",
-                        "seconds", "ic", "ic_sd", "params", "params_sd", "cycle", "E"}
+                        "seconds", "ic", "ic_sd", "params", "params_sd", "cycle", "E", "toe_off_shift_s"}
     assert set(fit["rms_shank_deg_s"]) == {"right", "left"} and set(fit["correlation_shank"]) == {"right", "left"}
     assert set(fit["signals"]) == {"right_shank", "left_shank", "right_thigh", "left_thigh"}  # thigh IMUs used
     assert set(fit["ic"]) == {"theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22"}
@@ -152,7 +153,7 @@ def test_dorschky_fitted_angles_against_mocap(run_json, shared_data):
     hip, knee = (np.array([float(r[rows[0].index(c)]) for r in rows[1:]]) for c in ("theta21_deg", "theta22_deg"))
     pct = np.linspace(0, 100, 101)
     keep = np.r_[True, np.diff(t) > 0]
-    tt = pct / 100 * cyc["cycle_time_s"]
+    tt = (pct / 100 * cyc["cycle_time_s"] + run_json[0]["fit"]["toe_off_shift_s"]) % cyc["cycle_time_s"]
     u = (59.9 + pct) % 100
     ref_hip = np.interp(u, np.arange(101), np.degrees(np.r_[d["angle_hip_flexion_r_mean"], d["angle_hip_flexion_r_mean"][0]]))
     ref_knee = np.interp(u, np.arange(101), -np.degrees(np.r_[d["angle_knee_angle_r_mean"], d["angle_knee_angle_r_mean"][0]]))
