@@ -141,7 +141,9 @@ def render_html(res: RunResult, winter_csv: Path | None = None) -> str:
                   f"({fit.evaluations} cycles simulated, {fit.seconds:.1f} s; SD from the Jacobian at the optimum).</p>",
                   _table(["variable", "fitted", "SD"],
                          [[n, f"{v:.2f}", f"{sd:.2f}"] for n, v, sd in zip(IC_NAMES, fit.ic.as_array(), fit.ic_sd)]
-                         + [[n, f"{v:.4g}", f"{fit.params_sd[n]:.2g}"] for n, v in fit.params.items()]),
+                         + [[n, f"{v:.4g}", f"{fit.params_sd[n]:.2g}"] for n, v in fit.params.items()]
+                         + [["toe-off offset (ms, model t0 after the detected toe-off)", f"{1e3 * fit.toe_off_shift_s:+.0f}",
+                             f"{1e3 * fit.toe_off_shift_sd_s:.0f}"]]),
                   _table(["signal", "RMS (deg/s)", "RMS (% of range)", "correlation"],
                          [[n.replace("_", " "), f"{fit.rms_deg_s[n]:.1f}", f"{100 * fit.rms_deg_s[n] / fit.range_deg_s[n]:.1f}",
                            f"{fit.correlation[n]:.3f}"] for n in fit.measured if n in fit.rms_deg_s])]

@@ -90,14 +90,16 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
     return Subject(values["sex"], values["stature_m"], values["mass_kg"])
 
 
-def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.ndarray) -> ShankComparison | None:
-    """Each measured right stride (toe-off to toe-off) and the predicted cycle on a % grid."""
+def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.ndarray,
+                        shift_s: float = 0.0) -> ShankComparison | None:
+    """Each measured right stride (toe-off to toe-off) and the predicted cycle on a % grid; the
+    cycle's t0 ``shift_s`` after the detected toe-off (the fit's toe-off offset), wrapped round."""
     if not cycle.valid or len(toe_offs) < 2:
         return None
     pct = np.linspace(0.0, 100.0, N_PCT)
     keep = np.r_[True, np.diff(cycle.t) > 0]
     t, w = cycle.t[keep], (cycle.dtheta[:, 3] - cycle.dtheta[:, 4])[keep]
-    predicted = np.interp(pct / 100.0 * cycle.cycle_time_s, t, w)
+    predicted = np.interp((pct / 100.0 * cycle.cycle_time_s + shift_s) % cycle.cycle_time_s, t, w)
     strides = []
     for a, b in zip(toe_offs[:-1], toe_offs[1:]):
         if not 0.5 <= b - a <= 2.5:  # not one walking stride (a turn, a stop, a missed toe-off)
@@ -186,7 +188,7 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
         fit = fit_to_measurement(subject, target, progress=lambda m: say(f"fit: {m}"))
         if not fit.converged:
             warnings.append(f"fit: {fit.reason}")
-        fit_cmp = compare_right_shank(fit.cycle, kin["right"], toe_offs)
+        fit_cmp = compare_right_shank(fit.cycle, kin["right"], toe_offs, fit.toe_off_shift_s)
     return RunResult(path, subject, rec, events, kin, est, cycle, cmp, fit, fit_cmp, thigh, warnings)
 
 
@@ -214,6 +216,7 @@ def format_text(res: RunResult) -> str:
                      f"({'converged' if fit.converged else 'NOT converged'}: {fit.reason}; {fit.evaluations} cycles, {fit.seconds:.1f} s):")
         lines.append("  ic " + ", ".join(f"{n} {v:.1f} ± {sd:.1f}" for n, v, sd in zip(IC_NAMES, fit.ic.as_array(), fit.ic_sd)))
         lines.append("  params " + ", ".join(f"{n} {v:.3g} ± {fit.params_sd[n]:.2g}" for n, v in fit.params.items()))
+        lines.append(f"  the model's t0 {1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms after the detected right toe-off")
         if r["valid"]:
             lines.append(f"  fitted cycle: speed {r['speed_m_s']:.2f} m/s, step {r['step_length_m']:.2f} m, cycle {r['cycle_time_s']:.3f} s, "
                          f"swing {r['swing_time_s']:.2f} s, stance {r['stance_time_s']:.2f} s, E {r['global_error']:.1f}")
@@ -253,5 +256,8 @@ def rerun_fit_measured(res: RunResult) -> dict:
     if fit is None or not len(fit.cycle.t):
         return {}
     T = fit.cycle.cycle_time_s if fit.cycle.valid else float(fit.cycle.t[-1])
-    return {s: (fit.pct / 100.0 * T, m, sd) for s, (m, sd) in fit.measured.items()}
+    t = fit.pct / 100.0 * T + fit.toe_off_shift_s  # on the cycle's clock, wrapped round
+    t = t % T if fit.cycle.valid else t
+    order = np.argsort(t, kind="stable")
+    return {s: (t[order], m[order], sd[order]) for s, (m, sd) in fit.measured.items()}
 
