@@ -551,6 +551,17 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         runs.append(local(x, max_iterations // 2))
     if not runs:  # no start at all (cannot happen: the scan always has candidates)
         raise ModelInputError("fit: no start point")
+    # a best fit stopped by its budget (not by a tolerance) gets one more budget from where it stopped
+    pool = [r for r in runs if r["valid"]]
+    if pool:
+        best_run = min(pool, key=lambda r: r["cost"])
+        if best_run["status"] == 0:
+            say("polishing the best fit")
+            more = local(best_run["x"], max_iterations)
+            if more["valid"] and more["cost"] <= best_run["cost"] + 1e-9:
+                more["start_x"] = best_run["start_x"]
+                runs[runs.index(best_run)] = more
+
     # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
     #    fit presses against it), where the engine's rtol and the reference's can disagree; then the
     #    point is moved back toward its start until the readable cycle walks too.
