@@ -12,6 +12,8 @@ import pytest
 from model import WALKING_IC_DEG, InitialConditions, MuscleParams, Subject, simulate_cycle
 from model.engine import simulate_lanes
 
+pytestmark = pytest.mark.slow  # compiles the engine
+
 DT = 0.01
 ICS = np.array([WALKING_IC_DEG, (18.0, -10.0, 30.0, -120.0, 120.0, 180.0), (14.0, -6.0, 35.0, -60.0, 150.0, 260.0),
                 (25.0, -20.0, 40.0, -150.0, 200.0, 250.0)])

@@ -24,6 +24,8 @@ from model import WALKING_IC_DEG, InitialConditions, ModelInputError, MusclePara
 from model.fit import (DEFAULT_PARAMETERS, LUMPED, FitTarget, FitWeights, _Problem, cycle_rates, fit_to_measurement,
                        synthetic_target)
 
+pytestmark = pytest.mark.slow  # the optimizer and end-to-end runs (compiles the engine)
+
 SUBJECT = Subject("male", 1.70, 88.0)
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "dorschky_p01_walk.mcap"
 
