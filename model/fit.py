@@ -560,7 +560,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             more = local(best_run["x"], max_iterations)
             if more["valid"] and more["cost"] <= best_run["cost"] + 1e-9:
                 more["start_x"] = best_run["start_x"]
-                runs[runs.index(best_run)] = more
+                runs[next(k for k, r in enumerate(runs) if r is best_run)] = more
 
     # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
     #    fit presses against it), where the engine's rtol and the reference's can disagree; then the

@@ -162,3 +162,14 @@ def test_dorschky_fitted_angles_against_mocap(run_json, shared_data):
     r_hip = np.corrcoef(np.interp(tt, t[keep], hip[keep]), ref_hip)[0, 1]
     r_knee = np.corrcoef(np.interp(tt, t[keep], knee[keep]), ref_knee)[0, 1]
     assert r_hip > 0.9 and r_knee > 0.8, (r_hip, r_knee)
+
+
+def test_a_fit_stopped_by_its_budget_is_polished():
+    """With a tiny budget the best local fit stops on max_nfev (status 0) and gets one more budget."""
+    rng, ic, params, pv = _truth(0)
+    tg, _ = synthetic_target(SUBJECT, ic, params, rng=rng, n_strides=3)
+    msgs = []
+    res = fit_to_measurement(SUBJECT, tg, n_starts=1, n_scan_ic=40, n_scan_param_sets=1, max_iterations=3, n_hops=0,
+                             progress=msgs.append)
+    assert "polishing the best fit" in msgs
+    assert res.cycle is not None and isinstance(res.reason, str)
