@@ -15,6 +15,9 @@ import numpy as np
 from .errors import IngestError
 
 GAP_FACTOR = 1.5
+# Stamps within 1 µs of a uniform grid are used as they are (no resampling): float64 seconds of
+# Unix time resolve 0.24 µs, so a round trip through an MCAP leaves sub-µs jitter on exact grids.
+UNIFORM_ATOL_S = 1e-6
 
 
 @dataclass
@@ -83,31 +86,11 @@ def count_saturated(values: np.ndarray, *, min_run: int = 3) -> int:
     return total
 
 
-def regularize(
-    t: np.ndarray,
-    values: dict[str, np.ndarray],
-    *,
-    rate_hz: float | None = None,
-    label: str = "",
-    saturation: dict[str, float] | None = None,
-) -> tuple[np.ndarray, dict[str, np.ndarray], TimebaseReport]:
-    """Clean time stamps `t` (s) and resample every array in `values` ((n, ...) each) onto a grid.
-
-    `rate_hz` forces the output rate (default: the nominal rate of the input). `saturation` maps a
-    key of `values` to a known full-scale magnitude (samples with |v| >= it count as saturated);
-    without it, saturation is detected as repeated extreme values. Returns ``(grid, resampled,
-    report)``; when nothing needs dropping or resampling, the input arrays themselves are returned
-    (no copy).
-    """
-    t = np.asarray(t, dtype=float)
+def _drop_bad_samples(t: np.ndarray, values: dict[str, np.ndarray], where: str, problems: dict, warnings: list):
+    """Drop samples with a non-finite time or value, duplicate stamps and non-monotonic stamps
+    (counted in `problems`, reported in `warnings`); returns the kept times and values
+    (the input arrays themselves when nothing is dropped)."""
     n_in = int(t.size)
-    where = f"{label}: " if label else ""
-    problems = {"gaps": 0, "duplicates": 0, "non_monotonic": 0, "saturated": 0, "non_finite": 0}
-    warnings: list[str] = []
-    if n_in < 2:
-        rep = TimebaseReport(float("nan"), float("nan"), n_in, n_in, problems, [f"{where}only {n_in} sample(s)"])
-        return t, {k: np.asarray(v, dtype=float) for k, v in values.items()}, rep
-
     keep = np.isfinite(t)
     for v in values.values():
         v = np.asarray(v, dtype=float)
@@ -135,6 +118,35 @@ def regularize(
         clean = {k: np.asarray(v, dtype=float) for k, v in values.items()}
     else:
         clean = {k: np.asarray(v, dtype=float)[idx] for k, v in values.items()}
+    return tc, clean
+
+
+def regularize(
+    t: np.ndarray,
+    values: dict[str, np.ndarray],
+    *,
+    rate_hz: float | None = None,
+    label: str = "",
+    saturation: dict[str, float] | None = None,
+) -> tuple[np.ndarray, dict[str, np.ndarray], TimebaseReport]:
+    """Clean time stamps `t` (s) and resample every array in `values` ((n, ...) each) onto a grid.
+
+    `rate_hz` forces the output rate (default: the nominal rate of the input). `saturation` maps a
+    key of `values` to a known full-scale magnitude (samples with |v| >= it count as saturated);
+    without it, saturation is detected as repeated extreme values. Returns ``(grid, resampled,
+    report)``; when nothing needs dropping or resampling, the input arrays themselves are returned
+    (no copy).
+    """
+    t = np.asarray(t, dtype=float)
+    n_in = int(t.size)
+    where = f"{label}: " if label else ""
+    problems = {"gaps": 0, "duplicates": 0, "non_monotonic": 0, "saturated": 0, "non_finite": 0}
+    warnings: list[str] = []
+    if n_in < 2:
+        rep = TimebaseReport(float("nan"), float("nan"), n_in, n_in, problems, [f"{where}only {n_in} sample(s)"])
+        return t, {k: np.asarray(v, dtype=float) for k, v in values.items()}, rep
+
+    tc, clean = _drop_bad_samples(t, values, where, problems, warnings)
 
     nominal = estimate_rate_hz(tc)
     out_rate = float(rate_hz) if rate_hz else output_rate_hz(nominal)
@@ -170,11 +182,11 @@ def regularize(
         raise IngestError(
             f"{where}{tc.size} samples spread over {span:.6g} s at a nominal {out_rate:.6g} Hz would need {n_est:.3g} grid points: "
             f"the time stamps are implausible (expected roughly uniform sampling, gaps covering less than 95 % of the span)")
-    n_out = int(np.floor(span * out_rate + 1e-9)) + 1
+    n_out = int(np.floor(span * out_rate + 1e-3)) + 1  # stamps rounded to whole ns (or µs) keep their last sample
     grid = tc[0] + np.arange(n_out) / out_rate
     jitter = np.max(np.abs((tc - tc[0]) * nominal - np.round((tc - tc[0]) * nominal))) if tc.size else 0.0
     already_uniform = (
-        n_out == tc.size and abs(out_rate - nominal) <= 1e-9 * nominal and np.allclose(tc, grid, rtol=0, atol=1e-9 * max(1.0, abs(tc[0])))
+        n_out == tc.size and abs(out_rate - nominal) <= 1e-9 * nominal and np.allclose(tc, grid, rtol=0, atol=UNIFORM_ATOL_S + 4 * np.spacing(max(abs(tc[0]), abs(tc[-1]))))
     )
     if already_uniform:
         grid = tc

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fusion.events import STRIDE_TIME_RANGE_S
 from fusion.initial_conditions import ToeOffEstimate, ToeOffEstimator
 from fusion.recording import RecordingEvents, detect_events
 from fusion.shank_kf import ShankKalman, ShankKinematics
@@ -69,9 +70,13 @@ class RunResult:
         if self.fit is not None:
             fit = {**self.fit.summary(), "signals": list(self.fit.measured),
                    "right_shank_rate_vs_measured": cmp_dict(self.fit_comparison)}
+        ev = self.events.to_dict()  # the same event and stride dicts as `ppclmp events --json`, same clock
         return {"recording": self.path,
+                "time_origin": ev["time_origin"],
                 "subject": {"sex": self.subject.sex, "stature_m": self.subject.stature_m, "mass_kg": self.subject.mass_kg},
-                "events": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
+                "events": ev["events"],
+                "strides": ev["strides"],
+                "event_counts": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
                 "measured_right_stride": measured,
                 "initial_conditions": self.initial_conditions.to_dict(),
                 "cycle": self.cycle.summary(),
@@ -85,8 +90,10 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
     values = {"sex": sex or s.sex, "stature_m": stature_m or s.stature_m, "mass_kg": mass_kg or s.mass_kg}
     missing = [k for k, v in values.items() if v is None]
     if missing:
-        flags = ", ".join(f"--{k.replace('_', '-')}" for k in missing)
-        raise RunInputError(f"{rec.path}: no subject {', '.join(missing)} in the recording's metadata; give {flags}")
+        flags = " ".join(f"--{k.replace('_', '-')} {dict(sex='male|female', stature_m='M', mass_kg='KG')[k]}" for k in missing)
+        raise RunInputError(f"{rec.path}: the recording's metadata has no subject {', '.join(missing)} (the model needs them; "
+                            f"no defaults are assumed): give {flags} on the command line, or store them in the file "
+                            f"(ppclmp convert IN OUT.mcap --sex … --stature-m … --mass-kg …)")
     return Subject(values["sex"], values["stature_m"], values["mass_kg"])
 
 
@@ -102,7 +109,7 @@ def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.nda
     predicted = np.interp((pct / 100.0 * cycle.cycle_time_s + shift_s) % cycle.cycle_time_s, t, w)
     strides = []
     for a, b in zip(toe_offs[:-1], toe_offs[1:]):
-        if not 0.5 <= b - a <= 2.5:  # not one walking stride (a turn, a stop, a missed toe-off)
+        if not STRIDE_TIME_RANGE_S[0] <= b - a <= STRIDE_TIME_RANGE_S[1]:  # not one walking stride (a turn, a stop, a missed toe-off)
             continue
         strides.append(np.interp(a + pct / 100.0 * (b - a), kin.time_s, kin.rate_deg_s))
     if not strides:
