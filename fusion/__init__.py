@@ -19,7 +19,7 @@ _LAZY = {
     "Stride": "strides", "StrideSummary": "strides", "Variability": "strides", "strides_from_events": "strides",
     "summarize": "strides",
     "detect_events": "recording", "estimate_initial_conditions": "recording", "RecordingEvents": "recording",
-    "RecordingInitialConditions": "recording",
+    "RecordingInitialConditions": "recording", "segment_kinematics": "recording",
     "KeypointSmoother": "keypoint_smoother", "KeypointSmootherParams": "keypoint_smoother", "SmoothedKeypoints": "keypoint_smoother",
     "KeypointEventDetector": "keypoint_events", "KeypointEventParams": "keypoint_events",
     "JointAngles": "joint_angles", "neutral_from_standing": "joint_angles",

@@ -13,7 +13,15 @@ What the shank IMUs observe (shank inclination = θ_i1 − θ_i2, forward positi
   θ12, θ̇12 are treated as nuisance measurements with the `Prior`'s front-knee mean and SD, so
   θ11 is measured up to that uncertainty (source ``"measured"``). Set the front-knee prior to
   mean 0 to impose Eq. 12 instead.
+* right thigh → θ21 and θ̇21, left thigh → θ11 and θ̇11 (thigh inclination = hip angle: the model
+  has no pelvis). With both thighs and the right shank every component is measured: θ22 =
+  θ21 − (θ21 − θ22) from thigh − shank (source ``"measured"``).
 * components no sensor touches come from the prior (source ``"prior"``).
+
+How much the data moved each component from the prior is ``ToeOffEstimate.data_share``
+(1 − posterior variance / prior variance: 0 = the prior alone, 1 = the data alone);
+components below ``PRIOR_DOMINATED_SHARE`` (0.5: the prior carries more weight than the data)
+are flagged in ``prior_dominated``.
 
 The prior is Winter's normative gait at right toe-off (61.5 % of the stride from right heel
 strike, Winter's vertical GRF < 0.05 BW; the left side shifted by half a stride): θ11 = 15.5°,
@@ -38,6 +46,13 @@ from model.state import IC_NAMES, InitialConditions
 from ._params import ParamsMixin
 from .errors import FusionError
 from .shank_kf import ShankKinematics
+
+
+PRIOR_DOMINATED_SHARE = 0.5
+"""A component whose data share 1 − var_post/var_prior is below this is *prior-dominated*."""
+
+SENSOR_KEYS = ("right", "left", "right_thigh", "left_thigh")
+"""Sensor names of `ToeOffEstimator.estimate`: the shanks (``right``, ``left``) and the thighs."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +82,15 @@ class ToeOffParams(ParamsMixin):
     toe_off_time_sd_ms: float = 40.0
     """1-SD uncertainty of the detected toe-off time (the shank-gyro detector against foot
     pressure on Marpino is 25–100 ms early depending on the pressure threshold: docs/validation.md)."""
+    timing_in_update: bool = False
+    """How the toe-off timing uncertainty enters. False (default): as a *consider* term: the update
+    weighs prior and data by the sensors' own noise (and the stride-to-stride scatter), and the
+    timing covariance, mapped through the gain, is added to the reported covariance afterwards. A
+    timing error moves every measured number along the trajectory; the Winter prior (another
+    population: real toe-off rates fall outside it, docs/validation.md) cannot correct that, so
+    letting it pull the estimate back to Winter only hides the data (on the four straight Marpino
+    walks the per-stride slopes on the thigh/shank readings drop to 0.2–0.7 with True).
+    True: as measurement noise in the update (the behaviour before issue 11 item 2)."""
     outlier_mad: float = 3.0
     """Strides further than this many (scaled) MADs from the median are left out of the recording mean."""
 
@@ -85,6 +109,9 @@ class ToeOffEstimate:
     sensors: tuple[str, ...] = ()
     uses_prior: bool = True
     prior: Prior = field(default_factory=Prior)
+    update_covariance: np.ndarray | None = None
+    """Posterior covariance of the prior-vs-data update alone (without the timing consider term
+    that ``covariance`` includes); `data_share` is computed from it when set."""
 
     @property
     def sd(self) -> np.ndarray:
@@ -95,13 +122,42 @@ class ToeOffEstimate:
         """True where the component is measured (directly, or as part of a measured combination)."""
         return np.array([s != "prior" for s in self.source])
 
+    @property
+    def data_share(self) -> np.ndarray:
+        """Per component, how much the data moved it from the prior: 1 − posterior variance /
+        prior variance (0 = prior only, 1 = data only). All ones for an estimate without a prior."""
+        if not self.uses_prior:
+            return np.ones(6)
+        prior_var = np.square(np.asarray(self.prior.sd, dtype=float))
+        cov = self.covariance if self.update_covariance is None else self.update_covariance
+        return np.clip(1.0 - np.diag(cov) / prior_var, 0.0, 1.0)
+
+    @property
+    def prior_dominated(self) -> np.ndarray:
+        """True where the prior outweighs the data (`data_share` < `PRIOR_DOMINATED_SHARE`)."""
+        return self.data_share < PRIOR_DOMINATED_SHARE
+
     def as_initial_conditions(self) -> InitialConditions:
         return InitialConditions.from_array(self.mean)
+
+    def summary_lines(self) -> list[str]:
+        """Text form: one line per component, mean ± SD, its source and data share, and a
+        ``PRIOR-DOMINATED`` flag where the prior outweighs the data."""
+        units = ("deg",) * 3 + ("deg/s",) * 3
+        out = []
+        for name, m, sd, src, share, flag, u in zip(IC_NAMES, self.mean, self.sd, self.source, self.data_share,
+                                                     self.prior_dominated, units):
+            out.append(f"{name:>9} = {m:8.1f} ± {sd:5.1f} {u:<5}  {src:<8} data share {share:4.2f}"
+                       + ("  PRIOR-DOMINATED" if flag else ""))
+        return out
 
     def to_dict(self) -> dict:
         return {"t_s": self.t_s, "n_strides": self.n_strides, "sensors": list(self.sensors),
                 "mean": dict(zip(IC_NAMES, map(float, self.mean))), "sd": dict(zip(IC_NAMES, map(float, self.sd))),
-                "source": dict(zip(IC_NAMES, self.source)), "covariance": self.covariance.tolist()}
+                "source": dict(zip(IC_NAMES, self.source)),
+                "data_share": dict(zip(IC_NAMES, map(float, self.data_share))),
+                "prior_dominated": [n for n, f in zip(IC_NAMES, self.prior_dominated) if f],
+                "covariance": self.covariance.tolist()}
 
 
 def kalman_update(mean, cov, z, R, H):
@@ -167,24 +223,31 @@ class ToeOffEstimator:
                 H += [[1, 0, 0, 0, 0, 0], [0, 0, 0, 1, 0, 0]]
                 offset += [-pr.front_knee_deg, -pr.front_knee_rate_deg_s]  # z = θ11 − θ12
                 extra += [pr.front_knee_sd_deg**2, pr.front_knee_rate_sd_deg_s**2]
-            else:
-                H += [[0, 1, -1, 0, 0, 0], [0, 0, 0, 0, 1, -1]]
+            elif side == "right":
+                H += [[0, 1, -1, 0, 0, 0], [0, 0, 0, 0, 1, -1]]  # z = θ21 − θ22
+                offset += [0.0, 0.0]
+                extra += [0.0, 0.0]
+            else:  # thighs: z = θ_i1 (the thigh's inclination is the model's hip angle)
+                j = 0 if side == "left_thigh" else 1
+                H += [[float(c == j) for c in range(6)], [float(c == j + 3) for c in range(6)]]
                 offset += [0.0, 0.0]
                 extra += [0.0, 0.0]
         H = np.array(H, dtype=float)
         source = []
         for j in range(6):
             col = H[:, j] != 0
+            e = np.eye(6)[j]
             if not col.any():
                 source.append("prior")
-            elif any(np.count_nonzero(H[i]) == 1 for i in np.flatnonzero(col)):
-                source.append("measured")
+            elif np.linalg.matrix_rank(np.vstack([H, e])) == np.linalg.matrix_rank(H):
+                source.append("measured")  # e_j is a combination of the measured rows
             else:
                 source.append("partial")
         return H, np.array(offset), np.diag(extra), tuple(source)
 
     def measure(self, t0: float, kins: dict[str, ShankKinematics]):
-        """Measurement vector z (sensor order), its covariance R (timing included)."""
+        """Measurement vector z (sensor order), the sensors' covariance R and the toe-off timing's
+        covariance R_t (Gauss–Hermite through the smoothed curves)."""
         sd_t = self.params.toe_off_time_sd_ms / 1000.0
         lo = max(k.time_s[0] for k in kins.values())
         hi = min(k.time_s[-1] for k in kins.values())
@@ -197,13 +260,29 @@ class ToeOffEstimator:
         R = np.zeros((z.size, z.size))
         for i, side in enumerate(kins):
             R[2 * i:2 * i + 2, 2 * i:2 * i + 2] = kins[side].at(t0)[1]
-        R += timing_covariance(f, t0, sd_t)
-        return z, R
+        return z, R, timing_covariance(f, t0, sd_t)
 
-    def estimate(self, toe_off_times, right: ShankKinematics | None = None, left: ShankKinematics | None = None) -> "ToeOffEstimator":
-        kins = {k: v for k, v in (("right", right), ("left", left)) if v is not None}
+    def _update(self, z, R, R_t, H):
+        """Prior → posterior by z = H x + v (see `ToeOffParams.timing_in_update`): mean, reported
+        covariance, update covariance."""
+        pm, pc = np.array(self.prior.mean), self.prior.covariance
+        if self.params.timing_in_update:
+            mean, cov = kalman_update(pm, pc, z, R + R_t, H)
+            return mean, cov, cov
+        mean, cov_u = kalman_update(pm, pc, z, R, H)
+        K = np.linalg.solve(H @ pc @ H.T + R, H @ pc).T
+        cov = cov_u + K @ R_t @ K.T
+        return mean, 0.5 * (cov + cov.T), 0.5 * (cov_u + cov_u.T)
+
+    def estimate(self, toe_off_times, right: ShankKinematics | None = None, left: ShankKinematics | None = None,
+                 right_thigh: ShankKinematics | None = None, left_thigh: ShankKinematics | None = None) -> "ToeOffEstimator":
+        """`right`/`left`: shank kinematics; `right_thigh`/`left_thigh`: thigh kinematics (the same
+        `ShankKalman` filter run on a thigh IMU: its angle is the thigh's inclination)."""
+        kins = {k: v for k, v in (("right", right), ("left", left), ("right_thigh", right_thigh), ("left_thigh", left_thigh))
+                if v is not None}
         if not kins:
-            raise FusionError("initial conditions: no shank kinematics given (expected right= and/or left=)")
+            raise FusionError("initial conditions: no shank or thigh kinematics given (expected right=, left=, "
+                              "right_thigh= and/or left_thigh=)")
         H, offset, extra, source = self._model(tuple(kins))
         pm, pc = np.array(self.prior.mean), self.prior.covariance
         self.per_stride_: list[ToeOffEstimate] = []
@@ -211,12 +290,12 @@ class ToeOffEstimator:
         for t0 in np.asarray(toe_off_times, dtype=float):
             if not all(k.time_s[0] <= t0 <= k.time_s[-1] for k in kins.values()):
                 continue
-            z, R = self.measure(float(t0), kins)
+            z, R, R_t = self.measure(float(t0), kins)
             zs.append(z)
-            Rs.append(R)
-            mean, cov = kalman_update(pm, pc, z - offset, R + extra, H)
-            self.per_stride_.append(ToeOffEstimate(mean, 0.5 * (cov + cov.T), source, t_s=float(t0), sensors=tuple(kins),
-                                                   prior=self.prior))
+            Rs.append((R, R_t))
+            mean, cov, cov_u = self._update(z - offset, R + extra, R_t, H)
+            self.per_stride_.append(ToeOffEstimate(mean, cov, source, t_s=float(t0), sensors=tuple(kins),
+                                                   prior=self.prior, update_covariance=cov_u))
         self.measurements_ = np.array(zs)
         self.estimate_ = self._pooled(np.array(zs), Rs, H, offset, extra, source, tuple(kins))
         return self
@@ -238,11 +317,13 @@ class ToeOffEstimator:
         z = zs[keep]
         n = len(z)
         zbar = z.mean(axis=0)
-        scatter = np.cov(z.T, ddof=1).reshape(zbar.size, zbar.size) / n if n > 1 else np.diag(np.diag(Rs[0]))
+        scatter = np.cov(z.T, ddof=1).reshape(zbar.size, zbar.size) / n if n > 1 else np.diag(np.diag(sum(Rs[0])))
         # systematic parts (calibration, timing bias) do not average out: keep the mean per-stride R
-        Rbar = np.mean([R for R, k in zip(Rs, keep) if k], axis=0)
-        mean, cov = kalman_update(pm, pc, zbar - offset, scatter + Rbar + extra, H)
-        return ToeOffEstimate(mean, 0.5 * (cov + cov.T), source, t_s=None, n_strides=n, sensors=sensors, prior=self.prior)
+        Rbar = np.mean([R for (R, _), k in zip(Rs, keep) if k], axis=0)
+        Rtbar = np.mean([Rt for (_, Rt), k in zip(Rs, keep) if k], axis=0)
+        mean, cov, cov_u = self._update(zbar - offset, scatter + Rbar + extra, Rtbar, H)
+        return ToeOffEstimate(mean, cov, source, t_s=None, n_strides=n, sensors=sensors, prior=self.prior,
+                              update_covariance=cov_u)
 
 
 def estimate_from_angles(t0: float, time_s: np.ndarray, angles: dict[str, np.ndarray], sds: dict[str, np.ndarray],

@@ -74,6 +74,22 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
                            time_origin=rec.origin().to_dict())
 
 
+def segment_kinematics(rec: Recording) -> dict:
+    """`ShankKalman` kinematics of every shank and thigh IMU of `rec`, keyed as
+    `ToeOffEstimator.estimate` takes them: ``right``, ``left`` (shanks), ``right_thigh``,
+    ``left_thigh``. The filter is the same for a thigh: its angle is the segment's inclination
+    from the standing posture (for a thigh, the model's hip angle θ_i1)."""
+    from .shank_kf import ShankKalman
+
+    out = {}
+    for side in ("right", "left"):
+        for segment, key in (("shank", side), ("thigh", f"{side}_thigh")):
+            imu = rec.imu(side, segment)
+            if imu is not None:
+                out[key] = ShankKalman().fit(imu).result_
+    return out
+
+
 @dataclass
 class RecordingInitialConditions:
     """Toe-off initial conditions of a recording: from the shank IMUs (``imu``), the keypoints
@@ -86,7 +102,8 @@ class RecordingInitialConditions:
 
 def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialConditions:
     """The six initial conditions at right toe-off for a whole recording (see
-    `fusion.initial_conditions`): shank IMUs → Kalman smoother + gyro events + `ToeOffEstimator`;
+    `fusion.initial_conditions`): shank (and thigh) IMUs → Kalman smoother + gyro events +
+    `ToeOffEstimator` (thighs make θ11, θ21, θ22 and their rates measured);
     keypoints → smoother + joint angles + keypoint toe-offs + `estimate_from_angles` (robust mean
     over strides); both → `fuse` of the two recording estimates (the clocks must be shared)."""
     import numpy as np
@@ -95,14 +112,11 @@ def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialC
     from .joint_angles import joint_angles
     from .keypoint_events import KeypointEventDetector
     from .keypoint_smoother import KeypointSmoother
-    from .shank_kf import ShankKalman
-
     imu_est = None
     right = rec.imu("right", "shank")
     if right is not None:
-        kins = {s: ShankKalman().fit(rec.imu(s, "shank")).result_ for s in ("left", "right") if rec.imu(s, "shank") is not None}
         to = GyroEventDetector().detect(right).events_.toe_offs
-        imu_est = ToeOffEstimator(prior=prior).estimate(to, right=kins["right"], left=kins.get("left"))
+        imu_est = ToeOffEstimator(prior=prior).estimate(to, **segment_kinematics(rec))
     kp_list: list[ToeOffEstimate] = []
     kp_mean = None
     if rec.keypoints is not None:

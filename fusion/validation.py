@@ -130,3 +130,37 @@ def angle_errors(reference: np.ndarray, estimate: np.ndarray) -> dict[str, float
     bias = float(np.mean(d))
     return {"n": int(ok.sum()), "rmse": float(np.sqrt(np.mean(d**2))), "bias": bias,
             "rmse_unbiased": float(np.sqrt(np.mean((d - bias) ** 2))), "r": float(np.corrcoef(ref[ok], est[ok])[0, 1])}
+
+
+def toe_off_direct_agreement(recordings: dict, thighs: bool = True, params=None) -> dict:
+    """Per-stride toe-off estimates against what the thigh and shank gyros say directly at the
+    same toe-off (left thigh → θ11, right thigh → θ21, right thigh − right shank → θ22, and their
+    rates; each segment's `ShankKalman` kinematics) over `recordings` ({name: Recording} with
+    both shanks and both thighs). ``thighs=False`` gives the estimator the shanks only.
+    Returns per component (IC_NAMES order) the OLS slope of estimate on reading, r, the share of
+    readings inside estimate ± 1.96 SD, and the median data share; plus ``n`` strides."""
+    from model.state import IC_NAMES
+
+    from .events import GyroEventDetector
+    from .initial_conditions import ToeOffEstimator
+    from .recording import segment_kinematics
+
+    est, ref, sd, share = [], [], [], []
+    for rec in recordings.values():
+        k = segment_kinematics(rec)
+        to = GyroEventDetector().detect(rec.imu("right", "shank")).events_.toe_offs
+        use = k if thighs else {s: k[s] for s in ("right", "left") if s in k}
+        for e in ToeOffEstimator(params).estimate(to, **use).per_stride_:
+            lt, rt, rs = (k[s].at(e.t_s)[0] for s in ("left_thigh", "right_thigh", "right"))
+            ref.append([lt[0], rt[0], rt[0] - rs[0], lt[1], rt[1], rt[1] - rs[1]])
+            est.append(e.mean)
+            sd.append(e.sd)
+            share.append(e.data_share)
+    est, ref, sd, share = map(np.array, (est, ref, sd, share))
+    out = {"n": len(est)}
+    for i, name in enumerate(IC_NAMES):
+        out[name] = {"slope": float(np.polyfit(ref[:, i], est[:, i], 1)[0]),
+                     "r": float(np.corrcoef(ref[:, i], est[:, i])[0, 1]),
+                     "coverage": float(np.mean(np.abs(est[:, i] - ref[:, i]) < 1.96 * sd[:, i])),
+                     "data_share": float(np.median(share[:, i]))}
+    return out
