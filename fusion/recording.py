@@ -22,9 +22,11 @@ class RecordingEvents:
     params: dict = field(default_factory=dict)
     time_origin: dict = field(default_factory=dict)
     """The clock of every ``t_s`` (`ingest.records.TimeOrigin.to_dict`): MCAP log time / 1e9 for MCAPs."""
+    damage: list[str] = field(default_factory=list)
+    """`Recording.damage`: what could not be read (the events use the rest)."""
 
     def to_dict(self) -> dict:
-        return _clean({"recording": self.path, "source": self.source, "time_origin": self.time_origin,
+        return _clean({"recording": self.path, "source": self.source, "time_origin": self.time_origin, "damage": self.damage,
                        "events": [e.to_dict() for e in self.events],
                        "strides": [s.to_dict() for s in self.strides],
                        "summary": {side: s.to_dict() for side, s in self.summaries.items()},
@@ -71,7 +73,7 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
             summaries[side] = summarize(s, side)
     strides.sort(key=lambda s: s.start_s)
     return RecordingEvents(path=rec.path, source=source, events=events, strides=strides, summaries=summaries, params=used,
-                           time_origin=rec.origin().to_dict())
+                           time_origin=rec.origin().to_dict(), damage=list(rec.damage))
 
 
 def segment_kinematics(rec: Recording) -> dict:

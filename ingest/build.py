@@ -7,7 +7,7 @@ import numpy as np
 from .errors import IngestError
 from .records import ImuRecording
 from .sensors import ACC_UNITS, GYRO_UNITS, SensorSpec, detect_long_axis, detect_ml_axis, infer_segment, infer_side
-from .timebase import regularize
+from .timebase import IMPOSSIBLE_ACC_M_S2, IMPOSSIBLE_GYRO_DEG_S, regularize
 
 
 def build_imu(
@@ -48,10 +48,13 @@ def build_imu(
     sat = None
     if saturation:
         sat = {"gyro": saturation.get("gyro", 0.0) * GYRO_UNITS[gyro_units], "acc": saturation.get("acc", 0.0) * ACC_UNITS[acc_units]}
-    grid, res, rep = regularize(time_s, {"gyro": gyro, "acc": acc}, rate_hz=rate_hz, label=label, saturation=sat)
+    limits = {"gyro": np.deg2rad(IMPOSSIBLE_GYRO_DEG_S), "acc": IMPOSSIBLE_ACC_M_S2}
+    grid, res, rep = regularize(time_s, {"gyro": gyro, "acc": acc}, rate_hz=rate_hz, label=label, saturation=sat, limits=limits)
     if grid.size < 2:
         raise IngestError(f"{label}: only {grid.size} usable sample(s); expected at least 2 to define a sampling rate")
     warnings = list(rep.warnings)
+    # damage (issue 11 items 6-7): readings lost as impossible or non-finite; the rest is used
+    damage = [w for w in rep.warnings if "physically impossible" in w or "non-finite" in w]
     if spec.ml_axis is not None and spec.ml_sign is not None:
         ml_axis, ml_sign, axis_source = spec.ml_axis, spec.ml_sign, "declared"
         if segment in ("shank", "thigh") and res["gyro"].shape[0] >= 200:
@@ -96,5 +99,6 @@ def build_imu(
         axis_source=axis_source,
         input_units={"gyro": gyro_units, "acc": acc_units, "units_source": units_source},
         problems=dict(rep.problems, resampled=int(rep.resampled)),
+        damage=damage,
         grid_rate_hz=float(rep.rate_hz) if np.isfinite(rep.rate_hz) else None,
     )

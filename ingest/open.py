@@ -72,7 +72,14 @@ def open_recording(
     `recover`: skip corrupt MCAP chunks instead of raising; `rate_hz`: force the output rate.
     Keypoint formats accept `keypoint_options` (e.g. ``stature_m``, ``scale_m_per_unit``,
     ``min_confidence``, ``fps``) — see `ingest.keypoints`."""
-    path = os.fspath(path)
+    rec = _open(os.fspath(path), sensor_map=sensor_map, subject_overrides=subject_overrides, time_source=time_source,
+                recover=recover, rate_hz=rate_hz, **keypoint_options)
+    for imu in rec.imus:  # per-sensor damage (impossible / non-finite readings) is the recording's damage too
+        rec.damage += [d for d in imu.damage if d not in rec.damage]
+    return rec
+
+
+def _open(path, *, sensor_map, subject_overrides, time_source, recover, rate_hz, **keypoint_options) -> Recording:
     fmt = detect_format(path)
     if fmt in ("mcap", "mcap_dir"):
         from .mcap_read import read_mcap

@@ -94,6 +94,9 @@ class ImuRecording:
     # Added by issue 11: the rate ingest built the uniform grid at (exact; time_s on a Unix-time
     # clock only resolves 0.24 µs, so (n - 1) / duration is off in the 8th digit). None: from time_s.
     grid_rate_hz: float | None = None
+    # Added by issue 11 item 7: readings lost to damage (physically impossible or non-finite
+    # values, dropped and bridged); each line also appears in `warnings`. Empty when intact.
+    damage: list[str] = field(default_factory=list)
 
     @property
     def n_samples(self) -> int:

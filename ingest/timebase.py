@@ -15,6 +15,11 @@ import numpy as np
 from .errors import IngestError
 
 GAP_FACTOR = 1.5
+# Physically impossible IMU readings (issue 11 item 7): beyond the full scale of any body-worn MEMS
+# sensor (gyros reach ±4000 deg/s, accelerometers ±16…±200 g; a shank at heel strike sees 10–20 g).
+# A reading beyond these is a decoding or transmission error (e.g. 1e30), not motion.
+IMPOSSIBLE_GYRO_DEG_S = 5000.0
+IMPOSSIBLE_ACC_M_S2 = 1000.0
 # Stamps within 1 µs of a uniform grid are used as they are (no resampling): float64 seconds of
 # Unix time resolve 0.24 µs, so a round trip through an MCAP leaves sub-µs jitter on exact grids.
 UNIFORM_ATOL_S = 1e-6
@@ -86,18 +91,34 @@ def count_saturated(values: np.ndarray, *, min_run: int = 3) -> int:
     return total
 
 
-def _drop_bad_samples(t: np.ndarray, values: dict[str, np.ndarray], where: str, problems: dict, warnings: list):
-    """Drop samples with a non-finite time or value, duplicate stamps and non-monotonic stamps
+def _drop_bad_samples(t: np.ndarray, values: dict[str, np.ndarray], where: str, problems: dict, warnings: list,
+                      limits: dict[str, float] | None = None):
+    """Drop samples with a non-finite time or value, a value beyond its physical limit
+    (`limits`: key → largest possible |v|), duplicate stamps and non-monotonic stamps
     (counted in `problems`, reported in `warnings`); returns the kept times and values
     (the input arrays themselves when nothing is dropped)."""
     n_in = int(t.size)
     keep = np.isfinite(t)
-    for v in values.values():
-        v = np.asarray(v, dtype=float)
-        keep &= np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)
+    impossible = np.zeros(n_in, dtype=bool)
+    worst: dict[str, float] = {}
+    for k, v in values.items():
+        v = np.asarray(v, dtype=float).reshape(len(t), -1)
+        fin = np.all(np.isfinite(v), axis=1)
+        keep &= fin
+        if limits and limits.get(k):
+            bad = fin & np.any(np.abs(v) > limits[k], axis=1)
+            if bad.any():
+                impossible |= bad
+                worst[k] = float(np.max(np.abs(v[bad])))
     problems["non_finite"] = int(n_in - keep.sum())
     if problems["non_finite"]:
         warnings.append(f"{where}{problems['non_finite']} sample(s) with non-finite time or value dropped")
+    impossible &= keep
+    problems["implausible"] = int(impossible.sum())
+    if problems["implausible"]:
+        keep &= ~impossible
+        what = ", ".join(f"{k} up to {w:.3g} (limit {limits[k]:.4g})" for k, w in worst.items())
+        warnings.append(f"{where}{problems['implausible']} sample(s) with physically impossible values dropped ({what}, SI units)")
 
     # Non-monotonic: a stamp not later than the running maximum of the stamps before it.
     idx = np.flatnonzero(keep)
@@ -128,25 +149,27 @@ def regularize(
     rate_hz: float | None = None,
     label: str = "",
     saturation: dict[str, float] | None = None,
+    limits: dict[str, float] | None = None,
 ) -> tuple[np.ndarray, dict[str, np.ndarray], TimebaseReport]:
     """Clean time stamps `t` (s) and resample every array in `values` ((n, ...) each) onto a grid.
 
     `rate_hz` forces the output rate (default: the nominal rate of the input). `saturation` maps a
     key of `values` to a known full-scale magnitude (samples with |v| >= it count as saturated);
-    without it, saturation is detected as repeated extreme values. Returns ``(grid, resampled,
+    without it, saturation is detected as repeated extreme values. `limits` maps a key to the
+    largest physically possible |v| (beyond it a sample is dropped as ``implausible``). Returns ``(grid, resampled,
     report)``; when nothing needs dropping or resampling, the input arrays themselves are returned
     (no copy).
     """
     t = np.asarray(t, dtype=float)
     n_in = int(t.size)
     where = f"{label}: " if label else ""
-    problems = {"gaps": 0, "duplicates": 0, "non_monotonic": 0, "saturated": 0, "non_finite": 0}
+    problems = {"gaps": 0, "duplicates": 0, "non_monotonic": 0, "saturated": 0, "non_finite": 0, "implausible": 0}
     warnings: list[str] = []
     if n_in < 2:
         rep = TimebaseReport(float("nan"), float("nan"), n_in, n_in, problems, [f"{where}only {n_in} sample(s)"])
         return t, {k: np.asarray(v, dtype=float) for k, v in values.items()}, rep
 
-    tc, clean = _drop_bad_samples(t, values, where, problems, warnings)
+    tc, clean = _drop_bad_samples(t, values, where, problems, warnings, limits)
 
     nominal = estimate_rate_hz(tc)
     out_rate = float(rate_hz) if rate_hz else output_rate_hz(nominal)

@@ -3,6 +3,10 @@
 Events come from the shank gyro of every shank IMU (or, for a keypoint-only recording, from the
 heel and toe keypoints). Times are seconds on the recording's own clock (for MCAP: log time / 1e9;
 for a CSV table its time column; for keypoints the file's frame times), stated in ``time_origin``.
+
+Damaged input (truncated MCAP, corrupt chunks, non-finite or physically impossible readings): the
+events come from the data that could be read, the damage is named on stderr and the exit status
+is 1 (as `ppclmp inspect`; `pipeline.damage`).
 """
 from __future__ import annotations
 
@@ -67,9 +71,11 @@ def run(args) -> int:
 
     from fusion.recording import detect_events
     from ingest.open import open_recording
-    rec = open_recording(args.recording)
+    from .damage import report_damage
+
+    rec = open_recording(args.recording, recover=True)
     res = detect_events(rec)
     text = json.dumps({"generator": generator(), **res.to_dict()}, indent=2, allow_nan=False) + "\n" if args.json else format_text(res)
     out.render = lambda path: path.write_text(text)
     outs.commit()
-    return 0
+    return report_damage("events", rec)
