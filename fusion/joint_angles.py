@@ -58,7 +58,9 @@ def _segment(kp: SmoothedKeypoints, a: str, b: str, sign_x: float, foot: bool = 
 
 def joint_angles(kp: SmoothedKeypoints, neutral_deg: dict[str, float] | None = None,
                  sides: tuple[str, ...] = ("left", "right")) -> JointAngles:
-    sign_x = -1.0 if kp.walking_direction == "-x" else 1.0
+    from .keypoint_events import progression_sign
+
+    sign_x = progression_sign(kp)  # from the pelvis' travel: ingest's tracks are already mirrored to +x
     neutral_deg = dict(neutral_deg or {})
     ang, rate, var, rvar = {}, {}, {}, {}
     for side in sides:

@@ -24,9 +24,12 @@ class RecordingEvents:
     """The clock of every ``t_s`` (`ingest.records.TimeOrigin.to_dict`): MCAP log time / 1e9 for MCAPs."""
     damage: list[str] = field(default_factory=list)
     """`Recording.damage`: what could not be read (the events use the rest)."""
+    walking_direction: str | None = None
+    """Keypoints: "+x"/"-x" of the track's frame, detected from the pelvis' progression."""
 
     def to_dict(self) -> dict:
         return _clean({"recording": self.path, "source": self.source, "time_origin": self.time_origin, "damage": self.damage,
+                       "walking_direction": self.walking_direction,
                        "events": [e.to_dict() for e in self.events],
                        "strides": [s.to_dict() for s in self.strides],
                        "summary": {side: s.to_dict() for side, s in self.summaries.items()},
@@ -48,6 +51,8 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
     params = params or GyroEventParams()
     shanks = [imu for imu in rec.imus if imu.segment == "shank"]
     events: list[DetectedEvent] = []
+    det = None
+    walking_direction = None
     if shanks:
         source = "shank_gyro"
         for imu in shanks:
@@ -60,6 +65,7 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
         events = det.events_
         source = "keypoints"
         used = {"keypoint_events": det.params.to_dict()}
+        walking_direction = det.walking_direction_
     else:
         segs = ", ".join(f"{i.side} {i.segment}" for i in rec.imus) or "none"
         raise FusionError(f"{rec.path}: no shank IMU and no keypoints to detect gait events from (IMUs: {segs}); "
@@ -71,9 +77,13 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
             s = strides_from_events(events, side, params.stride_time_range_s)
             strides += s
             summaries[side] = summarize(s, side)
+    if det is not None:  # keypoints: person change, not walking, off the recording's median
+        strides = det.gate_strides(strides)
+        summaries = {side: summarize([s for s in strides if s.side == side], side) for side in summaries}
     strides.sort(key=lambda s: s.start_s)
     return RecordingEvents(path=rec.path, source=source, events=events, strides=strides, summaries=summaries, params=used,
-                           time_origin=rec.origin().to_dict(), damage=list(rec.damage))
+                           time_origin=rec.origin().to_dict(), damage=list(rec.damage),
+                           walking_direction=walking_direction)
 
 
 def segment_kinematics(rec: Recording) -> dict:

@@ -78,7 +78,13 @@ class StrideSummary:
         return asdict(self)
 
 
+NOT_AN_EVENT = ("weak_peak",)
+"""Reasons that say an extremum is no gait event at all (not just an unusable one): such events are
+not stride boundaries (a spurious heel strike must not split a stride in two)."""
+
+
 def strides_from_events(events: list[DetectedEvent], side: str, stride_time_range_s=STRIDE_TIME_RANGE_S) -> list[Stride]:
+    events = [e for e in events if not any(r in NOT_AN_EVENT for r in e.reason.split("+"))]
     hs = [e for e in events if e.side == side and e.name == "heel_strike"]
     to = [e for e in events if e.side == side and e.name == "toe_off"]
     hs.sort(key=lambda e: e.t_s)
