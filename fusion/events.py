@@ -52,6 +52,14 @@ class GyroEventParams(ParamsMixin):
     stride_time_range_s: tuple[float, float] = STRIDE_TIME_RANGE_S
     hs_offset_ms: float = 0.0
     """Constant added to every heel-strike time (0: the gyro minimum itself)."""
+    last_step_fallback: bool = True
+    """When no shank reversal (minimum below ``hs_max_deg_s``) follows a swing and the shank then
+    comes to rest (standing), take the heel strike where the swing's forward rotation first
+    settles: the first local minimum below ``settle_deg_s`` within ``hs_window_ms`` + 200 ms after
+    the peak, followed by ``settle_hold_ms`` with |gyro| < ``settle_hold_deg_s``."""
+    settle_deg_s: float = 30.0
+    settle_hold_ms: float = 300.0
+    settle_hold_deg_s: float = 60.0
     to_offset_ms: float = 0.0
     """Constant added to every toe-off time (0: the gyro minimum itself)."""
 
@@ -148,6 +156,21 @@ class GyroEventDetector:
         self.events_ = self.detect_arrays(t, gyro, axial, side=imu.side, topic=imu.topic, finite=finite)
         return self
 
+    def _settling(self, fast: np.ndarray, k: int, fs: float, next_peak: int) -> int | None:
+        """The last step into standing (see `GyroEventParams.last_step_fallback`): index of the first
+        local minimum below ``settle_deg_s`` after the swing peak `k`, if the shank then stays
+        below ``settle_hold_deg_s`` for ``settle_hold_ms`` and no other swing starts before that."""
+        p = self.params
+        b = min(fast.size - 1, k + int((p.hs_window_ms + 200.0) / 1000 * fs))
+        hold = int(p.settle_hold_ms / 1000 * fs)
+        for i in range(k + 1, b):
+            if fast[i] < p.settle_deg_s and fast[i] <= fast[i - 1] and fast[i] < fast[i + 1]:
+                end = i + hold
+                if end < fast.size and end < next_peak and np.all(np.abs(fast[i:end]) < p.settle_hold_deg_s):
+                    return i
+                return None
+        return None
+
     def detect_arrays(self, t: np.ndarray, gyro_deg_s: np.ndarray, axial_deg_s: np.ndarray | None = None, *,
                       side: str = "right", topic: str = "", finite: np.ndarray | None = None) -> ShankEvents:
         p = self.params
@@ -196,6 +219,8 @@ class GyroEventDetector:
                 if fast[i] < p.hs_max_deg_s and fast[i] <= fast[i - 1] and fast[i] < fast[i + 1]:
                     hs_k = i
                     break
+            if hs_k is None and p.last_step_fallback:
+                hs_k = self._settling(fast, k, fs, ms_idx[j + 1] if j + 1 < ms_idx.size else fast.size)
             for kind, idx, offset in (("toe_off", to_k, p.to_offset_ms), ("heel_strike", hs_k, p.hs_offset_ms)):
                 if idx is None:
                     continue
