@@ -92,7 +92,8 @@ class ToeOffParams(ParamsMixin):
     walks the per-stride slopes on the thigh/shank readings drop to 0.2–0.7 with True).
     True: as measurement noise in the update (the behaviour before issue 11 item 2)."""
     outlier_mad: float = 3.0
-    """Strides further than this many (scaled) MADs from the median are left out of the recording mean."""
+    """Strides further than this many (scaled) MADs from the median are left out of the recording
+    mean (the MAD floored at the strides' own measurement SD, sensor + timing)."""
 
 
 @dataclass
@@ -140,6 +141,22 @@ class ToeOffEstimate:
     def as_initial_conditions(self) -> InitialConditions:
         return InitialConditions.from_array(self.mean)
 
+    def outside_table1(self) -> list[dict]:
+        """Components whose mean lies outside the paper's Table 1 range (`model.grid.PAPER_IC_RANGES`,
+        the grid the model was studied on), one dict each: ``name``, ``value``, ``sd``, ``range``
+        [lo, hi] and ``beyond`` (signed distance past the nearer bound, in SDs of the estimate)."""
+        from model.grid import PAPER_IC_RANGES
+
+        out = []
+        for name, m, sd in zip(IC_NAMES, self.mean, self.sd):
+            a, b = PAPER_IC_RANGES[name][:2]
+            lo, hi = min(a, b), max(a, b)
+            if not lo <= m <= hi:
+                edge = lo if m < lo else hi
+                out.append({"name": name, "value": float(m), "sd": float(sd), "range": [lo, hi],
+                            "beyond": float((m - edge) / sd) if sd > 0 else float("inf")})
+        return out
+
     def summary_lines(self) -> list[str]:
         """Text form: one line per component, mean ± SD, its source and data share, and a
         ``PRIOR-DOMINATED`` flag where the prior outweighs the data."""
@@ -149,6 +166,9 @@ class ToeOffEstimate:
                                                      self.prior_dominated, units):
             out.append(f"{name:>9} = {m:8.1f} ± {sd:5.1f} {u:<5}  {src:<8} data share {share:4.2f}"
                        + ("  PRIOR-DOMINATED" if flag else ""))
+        for o in self.outside_table1():
+            out.append(f"{o['name']:>9} = {o['value']:.1f} is outside Table 1's range {o['range'][0]:g}…{o['range'][1]:g} "
+                       f"({o['beyond']:+.1f} SD past it)")
         return out
 
     def to_dict(self) -> dict:
@@ -157,6 +177,7 @@ class ToeOffEstimate:
                 "source": dict(zip(IC_NAMES, self.source)),
                 "data_share": dict(zip(IC_NAMES, map(float, self.data_share))),
                 "prior_dominated": [n for n, f in zip(IC_NAMES, self.prior_dominated) if f],
+                "outside_table1": self.outside_table1(),
                 "covariance": self.covariance.tolist()}
 
 
@@ -313,11 +334,14 @@ class ToeOffEstimator:
             return ToeOffEstimate(pm.copy(), pc.copy(), ("prior",) * 6, n_strides=0, sensors=sensors, prior=self.prior)
         med = np.median(zs, axis=0)
         mad = 1.4826 * np.median(np.abs(zs - med), axis=0)
-        keep = np.all(np.abs(zs - med) <= self.params.outlier_mad * np.maximum(mad, 1e-9), axis=1)
+        # floor: a stride's own uncertainty (sensor + timing), so that a few very consistent strides
+        # do not make every other one an outlier
+        floor = np.sqrt(np.diag(np.mean([R + Rt for R, Rt in Rs], axis=0)))
+        keep = np.all(np.abs(zs - med) <= self.params.outlier_mad * np.maximum(mad, floor), axis=1)
         z = zs[keep]
         n = len(z)
         zbar = z.mean(axis=0)
-        scatter = np.cov(z.T, ddof=1).reshape(zbar.size, zbar.size) / n if n > 1 else np.diag(np.diag(sum(Rs[0])))
+        scatter = np.cov(z.T, ddof=1).reshape(zbar.size, zbar.size) / n if n > 1 else np.diag(np.diag(Rs[int(np.flatnonzero(keep)[0])][0]))
         # systematic parts (calibration, timing bias) do not average out: keep the mean per-stride R
         Rbar = np.mean([R for (R, _), k in zip(Rs, keep) if k], axis=0)
         Rtbar = np.mean([Rt for (_, Rt), k in zip(Rs, keep) if k], axis=0)

@@ -97,3 +97,16 @@ def test_marpino_estimates_follow_the_thigh_and_shank_gyros(shared_data):
     est0, ref0, _ = marpino_pairs(shared_data, thighs=False)
     slopes0 = np.array([np.polyfit(ref0[:, i], est0[:, i], 1)[0] for i in range(6)])
     assert np.all(slopes0[[1, 2, 4]] < 0.6), dict(zip(IC_NAMES, slopes0))
+
+
+def test_outside_table1_names_the_components():
+    from model.grid import PAPER_IC_RANGES
+
+    truth = np.array([20.0, -10.0, 30.0, -20.0, 150.0, 300.0])  # θ̇11 above −100, θ̇22 above 275
+    est = ToeOffEstimator(ToeOffParams(toe_off_time_sd_ms=1.0)).estimate([1.0], **sine_segments(truth)).per_stride_[0]
+    out = est.outside_table1()
+    assert [o["name"] for o in out] == ["dtheta11", "dtheta22"]
+    assert out[0]["range"] == [min(PAPER_IC_RANGES["dtheta11"][:2]), max(PAPER_IC_RANGES["dtheta11"][:2])]
+    assert out[0]["beyond"] > 0 and out[1]["beyond"] > 0  # above the upper bounds, in SDs
+    assert est.to_dict()["outside_table1"] == out
+    assert sum("outside Table 1" in line for line in est.summary_lines()) == 2
