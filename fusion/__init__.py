@@ -20,6 +20,7 @@ _LAZY = {
     "summarize": "strides",
     "detect_events": "recording", "estimate_initial_conditions": "recording", "RecordingEvents": "recording",
     "RecordingInitialConditions": "recording", "segment_kinematics": "recording",
+    "keypoint_segment_kinematics": "recording", "measured_toe_offs": "recording",
     "KeypointSmoother": "keypoint_smoother", "KeypointSmootherParams": "keypoint_smoother", "SmoothedKeypoints": "keypoint_smoother",
     "KeypointEventDetector": "keypoint_events", "KeypointEventParams": "keypoint_events",
     "JointAngles": "joint_angles", "neutral_from_standing": "joint_angles",

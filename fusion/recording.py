@@ -86,11 +86,12 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
                            walking_direction=walking_direction)
 
 
-def segment_kinematics(rec: Recording) -> dict:
-    """`ShankKalman` kinematics of every shank and thigh IMU of `rec`, keyed as
-    `ToeOffEstimator.estimate` takes them: ``right``, ``left`` (shanks), ``right_thigh``,
-    ``left_thigh``. The filter is the same for a thigh: its angle is the segment's inclination
-    from the standing posture (for a thigh, the model's hip angle θ_i1)."""
+def segment_kinematics(rec: Recording, keypoints: bool = True) -> dict:
+    """Shank and thigh kinematics of `rec`, keyed as `ToeOffEstimator.estimate` takes them:
+    ``right``, ``left`` (shanks), ``right_thigh``, ``left_thigh``. IMUs: `ShankKalman` (the same
+    filter for a thigh: its angle is the segment's inclination from the standing posture, for a
+    thigh the model's hip angle θ_i1). A recording without shank IMUs but with keypoints (and
+    `keypoints`): `keypoint_segment_kinematics` of the track."""
     from .shank_kf import ShankKalman
 
     out = {}
@@ -99,7 +100,53 @@ def segment_kinematics(rec: Recording) -> dict:
             imu = rec.imu(side, segment)
             if imu is not None:
                 out[key] = ShankKalman().fit(imu).result_
+    if keypoints and not any(k in out for k in ("right", "left")) and rec.keypoints is not None:
+        out = keypoint_segment_kinematics(rec.keypoints)
     return out
+
+
+def keypoint_segment_kinematics(track) -> dict:
+    """The four segments' inclinations from a keypoint track, as `ShankKinematics` (angle and rate
+    from `KeypointSmoother`, their SDs to first order; bias 0): shank σ = knee→ankle, thigh τ =
+    hip→knee from the vertical, forward positive (`fusion.joint_angles`), so that
+    ``ToeOffEstimator().estimate(toe_offs, **keypoint_segment_kinematics(track))`` measures all six
+    initial conditions from keypoints the way it does from shank + thigh IMUs."""
+    import numpy as np
+
+    from .joint_angles import _segment
+    from .keypoint_events import progression_sign
+    from .keypoint_smoother import KeypointSmoother, SmoothedKeypoints
+    from .shank_kf import ShankKinematics
+
+    kp = track if isinstance(track, SmoothedKeypoints) else KeypointSmoother().fit(track).result_
+    sign = progression_sign(kp)
+    out = {}
+    n = kp.time_s.size
+    for side in ("right", "left"):
+        for key, a, b in ((side, f"{side}_knee", f"{side}_ankle"), (f"{side}_thigh", f"{side}_hip", f"{side}_knee")):
+            if a not in kp.names or b not in kp.names:
+                continue
+            ang, rate, var, rvar = _segment(kp, a, b, sign)
+            cov = np.zeros((n, 3, 3))
+            cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2] = var, rvar, 1e-6
+            out[key] = ShankKinematics(side=side, topic=f"keypoints {a}->{b}", time_s=kp.time_s, angle_deg=ang,
+                                       rate_deg_s=rate, bias_deg_s=np.zeros(n), covariance_deg=cov,
+                                       static_mask=np.zeros(n, bool), stance_mask=np.zeros(n, bool), gyro_deg_s=rate,
+                                       mounting_offset_deg=0.0, calibrated_from_standing=False, smoothed=True)
+    return out
+
+
+def measured_toe_offs(rec: Recording, events: "RecordingEvents | None" = None, kins: dict | None = None):
+    """Valid right toe-offs of `rec` (s, sorted; from `detect_events`: shank gyro, or keypoints for a
+    keypoint-only recording) at which every segment of `kins` has finite kinematics."""
+    import numpy as np
+
+    events = events or detect_events(rec)
+    t = np.array(sorted(e.t_s for e in events.events if e.valid and e.side == "right" and e.name == "toe_off"))
+    if kins:
+        ok = [all(k.time_s[0] <= t0 <= k.time_s[-1] and np.all(np.isfinite(k.at(t0)[0])) for k in kins.values()) for t0 in t]
+        t = t[np.array(ok, dtype=bool)] if t.size else t
+    return t
 
 
 @dataclass
