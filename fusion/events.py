@@ -55,11 +55,10 @@ class GyroEventParams(ParamsMixin):
     last_step_fallback: bool = True
     """When no shank reversal (minimum below ``hs_max_deg_s``) follows a swing and the shank then
     comes to rest (standing), take the heel strike where the swing's forward rotation first
-    settles: the first local minimum below ``settle_deg_s`` within ``hs_window_ms`` + 200 ms after
-    the peak, followed by ``settle_hold_ms`` with |gyro| < ``settle_hold_deg_s``."""
+    settles: the first local minimum below ``settle_deg_s`` within ``hs_window_ms`` after the peak, followed by ``settle_hold_ms`` with |gyro| < ``settle_hold_deg_s``."""
     settle_deg_s: float = 30.0
     settle_hold_ms: float = 300.0
-    settle_hold_deg_s: float = 60.0
+    settle_hold_deg_s: float = 30.0
     to_offset_ms: float = 0.0
     """Constant added to every toe-off time (0: the gyro minimum itself)."""
 
@@ -161,7 +160,7 @@ class GyroEventDetector:
         local minimum below ``settle_deg_s`` after the swing peak `k`, if the shank then stays
         below ``settle_hold_deg_s`` for ``settle_hold_ms`` and no other swing starts before that."""
         p = self.params
-        b = min(fast.size - 1, k + int((p.hs_window_ms + 200.0) / 1000 * fs))
+        b = min(fast.size - 1, k + int(p.hs_window_ms / 1000 * fs))
         hold = int(p.settle_hold_ms / 1000 * fs)
         for i in range(k + 1, b):
             if fast[i] < p.settle_deg_s and fast[i] <= fast[i - 1] and fast[i] < fast[i + 1]:

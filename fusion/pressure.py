@@ -53,7 +53,10 @@ class PressureEventDetector:
     def __init__(self, params: PressureEventParams | None = None):
         self.params = params or PressureEventParams()
 
-    def detect(self, side: str, t_heel, heel, t_toe, toe, walking: tuple[float, float] | None = None) -> "PressureEventDetector":
+    def detect(self, side: str, t_heel, heel, t_toe, toe, walking: tuple[float, float] | None = None,
+               events_everywhere: bool = False) -> "PressureEventDetector":
+        """Thresholds from the samples inside `walking` (all when None); events inside it too, or
+        over the whole recording with `events_everywhere` (the honest scoring of every event)."""
         p = self.params
         self.events_: list[DetectedEvent] = []
         self.thresholds_: dict[str, float] = {}
@@ -75,7 +78,7 @@ class PressureEventDetector:
             self.thresholds_[name] = thr
             xs = np.where(np.isfinite(x), x, lo)
             for ts in crossings(t, xs, thr, rising, p.min_dwell_ms / 1000):
-                if walking is None or walking[0] <= ts <= walking[1]:
+                if walking is None or events_everywhere or walking[0] <= ts <= walking[1]:
                     self.events_.append(DetectedEvent(side=side, name=name, t_s=float(ts), valid=True, source="foot_pressure"))
         self.events_.sort(key=lambda e: e.t_s)
         return self

@@ -164,3 +164,89 @@ def toe_off_direct_agreement(recordings: dict, thighs: bool = True, params=None)
                      "coverage": float(np.mean(np.abs(est[:, i] - ref[:, i]) < 1.96 * sd[:, i])),
                      "data_share": float(np.median(share[:, i]))}
     return out
+
+
+MISS_CATEGORIES = ("turn", "first_last_step", "standing", "invalid_event", "other")
+
+
+@dataclass
+class HonestScore:
+    """Every reference event of the whole recording scored (issue 11 item 9): per file, side and
+    event kind, the reference count, the matched errors (ms), the misses by category and the
+    valid detected events without a reference (false positives)."""
+
+    file: str
+    side: str
+    name: str
+    n_reference: int
+    errors_ms: np.ndarray
+    misses: dict[str, int]
+    n_detected_valid: int
+    n_false: int
+    rejected: str = ""
+
+    @property
+    def sensitivity(self) -> float:
+        return self.errors_ms.size / self.n_reference if self.n_reference else float("nan")
+
+    @property
+    def ppv(self) -> float:
+        return (self.n_detected_valid - self.n_false) / self.n_detected_valid if self.n_detected_valid else float("nan")
+
+
+def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEventParams | None = None,
+                        pressure_params: PressureEventParams | None = None, tolerance_s: float = 0.25,
+                        margin_s: float = 1.0) -> list[HonestScore]:
+    """Valid gyro events against *every* foot-pressure event of the recording (the pressure
+    thresholds from the walking interval, as in `marpino_event_errors`, so the reference is the
+    same; its events from the whole recording). A reference event with no valid gyro event
+    within `tolerance_s` is a miss of category: ``turn`` (an event flagged turning is there),
+    ``invalid_event`` (an event with another flag is there), ``first_last_step`` (before the first
+    or after the last valid mid-swing of that side), ``standing`` (no mid-swing peak within 1.5 s:
+    the insole edge comes from weight shifting), else ``other``. A pressure channel the reference
+    detector rejects (too weak) is reported in ``rejected`` with no reference events."""
+    out = []
+    for fname, rec in recordings.items():
+        for side in ("right", "left"):
+            imu = rec.imu(side, "shank")
+            if imu is None or f"{side}_heel_pressure" not in rec.channels:
+                continue
+            ev = GyroEventDetector(gyro_params).detect(imu).events_
+            ms_all = ev.midswing_t_s
+            ms_ok = ev.midswing_t_s[ev.midswing_valid]
+            th, heel = rec.channels[f"{side}_heel_pressure"]
+            tt, toe = rec.channels[f"{side}_toe_pressure"]
+            walking = (float(ms_ok[0] - margin_s), float(ms_ok[-1] + margin_s)) if ms_ok.size else None
+            pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking, events_everywhere=True)
+            for name in ("heel_strike", "toe_off"):
+                valid = np.array(sorted(e.t_s for e in ev.events if e.name == name and e.valid))
+                invalid = [e for e in ev.events if e.name == name and not e.valid]
+                if name in pr.rejected_:
+                    out.append(HonestScore(fname, side, name, 0, np.zeros(0), dict.fromkeys(MISS_CATEGORIES, 0), valid.size, 0,
+                                           rejected=pr.rejected_[name]))
+                    continue
+                ref = np.sort([e.t_s for e in pr.events_ if e.name == name])
+                used = np.zeros(valid.size, dtype=bool)
+                errors, misses = [], dict.fromkeys(MISS_CATEGORIES, 0)
+                for r in ref:
+                    d = np.abs(valid - r) if valid.size else np.zeros(0)
+                    if d.size:
+                        d[used] = np.inf
+                    i = int(np.argmin(d)) if d.size else -1
+                    if i >= 0 and d[i] <= tolerance_s:
+                        used[i] = True
+                        errors.append(1000 * (valid[i] - r))
+                        continue
+                    near = [e for e in invalid if abs(e.t_s - r) <= tolerance_s]
+                    if any("turning" in e.reason for e in near):
+                        misses["turn"] += 1
+                    elif ms_ok.size and (r < ms_ok[0] - 0.3 or r > ms_ok[-1] + 0.3):
+                        misses["first_last_step"] += 1
+                    elif not ms_all.size or np.min(np.abs(ms_all - r)) > 1.5:
+                        misses["standing"] += 1
+                    elif near:
+                        misses["invalid_event"] += 1
+                    else:
+                        misses["other"] += 1
+                out.append(HonestScore(fname, side, name, int(ref.size), np.array(errors), misses, int(valid.size), int((~used).sum())))
+    return out

@@ -58,8 +58,8 @@ def test_marpino_last_steps(shared_data):
             if extra:
                 new[(f.stem, side)] = (extra, rec)
     # 10 shanks: the standard rule already finds 8 last steps; the fallback adds Young_1's left one
-    # (valid) and LongDistance_7's right one, after a turn (flagged 'turning'), and nothing else
-    assert set(new) == {("Young_20180518_1", "left"), ("Additional_LongDistance_7", "right")}
+    # and nothing else (LongDistance_7's right last swing, after a turn, does not settle below 30 deg/s)
+    assert set(new) == {("Young_20180518_1", "left")}
     (ev,), rec = new[("Young_20180518_1", "left")]
     assert ev.valid
     # against the heel insole: the load starts rising (above its swing baseline + 10 %) within 30 ms
@@ -68,5 +68,3 @@ def test_marpino_last_steps(shared_data):
     base = np.median(heel[(th > ev.t_s - 0.3) & (th < ev.t_s - 0.1)])
     onset = th[w][np.argmax(heel[w] > 1.1 * base)]
     assert abs(onset - ev.t_s) < 0.03
-    (ev2,), _ = new[("Additional_LongDistance_7", "right")]
-    assert not ev2.valid and "turning" in ev2.reason
