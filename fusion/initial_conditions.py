@@ -181,12 +181,14 @@ class ToeOffEstimate:
                 "covariance": self.covariance.tolist()}
 
 
-def kalman_update(mean, cov, z, R, H):
-    """Posterior of N(mean, cov) after z = H x + v, v ~ N(0, R) (Joseph form)."""
-    S = H @ cov @ H.T + R
-    K = np.linalg.solve(S, H @ cov).T
-    I_KH = np.eye(mean.size) - K @ H
-    return mean + K @ (z - H @ mean), I_KH @ cov @ I_KH.T + K @ R @ K.T
+def kalman_update(mean, cov, z, R, H, return_gain: bool = False):
+    """Posterior of N(mean, cov) after z = H x + v, v ~ N(0, R): `filterpy.kalman.update` (Joseph
+    form); with `return_gain` also the gain K."""
+    from filterpy.kalman import update
+
+    x, P, _, K, _, _ = update(np.asarray(mean, dtype=float), np.asarray(cov, dtype=float), np.asarray(z, dtype=float),
+                              np.asarray(R, dtype=float), np.asarray(H, dtype=float), return_all=True)
+    return (x, P, K) if return_gain else (x, P)
 
 
 def fuse(a: ToeOffEstimate, b: ToeOffEstimate) -> ToeOffEstimate:
@@ -290,8 +292,7 @@ class ToeOffEstimator:
         if self.params.timing_in_update:
             mean, cov = kalman_update(pm, pc, z, R + R_t, H)
             return mean, cov, cov
-        mean, cov_u = kalman_update(pm, pc, z, R, H)
-        K = np.linalg.solve(H @ pc @ H.T + R, H @ pc).T
+        mean, cov_u, K = kalman_update(pm, pc, z, R, H, return_gain=True)
         cov = cov_u + K @ R_t @ K.T
         return mean, 0.5 * (cov + cov.T), 0.5 * (cov_u + cov_u.T)
 

@@ -110,3 +110,22 @@ def test_outside_table1_names_the_components():
     assert out[0]["beyond"] > 0 and out[1]["beyond"] > 0  # above the upper bounds, in SDs
     assert est.to_dict()["outside_table1"] == out
     assert sum("outside Table 1" in line for line in est.summary_lines()) == 2
+
+
+def test_kalman_update_is_filterpys_and_the_closed_form():
+    from fusion.initial_conditions import kalman_update
+
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((6, 6))
+    P = A @ A.T + 6 * np.eye(6)
+    H = rng.standard_normal((4, 6))
+    B = rng.standard_normal((4, 4))
+    R = B @ B.T + np.eye(4)
+    m, z = rng.standard_normal(6), rng.standard_normal(4)
+    x, Pp, K = kalman_update(m, P, z, R, H, return_gain=True)
+    # information form: P⁺ = (P⁻¹ + Hᵀ R⁻¹ H)⁻¹, x⁺ = P⁺ (P⁻¹ m + Hᵀ R⁻¹ z)
+    info = np.linalg.inv(P) + H.T @ np.linalg.solve(R, H)
+    P_ref = np.linalg.inv(info)
+    x_ref = P_ref @ (np.linalg.solve(P, m) + H.T @ np.linalg.solve(R, z))
+    assert np.allclose(Pp, P_ref, rtol=1e-9, atol=1e-12) and np.allclose(x, x_ref, rtol=1e-9, atol=1e-12)
+    assert np.allclose(K, P @ H.T @ np.linalg.inv(H @ P @ H.T + R))
