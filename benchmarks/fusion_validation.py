@@ -74,6 +74,44 @@ def marpino_section(data: Path) -> str:
     return "\n".join(out)
 
 
+def honest_section(data: Path) -> str:
+    """Issue 11 item 9: every reference event, misses by category, sensitivity, PPV, toe-off bias per file and side."""
+    from fusion.validation import MISS_CATEGORIES, honest_event_scores
+    from ingest.table import read_marpino_csv
+
+    recs = {f.stem: read_marpino_csv(f) for f in sorted((data / "marpino_walking_dataset" / "csv").glob("*.csv"))}
+    sc = honest_event_scores(recs)
+    rows = ["### Every reference event scored (Marpino, issue 11 item 9)", "",
+            "`fusion.validation.honest_event_scores`: the same foot-pressure reference (thresholds from the walking "
+            "interval) but *all* its events over the whole recording, standing and turns included; a reference event "
+            "with no *valid* gyro event within 250 ms is a miss, by category (`turn`: the gyro event is there but flagged "
+            "turning; `first_last_step`: before the first / after the last valid swing; `standing`: no swing within "
+            "1.5 s; `invalid_event`: flagged otherwise; `other`). Sensitivity = matched / reference events; PPV = "
+            "valid gyro events with a reference / valid gyro events. Rejected reference channels: "
+            + (", ".join(f"{x.file} {x.side} {x.name} ({x.rejected})" for x in sc if x.rejected) or "none") + ".", "",
+            "| event | reference | matched | sensitivity | valid detected | PPV | " + " | ".join(MISS_CATEGORIES) + " | median \\|e\\| ms |",
+            "|---|---|---|---|---|---|" + "---|" * len(MISS_CATEGORIES) + "---|"]
+    for name in ("heel_strike", "toe_off"):
+        xs = [x for x in sc if x.name == name]
+        n_ref = sum(x.n_reference for x in xs)
+        e = np.concatenate([x.errors_ms for x in xs])
+        n_det = sum(x.n_detected_valid for x in xs)
+        n_false = sum(x.n_false for x in xs)
+        rows.append(f"| {name.replace('_', ' ')} | {n_ref} | {e.size} | {100 * e.size / n_ref:.0f} % | {n_det} | "
+                    f"{100 * (n_det - n_false) / n_det:.0f} % | " + " | ".join(str(sum(x.misses[c] for x in xs)) for c in MISS_CATEGORIES)
+                    + f" | {np.median(np.abs(e)):.0f} |")
+    rows += ["", "Toe-off bias (mean gyro − pressure, ms) per file and side (heel strike in brackets):", "",
+             "| file | right | left |", "|---|---|---|"]
+    for f in recs:
+        cells = []
+        for side in ("right", "left"):
+            to = next(x for x in sc if x.file == f and x.side == side and x.name == "toe_off")
+            hs = next(x for x in sc if x.file == f and x.side == side and x.name == "heel_strike")
+            cells.append(f"{np.mean(to.errors_ms):+.0f} ({np.mean(hs.errors_ms):+.0f}) n={to.errors_ms.size}" if to.errors_ms.size else "–")
+        rows.append(f"| {f} | {cells[0]} | {cells[1]} |")
+    return "\n".join(rows)
+
+
 def dorschky_section(data: Path) -> str:
     path = data / "biomac_imu2d_dorschky" / "P01_normwalking.csv"
     d = np.genfromtxt(path, delimiter=",", names=True)
@@ -178,6 +216,75 @@ def marpino_ic_section(data: Path) -> str:
     return "\n".join(rows)
 
 
+def thigh_section(data: Path) -> str:
+    """Issue 11 item 2: per-stride estimates against the thigh/shank readings, shanks only vs with thighs."""
+    from fusion.initial_conditions import ToeOffParams
+    from fusion.validation import toe_off_direct_agreement
+    from ingest.table import read_marpino_csv
+
+    names = ("Young_20180518_1", "Young_20180713_2", "Elderly_20180417_10", "Elderly_20180605_2")
+    recs = {n: read_marpino_csv(data / "marpino_walking_dataset" / "csv" / f"{n}.csv") for n in names}
+    runs = (("shanks only, timing in the update (before)", False, ToeOffParams(timing_in_update=True)),
+            ("shanks only, timing as consider term", False, ToeOffParams()),
+            ("shanks + thighs, timing in the update", True, ToeOffParams(timing_in_update=True)),
+            ("**shanks + thighs, timing as consider term (default)**", True, ToeOffParams()))
+    res = [(label, toe_off_direct_agreement(recs, thighs=t, params=p)) for label, t, p in runs]
+    rows = ["### Toe-off estimates against the thigh and shank readings (four straight Marpino walks)", "",
+            f"Per right toe-off ({res[0][1]['n']} strides over {', '.join(names)}): the estimate "
+            "(`ToeOffEstimator`, Winter prior) against what the segments' gyros say directly at the same instant "
+            "(left thigh → θ11, right thigh → θ21, right thigh − right shank → θ22, and their rates, from each IMU's "
+            "`ShankKalman` kinematics). Cell: OLS slope of estimate on reading / r / share of readings inside "
+            "estimate ± 1.96 SD / median data share (1 − posterior var / prior var of the update). Goal: slope ≥ 0.8.", "",
+            "| estimator | " + " | ".join(IC_NAMES) + " |", "|---|" + "---|" * 6]
+    for label, r in res:
+        rows.append(f"| {label} | " + " | ".join(
+            f"{r[n]['slope']:.2f} / {r[n]['r']:.2f} / {100 * r[n]['coverage']:.0f} % / {r[n]['data_share']:.2f}" for n in IC_NAMES) + " |")
+    return "\n".join(rows)
+
+
+def real_ranges_section(data: Path) -> str:
+    """Issue 11 item 8: the toe-off states of real walks beside Table 1's ranges."""
+    from fusion.recording import estimate_initial_conditions
+    from ingest.table import read_marpino_csv
+    from model.grid import PAPER_IC_RANGES
+
+    rng = {n: (min(PAPER_IC_RANGES[n][:2]), max(PAPER_IC_RANGES[n][:2])) for n in IC_NAMES}
+    rows = ["### Measured toe-off states beside Table 1's ranges", "",
+            "Table 1's grid (the ranges the paper studied the model on) against the real walks: Marpino's four straight "
+            "walks (both shanks and thighs; recording estimate ± SD and the per-stride range), and the Dorschky mocap "
+            "stride mean (right side only: θ21, θ22 at the GRF toe-off (< 0.05 BW), θ11 = the right hip half a stride "
+            "later, i.e. symmetric gait assumed; hip relative to the pelvis, rates differentiated over the 1.214 s "
+            "stride). **Bold**: outside Table 1 (`ToeOffEstimate.outside_table1()`).", "",
+            "| source | " + " | ".join(IC_NAMES) + " |", "|---|" + "---|" * 6,
+            "| Table 1 | " + " | ".join(f"{lo:g} … {hi:g}" for lo, hi in rng.values()) + " |"]
+
+    def cell(name, v, extra=""):
+        txt = f"{v:.0f}{extra}"
+        return f"**{txt}**" if not rng[name][0] <= v <= rng[name][1] else txt
+
+    for n in ("Young_20180518_1", "Young_20180713_2", "Elderly_20180417_10", "Elderly_20180605_2"):
+        r = estimate_initial_conditions(read_marpino_csv(data / "marpino_walking_dataset" / "csv" / f"{n}.csv"))
+        per = np.array([e.mean for e in r.imu.per_stride_])
+        rows.append(f"| {n} | " + " | ".join(cell(nm, m, f" ± {sd:.0f} ({lo:.0f} … {hi:.0f})")
+                                            for nm, m, sd, lo, hi in zip(IC_NAMES, r.best.mean, r.best.sd, per.min(0), per.max(0))) + " |")
+    d = np.genfromtxt(data / "biomac_imu2d_dorschky" / "P01_normwalking.csv", delimiter=",", names=True)
+    pct, grf = d["stride_pct"], d["GRF_GRF_y_r_mean"]
+    i = int(np.flatnonzero((pct > 30) & (grf < 0.05))[0])
+    to = float(np.interp(0.05, [grf[i], grf[i - 1]], [pct[i], pct[i - 1]]))
+    stride_s = 1.214
+    hip, knee = np.rad2deg(d["angle_hip_flexion_r_mean"]), -np.rad2deg(d["angle_knee_angle_r_mean"])
+
+    def at(x, p):
+        return float(np.interp(p % 100, pct, x, period=100))
+
+    def rate(x, p):
+        return (at(x, p + 0.5) - at(x, p - 0.5)) / (0.01 * stride_s)
+
+    vals = [at(hip, to + 50), at(hip, to), at(knee, to), rate(hip, to + 50), rate(hip, to), rate(knee, to)]
+    rows.append("| Dorschky P01 mocap (stride mean) | " + " | ".join(cell(nm, v) for nm, v in zip(IC_NAMES, vals)) + " |")
+    return "\n".join(rows)
+
+
 def force_plate_section(data: Path) -> str:
     """Keypoint (Zeni) events from the BMC 150 Hz marker walk against its force plates."""
     from fusion.keypoint_events import KeypointEventDetector
@@ -273,8 +380,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     data = Path(args.data)
     print(f"<!-- generated by: python3 benchmarks/fusion_validation.py  (gyro params: {GyroEventParams().to_json()}) -->\n")
-    for section in (marpino_section(data), dorschky_section(data), opencap_section(data), force_plate_section(data),
-                    synthetic_section(), marpino_ic_section(data)):
+    for section in (marpino_section(data), honest_section(data), dorschky_section(data), opencap_section(data), force_plate_section(data),
+                    synthetic_section(), marpino_ic_section(data), thigh_section(data), real_ranges_section(data)):
         print(section + "\n")
     return 0
 

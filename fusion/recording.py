@@ -22,9 +22,14 @@ class RecordingEvents:
     params: dict = field(default_factory=dict)
     time_origin: dict = field(default_factory=dict)
     """The clock of every ``t_s`` (`ingest.records.TimeOrigin.to_dict`): MCAP log time / 1e9 for MCAPs."""
+    damage: list[str] = field(default_factory=list)
+    """`Recording.damage`: what could not be read (the events use the rest)."""
+    walking_direction: str | None = None
+    """Keypoints: "+x"/"-x" of the track's frame, detected from the pelvis' progression."""
 
     def to_dict(self) -> dict:
-        return _clean({"recording": self.path, "source": self.source, "time_origin": self.time_origin,
+        return _clean({"recording": self.path, "source": self.source, "time_origin": self.time_origin, "damage": self.damage,
+                       "walking_direction": self.walking_direction,
                        "events": [e.to_dict() for e in self.events],
                        "strides": [s.to_dict() for s in self.strides],
                        "summary": {side: s.to_dict() for side, s in self.summaries.items()},
@@ -46,6 +51,8 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
     params = params or GyroEventParams()
     shanks = [imu for imu in rec.imus if imu.segment == "shank"]
     events: list[DetectedEvent] = []
+    det = None
+    walking_direction = None
     if shanks:
         source = "shank_gyro"
         for imu in shanks:
@@ -58,6 +65,7 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
         events = det.events_
         source = "keypoints"
         used = {"keypoint_events": det.params.to_dict()}
+        walking_direction = det.walking_direction_
     else:
         segs = ", ".join(f"{i.side} {i.segment}" for i in rec.imus) or "none"
         raise FusionError(f"{rec.path}: no shank IMU and no keypoints to detect gait events from (IMUs: {segs}); "
@@ -69,9 +77,76 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
             s = strides_from_events(events, side, params.stride_time_range_s)
             strides += s
             summaries[side] = summarize(s, side)
+    if det is not None:  # keypoints: person change, not walking, off the recording's median
+        strides = det.gate_strides(strides)
+        summaries = {side: summarize([s for s in strides if s.side == side], side) for side in summaries}
     strides.sort(key=lambda s: s.start_s)
     return RecordingEvents(path=rec.path, source=source, events=events, strides=strides, summaries=summaries, params=used,
-                           time_origin=rec.origin().to_dict())
+                           time_origin=rec.origin().to_dict(), damage=list(rec.damage),
+                           walking_direction=walking_direction)
+
+
+def segment_kinematics(rec: Recording, keypoints: bool = True) -> dict:
+    """Shank and thigh kinematics of `rec`, keyed as `ToeOffEstimator.estimate` takes them:
+    ``right``, ``left`` (shanks), ``right_thigh``, ``left_thigh``. IMUs: `ShankKalman` (the same
+    filter for a thigh: its angle is the segment's inclination from the standing posture, for a
+    thigh the model's hip angle θ_i1). A recording without shank IMUs but with keypoints (and
+    `keypoints`): `keypoint_segment_kinematics` of the track."""
+    from .shank_kf import ShankKalman
+
+    out = {}
+    for side in ("right", "left"):
+        for segment, key in (("shank", side), ("thigh", f"{side}_thigh")):
+            imu = rec.imu(side, segment)
+            if imu is not None:
+                out[key] = ShankKalman().fit(imu).result_
+    if keypoints and not any(k in out for k in ("right", "left")) and rec.keypoints is not None:
+        out = keypoint_segment_kinematics(rec.keypoints)
+    return out
+
+
+def keypoint_segment_kinematics(track) -> dict:
+    """The four segments' inclinations from a keypoint track, as `ShankKinematics` (angle and rate
+    from `KeypointSmoother`, their SDs to first order; bias 0): shank σ = knee→ankle, thigh τ =
+    hip→knee from the vertical, forward positive (`fusion.joint_angles`), so that
+    ``ToeOffEstimator().estimate(toe_offs, **keypoint_segment_kinematics(track))`` measures all six
+    initial conditions from keypoints the way it does from shank + thigh IMUs."""
+    import numpy as np
+
+    from .joint_angles import _segment
+    from .keypoint_events import progression_sign
+    from .keypoint_smoother import KeypointSmoother, SmoothedKeypoints
+    from .shank_kf import ShankKinematics
+
+    kp = track if isinstance(track, SmoothedKeypoints) else KeypointSmoother().fit(track).result_
+    sign = progression_sign(kp)
+    out = {}
+    n = kp.time_s.size
+    for side in ("right", "left"):
+        for key, a, b in ((side, f"{side}_knee", f"{side}_ankle"), (f"{side}_thigh", f"{side}_hip", f"{side}_knee")):
+            if a not in kp.names or b not in kp.names:
+                continue
+            ang, rate, var, rvar = _segment(kp, a, b, sign)
+            cov = np.zeros((n, 3, 3))
+            cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2] = var, rvar, 1e-6
+            out[key] = ShankKinematics(side=side, topic=f"keypoints {a}->{b}", time_s=kp.time_s, angle_deg=ang,
+                                       rate_deg_s=rate, bias_deg_s=np.zeros(n), covariance_deg=cov,
+                                       static_mask=np.zeros(n, bool), stance_mask=np.zeros(n, bool), gyro_deg_s=rate,
+                                       mounting_offset_deg=0.0, calibrated_from_standing=False, smoothed=True)
+    return out
+
+
+def measured_toe_offs(rec: Recording, events: "RecordingEvents | None" = None, kins: dict | None = None):
+    """Valid right toe-offs of `rec` (s, sorted; from `detect_events`: shank gyro, or keypoints for a
+    keypoint-only recording) at which every segment of `kins` has finite kinematics."""
+    import numpy as np
+
+    events = events or detect_events(rec)
+    t = np.array(sorted(e.t_s for e in events.events if e.valid and e.side == "right" and e.name == "toe_off"))
+    if kins:
+        ok = [all(k.time_s[0] <= t0 <= k.time_s[-1] and np.all(np.isfinite(k.at(t0)[0])) for k in kins.values()) for t0 in t]
+        t = t[np.array(ok, dtype=bool)] if t.size else t
+    return t
 
 
 @dataclass
@@ -86,7 +161,8 @@ class RecordingInitialConditions:
 
 def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialConditions:
     """The six initial conditions at right toe-off for a whole recording (see
-    `fusion.initial_conditions`): shank IMUs → Kalman smoother + gyro events + `ToeOffEstimator`;
+    `fusion.initial_conditions`): shank (and thigh) IMUs → Kalman smoother + gyro events +
+    `ToeOffEstimator` (thighs make θ11, θ21, θ22 and their rates measured);
     keypoints → smoother + joint angles + keypoint toe-offs + `estimate_from_angles` (robust mean
     over strides); both → `fuse` of the two recording estimates (the clocks must be shared)."""
     import numpy as np
@@ -95,14 +171,11 @@ def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialC
     from .joint_angles import joint_angles
     from .keypoint_events import KeypointEventDetector
     from .keypoint_smoother import KeypointSmoother
-    from .shank_kf import ShankKalman
-
     imu_est = None
     right = rec.imu("right", "shank")
     if right is not None:
-        kins = {s: ShankKalman().fit(rec.imu(s, "shank")).result_ for s in ("left", "right") if rec.imu(s, "shank") is not None}
         to = GyroEventDetector().detect(right).events_.toe_offs
-        imu_est = ToeOffEstimator(prior=prior).estimate(to, right=kins["right"], left=kins.get("left"))
+        imu_est = ToeOffEstimator(prior=prior).estimate(to, **segment_kinematics(rec))
     kp_list: list[ToeOffEstimate] = []
     kp_mean = None
     if rec.keypoints is not None:
