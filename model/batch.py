@@ -4,14 +4,14 @@ Two engines give the same quantities:
 - ``"reference"`` loops `model.cycle.simulate_cycle` (always available; the ground truth the tests
   compare against);
 - ``"fast"`` calls `model.engine.simulate_lanes`, the compiled many-lane engine;
-- ``"auto"`` (default) is ``"fast"`` when `model.engine` is importable, else ``"reference"``.
+- ``"auto"`` (default) is ``"fast"``: the engine is part of the package (numba is a dependency),
+  so there is nothing to fall back from; the name stays for the CLIs' ``--engine auto``.
 
 The result is a `BatchResult` of arrays; `BatchResult.to_columns()` gives the columns of a sweep's
 Parquet file (see `COLUMNS`).
 """
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass
 
@@ -33,24 +33,11 @@ COLUMNS = (*INPUT_NAMES, "valid", "reason", *EPS_THETA_NAMES, *EPS_DTHETA_NAMES,
 DEFAULT_F = 0.1
 
 
-def fast_engine_available() -> bool:
-    """True when `model.engine.simulate_lanes` can be imported."""
-    try:
-        mod = importlib.import_module("model.engine")
-    except ImportError:
-        return False
-    return hasattr(mod, "simulate_lanes")
-
-
 def resolve_engine(engine: str) -> str:
-    """'auto' → 'fast' if available else 'reference'; checks the name."""
+    """'auto' → 'fast'; checks the name."""
     if engine not in ENGINES:
         raise ModelInputError(f"engine={engine!r}: expected one of {ENGINES}")
-    if engine == "auto":
-        return "fast" if fast_engine_available() else "reference"
-    if engine == "fast" and not fast_engine_available():
-        raise ModelInputError("engine='fast': model.engine.simulate_lanes is not importable")
-    return engine
+    return "fast" if engine == "auto" else engine
 
 
 @dataclass
@@ -176,17 +163,15 @@ def _reference(sex, st, ma, ic, params, equations, f) -> BatchResult:
 
 
 def _fast(sex, st, ma, ic, params, equations, f, threads) -> BatchResult:
-    engine = importlib.import_module("model.engine")
+    from . import engine  # numba: imported on first use, not with model.batch
     kw = {} if threads is None else {"threads": int(threads)}
     lanes = engine.simulate_lanes(sex == "male", st, ma, ic, params, equations=equations, **kw)
     n = len(sex)
     valid = np.asarray(lanes.valid, dtype=bool).reshape(n)
     codes = np.asarray(lanes.reason).reshape(n)
-    names = tuple(getattr(engine, "REASON_CODES", getattr(lanes, "REASON_CODES", ())))
     reason = np.full(n, "", dtype=object)
     for k in np.flatnonzero(~valid):
-        c = int(codes[k])
-        reason[k] = names[c] if 0 <= c < len(names) else f"code_{c}"
+        reason[k] = engine.REASON_CODES[int(codes[k])]
     out = _empty(n)
     out["valid"], out["reason"] = valid, reason
     et = np.asarray(lanes.error_theta, dtype=float).reshape(n, 6).copy()
@@ -201,5 +186,5 @@ def _fast(sex, st, ma, ic, params, equations, f, threads) -> BatchResult:
     return BatchResult(sex=sex, stature_m=st, mass_kg=ma, ic_deg=ic, f=float(f), engine="fast", **out)
 
 
-__all__ = ["BatchResult", "simulate_batch", "global_error", "resolve_engine", "fast_engine_available", "COLUMNS",
+__all__ = ["BatchResult", "simulate_batch", "global_error", "resolve_engine", "COLUMNS",
            "INPUT_NAMES", "EPS_THETA_NAMES", "EPS_DTHETA_NAMES", "GAIT_NAMES", "REASONS", "ENGINES"]

@@ -17,7 +17,6 @@ Measured agreement and speed: tests/test_engine_agreement.py, benchmarks/sweep.p
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -918,8 +917,3 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
 def warm_up() -> None:
     """Compile (or load from numba's cache) the engine on one lane."""
     simulate_lanes(np.array([True]), 1.70, 88.0, np.array([WALKING_IC_DEG]))
-
-
-def cpu_threads() -> int:
-    import numba
-    return int(numba.get_num_threads()) if hasattr(numba, "get_num_threads") else (os.cpu_count() or 1)

@@ -178,16 +178,6 @@ def chain_mass_bias(C, Gv, n, a, da, M, h):
 
 
 @njit(cache=True)
-def chain_end(l, n, px, py, a):
-    """End point of a chain from pivot (px, py): pivot + Σ l_k (cos a_k, sin a_k)."""
-    x, y = px, py
-    for k in range(n):
-        x += l[k] * math.cos(a[k])
-        y += l[k] * math.sin(a[k])
-    return x, y
-
-
-@njit(cache=True)
 def chain_pack_kernel(b, c):
     l = np.empty(3)
     m = np.empty(3)

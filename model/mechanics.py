@@ -62,40 +62,10 @@ class Chain:
     def mass_matrix(self, a: np.ndarray) -> np.ndarray:
         return self.mass_bias(a, np.zeros(self.n))[0]
 
-    def bias(self, a: np.ndarray, da: np.ndarray) -> np.ndarray:
-        """Velocity-product and gravity terms: the left side of Lagrange's equations less M·ä."""
-        return self.mass_bias(a, da)[1]
-
     def joints(self, a: np.ndarray) -> np.ndarray:
         """(n+1, 2) positions of the pivot and every link's distal end."""
         steps = self.lengths[:, None] * np.stack([np.cos(a), np.sin(a)], axis=1)
         return self.pivot + np.vstack([np.zeros(2), np.cumsum(steps, axis=0)])
-
-    def end_jacobian(self, a: np.ndarray) -> np.ndarray:
-        """(2, n) d(end point)/da."""
-        return np.stack([-self.lengths * np.sin(a), self.lengths * np.cos(a)])
-
-    def end_accel_bias(self, a: np.ndarray, da: np.ndarray) -> np.ndarray:
-        """The part of the end point's acceleration not proportional to ä: −Σ l_k ȧ_k² e(a_k)."""
-        w = self.lengths * da * da
-        return -np.array([w @ np.cos(a), w @ np.sin(a)])
-
-    def com_accelerations(self, a, da, dda) -> tuple[np.ndarray, np.ndarray]:
-        """Masses and (n_bodies, 2) accelerations of every rod centre and end mass (for contact forces)."""
-        masses, acc = [], []
-        base = np.zeros(2)
-        for k, link in enumerate(self.links):
-            e = np.array([np.cos(a[k]), np.sin(a[k])])
-            en = np.array([-np.sin(a[k]), np.cos(a[k])])
-            step = link.length_m * (dda[k] * en - da[k] ** 2 * e)
-            if link.rod_mass_kg:
-                masses.append(link.rod_mass_kg)
-                acc.append(base + step / 2)
-            base = base + step
-            if link.end_mass_kg:
-                masses.append(link.end_mass_kg)
-                acc.append(base.copy())
-        return np.array(masses), np.array(acc).reshape(-1, 2)
 
     def kinetic_energy(self, a, da) -> float:
         return 0.5 * float(da @ self.mass_matrix(a) @ da)

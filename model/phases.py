@@ -51,25 +51,6 @@ def _singular():
     raise np.linalg.LinAlgError("singular double-stance / impact system")
 
 
-def project_velocity(M: np.ndarray, G: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Perfectly plastic impact onto the constraint G·q̇ = 0: the admissible velocity nearest to q̇
-    in the kinetic-energy metric, q̇⁺ = q̇ − M⁻¹Gᵀ(GM⁻¹Gᵀ)⁻¹G q̇ (momentum conserved where free)."""
-    if G.size == 0:
-        return dq
-    M = np.ascontiguousarray(M, dtype=float)
-    G = np.atleast_2d(np.asarray(G, dtype=float))
-    out = np.empty(M.shape[0])
-    if not K.project_velocity_kernel(M.ravel().copy(), M.shape[0], np.ascontiguousarray(G).ravel(), G.shape[0],
-                                     np.ascontiguousarray(dq, dtype=float), out, np.empty(4 * K.WORK)):
-        _singular()
-    return out
-
-
-def rot(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s], [s, c]])
-
-
 def foot_points(body: Body, ankle_xy: np.ndarray, pitch: float) -> tuple[np.ndarray, np.ndarray]:
     """Heel and toe tip of the rigid foot (Fig. 1d) for an ankle position and foot pitch (toe up +)."""
     b, _ = _body_arrays(body)
@@ -144,9 +125,6 @@ class StanceSwing:
     def stance_accel(self, th: float, dth: float) -> float:
         return float(K.stance_accel_kernel(self._c, float(self.stance_knee), float(th), float(dth), self._paper, self._w))
 
-    def swing_torques(self, th1, th2, dth1, dth2) -> tuple[float, float]:
-        return K.swing_torques_kernel(self._p, self.swing_side, float(th1), float(th2), float(dth1), float(dth2))
-
     def swing_mass_bias(self, th1, th2, dth1, dth2):
         """Mass matrix and bias of the swing leg in (θ_w1, θ_w2) (free knee)."""
         m00, m01, m10, m11, h0, h1 = K.swing_mass_bias_kernel(self._c, float(th1), float(th2), float(dth1), float(dth2), self._w)
@@ -160,9 +138,6 @@ class StanceSwing:
         """Swing leg as one rigid pendulum with the knee locked at th2 (hip spring only)."""
         return float(K.swing_accel_locked_kernel(self._b, self._c, self._p, self.swing_side, self._paper,
                                                  float(th1), float(th2), float(dth1), self._w))
-
-    def ankle_accel(self, th3: float, dth3: float) -> float:
-        return float(K.ankle_accel_kernel(self._p, self.ankle_locked, float(th3), float(dth3)))
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         out = np.empty(8)

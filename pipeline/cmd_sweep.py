@@ -32,7 +32,7 @@ def add_parser(sub) -> None:
     p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="N",
                    help=f"combinations per chunk / part file (default {DEFAULT_CHUNK})")
     p.add_argument("--engine", choices=ENGINES, default="auto",
-                   help="'fast' (model.engine), 'reference' (simulate_cycle per combination) or 'auto' (fast if available)")
+                   help="'fast' (model.engine), 'reference' (simulate_cycle per combination) or 'auto' (= fast)")
     p.add_argument("--equations", choices=["derived", "paper"], default="derived")
     p.add_argument("--params", choices=["default", "paper"], default="default",
                    help="lumped muscle parameters: the walking default set or Table 1 as printed")

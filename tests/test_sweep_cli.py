@@ -98,10 +98,8 @@ def test_sensitivity_cli(small_sweep, tmp_path, capsys):
 def test_fast_engine_mapping():
     """simulate_batch(engine="fast") is model.engine.simulate_lanes, mapped to BatchResult's columns
     (the engine's agreement with the reference path is tests/test_engine_agreement.py's business)."""
-    from model.batch import fast_engine_available, resolve_engine
-    if not fast_engine_available():
-        pytest.skip("model.engine (the fast engine) is not importable")
     from model import engine
+    from model.batch import resolve_engine
     assert resolve_engine("auto") == "fast"
     ic = np.array([[15, -20, 25, -100, 125, 225], [20, -15, 30, -100, 75, 125], [5, 30, 20, -100, 25, 75]], float)
     sex = np.array(["male", "female", "male"], dtype=object)
