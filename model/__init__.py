@@ -16,6 +16,13 @@ _EXPORTS = {"Body": "anthropometry", "Subject": "anthropometry", "GaitCycle": "c
 __all__ = ["Body", "Subject", "GaitCycle", "GaitEvent", "simulate_cycle", "ModelInputError", "MuscleParams",
            "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG"]
 
+# Eq. 17 (one definition), many cycles at once (the batch and the compiled engine) and §2.8's optimiser.
+_MORE = {"global_error": "cycle", "DEFAULT_F": "cycle", "simulate_batch": "batch", "BatchResult": "batch",
+         "simulate_lanes": "engine", "LaneResults": "engine", "REASON_CODES": "engine",
+         "optimize_initial_conditions": "optimize", "OptimizationResult": "optimize"}
+_EXPORTS.update(_MORE)
+__all__ += list(_MORE)
+
 
 def __getattr__(name: str):
     if name in _EXPORTS:

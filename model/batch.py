@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .anthropometry import Subject
-from .cycle import REASONS, simulate_cycle
+from .cycle import DEFAULT_F, REASONS, global_error, simulate_cycle  # noqa: F401  (re-exported)
 from .errors import ModelInputError
 from .grid import normalize_sex
 from .params import MuscleParams
@@ -30,7 +30,6 @@ EPS_DTHETA_NAMES = tuple(f"eps_dtheta{i}{j}" for i in (1, 2) for j in (1, 2, 3))
 GAIT_NAMES = ("step_length_m", "swing_time_s", "stance_time_s", "cycle_time_s", "speed_m_s")
 INPUT_NAMES = (*IC_NAMES, "sex", "stature_m", "mass_kg")
 COLUMNS = (*INPUT_NAMES, "valid", "reason", *EPS_THETA_NAMES, *EPS_DTHETA_NAMES, "E", *GAIT_NAMES)
-DEFAULT_F = 0.1
 
 
 def resolve_engine(engine: str) -> str:
@@ -89,11 +88,6 @@ class BatchResult:
         for n in GAIT_NAMES:
             cols[n] = getattr(self, n)
         return cols
-
-
-def global_error(error_theta, error_dtheta, f: float = DEFAULT_F) -> np.ndarray:
-    """Eq. 17 row-wise: ‖ε_θ‖ + f‖ε_θ̇‖."""
-    return np.linalg.norm(error_theta, axis=-1) + f * np.linalg.norm(error_dtheta, axis=-1)
 
 
 def _check(sex, stature_m, mass_kg, ic_deg, params, equations, f):
@@ -187,4 +181,4 @@ def _fast(sex, st, ma, ic, params, equations, f, threads) -> BatchResult:
 
 
 __all__ = ["BatchResult", "simulate_batch", "global_error", "resolve_engine", "COLUMNS",
-           "INPUT_NAMES", "EPS_THETA_NAMES", "EPS_DTHETA_NAMES", "GAIT_NAMES", "REASONS", "ENGINES"]
+           "INPUT_NAMES", "EPS_THETA_NAMES", "EPS_DTHETA_NAMES", "GAIT_NAMES", "REASONS", "ENGINES", "DEFAULT_F"]

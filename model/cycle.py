@@ -32,6 +32,18 @@ RTOL, ATOL = 1e-10, 1e-12
 SWING_MAX_STEP_S = 2e-3  # the reference's largest step in single stance + swing (grazing toe-stubs)
 # Every transition tolerance (KNEE_EPS, GROUND_EPS_M, HEEL_RATE_EPS, ...) is in model.transitions.
 
+DEFAULT_F = 0.1  # Eq. 17's weight of the rate error: f < 1 weights posture over speed (§3.1)
+
+
+def global_error(eps_theta_deg, eps_dtheta_deg_s, f: float = DEFAULT_F):
+    """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17) from the error vectors of Eqs. 9–10 (deg, deg/s), over the last
+    axis: one cycle's (6,) vectors give a float, (n, 6) rows an (n,) array. NaN stays NaN (an invalid
+    cycle has no E). The one definition GaitCycle, BatchResult, LaneResults and the optimiser use."""
+    e = (np.linalg.norm(np.asarray(eps_theta_deg, dtype=float), axis=-1)
+         + f * np.linalg.norm(np.asarray(eps_dtheta_deg_s, dtype=float), axis=-1))
+    return float(e) if np.ndim(e) == 0 else e
+
+
 # Machine-readable reasons a cycle is not a valid gait.
 REASONS = {
     "eq11_no_solution": "Eq. 11 has no foot-on-ground solution for these initial conditions",
@@ -93,9 +105,9 @@ class GaitCycle:
             return np.full(6, np.nan)
         return np.abs(np.degrees(self.dtheta0) - self.dtheta[-1])
 
-    def global_error(self, f: float = 0.1) -> float:
-        """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17); f < 1 weights posture over speed (§3.1)."""
-        return float(np.linalg.norm(self.error_theta) + f * np.linalg.norm(self.error_dtheta))
+    def global_error(self, f: float = DEFAULT_F) -> float:
+        """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17, `global_error`); f < 1 weights posture over speed (§3.1)."""
+        return global_error(self.error_theta, self.error_dtheta, f)
 
     @property
     def swing_time_s(self) -> float:
@@ -231,7 +243,7 @@ class GaitCycle:
                 out[k] = float(self.toe_force_n[m].min())
         return out
 
-    def summary(self, f: float = 0.1) -> dict:
+    def summary(self, f: float = DEFAULT_F) -> dict:
         """The JSON-able result of `ppclmp simulate --json`."""
         def num(x):
             return None if x is None or not np.isfinite(x) else round(float(x), 6)

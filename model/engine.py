@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from . import kernels as K
 from .anthropometry import Subject
-from .cycle import REASONS
+from .cycle import DEFAULT_F, REASONS, global_error
 from .transitions import GROUND_EPS_M, HEEL_RATE_EPS, KNEE_EPS
 from .errors import ModelInputError
 from .params import WALKING_IC_DEG, MuscleParams
@@ -799,9 +799,9 @@ class LaneResults:
         """The reason of each lane as a string key of model.cycle.REASONS (None where valid)."""
         return [REASON_CODES[int(k)] for k in self.reason]
 
-    def global_error(self, f: float = 0.1) -> np.ndarray:
-        """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17) per lane (NaN unless valid)."""
-        return np.linalg.norm(self.error_theta, axis=1) + f * np.linalg.norm(self.error_dtheta, axis=1)
+    def global_error(self, f: float = DEFAULT_F) -> np.ndarray:
+        """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17, `model.cycle.global_error`) per lane (NaN unless valid)."""
+        return global_error(self.error_theta, self.error_dtheta, f)
 
 
 def _lane_bodies(is_male, stature_m, mass_kg):
