@@ -4,21 +4,21 @@ Two engines give the same quantities:
 - ``"reference"`` loops `model.cycle.simulate_cycle` (always available; the ground truth the tests
   compare against);
 - ``"fast"`` calls `model.engine.simulate_lanes`, the compiled many-lane engine;
-- ``"auto"`` (default) is ``"fast"`` when `model.engine` is importable, else ``"reference"``.
+- ``"auto"`` (default) is ``"fast"``: the engine is part of the package (numba is a dependency),
+  so there is nothing to fall back from; the name stays for the CLIs' ``--engine auto``.
 
 The result is a `BatchResult` of arrays; `BatchResult.to_columns()` gives the columns of a sweep's
 Parquet file (see `COLUMNS`).
 """
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .anthropometry import Subject
-from .cycle import REASONS, simulate_cycle
+from .cycle import DEFAULT_F, REASONS, global_error, simulate_cycle  # noqa: F401  (re-exported)
 from .errors import ModelInputError
 from .grid import normalize_sex
 from .params import MuscleParams
@@ -30,27 +30,13 @@ EPS_DTHETA_NAMES = tuple(f"eps_dtheta{i}{j}" for i in (1, 2) for j in (1, 2, 3))
 GAIT_NAMES = ("step_length_m", "swing_time_s", "stance_time_s", "cycle_time_s", "speed_m_s")
 INPUT_NAMES = (*IC_NAMES, "sex", "stature_m", "mass_kg")
 COLUMNS = (*INPUT_NAMES, "valid", "reason", *EPS_THETA_NAMES, *EPS_DTHETA_NAMES, "E", *GAIT_NAMES)
-DEFAULT_F = 0.1
-
-
-def fast_engine_available() -> bool:
-    """True when `model.engine.simulate_lanes` can be imported."""
-    try:
-        mod = importlib.import_module("model.engine")
-    except ImportError:
-        return False
-    return hasattr(mod, "simulate_lanes")
 
 
 def resolve_engine(engine: str) -> str:
-    """'auto' → 'fast' if available else 'reference'; checks the name."""
+    """'auto' → 'fast'; checks the name."""
     if engine not in ENGINES:
         raise ModelInputError(f"engine={engine!r}: expected one of {ENGINES}")
-    if engine == "auto":
-        return "fast" if fast_engine_available() else "reference"
-    if engine == "fast" and not fast_engine_available():
-        raise ModelInputError("engine='fast': model.engine.simulate_lanes is not importable")
-    return engine
+    return "fast" if engine == "auto" else engine
 
 
 @dataclass
@@ -102,11 +88,6 @@ class BatchResult:
         for n in GAIT_NAMES:
             cols[n] = getattr(self, n)
         return cols
-
-
-def global_error(error_theta, error_dtheta, f: float = DEFAULT_F) -> np.ndarray:
-    """Eq. 17 row-wise: ‖ε_θ‖ + f‖ε_θ̇‖."""
-    return np.linalg.norm(error_theta, axis=-1) + f * np.linalg.norm(error_dtheta, axis=-1)
 
 
 def _check(sex, stature_m, mass_kg, ic_deg, params, equations, f):
@@ -176,17 +157,15 @@ def _reference(sex, st, ma, ic, params, equations, f) -> BatchResult:
 
 
 def _fast(sex, st, ma, ic, params, equations, f, threads) -> BatchResult:
-    engine = importlib.import_module("model.engine")
+    from . import engine  # numba: imported on first use, not with model.batch
     kw = {} if threads is None else {"threads": int(threads)}
     lanes = engine.simulate_lanes(sex == "male", st, ma, ic, params, equations=equations, **kw)
     n = len(sex)
     valid = np.asarray(lanes.valid, dtype=bool).reshape(n)
     codes = np.asarray(lanes.reason).reshape(n)
-    names = tuple(getattr(engine, "REASON_CODES", getattr(lanes, "REASON_CODES", ())))
     reason = np.full(n, "", dtype=object)
     for k in np.flatnonzero(~valid):
-        c = int(codes[k])
-        reason[k] = names[c] if 0 <= c < len(names) else f"code_{c}"
+        reason[k] = engine.REASON_CODES[int(codes[k])]
     out = _empty(n)
     out["valid"], out["reason"] = valid, reason
     et = np.asarray(lanes.error_theta, dtype=float).reshape(n, 6).copy()
@@ -201,5 +180,5 @@ def _fast(sex, st, ma, ic, params, equations, f, threads) -> BatchResult:
     return BatchResult(sex=sex, stature_m=st, mass_kg=ma, ic_deg=ic, f=float(f), engine="fast", **out)
 
 
-__all__ = ["BatchResult", "simulate_batch", "global_error", "resolve_engine", "fast_engine_available", "COLUMNS",
-           "INPUT_NAMES", "EPS_THETA_NAMES", "EPS_DTHETA_NAMES", "GAIT_NAMES", "REASONS", "ENGINES"]
+__all__ = ["BatchResult", "simulate_batch", "global_error", "resolve_engine", "COLUMNS",
+           "INPUT_NAMES", "EPS_THETA_NAMES", "EPS_DTHETA_NAMES", "GAIT_NAMES", "REASONS", "ENGINES", "DEFAULT_F"]
