@@ -620,7 +620,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         params={n: float(v) for n, v in zip(prob.names, xb[6:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[6:])},
         toe_off_shift_s=shift, toe_off_shift_sd_s=float(sd[-1]) if prob.shift else 0.0,
         muscle_params=params, cycle=cyc, pct=target.pct.copy(), predicted=pred,
-        measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error(0.1) if cyc.valid else math.nan,
+        measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error() if cyc.valid else math.nan,
         n_starts=len(runs), starts=[{k: v for k, v in r.items() if k != "z"} for r in runs],
         optimizer_status=best["status"], engine_valid=best["valid"])
 
