@@ -3,7 +3,11 @@ PPCLMP cycle they predict, and the model fitted to the recording (its cycle besi
 
 Outputs (the text or JSON on stdout or ``-o``, ``--report``, ``--rerun``, …) are checked before any
 work, then rendered to temporary files and moved into place together: an error or Ctrl-C leaves
-all of them or none."""
+all of them or none.
+
+Exit status: 0; 1 when the input is damaged (truncated, corrupt chunks skipped, impossible readings
+dropped): the results come from the data that could be read and the damage is named on stderr (as
+`ppclmp inspect` and `ppclmp events`); 2 for unusable input (one line on stderr)."""
 from __future__ import annotations
 
 import json
@@ -58,7 +62,7 @@ OUTPUTS = [
 
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help=COMMANDS["run"], description=__doc__.split("\n\n")[0])
-    p.add_argument("recording", help="MCAP log or IMU CSV with a right-shank IMU (and optionally a left one)")
+    p.add_argument("recording", help="MCAP log, IMU CSV (a right-shank IMU; optionally left shank and thighs) or keypoint track (.trc, …)")
     add_subject_options(p, what="; overrides the recording's subject metadata")
     p.add_argument("--json", action="store_true", help="print one JSON object (time_origin, events, strides, initial conditions, cycle, …)")
     add_output_options(p)
@@ -118,4 +122,6 @@ def run(args) -> int:
         o.render = lambda path, render=render: render(path, res, args)
     progress("writing the outputs")
     outs.commit()
-    return 0
+    from .damage import report_damage
+
+    return report_damage("run", res.recording)  # damaged input: results from the recovered data, exit 1

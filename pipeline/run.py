@@ -14,8 +14,8 @@ import numpy as np
 
 from fusion.events import STRIDE_TIME_RANGE_S
 from fusion.initial_conditions import ToeOffEstimate, ToeOffEstimator
-from fusion.recording import RecordingEvents, detect_events
-from fusion.shank_kf import ShankKalman, ShankKinematics
+from fusion.recording import RecordingEvents, detect_events, measured_toe_offs, segment_kinematics
+from fusion.shank_kf import ShankKinematics
 from ingest.open import open_recording
 from ingest.records import Recording
 from model import IC_NAMES, GaitCycle, Subject, simulate_cycle
@@ -82,6 +82,7 @@ class RunResult:
                 "cycle": self.cycle.summary(),
                 "right_shank_rate_vs_measured": cmp_dict(self.comparison),
                 "fit": fit,
+                "damage": list(self.recording.damage),  # as `ppclmp events --json`: what could not be read
                 "warnings": self.warnings}
 
 
@@ -156,30 +157,22 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
                   progress=None) -> RunResult:
     say = progress or (lambda msg: None)
     say("reading")
-    rec = open_recording(path)
+    rec = open_recording(path, recover=True)  # damage: the recovered data are used, `report_damage` names it
     subject = _subject(rec, sex, stature_m, mass_kg)
     say("events")
     events = detect_events(rec)
-    kin: dict[str, ShankKinematics] = {}
-    for side in ("right", "left"):
-        imu = rec.imu(side, "shank")
-        if imu is not None:
-            say(f"filtering the {side} shank")
-            kin[side] = ShankKalman().fit(imu).result_
-    thigh: dict[str, ShankKinematics] = {}
-    for side in ("right", "left"):
-        imu = rec.imu(side, "thigh")
-        if imu is not None:  # the same gyro-bias filter: its rate is the thigh's (θ̇_i1)
-            say(f"filtering the {side} thigh")
-            thigh[side] = ShankKalman().fit(imu).result_
-    if "right" not in kin:
-        raise RunInputError(f"{path}: no right-shank IMU; the initial conditions at right toe-off need one "
-                            "(map a sensor to side 'right', segment 'shank')")
-    toe_offs = np.array(sorted(e.t_s for e in events.events if e.valid and e.side == "right" and e.name == "toe_off"))
+    say("segment kinematics")
+    kins = segment_kinematics(rec)  # shank + thigh IMUs, or keypoint-derived segment inclinations
+    if "right" not in kins:
+        raise RunInputError(f"{path}: no right shank IMU and no keypoints with right knee/ankle; the initial conditions "
+                            "at right toe-off need one (map a sensor to side 'right', segment 'shank')")
+    kin = {side: kins[side] for side in ("right", "left") if side in kins}
+    thigh = {side: kins[f"{side}_thigh"] for side in ("right", "left") if f"{side}_thigh" in kins}
+    toe_offs = measured_toe_offs(rec, events, kins)
     if toe_offs.size == 0:
-        raise RunInputError(f"{path}: no valid right toe-off found (is there walking in the recording?)")
+        raise RunInputError(f"{path}: no walking person found (no valid right toe-off; see ppclmp events for the gate reasons)")
     say("initial conditions")
-    est = ToeOffEstimator().estimate(toe_offs, right=kin["right"], left=kin.get("left")).recording_
+    est = ToeOffEstimator().estimate(toe_offs, **kins).estimate_
     say("predicting the cycle")
     cycle = simulate_cycle(subject, est.as_initial_conditions())
     warnings = list(rec.warnings)
@@ -203,10 +196,9 @@ def format_text(res: RunResult) -> str:
     ic = res.initial_conditions
     lines = [f"{res.path}: {res.subject.sex}, {res.subject.stature_m:.2f} m, {res.subject.mass_kg:.0f} kg",
              f"events: {len(res.events.events)} ({sum(e.valid for e in res.events.events)} valid)",
-             f"initial conditions at right toe-off (mean ± SD over {ic.n_strides} strides):"]
-    for name, m, s, src in zip(IC_NAMES, ic.mean, ic.sd, ic.source):
-        unit = "deg/s" if name.startswith("d") else "deg"
-        lines.append(f"  {name:9s} {m:8.1f} ± {s:5.1f} {unit:5s} ({src})")
+             f"initial conditions at right toe-off (mean ± SD over {ic.n_strides} strides; from "
+             f"{', '.join(s.replace('_', ' ') for s in ic.sensors) or 'the prior'}; data share = 1 − posterior / prior variance):"]
+    lines += [f"  {line}" for line in ic.summary_lines()]  # PRIOR-DOMINATED flags, components outside Table 1
     c = res.cycle.summary()
     if c["valid"]:
         lines.append(f"predicted cycle: speed {c['speed_m_s']:.2f} m/s, step {c['step_length_m']:.2f} m, "
@@ -233,7 +225,8 @@ def format_text(res: RunResult) -> str:
             if s in fit.rms_deg_s:
                 lines.append(f"  {s.replace('_', ' ')} angular velocity, fitted vs measured mean: RMS {fit.rms_deg_s[s]:.0f} deg/s "
                              f"({100 * fit.rms_deg_s[s] / fit.range_deg_s[s]:.1f} % of range), r {fit.correlation[s]:.3f}")
-    lines += [f"warning: {w}" for w in res.warnings]
+    damage = set(res.recording.damage)  # named on stderr by `report_damage`
+    lines += [f"warning: {w}" for w in res.warnings if w not in damage]
     return "\n".join(lines) + "\n"
 
 
