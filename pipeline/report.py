@@ -119,8 +119,11 @@ def render_html(res: RunResult, winter_csv: Path | None = None) -> str:
     ic = res.initial_conditions
     parts += ["<h2>Initial conditions at right toe-off</h2>",
               f"<p>Recording mean over {ic.n_strides} strides; θ_ij: side 1 left, 2 right; joint 1 hip, 2 knee; flexion positive.</p>",
-              _table(["", "mean", "SD", "source"],
-                     [[n, f"{m:.1f}", f"{sd:.1f}", src] for n, m, sd, src in zip(IC_NAMES, ic.mean, ic.sd, ic.source)])]
+              _table(["", "mean", "SD", "source", "data share"],
+                     [[n, f"{m:.1f}", f"{sd:.1f}", src, f"{sh:.2f}" + (" PRIOR-DOMINATED" if pd else "")]
+                      for n, m, sd, src, sh, pd in zip(IC_NAMES, ic.mean, ic.sd, ic.source, ic.data_share, ic.prior_dominated)])]
+    parts += [f"<p class='warn'>{html.escape(o['name'])} = {o['value']:.1f} is outside Table 1's range "
+              f"{o['range'][0]:g}…{o['range'][1]:g} ({o['beyond']:+.1f} SD past it)</p>" for o in ic.outside_table1()]
     rows = []
     for label, cyc in (("from the measured initial conditions", res.cycle),
                        ("fitted to the recording", None if res.fit is None else res.fit.cycle)):

@@ -94,7 +94,8 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
         flags = " ".join(f"--{k.replace('_', '-')} {dict(sex='male|female', stature_m='M', mass_kg='KG')[k]}" for k in missing)
         raise RunInputError(f"{rec.path}: the recording's metadata has no subject {', '.join(missing)} (the model needs them; "
                             f"no defaults are assumed): give {flags} on the command line, or store them in the file "
-                            f"(ppclmp convert IN OUT.mcap --sex … --stature-m … --mass-kg …)")
+                            f"(ppclmp convert IN OUT.mcap --sex … --stature-m … --mass-kg …)"
+                            + ("; the file is damaged (`ppclmp inspect` names how), which may have cost its metadata" if rec.damage else ""))
     return Subject(values["sex"], values["stature_m"], values["mass_kg"])
 
 

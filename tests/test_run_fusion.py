@@ -67,12 +67,24 @@ def test_keypoint_only_recording_runs_end_to_end(capsys):
     assert text.count("data share") >= 6 and "model fitted to right shank" in text
 
 
-@pytest.mark.slow
-def test_a_truncated_mcap_runs_on_what_precedes_the_cut(tmp_path, capsys):
+def _truncated_mcap(tmp_path: Path) -> Path:
     data = (SAMPLE / "synthetic_walk_ros2.mcap").read_bytes()
     p = tmp_path / "cut.mcap"
-    p.write_bytes(data[: int(0.6 * len(data))])
-    assert main(["run", str(p), "--quiet", "--json"]) == 1
+    p.write_bytes(data[: int(0.6 * len(data))])  # the metadata (in the summary section at the end) go too
+    return p
+
+
+def test_a_truncated_mcap_that_lost_its_metadata_says_both(tmp_path, capsys):
+    p = _truncated_mcap(tmp_path)
+    assert main(["run", str(p), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--sex" in err[0] and "damaged" in err[0] and p.name in err[0]
+
+
+@pytest.mark.slow
+def test_a_truncated_mcap_runs_on_what_precedes_the_cut(tmp_path, capsys):
+    p = _truncated_mcap(tmp_path)
+    assert main(["run", str(p), "--quiet", "--json", *SUBJECT]) == 1
     out, err = capsys.readouterr()
     res = json.loads(out)  # the results, from the recovered data
     assert res["initial_conditions"]["n_strides"] >= 3 and res["cycle"] and res["fit"] is not None
