@@ -95,7 +95,7 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
         raise RunInputError(f"{rec.path}: the recording's metadata has no subject {', '.join(missing)} (the model needs them; "
                             f"no defaults are assumed): give {flags} on the command line, or store them in the file "
                             f"(ppclmp convert IN OUT.mcap --sex … --stature-m … --mass-kg …)"
-                            + ("; the file is damaged (`ppclmp inspect` names how), which may have cost its metadata" if rec.damage else ""))
+                            + ("; the file is damaged (`ppclmp inspect` names how), which may have cost its metadata" if getattr(rec, "damage", None) else ""))
     return Subject(values["sex"], values["stature_m"], values["mass_kg"])
 
 
