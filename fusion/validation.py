@@ -67,6 +67,15 @@ def group_of(name: str) -> str:
     return "young" if low.startswith("young") else "elderly" if low.startswith("elderly") else "other"
 
 
+def _shanks_with_pressure(recordings: dict[str, Recording], gyro_params: GyroEventParams | None):
+    """Each (file, recording, side, gyro events) whose shank IMU has a heel-pressure reference."""
+    for fname, rec in recordings.items():
+        for side in ("right", "left"):
+            imu = rec.imu(side, "shank")
+            if imu is not None and f"{side}_heel_pressure" in rec.channels:
+                yield fname, rec, side, GyroEventDetector(gyro_params).detect(imu).events_
+
+
 def marpino_event_errors(recordings: dict[str, Recording], gyro_params: GyroEventParams | None = None,
                          pressure_params: PressureEventParams | None = None, tolerance_s: float = 0.25,
                          margin_s: float = 1.0) -> EventErrors:
@@ -74,29 +83,24 @@ def marpino_event_errors(recordings: dict[str, Recording], gyro_params: GyroEven
     interval [first valid mid-swing − margin, last + margin]. Only valid gyro events are scored;
     a reference event with no valid gyro event within `tolerance_s` counts as missed."""
     out = EventErrors()
-    for fname, rec in recordings.items():
-        for side in ("right", "left"):
-            imu = rec.imu(side, "shank")
-            if imu is None or f"{side}_heel_pressure" not in rec.channels:
+    for fname, rec, side, ev in _shanks_with_pressure(recordings, gyro_params):
+        ms = ev.midswing_t_s[ev.midswing_valid]
+        if ms.size == 0:
+            continue
+        walking = (float(ms[0] - margin_s), float(ms[-1] + margin_s))
+        th, heel = rec.channels[f"{side}_heel_pressure"]
+        tt, toe = rec.channels[f"{side}_toe_pressure"]
+        pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking)
+        for name in ("heel_strike", "toe_off"):
+            if name in pr.rejected_:
+                out.rows.append(EventErrorRow(fname, group_of(fname), side, name, np.zeros(0), 0, 0, rejected=pr.rejected_[name]))
                 continue
-            ev = GyroEventDetector(gyro_params).detect(imu).events_
-            ms = ev.midswing_t_s[ev.midswing_valid]
-            if ms.size == 0:
-                continue
-            walking = (float(ms[0] - margin_s), float(ms[-1] + margin_s))
-            th, heel = rec.channels[f"{side}_heel_pressure"]
-            tt, toe = rec.channels[f"{side}_toe_pressure"]
-            pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking)
-            for name in ("heel_strike", "toe_off"):
-                if name in pr.rejected_:
-                    out.rows.append(EventErrorRow(fname, group_of(fname), side, name, np.zeros(0), 0, 0, rejected=pr.rejected_[name]))
-                    continue
-                ref = np.array([e.t_s for e in pr.events_ if e.name == name])
-                det = ev.times(name)
-                det = det[(det >= walking[0]) & (det <= walking[1])]
-                err, missed, extra = match_events(det, ref, tolerance_s)
-                out.rows.append(EventErrorRow(fname, group_of(fname), side, name, 1000 * err, missed, extra,
-                                              threshold=pr.thresholds_.get(name)))
+            ref = np.array([e.t_s for e in pr.events_ if e.name == name])
+            det = ev.times(name)
+            det = det[(det >= walking[0]) & (det <= walking[1])]
+            err, missed, extra = match_events(det, ref, tolerance_s)
+            out.rows.append(EventErrorRow(fname, group_of(fname), side, name, 1000 * err, missed, extra,
+                                          threshold=pr.thresholds_.get(name)))
     return out
 
 
@@ -206,47 +210,42 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
     the insole edge comes from weight shifting), else ``other``. A pressure channel the reference
     detector rejects (too weak) is reported in ``rejected`` with no reference events."""
     out = []
-    for fname, rec in recordings.items():
-        for side in ("right", "left"):
-            imu = rec.imu(side, "shank")
-            if imu is None or f"{side}_heel_pressure" not in rec.channels:
+    for fname, rec, side, ev in _shanks_with_pressure(recordings, gyro_params):
+        ms_all = ev.midswing_t_s
+        ms_ok = ev.midswing_t_s[ev.midswing_valid]
+        th, heel = rec.channels[f"{side}_heel_pressure"]
+        tt, toe = rec.channels[f"{side}_toe_pressure"]
+        walking = (float(ms_ok[0] - margin_s), float(ms_ok[-1] + margin_s)) if ms_ok.size else None
+        pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking, events_everywhere=True)
+        for name in ("heel_strike", "toe_off"):
+            valid = np.array(sorted(e.t_s for e in ev.events if e.name == name and e.valid))
+            invalid = [e for e in ev.events if e.name == name and not e.valid]
+            if name in pr.rejected_:
+                out.append(HonestScore(fname, side, name, 0, np.zeros(0), dict.fromkeys(MISS_CATEGORIES, 0), valid.size, 0,
+                                       rejected=pr.rejected_[name]))
                 continue
-            ev = GyroEventDetector(gyro_params).detect(imu).events_
-            ms_all = ev.midswing_t_s
-            ms_ok = ev.midswing_t_s[ev.midswing_valid]
-            th, heel = rec.channels[f"{side}_heel_pressure"]
-            tt, toe = rec.channels[f"{side}_toe_pressure"]
-            walking = (float(ms_ok[0] - margin_s), float(ms_ok[-1] + margin_s)) if ms_ok.size else None
-            pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking, events_everywhere=True)
-            for name in ("heel_strike", "toe_off"):
-                valid = np.array(sorted(e.t_s for e in ev.events if e.name == name and e.valid))
-                invalid = [e for e in ev.events if e.name == name and not e.valid]
-                if name in pr.rejected_:
-                    out.append(HonestScore(fname, side, name, 0, np.zeros(0), dict.fromkeys(MISS_CATEGORIES, 0), valid.size, 0,
-                                           rejected=pr.rejected_[name]))
+            ref = np.sort([e.t_s for e in pr.events_ if e.name == name])
+            used = np.zeros(valid.size, dtype=bool)
+            errors, misses = [], dict.fromkeys(MISS_CATEGORIES, 0)
+            for r in ref:
+                d = np.abs(valid - r) if valid.size else np.zeros(0)
+                if d.size:
+                    d[used] = np.inf
+                i = int(np.argmin(d)) if d.size else -1
+                if i >= 0 and d[i] <= tolerance_s:
+                    used[i] = True
+                    errors.append(1000 * (valid[i] - r))
                     continue
-                ref = np.sort([e.t_s for e in pr.events_ if e.name == name])
-                used = np.zeros(valid.size, dtype=bool)
-                errors, misses = [], dict.fromkeys(MISS_CATEGORIES, 0)
-                for r in ref:
-                    d = np.abs(valid - r) if valid.size else np.zeros(0)
-                    if d.size:
-                        d[used] = np.inf
-                    i = int(np.argmin(d)) if d.size else -1
-                    if i >= 0 and d[i] <= tolerance_s:
-                        used[i] = True
-                        errors.append(1000 * (valid[i] - r))
-                        continue
-                    near = [e for e in invalid if abs(e.t_s - r) <= tolerance_s]
-                    if any("turning" in e.reason for e in near):
-                        misses["turn"] += 1
-                    elif ms_ok.size and (r < ms_ok[0] - 0.3 or r > ms_ok[-1] + 0.3):
-                        misses["first_last_step"] += 1
-                    elif not ms_all.size or np.min(np.abs(ms_all - r)) > 1.5:
-                        misses["standing"] += 1
-                    elif near:
-                        misses["invalid_event"] += 1
-                    else:
-                        misses["other"] += 1
-                out.append(HonestScore(fname, side, name, int(ref.size), np.array(errors), misses, int(valid.size), int((~used).sum())))
+                near = [e for e in invalid if abs(e.t_s - r) <= tolerance_s]
+                if any("turning" in e.reason for e in near):
+                    misses["turn"] += 1
+                elif ms_ok.size and (r < ms_ok[0] - 0.3 or r > ms_ok[-1] + 0.3):
+                    misses["first_last_step"] += 1
+                elif not ms_all.size or np.min(np.abs(ms_all - r)) > 1.5:
+                    misses["standing"] += 1
+                elif near:
+                    misses["invalid_event"] += 1
+                else:
+                    misses["other"] += 1
+            out.append(HonestScore(fname, side, name, int(ref.size), np.array(errors), misses, int(valid.size), int((~used).sum())))
     return out
