@@ -341,12 +341,7 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
             down = g0[k] >= 0.0 and g1[k] <= 0.0
             if (evdir[k] > 0 and up) or (evdir[k] < 0 and down):
                 if not have_q:
-                    for i in range(8):
-                        for m in range(4):
-                            acc = 0.0
-                            for j in range(7):
-                                acc += Kst[j * 8 + i] * _P[j, m]
-                            Q[i * 4 + m] = acc
+                    _dense_coeffs(Kst, Q)
                     have_q = True
                 # Illinois on s in [0, 1] (brentq's convention: a zero at an end is the root)
                 sa, sb = 0.0, 1.0
