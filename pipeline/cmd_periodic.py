@@ -41,7 +41,11 @@ def add_parser(sub) -> None:
     add_output_options(p)
     p.add_argument("--trajectory-csv", "--out", dest="trajectory_csv", metavar="FILE.csv",
                    help="write the periodic cycle's trajectory as CSV (the columns of `ppclmp simulate --trajectory-csv`)")
+    p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording of the periodic cycle (stick figure, joint angles, rates)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    from .rerun_sink import add_live_options
+
+    add_live_options(p, what="the periodic cycle")
     p.set_defaults(func=run)
 
 
@@ -80,9 +84,13 @@ def run(args) -> int:
     except ModelInputError as exc:
         raise UsageError(f"--free {args.free!r}: {exc}") from None
     seed = _seed(args.seed_ic)
+    from .rerun_sink import live_targets
+
+    live = live_targets(args)
     outs = OutputSet(force=args.force)
     text_out = outs.add(args.output or STDOUT, "-o/--output")
     csv_out = outs.add(args.trajectory_csv, "--trajectory-csv")
+    rrd_out = outs.add(args.rerun, "--rerun")
     subject = Subject(sex=args.sex, stature_m=args.stature_m, mass_kg=args.mass_kg)
     params = MuscleParams.paper() if args.params == "paper" else MuscleParams()
 
@@ -99,6 +107,17 @@ def run(args) -> int:
             print(f"ppclmp periodic: no valid cycle; --trajectory-csv {csv_out.path} not written", file=sys.stderr)
         else:
             csv_out.render = lambda path: write_trajectory_csv(res.cycle, path)
+    if rrd_out is not None:
+        if res.cycle is None or not len(res.cycle.t):
+            outs.items.remove(rrd_out)
+            print(f"ppclmp periodic: no cycle; --rerun {rrd_out.path} not written", file=sys.stderr)
+        else:
+            def _rrd(path):
+                from .rerun_sink import emit
+                from .rerun_view import log_model_cycle, model_blueprint
+
+                emit(("save", path), model_blueprint(), lambda rec: log_model_cycle(rec, subject.body, res.cycle))
+            rrd_out.render = _rrd
     s = res.summary()
     if args.json:
         lines = [json.dumps({"generator": generator(), **s})]
@@ -118,4 +137,9 @@ def run(args) -> int:
     text = "\n".join(lines) + "\n"
     text_out.render = lambda path: path.write_text(text)
     outs.commit()
+    if live and res.cycle is not None and len(res.cycle.t):
+        from .rerun_sink import emit_live
+        from .rerun_view import log_model_cycle, model_blueprint
+
+        emit_live(live, model_blueprint(), lambda rec: log_model_cycle(rec, subject.body, res.cycle), "periodic")
     return 0 if res.converged else 1

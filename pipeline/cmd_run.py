@@ -35,12 +35,19 @@ def _render_report(path: Path, res, args) -> None:
     write_report(res, path, _winter(args))
 
 
-def _render_rerun(path: Path, res, args) -> None:
-    from .rerun_view import save_cycle_rrd
-    from .run import rerun_fit_measured, rerun_measured, shown_cycle
+def _rerun_view(res, args):
+    """(blueprint, log function) of the whole recording against the model (pipeline.rerun_view)."""
+    from .rerun_view import log_recording, recording_segments, run_blueprint
 
-    save_cycle_rrd(path, res.subject.body, shown_cycle(res), measured=rerun_measured(res),
-                   measured_mean=rerun_fit_measured(res))
+    video = getattr(args, "rerun_video", None)
+    bp = run_blueprint(None, recording_segments(res), video=video is not None and res.recording.keypoints is not None)
+    return bp, lambda rec: log_recording(rec, res, video=video)
+
+
+def _render_rerun(path: Path, res, args) -> None:
+    from .rerun_sink import emit
+
+    emit(("save", path), *_rerun_view(res, args))
 
 
 def _render_cycle_csv(path: Path, res, args) -> None:
@@ -66,11 +73,17 @@ def add_parser(sub) -> None:
     add_subject_options(p, what="; overrides the recording's subject metadata")
     p.add_argument("--json", action="store_true", help="print one JSON object (time_origin, events, strides, initial conditions, cycle, …)")
     add_output_options(p)
-    p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording: predicted stick figure and angles, measured shank rates")
+    p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording of the whole recording against the model "
+                   "(signals, events, each stride's fitted cycle and residual, % of cycle vs Winter, stick figure; docs/rerun.md)")
+    p.add_argument("--rerun-video", metavar="VIDEO", help="the video the keypoint track was extracted from: its frames with the "
+                   "keypoints drawn on them in the Rerun views (frame i at the track's frame i)")
     p.add_argument("--cycle-csv", metavar="FILE.csv", help="write the fitted cycle's trajectory (the columns of `ppclmp simulate --out`)")
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report (figures embedded)")
     p.add_argument("--winter", metavar="CSV", help="Winter normative angles for the report (default: the copy shipped with ppclmp)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
+    from .rerun_sink import add_live_options
+
+    add_live_options(p, what="the recording against the model")
     p.set_defaults(func=run)
 
 
@@ -103,7 +116,12 @@ def run(args) -> int:
 
     if args.winter and not Path(args.winter).is_file():
         raise UsageError(f"--winter {args.winter}: no such file (expected winter_normal_cadence_2pct.csv)")
-    outs, declared = declare_outputs(args, inputs=[args.recording])
+    from .rerun_sink import live_targets
+
+    live = live_targets(args)
+    if getattr(args, "rerun_video", None) and not Path(args.rerun_video).is_file():
+        raise UsageError(f"--rerun-video {args.rerun_video}: no such file")
+    outs, declared = declare_outputs(args, inputs=[args.recording] + ([args.rerun_video] if getattr(args, "rerun_video", None) else []))
     show = not args.quiet and sys.stderr.isatty()
 
     def progress(msg):
@@ -118,10 +136,17 @@ def run(args) -> int:
         raise UsageError(str(exc)) from None
     if res.fit is not None and not res.fit.converged:
         print(f"ppclmp run: warning: fit: {res.fit.reason}", file=sys.stderr)
+    if getattr(args, "rerun_video", None) and res.recording.keypoints is None:
+        print(f"ppclmp run: warning: --rerun-video {args.rerun_video} not shown: {args.recording} has no keypoint track", file=sys.stderr)
     for o, render in declared:
         o.render = lambda path, render=render: render(path, res, args)
     progress("writing the outputs")
     outs.commit()
+    if live:
+        from .rerun_sink import emit_live
+
+        progress("streaming to Rerun")
+        emit_live(live, *_rerun_view(res, args), "run", say=progress)
     from .damage import report_damage
 
     return report_damage("run", res.recording)  # damaged input: results from the recovered data, exit 1

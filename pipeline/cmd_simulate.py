@@ -41,6 +41,9 @@ def add_parser(sub) -> None:
                    help="write the trajectory (t, θ, θ̇, θ̈, hip) as CSV (--out: the old spelling)")
     p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording (stick figure + joint angles); open with `rerun FILE.rrd`")
     p.add_argument("--quiet", action="store_true", help="no compile notices")
+    from .rerun_sink import add_live_options
+
+    add_live_options(p, what="the cycle")
     p.set_defaults(func=run)
 
 
@@ -48,6 +51,9 @@ def run(args) -> int:
     from .atomic import STDOUT, OutputSet
     from .options import generator
 
+    from .rerun_sink import live_targets
+
+    live = live_targets(args)
     outs = OutputSet(force=args.force)  # before any work
     text_out = outs.add(args.output or STDOUT, "-o/--output")
     csv_out = outs.add(args.trajectory_csv, "--trajectory-csv")
@@ -61,13 +67,20 @@ def run(args) -> int:
         csv_out.render = lambda path: write_trajectory_csv(cycle, path)
     if rrd_out:
         def _rrd(path):
-            from .rerun_view import save_cycle_rrd  # rerun-sdk loads slowly; only when asked
-            save_cycle_rrd(path, subject.body, cycle)
+            from .rerun_sink import emit  # rerun-sdk loads slowly; only when asked
+            from .rerun_view import log_model_cycle, model_blueprint
+
+            emit(("save", path), model_blueprint(), lambda rec: log_model_cycle(rec, subject.body, cycle))
         rrd_out.render = _rrd
     summary = cycle.summary(f=args.f)
     text = json.dumps({"generator": generator(), **summary}) if args.json else format_summary(summary)
     text_out.render = lambda path: path.write_text(text + "\n")
     outs.commit()
+    if live:
+        from .rerun_sink import emit_live
+        from .rerun_view import log_model_cycle, model_blueprint
+
+        emit_live(live, model_blueprint(), lambda rec: log_model_cycle(rec, subject.body, cycle), "simulate")
     return 0
 
 
