@@ -15,6 +15,7 @@ import numpy as np  # noqa: E402
 
 from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle  # noqa: E402
 from model.kinematics import leg_points  # noqa: E402
+from pipeline.style import side_color  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -30,7 +31,7 @@ def main() -> None:
     fig, ax = plt.subplots(figsize=(13, 3.2), constrained_layout=True)
     idx = np.searchsorted(cyc.t, np.arange(0, cyc.t[-1], 0.05))
     for i in idx:
-        for side, color in (("left", "tab:red"), ("right", "tab:green")):
+        for side, color in (("left", side_color("left")), ("right", side_color("right"))):  # pipeline.style
             chain = np.array([pts[f"{side}_{p}"][i] for p in ("hip", "knee", "ankle", "heel", "toe", "ankle")])
             ax.plot(chain[:, 0], chain[:, 1], color=color, lw=1)
     ax.axhline(0, color="0.5", lw=0.8)

@@ -52,12 +52,14 @@ def plot_comparison(cmp: WinterComparison, path: str | Path, title: str = "") ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .style import MEASURED, MEASURED_BAND, side_color
+
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
     for j, (ax, name) in enumerate(zip(axes, JOINTS)):
         ax.fill_between(cmp.pct, cmp.winter_deg[:, j] - cmp.winter_sd_deg[:, j], cmp.winter_deg[:, j] + cmp.winter_sd_deg[:, j],
-                        color="0.85", label="Winter ± SD")
-        ax.plot(cmp.pct, cmp.winter_deg[:, j], color="0.3", label="Winter mean")
-        ax.plot(cmp.pct, cmp.predicted_deg[:, j], color="tab:red", label="PPCLMP (right)")
+                        color=MEASURED_BAND, label="Winter ± SD")
+        ax.plot(cmp.pct, cmp.winter_deg[:, j], color=MEASURED, label="Winter mean")
+        ax.plot(cmp.pct, cmp.predicted_deg[:, j], color=side_color("right"), label="PPCLMP (right)")
         ax.set_title(f"{name}: RMS {cmp.rms_deg[name]:.1f}°")
         ax.set_xlabel("% gait cycle from right heel strike")
         ax.set_ylabel("flexion (+) deg")
