@@ -188,15 +188,33 @@ def figure_frames(body, cycle, tau: np.ndarray):
     return strips, colors, phase
 
 
-def _log_figure_rows(rec, index: rr.TimeColumn, strips, colors, labels=None) -> None:
+def strips_array(points: np.ndarray, lengths) -> "pa.Array":
+    """LineStrip2D components as one Arrow array, built in numpy: `points` (N, 2) of every strip
+    one after the other, `lengths` the points per strip (rerun's per-strip Python conversion costs
+    ~70 µs a strip, which a long recording's stick figure cannot afford)."""
+    import pyarrow as pa
+
+    dtype = rr.components.LineStrip2DBatch._ARROW_DATATYPE
+    flat = pa.array(np.ascontiguousarray(points, dtype=np.float32).reshape(-1), type=pa.float32())
+    inner = pa.FixedSizeListArray.from_arrays(flat, type=dtype.value_type)
+    offsets = pa.array(np.r_[0, np.cumsum(np.asarray(lengths, dtype=np.int64))].astype(np.int32), type=pa.int32())
+    return pa.ListArray.from_arrays(offsets, inner, type=dtype)
+
+
+def _log_figure_rows(rec, index: rr.TimeColumn, strips, colors, labels=None, repeat: int = 1) -> None:
+    """Stick-figure frames (`figure_frames`) as rows of `index`; `repeat`: the frames tiled that
+    many times (the same cycle laid over each stride)."""
     flat = [s for row in strips for s in row]
-    cols = [c for row in colors for c in row]
-    lengths = [len(row) for row in strips]
+    pts = np.tile(np.concatenate(flat), (repeat, 1))
+    lens = np.tile([len(s) for s in flat], repeat)
+    cols = np.tile(np.array([c for row in colors for c in row], dtype=np.uint8), (repeat, 1))
+    per_row = np.tile([len(row) for row in strips], repeat)
     kw = {}
     if labels is not None:
-        kw["labels"] = [lab for row, lab in zip(strips, labels) for lab in ([""] * (len(row) - 1) + [lab])]
+        kw["labels"] = [lab for row, lab in zip(strips, labels) for lab in ([""] * (len(row) - 1) + [lab])] * repeat
     rec.send_columns(f"{FIGURE}/model", indexes=[index],
-                     columns=rr.LineStrips2D.columns(strips=flat, colors=cols, radii=[0.012] * len(flat), **kw).partition(lengths))
+                     columns=rr.LineStrips2D.columns(strips=strips_array(pts, lens), colors=cols,
+                                                     radii=np.full(len(lens), 0.012, np.float32), **kw).partition(per_row))
 
 
 def _log_ground(rec) -> None:
@@ -426,7 +444,7 @@ def log_recording(rec: rr.RecordingStream, res, *, video: str | None = None) -> 
         strips, colors, _phase = figure_frames(res.subject.body, cycle, cycle_time_at(cycle, pct, shift))
         n = len(strides)
         t = (strides[:, :1] + (strides[:, 1:] - strides[:, :1]) * pct[None, :] / 100.0).ravel()
-        _log_figure_rows(rec, _time_column(TIMELINE, t, kind), strips * n, colors * n)
+        _log_figure_rows(rec, _time_column(TIMELINE, t, kind), strips, colors, repeat=n)
         view.add(f"{FIGURE}/model", len(t))
     _log_ground(rec)
     kp = res.recording.keypoints
@@ -471,10 +489,12 @@ def log_keypoint_figure(rec, kp, kind: str) -> int:
         chain = [names.index(f"{side}_{p}") for p in _CHAIN if f"{side}_{p}" in names]
         if len(chain) < 2:
             continue
-        strips = [rel[i, chain][ok[i, chain]] for i in range(n)]
+        sel = ok[:, chain]
+        pts = rel[:, chain][sel]  # row-major: frame by frame, the chain's visible points in order
         rec.send_columns(f"{FIGURE}/keypoints/{side}_leg", indexes=[tcol],
-                         columns=rr.LineStrips2D.columns(strips=strips, colors=[_rgba(style.KEYPOINT_RGB)] * n,
-                                                         radii=[0.006] * n))
+                         columns=rr.LineStrips2D.columns(strips=strips_array(pts, sel.sum(axis=1)),
+                                                         colors=np.tile(np.array(_rgba(style.KEYPOINT_RGB), np.uint8), (n, 1)),
+                                                         radii=np.full(n, 0.006, np.float32)))
     return n
 
 
