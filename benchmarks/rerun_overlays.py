@@ -77,7 +77,7 @@ def main() -> int:
         out = Path(a.keep) if a.keep else Path(d) / "long.rrd"
         holder = {}
         t0 = time.perf_counter()
-        bp = run_blueprint(None, recording_segments(res))
+        bp = run_blueprint(recording_segments(res))
         emit(("save", out), bp, lambda r: holder.setdefault("view", log_recording(r, res)))
         t_log = time.perf_counter() - t0
         view = holder["view"]

@@ -40,7 +40,7 @@ def _rerun_view(res, args):
     from .rerun_view import log_recording, recording_segments, run_blueprint
 
     video = getattr(args, "rerun_video", None)
-    bp = run_blueprint(None, recording_segments(res), video=video is not None and res.recording.keypoints is not None)
+    bp = run_blueprint(recording_segments(res), video=video is not None and res.recording.keypoints is not None)
     return bp, lambda rec: log_recording(rec, res, video=video)
 
 

@@ -73,14 +73,21 @@ def _index_kind(t) -> str:
     return "sequence"
 
 
-def read_rrd(path: str | Path) -> dict[str, Entity]:
-    """{entity path: Entity} of the first recording store in `path` (the blueprint store is separate:
-    `has_blueprint`)."""
+def read_rrd(path: str | Path, *, blueprint: bool = False) -> dict[str, Entity]:
+    """{entity path: Entity} of the first recording store in `path` (``blueprint``: of its blueprint
+    store instead; see `blueprint_views`)."""
     import pyarrow as pa
     from rerun.chunk import RrdReader
 
+    reader = RrdReader(str(path))
+    store = None
+    if blueprint:
+        stores = reader.blueprints()
+        if not stores:
+            return {}
+        store = stores[0]
     out: dict[str, Entity] = {}
-    for ch in RrdReader(str(path)).stream():
+    for ch in reader.stream(store=store):
         b = ch.to_record_batch()
         times, kinds, cols = {}, {}, {}
         for i, f in enumerate(b.schema):
@@ -100,3 +107,21 @@ def has_blueprint(path: str | Path) -> bool:
     from rerun.chunk import RrdReader
 
     return bool(RrdReader(str(path)).blueprints())
+
+
+def blueprint_views(path: str | Path) -> list[dict]:
+    """The views of the file's default blueprint: [{"kind": "TimeSeries"/"2D"/"TextLog"/…, "name", "origin"}]."""
+    views = []
+    for p, e in read_rrd(path, blueprint=True).items():
+        if not p.startswith("/view/") or p.count("/") != 2:
+            continue
+        def last(c):
+            v = e.static_value(c)
+            if v is None:
+                for ch in e.chunks:
+                    if c in ch.columns and ch.columns[c]:
+                        v = ch.columns[c][-1]
+            return v[0] if isinstance(v, list) and v else v
+        views.append({"kind": last("ViewBlueprint:class_identifier"), "name": last("ViewBlueprint:display_name"),
+                      "origin": last("ViewBlueprint:space_origin")})
+    return views

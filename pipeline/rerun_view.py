@@ -22,7 +22,7 @@ Entity tree (``SEG`` is right_shank, left_shank, right_thigh, left_thigh — or 
   /figure/model/…, /figure/keypoints/…, /figure/ground   the planar stick figure, hip-centred
   /video/frames, /video/keypoints  the source video (VP9/H.264/AV1 MP4) with the keypoints on it
   /cycle/J/winter/{mean,minus_sd,plus_sd}, /cycle/J/model/SIDE,
-  /cycle/J/measured/SIDE/{mean,minus_sd,plus_sd}, /cycle/J/measured/SIDE/strides/NNNN
+  /cycle/J/measured/SIDE/{mean,minus_sd,plus_sd}, /cycle/J/measured/SIDE/strides (one series per stride)
   /model/J/SIDE, /model/SEG/rate   model-only views on ``cycle_time``
 """
 from __future__ import annotations
@@ -619,14 +619,17 @@ def log_cycle_pct(rec, res, cycle, view: RecordingView) -> None:
                         rgb if name == "mean" else _lighter(rgb, 0.6), width=2.0 if name == "mean" else 1.0)
                 _pct_scalars(rec, p, pct, v)
                 view.add(p, len(pct))
-            for i, row in enumerate(m):
-                p = cycle_path(j, "measured", side, "strides", f"{i:04d}")
-                _series(rec, p, f"{side} {j} stride {i}", _lighter(rgb, 0.75), width=0.75)
-                _pct_scalars(rec, p, pct, row)
-            view.add(cycle_path(j, "measured", side, "strides"), len(m))
+            # every stride as one series of one entity: row k holds each stride's angle at k %
+            p = cycle_path(j, "measured", side, "strides")
+            ns = len(m)
+            rec.log(p, rr.SeriesLines(colors=[_rgba(_lighter(rgb, 0.75))] * ns, widths=[0.75] * ns,
+                                      names=[f"{side} {j} stride {i + 1}" for i in range(ns)]), static=True)
+            rec.send_columns(p, indexes=[rr.TimeColumn(CYCLE_TIMELINE, sequence=pct)],
+                             columns=rr.Scalars.columns(scalars=m.T.ravel()).partition(np.full(len(pct), ns)))
+            view.add(p, ns)
 
 
-def run_blueprint(view: RecordingView, segs: list[str], video: bool = False) -> rrb.Blueprint:
+def run_blueprint(segs: list[str], video: bool = False) -> rrb.Blueprint:
     """Left: the stick figure (model beside the keypoints), the video, the text log. Right, tab
     'recording': each segment's rate (raw, filtered, model, events), the residuals, the angles and
     the stride validity, following the time cursor ±5 s; tab 'gait cycle (%)': hip, knee, ankle vs

@@ -38,6 +38,8 @@ def offline_rerun(tmp_path_factory):
             os.environ.pop(k, None)
         else:
             os.environ[k] = v
+    analytics = d / "data" / "rerun" / "analytics"
+    assert not (analytics.exists() and [p for p in analytics.iterdir() if p.stat().st_size > 0])  # no usage events recorded
 
 
 def _json(capsys, argv):
@@ -103,6 +105,22 @@ def test_entity_tree_timelines_and_blueprint(saved, sample):
     assert rrd["/figure/model"].timelines == {"recording_time": "timestamp", "gait_cycle_pct": "sequence"}
     # the second IMU-less thigh is not invented
     assert not any(p.startswith("/recording/right_thigh") for p in rrd)
+
+
+def test_blueprint_arranges_every_logged_tree(saved):
+    """The default blueprint: one rate view per segment, the residuals, angles, strides, the three
+    joint views on the gait-cycle timeline, the stick figure and the log, each view's origin a
+    logged entity tree."""
+    from pipeline.rerun_read import blueprint_views
+
+    path, rrd, _run, _ev = saved
+    views = blueprint_views(path)
+    origins = {v["origin"] for v in views}
+    assert {"/recording/right_shank/rate", "/recording/left_shank/rate", "/recording/strides", "/recording/log",
+            "/figure", "/cycle/hip", "/cycle/knee", "/cycle/ankle"} <= origins
+    assert sum(v["kind"] == "TimeSeries" for v in views) == 2 + 3 + 3 and sum(v["kind"] == "2D" for v in views) == 1
+    for o in origins:
+        assert any(p == o or p.startswith(o.rstrip("/") + "/") for p in rrd), o
 
 
 def test_event_markers_are_the_events_of_ppclmp_events(saved, sample):
@@ -273,9 +291,10 @@ def test_thigh_imus_and_measured_joint_angles(tmp_path, capsys):
     for side in ("right", "left"):
         valid = [s for s in run_json["strides"] if s["side"] == side and s["valid"]]
         for j in ("hip", "knee"):
-            strides = sorted(p for p in rrd if p.startswith(f"/cycle/{j}/measured/{side}/strides/"))
-            assert 0 < len(strides) <= len(valid)
-            rows = np.array([rrd[p].scalars("gait_cycle_pct")[1] for p in strides])
+            t, per_pct = rrd[f"/cycle/{j}/measured/{side}/strides"].rows("gait_cycle_pct", "Scalars:scalars")
+            np.testing.assert_array_equal(t, np.arange(101))
+            rows = np.array(per_pct).T  # (strides, 101): one series per stride
+            assert 0 < len(rows) <= len(valid)
             _t, mean = rrd[f"/cycle/{j}/measured/{side}/mean"].scalars("gait_cycle_pct")
             np.testing.assert_allclose(mean, rows.mean(axis=0), atol=1e-9)
         # knee = thigh − shank inclination, at the first stride's heel strike
@@ -283,8 +302,8 @@ def test_thigh_imus_and_measured_joint_angles(tmp_path, capsys):
         th_t, th = rrd[f"/recording/{side}_thigh/angle/measured"].scalars("recording_time")
         sh_t, sh = rrd[f"/recording/{side}_shank/angle/measured"].scalars("recording_time")
         knee0 = np.interp(s0, th_t / 1e9, th) - np.interp(s0, sh_t / 1e9, sh)
-        first = sorted(p for p in rrd if p.startswith(f"/cycle/knee/measured/{side}/strides/"))[0]
-        assert rrd[first].scalars("gait_cycle_pct")[1][0] == pytest.approx(knee0, abs=0.5)
+        _t, per_pct = rrd[f"/cycle/knee/measured/{side}/strides"].rows("gait_cycle_pct", "Scalars:scalars")
+        assert per_pct[0][0] == pytest.approx(knee0, abs=0.5)  # 0 % of the first stride
     assert "/cycle/ankle/measured/right/mean" not in rrd  # no foot sensor: no measured ankle
 
 
