@@ -74,7 +74,7 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object (time_origin, events, strides, initial conditions, cycle, …)")
     add_output_options(p)
     p.add_argument("--rerun", metavar="FILE.rrd", help="save a Rerun recording of the whole recording against the model "
-                   "(signals, events, each stride's fitted cycle and residual, % of cycle vs Winter, stick figure; docs/rerun.md)")
+                   "(signals, events, each stride's fitted cycle and residual, %% of cycle vs Winter, stick figure; docs/rerun.md)")
     p.add_argument("--rerun-video", metavar="VIDEO", help="the video the keypoint track was extracted from: its frames with the "
                    "keypoints drawn on them in the Rerun views (frame i at the track's frame i)")
     p.add_argument("--cycle-csv", metavar="FILE.csv", help="write the fitted cycle's trajectory (the columns of `ppclmp simulate --out`)")

@@ -276,3 +276,16 @@ def test_periodic_rerun(tmp_path, capsys):
     assert {"/model/hip/right", "/figure/model", "/recording/log"} <= set(rrd)
     t, _v = rrd["/model/knee/right"].scalars("cycle_time")
     assert t.size > 100
+
+
+def test_help_names_every_rerun_option(capsys):
+    from pipeline.cli import main
+
+    for cmd in ("run", "simulate", "periodic"):
+        with pytest.raises(SystemExit) as exc:
+            main([cmd, "--help"])
+        assert exc.value.code == 0
+        text = capsys.readouterr().out
+        for opt in ("--rerun ", "--rerun-spawn", "--rerun-connect", "--rerun-serve", "--rerun-port", "--rerun-web-port"):
+            assert opt in text, (cmd, opt)
+        assert "127.0.0.1" in text

@@ -369,3 +369,40 @@ def test_video_frames_and_keypoints_on_the_recordings_clock(tmp_path, capsys):
     assert {"/figure/keypoints/points", "/figure/keypoints/right_leg", "/figure/keypoints/left_leg"} <= set(rrd)
     # the keypoints give measured ankle angles on the cycle timeline
     assert "/cycle/ankle/measured/right/mean" in rrd
+
+
+def test_rejected_events_and_strides_are_marked(shared_data, tmp_path, capsys):
+    """A real walk (Marpino Young_20180518_1: two events rejected as weak swings, one stride rejected):
+    the rejected events are orange markers of their own at their `events --json` times, and the log
+    says why, at those times."""
+    from pipeline.cli import main
+    from pipeline.rerun_read import read_rrd
+
+    walk = shared_data / "marpino_walking_dataset" / "csv" / "Young_20180518_1.csv"
+    ev = _json(capsys, ["events", str(walk), "--json"])
+    rejected = [e for e in ev["events"] if not e["valid"]]
+    assert rejected, "the walk was chosen for its rejected events"
+    out = tmp_path / "marpino.rrd"
+    assert main(["run", str(walk), "--rerun", str(out), "--quiet", "--sex", "male", "--stature-m", "1.75", "--mass-kg", "70"]) == 0
+    capsys.readouterr()
+    rrd = read_rrd(out)
+    for side in ("right", "left"):
+        for name in ("heel_strike", "toe_off"):
+            want = sorted(e["t_s"] for e in rejected if e["side"] == side and e["name"] == name)
+            p = f"/recording/{side}_shank/rate/{name}_rejected"
+            if not want:
+                assert p not in rrd
+                continue
+            t_ns, _v = rrd[p].scalars("recording_time")
+            np.testing.assert_allclose(t_ns / 1e9, want, atol=1e-6)
+            assert rrd[p].static_value("SeriesPoints:colors") is not None
+    t_ns, rows = rrd["/recording/log"].rows("recording_time", "TextLog:text")
+    for e in rejected:
+        i = int(np.argmin(np.abs(t_ns / 1e9 - e["t_s"])))
+        near = [rows[k][0] for k in range(len(rows)) if abs(t_ns[k] / 1e9 - e["t_s"]) < 1e-6]
+        assert any(f"rejected ({e['reason']})" in x and e["name"].replace("_", " ") in x for x in near), (e, rows[i])
+    bad = [s for s in ev["strides"] if not s["valid"]]
+    assert any("stride" in r[0] and bad[0]["reason"] in r[0] for r in rows)
+    t_ns, v = rrd[f"/recording/strides/{bad[0]['side']}"].scalars("recording_time")
+    k = int(np.argmin(np.abs(t_ns / 1e9 - bad[0]["start_s"])))
+    assert v[k] == 0.0
