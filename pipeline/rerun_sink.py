@@ -50,6 +50,29 @@ def check_url(url: str) -> str:
     return url
 
 
+def url_address(url: str) -> tuple[str, int]:
+    """(host, port) of a viewer URL (rerun+http default port 80, rerun:// and rerun+https 443)."""
+    from urllib.parse import urlsplit
+
+    u = urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "https://", 1))
+    try:
+        port = u.port
+    except ValueError:
+        port = None
+    return u.hostname or "", port or (443 if u.scheme == "https" else 80)
+
+
+def check_listening(url: str) -> None:
+    """One line (exit 2) before any work when nothing accepts connections at `url`'s address."""
+    host, port = url_address(url)
+    try:
+        with socket.create_connection((host, port), timeout=3.0):
+            pass
+    except OSError as exc:
+        raise UsageError(f"--rerun-connect {url}: no Rerun viewer listening at {host}:{port} ({exc.strerror or exc}); "
+                         f"start one (`rerun`), or use --rerun-spawn / --rerun-serve") from None
+
+
 def grpc_url(port: int) -> str:
     return f"rerun+http://{HOST}:{port}/proxy"
 
@@ -70,7 +93,8 @@ def wait_for_port(port: int, proc: subprocess.Popen | None = None, timeout_s: fl
         if port_in_use(port):
             return
         if proc is not None and proc.poll() is not None:
-            raise UsageError(f"the Rerun executable exited (status {proc.returncode}) before listening on {HOST}:{port}")
+            raise UsageError(f"the Rerun executable exited (status {proc.returncode}) before listening on {HOST}:{port}"
+                             " (no display for a viewer window? use --rerun-serve and a browser)")
         time.sleep(0.05)
     raise UsageError(f"the Rerun executable did not listen on {HOST}:{port} within {timeout_s:.0f} s")
 
@@ -121,13 +145,14 @@ def emit(target, blueprint, log: Callable, *, recording_id: str | None = None, s
         rec.connect_grpc(grpc_url(int(grpc_port)), default_blueprint=blueprint)
     else:  # pragma: no cover - programming error
         raise ValueError(f"unknown Rerun target {kind!r}")
-    log(rec)
-    rec.flush()
-    if kind == "save":
+    try:
+        log(rec)
+        rec.flush()  # a gRPC sink: blocks until the data are sent
         rec.disconnect()
-    else:
-        rec.flush()  # connect_grpc: flush blocks until the data are sent
-        rec.disconnect()
+    except RuntimeError as exc:  # the gRPC client gave up (the viewer went away)
+        if proc is not None and kind == "serve":
+            proc.terminate()
+        raise UsageError(f"Rerun {kind}: {str(exc).splitlines()[0] if str(exc) else exc}") from None
     return proc if kind == "serve" else None
 
 
@@ -180,7 +205,8 @@ def live_targets(args) -> list:
     if getattr(args, "rerun_spawn", False):
         out.append(("spawn", args.rerun_port))
     if getattr(args, "rerun_connect", None):
-        out.append(("connect", check_url(args.rerun_connect)))
+        check_listening(check_url(args.rerun_connect))
+        out.append(("connect", args.rerun_connect))
     if getattr(args, "rerun_serve", False):
         if args.rerun_spawn and args.rerun_port == DEFAULT_GRPC_PORT:
             raise UsageError("--rerun-spawn and --rerun-serve both start a server on --rerun-port: use one")

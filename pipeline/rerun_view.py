@@ -509,6 +509,11 @@ def log_video(rec, video: str, kp, kind: str) -> int:
     rec.log(VIDEO_FRAMES, asset, static=True)
     ts = np.asarray(asset.read_frame_timestamps_nanos(), dtype=np.int64)
     n = min(ts.size, kp.time_s.size)
+    if ts.size != kp.time_s.size:  # frames are matched by index: say how many could be
+        rec.send_columns(LOG_PATH, indexes=[_time_column(TIMELINE, kp.time_s[:1], kind)],
+                         columns=rr.TextLog.columns(text=[f"warning: the video has {ts.size} frames, the keypoint track "
+                                                          f"{kp.time_s.size}: the first {n} are shown, matched by index"],
+                                                    level=["WARN"]))
     rec.send_columns(VIDEO_FRAMES, indexes=[_time_column(TIMELINE, kp.time_s[:n], kind)],
                      columns=rr.VideoFrameReference.columns_nanos(ts[:n]))
     # pixels from the track's metres: ingest.keypoints.to_sagittal's map inverted
@@ -550,16 +555,17 @@ def measured_joint_strides(res, side: str, pct: np.ndarray) -> dict[str, np.ndar
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     kp = res.recording.keypoints
     if kp is not None and kp.time_s.size:
-        try:
-            from fusion.joint_angles import joint_angles
-            from fusion.keypoint_smoother import KeypointSmoother
+        from fusion.errors import FusionError
+        from fusion.joint_angles import joint_angles
+        from fusion.keypoint_smoother import KeypointSmoother
 
+        try:
             ja = joint_angles(KeypointSmoother().fit(kp).result_, sides=(side,))
-            for j in JOINTS:
-                if f"{side}_{j}" in ja.angle_deg:
-                    series[j] = (ja.time_s, ja.angle_deg[f"{side}_{j}"])
-        except Exception:  # noqa: BLE001 - a track without this side's hip/knee/ankle: no measured angles
-            series = {}
+        except FusionError:  # the track lacks this side's hip, knee or ankle: no measured angles from it
+            ja = None
+        for j in JOINTS:
+            if ja is not None and f"{side}_{j}" in ja.angle_deg:
+                series[j] = (ja.time_s, ja.angle_deg[f"{side}_{j}"])
     thigh = res.thigh_kinematics.get(side)
     shank = res.kinematics.get(side)
     if "hip" not in series and thigh is not None and not str(thigh.topic).startswith("keypoints"):

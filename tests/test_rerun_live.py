@@ -224,7 +224,8 @@ def test_bad_live_options_are_one_line_exit_2(capsys):
 
     for argv, word in ((["--rerun-connect", "http://127.0.0.1:9876"], "--rerun-connect"),
                        (["--rerun-serve", "--rerun-port", "0"], "--rerun-port"),
-                       (["--rerun-serve", "--rerun-port", "9999", "--rerun-web-port", "9999"], "--rerun-web-port")):
+                       (["--rerun-serve", "--rerun-port", "9999", "--rerun-web-port", "9999"], "--rerun-web-port"),
+                       (["--rerun-connect", f"rerun+http://127.0.0.1:{free_port()}/proxy"], "no Rerun viewer listening")):
         assert main(["simulate", "--quiet", *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and word in err[0], err
