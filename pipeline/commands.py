@@ -8,6 +8,7 @@ command: one line here and its module. Help text is argparse format text: write 
 COMMANDS: dict[str, str] = {
     "simulate": "predict one gait cycle from toe-off initial conditions",
     "run": "one recording end to end: events, initial conditions, predicted cycle",
+    "batch": "many patients' recordings: a report per patient and a cohort index (local pool or Dask cluster)",
     "inspect": "show what a recording holds (sensors, sides, rates, units, axes, problems)",
     "convert": "convert a CSV/table IMU recording into a ROS 2 IMU MCAP (with metadata)",
     "events": "detect heel strikes, toe-offs and strides in a recording",

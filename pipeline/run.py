@@ -155,10 +155,11 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
 
 
 def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
-                  progress=None) -> RunResult:
+                  progress=None, open_options: dict | None = None) -> RunResult:
+    """`open_options`: passed to `ingest.open.open_recording` (e.g. ``sensor_map``, ``time_source``)."""
     say = progress or (lambda msg: None)
     say("reading")
-    rec = open_recording(path, recover=True)  # damage: the recovered data are used, `report_damage` names it
+    rec = open_recording(path, recover=True, **(open_options or {}))  # damage: the recovered data are used, `report_damage` names it
     subject = _subject(rec, sex, stature_m, mass_kg)
     say("events")
     events = detect_events(rec)
