@@ -458,12 +458,17 @@ def run_batch(inputs: Inputs, out: str | os.PathLike, *, pdf: bool = False, jobs
               force: bool = False, progress: bool = True, winter_csv: str | os.PathLike | None = None,
               on_done=None) -> BatchResult:
     """Run every patient of `inputs` into `out` (see the module docstring); `on_done(outcome)`
-    after each patient is committed (the tests interrupt a batch with it)."""
+    after each patient is committed (the tests interrupt a batch with it). `winter_csv` None:
+    the normative curves shipped with ppclmp."""
     from .batch_index import write_index
 
     t_start = time.monotonic()
     out = Path(out)
     check_out_dir(out)
+    if winter_csv is None:  # the copy shipped with ppclmp (as `ppclmp run --report`)
+        from .cmd_run import DEFAULT_WINTER
+
+        winter_csv = DEFAULT_WINTER if DEFAULT_WINTER.is_file() else None
     if pdf:
         from .batch_browser import find_chromium
 

@@ -178,13 +178,17 @@ def _fmt(x, nd=2, unit="") -> str:
 
 
 def _figure(fig, alt: str, caption: str) -> str:
+    """The figure as an inline PNG, its title (the figure's suptitle: the one x-axis origin) repeated
+    as text above it, the caption below."""
     import matplotlib.pyplot as plt
 
+    title = fig._suptitle.get_text() if fig._suptitle is not None else ""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     data = base64.b64encode(buf.getvalue()).decode()
-    return (f'<figure><img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
+    head = f"<p class='figtitle'><strong>{_e(title)}</strong></p>" if title else ""
+    return (f'<figure>{head}<img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
             f"<figcaption>{_e(caption)}</figcaption></figure>")
 
 
@@ -261,7 +265,7 @@ def shank_figure(res: RunResult, number: int) -> str | None:
     ax.set_xlabel("% of the stride, 0 = right toe-off")
     ax.set_ylabel("right shank angular velocity (deg/s)")
     ax.legend(fontsize=8)
-    ax.set_title(f"Figure {number}. Cycle predicted from the measured initial conditions (not fitted) vs the measured right "
+    fig.suptitle(f"Figure {number}. Cycle predicted from the measured initial conditions (not fitted) vs the measured right "
                  "shank; x-axis: % of the stride from right toe-off", fontsize=9)
     alt = ("Line plot of the right shank angular velocity over one stride from right toe-off: the measured mean with a grey "
            "band, and the model's cycle predicted from the measured initial conditions without fitting, in green.")
