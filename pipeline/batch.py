@@ -423,7 +423,7 @@ def _run_dask(client, tasks, on_done):
         for role, p in spec.files().items():
             with open(p, "rb") as fh:
                 payload[role] = fh.read()
-        data = client.scatter(payload, direct=False) if payload else None
+        data = client.scatter([payload], hash=False)[0] if payload else None  # one future for the whole dict
         fut = client.submit(run_patient, t, data, pure=False, key=f"ppclmp-batch-{t['key'][:16]}-{time.monotonic_ns()}")
         inflight[fut.key] = (fut, data, t)
         return fut
