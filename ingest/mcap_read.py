@@ -20,7 +20,7 @@ from .build import build_imu
 from .errors import IngestError
 from .imu_schema import JSON_SCHEMA_NAME, SCALAR_JSON_SCHEMA_NAME, SCALAR_TOPIC_PREFIX, SENSORS_METADATA_NAME
 from .mcap_decode import _cdr_imu_fast, _ImuDecoder, classify_channel, decode_scalar, imu_channel_problem
-from .mcap_records import ScanState, iter_records, mcap_files, open_state
+from .mcap_records import MessageBatch, ScanState, iter_records, mcap_files, open_state
 from .records import ImuRecording, Recording, TimeOrigin
 from .sensors import SensorSpec, guess_gyro_units, load_sensor_map, lookup
 from .subject import METADATA_NAME, apply_overrides, subject_from_metadata
@@ -142,12 +142,21 @@ class _Samples:
         ent[2].extend((float(log_time - self.base_log), float(stamp - self.base_stamp) if stamp else float("nan"), value))
 
     def read_file(self, f: str, recover: bool) -> ScanState:
-        """Decode every IMU and scalar message of one file into the buffers (the hot loop)."""
+        """Decode every IMU and scalar message of one file into the buffers (the hot loop; runs of
+        same-size ROS 2 messages are decoded by `_read_batch` with numpy)."""
         st = open_state(f)
         ents: dict[int, list | tuple | None] = {}
         fast, bufs, zero_stamps = _cdr_imu_fast, self.bufs, self.zero_stamps
         base_log, base_stamp = self.base_log, self.base_stamp
-        for cid, log_time, data in iter_records(f, st, recover=recover):
+        for item in iter_records(f, st, recover=recover, batches=True):
+            if item.__class__ is MessageBatch:
+                self.base_log, self.base_stamp = base_log, base_stamp
+                if not self._read_batch(f, st, ents, item):
+                    for cid, log_time, data in item.messages():
+                        self._read_one(f, st, ents, cid, log_time, data)
+                base_log, base_stamp = self.base_log, self.base_stamp
+                continue
+            cid, log_time, data = item
             ent = ents.get(cid, False)
             if ent is False:
                 ent = ents[cid] = self.entry(f, st, cid)
@@ -189,6 +198,114 @@ class _Samples:
             ent[3].extend(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
         self.base_log, self.base_stamp = base_log, base_stamp
         return st
+
+    def _read_one(self, f: str, st: ScanState, ents: dict, cid: int, log_time: int, data) -> None:
+        """One message, as the loop of `read_file` handles it (the fallback for a batch)."""
+        ent = ents.get(cid, False)
+        if ent is False:
+            ent = ents[cid] = self.entry(f, st, cid)
+        if ent is None:
+            return
+        if ent.__class__ is tuple:
+            self.add_scalar(ent, log_time, data)
+            return
+        dec = ent[0]
+        try:
+            out = _cdr_imu_fast(data) if dec.fast_ready else None
+            if out is None:
+                out = dec.decode(data)
+        except IngestError:
+            raise
+        except Exception as exc:
+            n, first = self.bad_msgs.get(ent[1], (0, f"{type(exc).__name__}: {exc}"))
+            self.bad_msgs[ent[1]] = (n + 1, first)
+            return
+        stamp, frame, gx, gy, gz, ax, ay, az = out
+        if self.base_log is None:
+            self.base_log = log_time
+        key = (ent[1], frame)
+        buf = self.bufs.get(key)
+        if buf is None:
+            buf = self.bufs[key] = array("d")
+        if stamp:
+            if self.base_stamp is None:
+                self.base_stamp = stamp
+            st_rel = float(stamp - self.base_stamp)
+        else:
+            self.zero_stamps[key] = self.zero_stamps.get(key, 0) + 1
+            st_rel = float("nan")
+        buf.extend(((log_time - self.base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
+
+    def _read_batch(self, f: str, st: ScanState, ents: dict, b: MessageBatch) -> bool:
+        """Decode a batch of messages at once when every one is a ROS 2 IMU message of a channel
+        whose CDR fast path has been checked (`_ImuDecoder.fast_ready`) or of a skipped channel,
+        with the fixed little-endian layout of `_cdr_imu_fast`. Returns False (nothing done) for
+        anything else: the caller then takes the messages one by one, so the rows and every
+        counter are exactly those of the per-message loop."""
+        ids = np.unique(b.channel_id).tolist()
+        topic_of = {}
+        for cid in ids:
+            ent = ents.get(cid, False)
+            if ent is False:
+                ent = ents[cid] = self.entry(f, st, cid)
+            if ent is None:
+                continue
+            if ent.__class__ is tuple or ent[0].kind != "ros2" or not ent[0].fast_ready:
+                return False
+            topic_of[cid] = ent[1]
+        keep = np.isin(b.channel_id, list(topic_of)) if len(topic_of) < len(ids) else slice(None)
+        d = b.data[keep]
+        cids = b.channel_id[keep]
+        if d.shape[0] == 0:
+            return True
+        width = d.shape[1]
+        if width < 16 or not ((d[:, 0] == 0) & (d[:, 1] == 1)).all():
+            return False
+        slen = np.ascontiguousarray(d[:, 12:16]).view("<u4")[:, 0].astype(np.int64)
+        pos = 4 + ((12 + slen + 7) & ~7) + 13 * 8  # angular_velocity, as in _cdr_imu_fast
+        if slen.min() < 1 or (pos + 15 * 8).max() > width:
+            return False
+        vals = np.empty((d.shape[0], 15))
+        for p in np.unique(pos).tolist():
+            rows = pos == p
+            vals[rows] = np.ascontiguousarray(d[rows, p:p + 120]).view("<f8")
+        stamp = np.ascontiguousarray(d[:, 4:8]).view("<i4")[:, 0].astype(np.int64) * 1_000_000_000 + \
+            np.ascontiguousarray(d[:, 8:12]).view("<u4")[:, 0].astype(np.int64)
+        log = b.log_time[keep].astype(np.int64)
+        if self.base_log is None:
+            self.base_log = int(log[0])
+        has = stamp != 0
+        if self.base_stamp is None and has.any():
+            self.base_stamp = int(stamp[np.argmax(has)])
+        st_rel = np.where(has, (stamp - (self.base_stamp or 0)).astype(float), np.nan)
+        log_s = (log - self.base_log).astype(float) * 1e-9
+        # frame_id of each message (one per sensor, usually a handful of distinct strings) as a code
+        frame_names: list[str] = []
+        fcode = np.empty(d.shape[0], dtype=np.int64)
+        for n in np.unique(slen).tolist():
+            rows = np.flatnonzero(slen == n)
+            if n > 1:
+                fb = np.ascontiguousarray(d[rows, 16:16 + n - 1]).view(np.dtype((np.void, n - 1)))[:, 0]
+                uniq, inv = np.unique(fb, return_inverse=True)
+                names = [bytes(u).decode("utf-8", "replace") for u in uniq.tolist()]
+            else:
+                names, inv = [""], np.zeros(rows.size, dtype=np.int64)
+            fcode[rows] = np.array([len(frame_names) + j for j in range(len(names))])[inv.reshape(-1)]
+            frame_names += names
+        code = cids.astype(np.int64) * (len(frame_names) + 1) + fcode
+        rows_all = np.column_stack([log_s, st_rel, vals[:, 0:3], vals[:, 12:15]])
+        uc, first = np.unique(code, return_index=True)
+        for c in uc[np.argsort(first)].tolist():
+            sel = code == c
+            key = (topic_of[c // (len(frame_names) + 1)], frame_names[c % (len(frame_names) + 1)])
+            buf = self.bufs.get(key)
+            if buf is None:
+                buf = self.bufs[key] = array("d")
+            buf.frombytes(rows_all[sel].tobytes())
+            z = int((~has[sel]).sum())
+            if z:
+                self.zero_stamps[key] = self.zero_stamps.get(key, 0) + z
+        return True
 
     def summarize_file(self, f: str, st: ScanState) -> None:
         """One file's damage, non-IMU channels, metadata and lost-message counts."""

@@ -16,6 +16,8 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .errors import IngestError
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -196,10 +198,56 @@ def _check_magic(name: str, size: int, magic: bytes) -> None:
         raise IngestError(f"{name}: not an MCAP file (starts with {magic[:8]!r}; expected the MCAP magic {MAGIC!r})")
 
 
-def iter_records(path: str, state: ScanState, *, recover: bool = False, validate_crcs: bool = True):
+class MessageBatch:
+    """A run of consecutive Message records of one size inside a chunk (`iter_records` with
+    ``batches=True``): ``channel_id`` (k,) uint16, ``log_time`` (k,) uint64, ``data`` (k, size)
+    uint8 (a view of the decompressed chunk), in file order."""
+
+    __slots__ = ("channel_id", "log_time", "data")
+
+    def __init__(self, channel_id, log_time, data):
+        self.channel_id, self.log_time, self.data = channel_id, log_time, data
+
+    def __len__(self) -> int:
+        return self.channel_id.size
+
+    def messages(self):
+        """The batch as `iter_records` yields it without batches: ``(channel_id, log_time_ns, data)``."""
+        w = self.data.shape[1]
+        mv = memoryview(np.ascontiguousarray(self.data).reshape(-1))
+        for k, (cid, t) in enumerate(zip(self.channel_id.tolist(), self.log_time.tolist())):
+            yield cid, t, mv[k * w:(k + 1) * w]
+
+
+_BATCH_MIN = 8
+_BATCH_MAX = 4096
+
+
+def _message_run(raw, i: int, n: int, length: int) -> MessageBatch | None:
+    """The Message records of `length` starting at byte `i` of chunk data `raw`, as one batch, if
+    at least `_BATCH_MIN` records of that same size follow each other there (checked: opcode and
+    length field of each); else None. Chunks of one sensor type (a fixed-size CDR message) are
+    nearly all one such run, which numpy then frames and decodes without a Python step per message."""
+    size = 9 + length
+    m = min((n - i) // size, _BATCH_MAX)
+    if m < _BATCH_MIN or length < 22:
+        return None
+    v = np.frombuffer(raw, dtype=np.uint8, count=m * size, offset=i).reshape(m, size)
+    ok = (v[:, 0] == OP_MESSAGE) & (np.ascontiguousarray(v[:, 1:9]).view("<u8")[:, 0] == length)
+    run = m if ok.all() else int(np.argmin(ok))
+    if run < _BATCH_MIN:
+        return None
+    v = v[:run]
+    return MessageBatch(np.ascontiguousarray(v[:, 9:11]).view("<u2")[:, 0], np.ascontiguousarray(v[:, 15:23]).view("<u8")[:, 0],
+                        v[:, 31:])
+
+
+def iter_records(path: str, state: ScanState, *, recover: bool = False, validate_crcs: bool = True, batches: bool = False):
     """Yield ``(channel_id, log_time_ns, data)`` for every readable message, in file order,
     updating `state` (schemas, channels, metadata, damage). Raises IngestError for a file that is
-    not an MCAP, a corrupt record, or (unless `recover`) a chunk that fails its CRC."""
+    not an MCAP, a corrupt record, or (unless `recover`) a chunk that fails its CRC.
+    ``batches=True``: runs of same-size messages inside a chunk come as one `MessageBatch`
+    instead (same messages, same order, same `state` updates)."""
     size = state.file_size
     with open(path, "rb", buffering=1 << 20) as fh:
         magic = fh.read(8)
@@ -237,7 +285,7 @@ def iter_records(path: str, state: ScanState, *, recover: bool = False, validate
                     yield _top_level_message(state, body, length)
                 elif op == OP_CHUNK:
                     state.n_chunks += 1
-                    yield from _iter_chunk(body, rec_pos, state, recover=recover, validate_crcs=validate_crcs)
+                    yield from _iter_chunk(body, rec_pos, state, recover=recover, validate_crcs=validate_crcs, batches=batches)
                 elif op == OP_DATA_END:
                     in_data = False
                     _check_data_crc(state, body, crc, recover)
@@ -345,7 +393,7 @@ def _truncation_report(state: ScanState, in_data: bool) -> str:
             f"{state.n_messages} message(s) before the cut, anything recorded after it is gone")
 
 
-def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs):
+def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs, batches=False):
     name = state.path
     b = _Buf(body)
     start, end, usize, ucrc = b.u64(), b.u64(), b.u64(), b.u32()
@@ -378,7 +426,7 @@ def _iter_chunk(body, rec_pos, state: ScanState, *, recover, validate_crcs):
         got = zlib.crc32(raw)
         if got != ucrc:
             return bad(f"CRC mismatch (stored 0x{ucrc:08x}, computed 0x{got:08x})")
-    if (yield from _chunk_records(raw, state, partial=False)) is False:
+    if (yield from _chunk_records(raw, state, partial=False, batches=batches)) is False:
         return bad("a record inside runs past its end")
 
 
@@ -404,13 +452,15 @@ def _iter_partial_chunk(rest: bytes, state: ScanState):
     state.partial_chunk_messages = state.n_messages - before
 
 
-def _chunk_records(raw, state: ScanState, *, partial: bool):
+def _chunk_records(raw, state: ScanState, *, partial: bool, batches: bool = False):
     """Yield the messages in decompressed chunk data (registering schemas and channels); returns
-    False on a record that runs past the end (for a partial chunk: just stops there)."""
+    False on a record that runs past the end (for a partial chunk: just stops there). With
+    `batches`, runs of same-size messages come as `MessageBatch` objects."""
     mv = memoryview(raw)
     i, n = 0, len(raw)
     unpack_oplen, unpack_msg = _OPLEN.unpack_from, _MSG_HEAD.unpack_from
     counts = state.message_counts
+    next_try = 0 if batches else n  # byte position from which a batch is tried again
     while i < n:
         if i + 9 > n:
             return partial
@@ -418,6 +468,20 @@ def _chunk_records(raw, state: ScanState, *, partial: bool):
         j = i + 9
         if j + length > n:
             return partial
+        if op == OP_MESSAGE and i >= next_try:
+            b = _message_run(raw, i, n, length)
+            if b is not None:
+                if state.first_log_time is None:
+                    state.first_log_time = int(b.log_time[0])
+                ids, cnt = np.unique(b.channel_id, return_counts=True)
+                for cid, c in zip(ids.tolist(), cnt.tolist()):
+                    counts[cid] = counts.get(cid, 0) + c
+                state.n_messages += len(b)
+                state.message_bytes += len(b) * length
+                yield b
+                i += len(b) * (9 + length)
+                continue
+            next_try = i + _BATCH_MIN * (9 + length)
         if op == OP_MESSAGE:
             cid, _seq, log_time, _pub = unpack_msg(raw, j)
             if state.first_log_time is None:

@@ -1,0 +1,77 @@
+"""Wall time and peak memory of a long two-shank log through decode, events and filtering
+(issue 12: a 20-minute 200 Hz two-shank recording in ≤ 4 s warm; a 60-minute one under 150 MB peak).
+
+    python3 benchmarks/fusion_pipeline_speed.py [--minutes 20] [--rate-hz 200] [--repeat 2]
+
+Writes a two-shank ROS 2 IMU MCAP (`benchmarks/ingest_read.py`'s log: a synthetic 20-stride walk
+with standing, tiled) into a temporary folder, then in a fresh process per repeat (imports not
+timed: they are the import benchmark's business) times `ingest.open_recording` (decode),
+`fusion.recording.detect_events` (events + strides) and `ShankKalman().fit` (forward + RTS) of both
+shanks, and prints each part, the total, real-time factor and the process's peak RSS (VmHWM).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+
+def child(path: str) -> dict:
+    from fusion.recording import detect_events
+    from fusion.shank_kf import ShankKalman
+    from ingest import open_recording
+    from ingest_read import peak_rss_mb
+
+    base = peak_rss_mb()
+    t0 = time.perf_counter()
+    rec = open_recording(path)
+    t1 = time.perf_counter()
+    ev = detect_events(rec)
+    t2 = time.perf_counter()
+    for imu in rec.imus:
+        if imu.segment == "shank":
+            ShankKalman().fit(imu)
+    t3 = time.perf_counter()
+    n = sum(i.n_samples for i in rec.imus)
+    return {"decode_s": t1 - t0, "events_s": t2 - t1, "filter_s": t3 - t2, "total_s": t3 - t0, "samples": n,
+            "duration_s": float(rec.imus[0].time_s[-1] - rec.imus[0].time_s[0]), "events": len(ev.events),
+            "peak_rss_mb": peak_rss_mb(), "rss_after_imports_mb": base}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--minutes", type=float, default=20.0)
+    ap.add_argument("--rate-hz", type=float, default=200.0)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(args.child)))
+        return 0
+    from ingest_read import make_log
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "long.mcap"
+        t = time.perf_counter()
+        make_log(path, args.minutes, args.rate_hz)
+        print(f"log: {args.minutes:g} min, 2 shanks at {args.rate_hz:g} Hz, {path.stat().st_size / 1e6:.1f} MB (written in "
+              f"{time.perf_counter() - t:.1f} s)", file=sys.stderr)
+        for i in range(args.repeat):
+            out = subprocess.run([sys.executable, __file__, "--child", str(path)], check=True, capture_output=True, text=True).stdout
+            r = json.loads(out.strip().splitlines()[-1])
+            print(f"run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
+                  f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time; {r['events']} events; "
+                  f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
