@@ -5,7 +5,8 @@
 
 Writes a two-shank ROS 2 IMU MCAP (`benchmarks/ingest_read.py`'s log: a synthetic 20-stride walk
 with standing, tiled) into a temporary folder, then in a fresh process per repeat (imports not
-timed: they are the import benchmark's business) times `ingest.open_recording` (decode),
+timed: they are the import benchmark's business; numba's import included in them, the loading of its
+cached kernels not) times `ingest.open_recording` (decode),
 `fusion.recording.detect_events` (events + strides) and `ShankKalman().fit` (forward + RTS) of both
 shanks, and prints each part, the total, real-time factor and the process's peak RSS (VmHWM).
 """
@@ -25,6 +26,7 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 
 def child(path: str) -> dict:
+    import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
     from fusion.recording import detect_events
     from fusion.shank_kf import ShankKalman
     from ingest import open_recording
@@ -38,7 +40,7 @@ def child(path: str) -> dict:
     t2 = time.perf_counter()
     for imu in rec.imus:
         if imu.segment == "shank":
-            ShankKalman().fit(imu)
+            ShankKalman().fit(imu, keep_filtered=False)
     t3 = time.perf_counter()
     n = sum(i.n_samples for i in rec.imus)
     return {"decode_s": t1 - t0, "events_s": t2 - t1, "filter_s": t3 - t2, "total_s": t3 - t0, "samples": n,

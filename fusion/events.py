@@ -23,11 +23,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import butter, find_peaks, sosfiltfilt
-
 from ingest.records import ImuRecording
 
 from ._params import ParamsMixin
+from ._signal import butter2_lowpass, filtfilt_biquad, find_peaks
 from ._units import DEG_PER_RAD
 from .errors import FusionError
 
@@ -116,11 +115,15 @@ class ShankEvents:
 
 
 def lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
-    """Zero-phase Butterworth low-pass (returns x unchanged if the cutoff is at/above Nyquist)."""
+    """Zero-phase 2nd-order Butterworth low-pass, as scipy's ``sosfiltfilt(butter(2, …))`` with
+    9 samples of odd padding (`fusion._signal`, no scipy.signal import); returns x unchanged if
+    the cutoff is at/above 0.45 × the rate."""
+    if order != 2:
+        raise FusionError(f"lowpass: order={order!r}; only the 2nd-order Butterworth is implemented")
     if cutoff_hz >= 0.45 * rate_hz:
         return np.asarray(x, dtype=float).copy()
-    sos = butter(order, cutoff_hz, btype="low", fs=rate_hz, output="sos")
-    return sosfiltfilt(sos, x, padlen=min(3 * (2 * sos.shape[0] + 1), np.size(x) - 1))
+    b, a = butter2_lowpass(cutoff_hz, rate_hz)
+    return filtfilt_biquad(b, a, x, padlen=min(9, np.size(x) - 1))
 
 
 def _parabolic(x: np.ndarray, i: int) -> float:
@@ -177,7 +180,7 @@ class GyroEventDetector:
         fs = 1.0 / dt
         slow = lowpass(gyro_deg_s, fs, p.swing_lowpass_hz)
         fast = lowpass(gyro_deg_s, fs, p.lowpass_hz)
-        peaks, _ = find_peaks(slow, height=p.midswing_min_deg_s, distance=max(1, int(p.min_peak_distance_ms / 1000 * fs)))
+        peaks = find_peaks(slow, height=p.midswing_min_deg_s, distance=max(1, int(p.min_peak_distance_ms / 1000 * fs)))
         # the 3 Hz peak is a little early/late: take the raw maximum near it as the mid-swing time
         half = int(0.1 * fs)
         ms_idx = np.array([max(0, k - half) + int(np.argmax(fast[max(0, k - half):k + half + 1])) for k in peaks], dtype=int)

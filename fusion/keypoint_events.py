@@ -29,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from ingest.records import KeypointTrack
 
@@ -162,6 +161,8 @@ class KeypointEventDetector:
                 if ok.sum() < 4:
                     continue
                 sig = np.where(ok, rel, np.nanmin(rel))
+                from scipy.signal import find_peaks  # prominence: scipy's (keypoint tracks are short)
+
                 peaks, _ = find_peaks(sig, distance=dist, prominence=p.min_prominence_m)
                 filled = kp.filled[:, kp.names.index(point)]
                 for k in peaks:

@@ -14,14 +14,15 @@ zero in the standing neutral posture), ω its rate, b the gyro's bias about the 
   optionally (``stance_updates``, off by default: see there) mid-stance samples passing a looser
   gate do too, with a larger noise.
 
-The matrices are those of a filterpy `KalmanFilter` (`ShankKalman.filterpy_filter` builds it); the
-batch pass here is the same arithmetic: the forward pass on Python scalars, the smoother as a blocked numpy scan
-(a test checks both against a per-sample filterpy loop and filterpy's `rts_smoother`).
+The model is a filterpy `KalmanFilter` (`ShankKalman.filterpy_filter` builds it from `matrices`: Q is
+filterpy's ``Q_continuous_white_noise`` for [φ, ω] beside the bias walk); the batch pass evaluates
+filterpy's predict/update and ``rts_smoother`` recursions compiled (`fusion._kalman_scan`: filterpy's
+own per-sample loop runs at ≈ 50 µs a sample, 40× real time on a 200 Hz two-shank log), and a test
+checks both passes against the per-sample filterpy loop and ``rts_smoother``.
 """
 from __future__ import annotations
 
 import math
-from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -152,13 +153,13 @@ def sensor_axes(imu: ImuRecording) -> tuple[np.ndarray, np.ndarray]:
 def _angular_accel(w: np.ndarray, dt: float, window_s: float = 0.05) -> np.ndarray:
     """dω/dt by a Savitzky–Golay derivative over ≈ 50 ms (a plain difference of a noisy 200 Hz gyro
     is ±100 deg/s² of noise, which would break every standing period into pieces)."""
-    from scipy.signal import savgol_filter
+    from ._signal import savgol_derivative
 
     n = int(round(window_s / dt)) | 1
     n = max(5, n)
     if w.size < n or not np.all(np.isfinite(w)):
         return np.gradient(w, dt)
-    return savgol_filter(w, n, 2, deriv=1, delta=dt)
+    return savgol_derivative(w, n, 2, dt)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -266,137 +267,66 @@ class ShankKalman:
         an update of (x0, P0) without a prediction, every later sample a predict + update (a
         non-finite gyro or accelerometer value skips that update). `r_acc`: per-sample variance of
         the accelerometer angle (rad²; default the params' quasi-static value)."""
+        xs, ps, pp = self._forward6(gyro, z_acc, dt, x0, P0, r_acc)
+        return xs, _sym(ps), _sym(pp)
+
+    def _forward6(self, gyro, z_acc, dt, x0, P0, r_acc):
+        """The compiled forward pass (`fusion._kalman_scan.forward_scan`): covariances as (n, 6)
+        upper entries [00, 01, 02, 11, 12, 22]."""
+        from ._kalman_scan import forward_scan
+
         m = self.matrices(dt)
         Q = m["Q"]
-        q00, q01, q11, q22 = float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]), float(Q[2, 2])
-        rg, ra = float(m["R_gyro"][0, 0]), float(m["R_acc"][0, 0])
+        ra = float(m["R_acc"][0, 0])
         n = gyro.size
-        out = array("d")  # flat float buffers: no per-sample objects for the garbage collector to scan
-        prior = array("d")
-        push, push_prior = out.extend, prior.extend
-        x0_, x1, x2 = map(float, x0)
-        p00, p01, p02, p11, p12, p22 = (float(P0[0, 0]), float(P0[0, 1]), float(P0[0, 2]),
-                                        float(P0[1, 1]), float(P0[1, 2]), float(P0[2, 2]))
-        g_list = gyro.tolist()
-        a_list = z_acc.tolist()
-        r_list = (np.full(n, ra) if r_acc is None else np.where(np.isfinite(r_acc), r_acc, ra)).tolist()
-        for k in range(n):
-            if k:
-                x0_ += dt * x1
-                p00 += 2.0 * dt * p01 + dt * dt * p11 + q00
-                p01 += dt * p11 + q01
-                p02 += dt * p12
-                p11 += q11
-                p22 += q22
-            push_prior((p00, p01, p02, p11, p12, p22))
-            g = g_list[k]
-            if g == g:  # gyro: H = [0, 1, 1]
-                h0, h1, h2 = p01 + p02, p11 + p12, p12 + p22
-                s = h1 + h2 + rg
-                y = (g - x1 - x2) / s
-                x0_ += h0 * y
-                x1 += h1 * y
-                x2 += h2 * y
-                p00 -= h0 * h0 / s
-                p01 -= h0 * h1 / s
-                p02 -= h0 * h2 / s
-                p11 -= h1 * h1 / s
-                p12 -= h1 * h2 / s
-                p22 -= h2 * h2 / s
-            z = a_list[k]
-            if z == z:  # accelerometer angle: H = [1, 0, 0]
-                h0, h1, h2 = p00, p01, p02
-                s = p00 + r_list[k]
-                y = (z - x0_) / s
-                x0_ += h0 * y
-                x1 += h1 * y
-                x2 += h2 * y
-                p00 -= h0 * h0 / s
-                p01 -= h0 * h1 / s
-                p02 -= h0 * h2 / s
-                p11 -= h1 * h1 / s
-                p12 -= h1 * h2 / s
-                p22 -= h2 * h2 / s
-            push((x0_, x1, x2, p00, p01, p02, p11, p12, p22))
-        arr = np.frombuffer(out, dtype=float).reshape(n, 9)
-        return arr[:, :3].copy(), _sym(arr[:, 3:]), _sym(np.frombuffer(prior, dtype=float).reshape(n, 6))
+        r = np.full(n, ra) if r_acc is None else np.where(np.isfinite(r_acc), r_acc, ra)
+        P0 = np.asarray(P0, dtype=float)
+        p0 = np.array([P0[0, 0], P0[0, 1], P0[0, 2], P0[1, 1], P0[1, 2], P0[2, 2]])
+        xs, ps, pp = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6))
+        forward_scan(np.ascontiguousarray(gyro, dtype=float), np.ascontiguousarray(z_acc, dtype=float), r, float(dt),
+                     float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]), float(Q[2, 2]), float(m["R_gyro"][0, 0]),
+                     np.asarray(x0, dtype=float).copy(), p0, xs, ps, pp)
+        return xs, ps, pp
 
-    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float, block: int = 256):
-        """RTS smoother over a forward pass: the recursion of filterpy's `rts_smoother`,
-        evaluated as a blocked scan (a test checks it against filterpy to round-off).
+    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float):
+        """RTS smoother over a forward pass: filterpy's `rts_smoother` recursion, compiled
+        (`fusion._kalman_scan.rts_scan`; a test checks it against filterpy to round-off)."""
+        from ._kalman_scan import rts_scan
 
-        With gains K_k = P_k Fᵀ Pp_{k+1}⁻¹ (data-independent, all at once), the smoother is two
-        backward affine recursions, x̂_k = K_k x̂_{k+1} + (x_k − K_k F x_k) and
-        P̂_k = K_k P̂_{k+1} K_kᵀ + (P_k − K_k Pp_{k+1} K_kᵀ). Maps of this form compose
-        associatively, so they are composed inside blocks of `block` samples (vectorised over the
-        blocks), chained across blocks, then applied: a few numpy passes instead of n Python steps."""
-        n = xs.shape[0]
-        F = self.matrices(dt)["F"]
-        K = np.swapaxes(np.linalg.solve(Pp[1:], F @ Ps[:-1]), 1, 2)  # (n-1, 3, 3), Pp symmetric
-        d = xs[:-1] - (K @ (xs[:-1] @ F.T)[:, :, None])[:, :, 0]
-        C = Ps[:-1] - K @ Pp[1:] @ np.swapaxes(K, 1, 2)
-        xsm = np.empty_like(xs)
-        Psm = np.empty_like(Ps)
-        xsm[-1], Psm[-1] = xs[-1], Ps[-1]
-        xsm[:-1], Psm[:-1] = _backward_scan(K, d, C, xs[-1], Ps[-1], block)
-        return xsm, 0.5 * (Psm + np.swapaxes(Psm, 1, 2))
+        iu = ([0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2])
+        xsm = np.array(xs, dtype=float, copy=True)
+        ps = np.ascontiguousarray(np.asarray(Ps)[:, iu[0], iu[1]])
+        rts_scan(xsm, ps, np.ascontiguousarray(np.asarray(Pp)[:, iu[0], iu[1]]), float(dt))
+        return xsm, _sym(ps)
 
     # ---------------------------------------------------------------- the verb
-    def fit(self, imu: ImuRecording, smooth: bool = True) -> "ShankKalman":
+    def fit(self, imu: ImuRecording, smooth: bool = True, keep_filtered: bool = True) -> "ShankKalman":
+        """Filter (and smooth) `imu`. ``keep_filtered=False`` does not keep the forward pass as
+        ``filtered_`` (its arrays are smoothed in place: half the memory on a long log)."""
+        from ._kalman_scan import rts_scan
+
         prep = self.prepare(imu)
         dt = prep["dt"]
-        xs, Ps, Pp = self.forward(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
-        self.filtered_ = self._result(imu, prep, xs, Ps, smoothed=False)
+        xs, ps, pp = self._forward6(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
+        self.filtered_ = self._result(imu, prep, xs, ps, smoothed=False) if keep_filtered or not smooth else None
         if smooth:
-            xsm, Psm = self.smooth(xs, Ps, Pp, dt)
-            self.result_ = self._result(imu, prep, xsm, Psm, smoothed=True)
+            rts_scan(xs, ps, pp, float(dt))  # in place: xs, ps are now the smoothed state
+            del pp
+            self.result_ = self._result(imu, prep, xs, ps, smoothed=True)
         else:
             self.result_ = self.filtered_
         self.static_mask_ = prep["static"]
         return self
 
-    def _result(self, imu, prep, xs, Ps, smoothed: bool) -> ShankKinematics:
-        scale = np.array([1.0, 1.0, 1.0]) * DEG_PER_RAD
+    def _result(self, imu, prep, xs, ps, smoothed: bool) -> ShankKinematics:
+        """Kinematics in degrees from the state (n, 3) and covariance upper entries (n, 6) in radians."""
         return ShankKinematics(
             side=imu.side, topic=imu.topic, time_s=prep["time_s"],
             angle_deg=xs[:, 0] * DEG_PER_RAD, rate_deg_s=xs[:, 1] * DEG_PER_RAD, bias_deg_s=xs[:, 2] * DEG_PER_RAD,
-            covariance_deg=Ps * scale[None, :, None] * scale[None, None, :],
+            covariance_deg=_sym(ps * DEG_PER_RAD**2),
             static_mask=prep["static"], stance_mask=prep["stance"], gyro_deg_s=prep["gyro"] * DEG_PER_RAD,
             mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
             smoothed=smoothed, params=self.params)
-
-
-def _backward_scan(K, d, C, x_last, P_last, block: int):
-    """Solve x_k = K_k x_{k+1} + d_k and P_k = K_k P_{k+1} K_kᵀ + C_k for k = m-1 … 0, with
-    x_m = x_last, P_m = P_last (m = len(K)). Composition of (K1, d1, C1) after (K2, d2, C2):
-    (K1 K2, K1 d2 + d1, K1 C2 K1ᵀ + C1)."""
-    m = K.shape[0]
-    L = max(1, min(block, m))
-    nb = -(-m // L)
-    pad = nb * L - m
-    eye = np.broadcast_to(np.eye(3), (pad, 3, 3))
-    Kb = np.concatenate([K, eye]).reshape(nb, L, 3, 3)
-    db = np.concatenate([d, np.zeros((pad, 3))]).reshape(nb, L, 3)
-    Cb = np.concatenate([C, np.zeros((pad, 3, 3))]).reshape(nb, L, 3, 3)
-    # suffix compositions inside each block: G_i = map_i ∘ map_{i+1} ∘ … ∘ map_{L-1}
-    GK, Gd, GC = np.empty_like(Kb), np.empty_like(db), np.empty_like(Cb)
-    GK[:, -1], Gd[:, -1], GC[:, -1] = Kb[:, -1], db[:, -1], Cb[:, -1]
-    for i in range(L - 2, -1, -1):
-        Ki = Kb[:, i]
-        GK[:, i] = Ki @ GK[:, i + 1]
-        Gd[:, i] = (Ki @ Gd[:, i + 1, :, None])[:, :, 0] + db[:, i]
-        GC[:, i] = Ki @ GC[:, i + 1] @ np.swapaxes(Ki, 1, 2) + Cb[:, i]
-    # chain across blocks, last to first: the value entering block j (from block j+1's start)
-    x_in = np.empty((nb, 3))
-    P_in = np.empty((nb, 3, 3))
-    x, P = np.asarray(x_last, dtype=float), np.asarray(P_last, dtype=float)
-    for j in range(nb - 1, -1, -1):
-        x_in[j], P_in[j] = x, P
-        x = GK[j, 0] @ x + Gd[j, 0]
-        P = GK[j, 0] @ P @ GK[j, 0].T + GC[j, 0]
-    xo = (GK @ x_in[:, None, :, None])[..., 0] + Gd
-    Po = GK @ P_in[:, None] @ np.swapaxes(GK, 2, 3) + GC
-    return xo.reshape(nb * L, 3)[:m], Po.reshape(nb * L, 3, 3)[:m]
 
 
 def _sym(flat6: np.ndarray) -> np.ndarray:

@@ -7,6 +7,8 @@ valid and its duration lies in ``stride_time_range_s``; variability (SD, CV %) u
 """
 from __future__ import annotations
 
+import bisect
+
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -88,10 +90,12 @@ def strides_from_events(events: list[DetectedEvent], side: str, stride_time_rang
     hs = [e for e in events if e.side == side and e.name == "heel_strike"]
     to = [e for e in events if e.side == side and e.name == "toe_off"]
     hs.sort(key=lambda e: e.t_s)
+    to.sort(key=lambda e: e.t_s)
+    to_t = [e.t_s for e in to]
     out = []
     for a, b in zip(hs[:-1], hs[1:]):
-        inside = [e for e in to if a.t_s < e.t_s < b.t_s]
-        toe = min(inside, key=lambda e: e.t_s) if inside else None
+        i = bisect.bisect_right(to_t, a.t_s)  # the first toe-off after a (a long log: no scan of all toe-offs per stride)
+        toe = to[i] if i < len(to) and to_t[i] < b.t_s else None
         why = []
         if not (a.valid and b.valid):
             why.append("invalid_heel_strike")

@@ -9,6 +9,7 @@ This is the design card's main job: a wearable recording in, an understanding of
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,8 +19,12 @@ from fusion.recording import RecordingEvents, detect_events, measured_toe_offs, 
 from fusion.shank_kf import ShankKinematics
 from ingest.open import open_recording
 from ingest.records import Recording
-from model import IC_NAMES, GaitCycle, Subject, simulate_cycle
-from model.fit import FitResult, FitTarget, fit_to_measurement
+from model.anthropometry import Subject
+from model.state import IC_NAMES
+
+if TYPE_CHECKING:  # the cycle and the fit (scipy.integrate, numba) are imported when a run needs them
+    from model import GaitCycle
+    from model.fit import FitResult, FitTarget
 
 N_PCT = 101  # the stride resampled at 0, 1, …, 100 % from right toe-off
 N_PCT_FIT = 51  # the fit's grid: 0, 2, …, 100 %
@@ -134,6 +139,8 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
     """The fit's target from the recording: each measured shank's and thigh's rate, mean and SD over
     the right toe-off → toe-off strides, the right side's stride / stance / swing times, the fusion
     prior on the initial conditions. None when there is not one whole stride."""
+    from model.fit import FitTarget
+
     pct = np.linspace(0.0, 100.0, N_PCT_FIT)
     rates = {}
     for seg, group in (("shank", kin), ("thigh", thigh)):
@@ -156,6 +163,9 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
 
 def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
                   progress=None) -> RunResult:
+    from model import simulate_cycle
+    from model.fit import fit_to_measurement
+
     say = progress or (lambda msg: None)
     say("reading")
     rec = open_recording(path, recover=True)  # damage: the recovered data are used, `report_damage` names it
