@@ -88,8 +88,10 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
 
     Raw integers are converted with the data set's factors (acc raw/10000·9.81 m/s², gyro
     raw/100 deg/s → rad/s). The sagittal axis of shank and thigh sensors is gyro z, positive forward
-    on the right, mirrored (``ml_sign = -1``) on the left (declared); the long axis is detected from
-    gravity (x up on the shanks; some files mount the thigh sensors with y along the thigh). Each sensor is
+    on the right, mirrored (``ml_sign = -1``) on the left, and the long axis x, pointing up (both
+    declared, as the README says). LongDistance_7 is no exception: its subject sits at the start
+    and the end (thighs horizontal: gravity on the thigh sensors' y), and walks with the thighs'
+    x vertical (median acc x 9.1–9.5 m/s²). Each sensor is
     named ``/imu/<side>_<segment>`` (frame_id ``sensor_<k>``, the data set's sensor number) and
     resampled onto a 100 Hz grid on the shared clock (time 0 = the earliest stamp in the file).
     Foot pressures go to ``Recording.channels`` as ``right_toe_pressure``, ``right_heel_pressure``,
@@ -113,11 +115,13 @@ def read_marpino_csv(path: str | os.PathLike, *, sensor_map=None, subject_overri
             continue
         topic = f"/imu/{side}_{segment}"
         spec = lookup(smap, topic, f"sensor_{k}") or SensorSpec()
-        # long axis detected from gravity, not declared: in some files (LongDistance_7) the thigh
-        # sensors are mounted with y along the thigh
         declared = SensorSpec(side=side, segment=segment)
         if axes is not None:
             declared.ml_axis, declared.ml_sign = axes
+            # README: x is the segment long axis, pointing up. Declared, not detected from gravity:
+            # a subject who sits (LongDistance_7 starts and ends seated) holds the thighs horizontal,
+            # so the axis nearest ±g over the recording would be the thigh's antero-posterior y
+            declared.long_axis, declared.long_sign = 0, 1.0
         for f in SensorSpec.__dataclass_fields__:  # user's map wins over the data set's defaults
             if getattr(spec, f) is not None:
                 setattr(declared, f, getattr(spec, f))

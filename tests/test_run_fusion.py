@@ -123,9 +123,12 @@ def test_dorschky_thigh_imus_reach_the_estimate_and_the_fit(dorschky, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="Dorschky's shank/thigh angles are not calibrated from standing (no static "
-                                       "phase in the sample): their SD at toe-off (~10 deg) exceeds the prior's 6 deg, "
-                                       "so θ11/θ21/θ22 stay prior-dominated (data share ≈ 0.25)")
 def test_dorschky_thigh_angles_are_data_dominated(dorschky):
+    """No standing phase in the sample: the segment angles are calibrated from the steady strides'
+    gravity (`ShankKalmanParams.stride_gravity_updates`), so θ11/θ21/θ22 follow the data (before:
+    data share ≈ 0.25, their SD at toe-off ~10° against the prior's 6°)."""
     share = dorschky.initial_conditions.to_dict()["data_share"]
-    assert all(share[n] > 0.5 for n in THETAS), share
+    assert not dorschky.initial_conditions.to_dict()["prior_dominated"]
+    kin = dorschky.kinematics["right"]
+    assert all(share[n] > 0.8 for n in THETAS), share
+    assert np.median(np.sqrt(kin.covariance_deg[:, 0, 0])) < 2.5
