@@ -75,39 +75,65 @@ def marpino_section(data: Path) -> str:
 
 
 def honest_section(data: Path) -> str:
-    """Issue 11 item 9: every reference event, misses by category, sensitivity, PPV, toe-off bias per file and side."""
-    from fusion.validation import MISS_CATEGORIES, honest_event_scores
+    """Issue 11 items 5 and 9: every reference event, misses by category, sensitivity, PPV, toe-off bias per file and side."""
+    from fusion.validation import MISS_CATEGORIES, NOT_WALKING, honest_event_scores
     from ingest.table import read_marpino_csv
 
     recs = {f.stem: read_marpino_csv(f) for f in sorted((data / "marpino_walking_dataset" / "csv").glob("*.csv"))}
     sc = honest_event_scores(recs)
-    rows = ["### Every reference event scored (Marpino, issue 11 item 9)", "",
+    weak = ", ".join(f"{x.file} {x.side} {x.name.replace('_', ' ')}" for x in sc if x.weak_reference) or "none"
+    rows = ["### Every reference event scored (Marpino, issue 11 items 5 and 9)", "",
             "`fusion.validation.honest_event_scores`: the same foot-pressure reference (thresholds from the walking "
-            "interval) but *all* its events over the whole recording, standing and turns included; a reference event "
-            "with no *valid* gyro event within 250 ms is a miss, by category (`turn`: the gyro event is there but flagged "
-            "turning; `first_last_step`: before the first / after the last valid swing; `standing`: no swing within "
-            "1.5 s; `invalid_event`: flagged otherwise; `other`). Sensitivity = matched / reference events; PPV = "
-            "valid gyro events with a reference / valid gyro events. Rejected reference channels: "
-            + (", ".join(f"{x.file} {x.side} {x.name} ({x.rejected})" for x in sc if x.rejected) or "none") + ".", "",
-            "| event | reference | matched | sensitivity | valid detected | PPV | " + " | ".join(MISS_CATEGORIES) + " | median \\|e\\| ms |",
-            "|---|---|---|---|---|---|" + "---|" * len(MISS_CATEGORIES) + "---|"]
-    for name in ("heel_strike", "toe_off"):
-        xs = [x for x in sc if x.name == name]
-        n_ref = sum(x.n_reference for x in xs)
-        e = np.concatenate([x.errors_ms for x in xs])
-        n_det = sum(x.n_detected_valid for x in xs)
-        n_false = sum(x.n_false for x in xs)
-        rows.append(f"| {name.replace('_', ' ')} | {n_ref} | {e.size} | {100 * e.size / n_ref:.0f} % | {n_det} | "
-                    f"{100 * (n_det - n_false) / n_det:.0f} % | " + " | ".join(str(sum(x.misses[c] for x in xs)) for c in MISS_CATEGORIES)
-                    + f" | {np.median(np.abs(e)):.0f} |")
-    rows += ["", "Toe-off bias (mean gyro − pressure, ms) per file and side (heel strike in brackets):", "",
+            "interval) but *all* its events over the whole recording. Each reference event takes the nearest detected gyro "
+            "event within 250 ms, valid or flagged (`turning`, `weak_swing`: found, but kept out of the steady-walking "
+            "strides); one with none is a miss: `standing` (no forward swing of that shank ≥ 50 deg/s within 1 s after the "
+            "toe-off / before the heel strike: weight shifts, rising from and sitting down on a chair), `weak_reference` (a "
+            "channel with fewer events in the walking interval than the side's swings minus one: "
+            f"{weak}), `first_last_step`, `turn`, `other`. *Walking events* leave out {' and '.join(NOT_WALKING)}; "
+            "*steady walking*: between the side's first and last valid mid-swing, not in a turn (|mean axial shank rate| "
+            "> 25 deg/s within ±0.6 s), weak channels left out. Found = matched by a valid or a flagged event; valid = "
+            "by a valid one. False = detected events with no reference (none counted on a weak channel); PPV = share of "
+            "the valid detected events with a reference. Errors: valid events only.", "",
+            "| events | event | reference | found | found % | valid | valid % | " + " | ".join(MISS_CATEGORIES)
+            + " | missed % | valid detected | false (valid/flagged) | PPV | median \\|e\\| ms | p95 \\|e\\| ms |",
+            "|---|---|---|---|---|---|---|" + "---|" * len(MISS_CATEGORIES) + "---|---|---|---|---|---|"]
+    for label in ("all reference events", "walking events", "steady walking"):
+        for name in ("heel_strike", "toe_off"):
+            xs = [x for x in sc if x.name == name]
+            if label == "steady walking":
+                n_ref = sum(x.n_steady_reference for x in xs)
+                e = np.concatenate([x.steady_errors_ms for x in xs])
+                found, cats, missed = e.size, ["–"] * len(MISS_CATEGORIES), n_ref - e.size
+            else:
+                n_ref = sum(x.n_reference if label.startswith("all") else x.n_walking_reference for x in xs)
+                e = np.concatenate([x.errors_ms for x in xs])
+                found = sum(x.n_found for x in xs)
+                cats = [("–" if (label != "all reference events" and c in NOT_WALKING) else str(sum(x.misses[c] for x in xs)))
+                        for c in MISS_CATEGORIES]
+                missed = n_ref - found
+            n_det = sum(x.n_detected_valid for x in xs)
+            n_false = sum(x.n_false for x in xs)
+            n_ff = sum(x.n_false_flagged for x in xs)
+            rows.append(f"| {label} | {name.replace('_', ' ')} | {n_ref} | {found} | {100 * found / n_ref:.0f} % | {e.size} | "
+                        f"{100 * e.size / n_ref:.0f} % | " + " | ".join(cats)
+                        + f" | {100 * missed / n_ref:.1f} % | {n_det} | {n_false}/{n_ff} | {100 * (n_det - n_false) / n_det:.0f} % | "
+                        f"{np.median(np.abs(e)):.0f} | {np.percentile(np.abs(e), 95):.0f} |")
+    fl: dict[str, int] = {}
+    for x in sc:
+        for k, v in x.flagged.items():
+            fl[k] = fl.get(k, 0) + v
+    ferr = np.concatenate([x.flagged_errors_ms for x in sc])
+    rows += ["", "Found by a flagged event: " + ", ".join(f"{k} {v}" for k, v in sorted(fl.items()))
+             + f" (their median |e| {np.median(np.abs(ferr)):.0f} ms).", "",
+             "Toe-off bias (mean gyro − pressure, ms) per file and side (heel strike in brackets), valid events:", "",
              "| file | right | left |", "|---|---|---|"]
     for f in recs:
         cells = []
         for side in ("right", "left"):
             to = next(x for x in sc if x.file == f and x.side == side and x.name == "toe_off")
             hs = next(x for x in sc if x.file == f and x.side == side and x.name == "heel_strike")
-            cells.append(f"{np.mean(to.errors_ms):+.0f} ({np.mean(hs.errors_ms):+.0f}) n={to.errors_ms.size}" if to.errors_ms.size else "–")
+            hs_txt = f"{np.mean(hs.errors_ms):+.0f}" if hs.errors_ms.size else "–"
+            cells.append(f"{np.mean(to.errors_ms):+.0f} ({hs_txt}) n={to.errors_ms.size}" if to.errors_ms.size else "–")
         rows.append(f"| {f} | {cells[0]} | {cells[1]} |")
     return "\n".join(rows)
 

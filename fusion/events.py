@@ -57,7 +57,9 @@ class GyroEventParams(ParamsMixin):
     settles: the first local minimum below ``settle_deg_s`` within ``hs_window_ms`` after the peak, followed by ``settle_hold_ms`` with |gyro| < ``settle_hold_deg_s``."""
     settle_deg_s: float = 30.0
     settle_hold_ms: float = 300.0
-    settle_hold_deg_s: float = 30.0
+    settle_hold_deg_s: float = 45.0
+    """45, not 30: a foot that lands and pivots in a turn keeps its shank at 25–40 deg/s (Marpino
+    LongDistance_7's last right step)."""
     to_offset_ms: float = 0.0
     """Constant added to every toe-off time (0: the gyro minimum itself)."""
 

@@ -170,14 +170,22 @@ def toe_off_direct_agreement(recordings: dict, thighs: bool = True, params=None)
     return out
 
 
-MISS_CATEGORIES = ("turn", "first_last_step", "standing", "invalid_event", "other")
+MISS_CATEGORIES = ("standing", "weak_reference", "first_last_step", "turn", "other")
+"""Why a reference event has no detected event: ``standing`` (no step at all: the foot does not
+swing — weight shifts, rising from or sitting down on a chair), ``weak_reference`` (a reference
+channel that misses steps the shank made), ``first_last_step`` (before the side's first or after
+its last detected swing), ``turn`` (the shank turns about its long axis), ``other``. The first two
+are not walking events; the rest are walking events the detector missed."""
+NOT_WALKING = ("standing", "weak_reference")
 
 
 @dataclass
 class HonestScore:
     """Every reference event of the whole recording scored (issue 11 item 9): per file, side and
-    event kind, the reference count, the matched errors (ms), the misses by category and the
-    valid detected events without a reference (false positives)."""
+    event kind, the reference count, the errors (ms) of those matched by a *valid* detected event,
+    those matched by a detected event with a flag (by flag: `turning`, `weak_swing`, …: found, but
+    excluded from the steady-walking strides), the misses by category and the detected events
+    without a reference (false positives; none counted on a weak reference channel)."""
 
     file: str
     side: str
@@ -188,6 +196,22 @@ class HonestScore:
     n_detected_valid: int
     n_false: int
     rejected: str = ""
+    flagged: dict[str, int] = field(default_factory=dict)
+    flagged_errors_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    n_detected: int = 0
+    n_false_flagged: int = 0
+    steady_errors_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    n_steady_reference: int = 0
+    weak_reference: bool = False
+
+    @property
+    def n_walking_reference(self) -> int:
+        return self.n_reference - sum(self.misses[c] for c in NOT_WALKING)
+
+    @property
+    def n_found(self) -> int:
+        """Reference events with a detected event (valid or flagged) within the tolerance."""
+        return self.errors_ms.size + self.flagged_errors_ms.size
 
     @property
     def sensitivity(self) -> float:
@@ -198,54 +222,96 @@ class HonestScore:
         return (self.n_detected_valid - self.n_false) / self.n_detected_valid if self.n_detected_valid else float("nan")
 
 
+def _swing_near(t, slow, r: float, name: str, min_deg_s: float = 50.0) -> bool:
+    """A forward swing of the shank (3 Hz gyro ≥ `min_deg_s`) within 1 s after a toe-off / before a
+    heel strike at `r`: without one the pressure edge is no step."""
+    w = (t > r) & (t < r + 1.0) if name == "toe_off" else (t < r) & (t > r - 1.0)
+    return bool(w.any() and np.max(slow[w]) >= min_deg_s)
+
+
 def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEventParams | None = None,
                         pressure_params: PressureEventParams | None = None, tolerance_s: float = 0.25,
-                        margin_s: float = 1.0) -> list[HonestScore]:
-    """Valid gyro events against *every* foot-pressure event of the recording (the pressure
+                        margin_s: float = 1.0, turn_rate_deg_s: float = 25.0) -> list[HonestScore]:
+    """Detected gyro events against *every* foot-pressure event of the recording (the pressure
     thresholds from the walking interval, as in `marpino_event_errors`, so the reference is the
-    same; its events from the whole recording). A reference event with no valid gyro event
-    within `tolerance_s` is a miss of category: ``turn`` (an event flagged turning is there),
-    ``invalid_event`` (an event with another flag is there), ``first_last_step`` (before the first
-    or after the last valid mid-swing of that side), ``standing`` (no mid-swing peak within 1.5 s:
-    the insole edge comes from weight shifting), else ``other``. A pressure channel the reference
-    detector rejects (too weak) is reported in ``rejected`` with no reference events."""
+    same; its events from the whole recording). Each reference event takes the nearest unused
+    detected event within `tolerance_s`, valid or flagged (a flagged event is found, not missed);
+    one with none is a miss of a `MISS_CATEGORIES` category. A reference channel with fewer events
+    inside the walking interval than the side's detected swings there minus one is a weak reference
+    (its misses are ``weak_reference``, its unmatched detections not counted false). *Steady*:
+    reference events inside [first, last] valid mid-swing of the side and not in a turn. A pressure
+    channel the reference detector rejects (too weak) is reported in ``rejected``."""
+    from .events import lowpass
+    from ._units import DEG_PER_RAD
+
     out = []
     for fname, rec, side, ev in _shanks_with_pressure(recordings, gyro_params):
+        imu = rec.imu(side, "shank")
+        t = np.asarray(imu.time_s, dtype=float)
+        fs = 1.0 / float(np.median(np.diff(t)))
+        slow = lowpass(np.nan_to_num(imu.sagittal_gyro_rad_s) * DEG_PER_RAD, fs, 3.0)
+        axial = np.nan_to_num(imu.long_sign * imu.gyro_rad_s[:, imu.long_axis] * DEG_PER_RAD)
         ms_all = ev.midswing_t_s
         ms_ok = ev.midswing_t_s[ev.midswing_valid]
         th, heel = rec.channels[f"{side}_heel_pressure"]
         tt, toe = rec.channels[f"{side}_toe_pressure"]
         walking = (float(ms_ok[0] - margin_s), float(ms_ok[-1] + margin_s)) if ms_ok.size else None
         pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking, events_everywhere=True)
+
+        def turning(r):
+            w = np.abs(t - r) <= 0.6
+            return bool(w.any() and abs(float(np.mean(axial[w]))) > turn_rate_deg_s)
+
         for name in ("heel_strike", "toe_off"):
-            valid = np.array(sorted(e.t_s for e in ev.events if e.name == name and e.valid))
-            invalid = [e for e in ev.events if e.name == name and not e.valid]
+            det = sorted((e for e in ev.events if e.name == name), key=lambda e: e.t_s)
+            n_valid = sum(e.valid for e in det)
             if name in pr.rejected_:
-                out.append(HonestScore(fname, side, name, 0, np.zeros(0), dict.fromkeys(MISS_CATEGORIES, 0), valid.size, 0,
-                                       rejected=pr.rejected_[name]))
+                out.append(HonestScore(fname, side, name, 0, np.zeros(0), dict.fromkeys(MISS_CATEGORIES, 0), n_valid, 0,
+                                       rejected=pr.rejected_[name], n_detected=len(det)))
                 continue
             ref = np.sort([e.t_s for e in pr.events_ if e.name == name])
-            used = np.zeros(valid.size, dtype=bool)
-            errors, misses = [], dict.fromkeys(MISS_CATEGORIES, 0)
+            in_walk = ref[(ref >= walking[0]) & (ref <= walking[1])] if walking else ref
+            n_sw = int(np.sum((ms_all >= walking[0]) & (ms_all <= walking[1]))) if walking else ms_all.size
+            weak = in_walk.size < n_sw - 1
+            dt_ = np.array([e.t_s for e in det])
+            used = np.zeros(len(det), dtype=bool)
+            errors, flagged_err, steady_err, n_steady = [], [], [], 0
+            flagged: dict[str, int] = {}
+            misses = dict.fromkeys(MISS_CATEGORIES, 0)
             for r in ref:
-                d = np.abs(valid - r) if valid.size else np.zeros(0)
+                steady = ms_ok.size > 0 and ms_ok[0] <= r <= ms_ok[-1] and not turning(r)
+                steady = steady and not weak
+                n_steady += steady
+                d = np.abs(dt_ - r) if dt_.size else np.zeros(0)
                 if d.size:
                     d[used] = np.inf
                 i = int(np.argmin(d)) if d.size else -1
                 if i >= 0 and d[i] <= tolerance_s:
                     used[i] = True
-                    errors.append(1000 * (valid[i] - r))
+                    e_ms = 1000 * (det[i].t_s - r)
+                    if det[i].valid:
+                        errors.append(e_ms)
+                        if steady:
+                            steady_err.append(e_ms)
+                    else:
+                        flagged_err.append(e_ms)
+                        key = det[i].reason or "invalid"
+                        flagged[key] = flagged.get(key, 0) + 1
                     continue
-                near = [e for e in invalid if abs(e.t_s - r) <= tolerance_s]
-                if any("turning" in e.reason for e in near):
-                    misses["turn"] += 1
-                elif ms_ok.size and (r < ms_ok[0] - 0.3 or r > ms_ok[-1] + 0.3):
-                    misses["first_last_step"] += 1
-                elif not ms_all.size or np.min(np.abs(ms_all - r)) > 1.5:
+                if not _swing_near(t, slow, r, name):
                     misses["standing"] += 1
-                elif near:
-                    misses["invalid_event"] += 1
+                elif weak:
+                    misses["weak_reference"] += 1
+                elif not ms_all.size or r < ms_all[0] - 0.3 or r > ms_all[-1] + 0.3:
+                    misses["first_last_step"] += 1
+                elif turning(r):
+                    misses["turn"] += 1
                 else:
                     misses["other"] += 1
-            out.append(HonestScore(fname, side, name, int(ref.size), np.array(errors), misses, int(valid.size), int((~used).sum())))
+            unmatched = [e for e, u in zip(det, used) if not u]
+            out.append(HonestScore(
+                fname, side, name, int(ref.size), np.array(errors), misses, n_valid,
+                0 if weak else sum(e.valid for e in unmatched), flagged=flagged, flagged_errors_ms=np.array(flagged_err),
+                n_detected=len(det), n_false_flagged=0 if weak else sum(not e.valid for e in unmatched),
+                steady_errors_ms=np.array(steady_err), n_steady_reference=int(n_steady), weak_reference=weak))
     return out

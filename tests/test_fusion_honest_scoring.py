@@ -1,13 +1,14 @@
-"""Honest event scoring (issue 11 item 9): every reference event of the Marpino walks counted, each
-miss in exactly one category; the walking-window score is a subset of it."""
+"""Honest event scoring (issue 11 items 5 and 9): every reference event of the Marpino walks counted,
+each one found (by a valid or a flagged gyro event) or missed in exactly one category; the walking
+window's score is a subset of it."""
 from __future__ import annotations
 
 import numpy as np
 
-from fusion.validation import MISS_CATEGORIES, honest_event_scores, marpino_event_errors
+from fusion.validation import MISS_CATEGORIES, NOT_WALKING, honest_event_scores, marpino_event_errors
 
 
-def test_every_reference_event_is_matched_or_categorised(shared_data):
+def test_every_reference_event_is_found_or_categorised(shared_data):
     from ingest.table import read_marpino_csv
 
     recs = {f.stem: read_marpino_csv(f) for f in sorted((shared_data / "marpino_walking_dataset" / "csv").glob("*.csv"))}
@@ -16,18 +17,32 @@ def test_every_reference_event_is_matched_or_categorised(shared_data):
     assert len(honest) == 20  # 5 files × 2 sides × 2 events
     for h in honest:
         assert set(h.misses) == set(MISS_CATEGORIES)
-        assert h.errors_ms.size + sum(h.misses.values()) == h.n_reference
-        assert 0 <= h.n_false <= h.n_detected_valid
-        w = window.select(h.name, side=h.side)
-        w = [r for r in w if r.file == h.file][0]
+        assert h.n_found + sum(h.misses.values()) == h.n_reference
+        assert h.flagged_errors_ms.size == sum(h.flagged.values())
+        assert 0 <= h.n_false <= h.n_detected_valid <= h.n_detected
+        assert h.steady_errors_ms.size <= h.n_steady_reference <= h.n_reference
+        w = [r for r in window.select(h.name, side=h.side) if r.file == h.file][0]
         # the same reference thresholds: the window's reference events are among all of them
         assert h.n_reference >= w.errors_ms.size + w.missed
         assert h.errors_ms.size >= w.errors_ms.size
     n_ref = sum(h.n_reference for h in honest)
-    matched = sum(h.errors_ms.size for h in honest)
-    assert n_ref > sum(r.errors_ms.size + r.missed for r in window.rows)  # more than the window saw
-    # the misses are mostly first/last steps and turns (the corridor walk), not mid-walk
+    assert n_ref == 110 and n_ref > sum(r.errors_ms.size + r.missed for r in window.rows)
     by_cat = {c: sum(h.misses[c] for h in honest) for c in MISS_CATEGORIES}
-    assert by_cat["first_last_step"] + by_cat["turn"] >= 0.9 * (n_ref - matched)
+    # 13 pressure edges are no step at all (the foot never swings: weight shifts, chair), 1 on the weak heel channel
+    assert by_cat["standing"] == 13 and by_cat["weak_reference"] == 1
+    walking = sum(h.n_walking_reference for h in honest)
+    missed_walking = sum(by_cat[c] for c in MISS_CATEGORIES if c not in NOT_WALKING)
+    # 3 of 96 walking events missed, all first/last steps (two gait-initiation toe-offs where the toe insole
+    # crosses its threshold during the weight shift, 0.3-0.5 s before the foot leaves; one toe-first landing)
+    assert walking == 96 and missed_walking == 3 == by_cat["first_last_step"]
+    # steady walking: every reference event found by a valid event
+    assert sum(h.steady_errors_ms.size for h in honest) == sum(h.n_steady_reference for h in honest) == 59
+    # the turns are found (flagged turning, kept out of the steady strides), not missed
+    assert sum(h.flagged.get("turning", 0) for h in honest) == 11 and by_cat["turn"] == 0
+    n_det = sum(h.n_detected_valid for h in honest)
+    assert sum(h.n_false for h in honest) <= 0.08 * n_det  # PPV ≥ 92 %
     toe_bias = [np.mean(h.errors_ms) for h in honest if h.name == "toe_off" and h.errors_ms.size]
     assert all(b < 0 for b in toe_bias)  # the gyro toe-off is early in every file and side
+    hs = np.concatenate([h.errors_ms for h in honest if h.name == "heel_strike"])
+    to = np.concatenate([h.errors_ms for h in honest if h.name == "toe_off"])
+    assert 10 <= np.median(np.abs(hs)) <= 18 and 35 <= np.median(np.abs(to)) <= 50  # the figures docs/validation.md reports

@@ -57,9 +57,10 @@ def test_marpino_last_steps(shared_data):
             assert all(e.name == "heel_strike" for e in extra)
             if extra:
                 new[(f.stem, side)] = (extra, rec)
-    # 10 shanks: the standard rule already finds 8 last steps; the fallback adds Young_1's left one
-    # and nothing else (LongDistance_7's right last swing, after a turn, does not settle below 30 deg/s)
-    assert set(new) == {("Young_20180518_1", "left")}
+    # 10 shanks: the standard rule already finds 8 last steps; the fallback adds Young_1's left one and
+    # LongDistance_7's right one (its last swing ends in a turn: the foot lands toe first and pivots,
+    # the shank keeps turning at 25-40 deg/s) and nothing else
+    assert set(new) == {("Young_20180518_1", "left"), ("Additional_LongDistance_7", "right")}
     (ev,), rec = new[("Young_20180518_1", "left")]
     assert ev.valid
     # against the heel insole: the load starts rising (above its swing baseline + 10 %) within 30 ms
@@ -68,3 +69,12 @@ def test_marpino_last_steps(shared_data):
     base = np.median(heel[(th > ev.t_s - 0.3) & (th < ev.t_s - 0.1)])
     onset = th[w][np.argmax(heel[w] > 1.1 * base)]
     assert abs(onset - ev.t_s) < 0.03
+    # LongDistance_7 right: toe-first contact (the toe insole rises at 18.56 s, the heel only at 19.15 s):
+    # the fallback's heel strike is within 50 ms of the toe's rising edge at 20 % of its range; flagged turning
+    (ev,), rec = new[("Additional_LongDistance_7", "right")]
+    assert not ev.valid and "turning" in ev.reason
+    tt, toe = rec.channels["right_toe_pressure"]
+    w = (tt > ev.t_s - 0.3) & (tt < ev.t_s + 0.3)
+    lo, hi = np.percentile(toe, [5, 95])
+    rise = tt[w][np.argmax(toe[w] > lo + 0.2 * (hi - lo))]
+    assert abs(rise - ev.t_s) < 0.05
