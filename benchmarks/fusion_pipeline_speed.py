@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -33,7 +34,7 @@ def child(path: str) -> dict:
     from ingest_read import peak_rss_mb
 
     base = peak_rss_mb()
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     rec = open_recording(path)
     t1 = time.perf_counter()
     ev = detect_events(rec)
@@ -41,9 +42,9 @@ def child(path: str) -> dict:
     for imu in rec.imus:
         if imu.segment == "shank":
             ShankKalman().fit(imu, keep_filtered=False)
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
     n = sum(i.n_samples for i in rec.imus)
-    return {"decode_s": t1 - t0, "events_s": t2 - t1, "filter_s": t3 - t2, "total_s": t3 - t0, "samples": n,
+    return {"decode_s": t1 - t0, "events_s": t2 - t1, "filter_s": t3 - t2, "total_s": t3 - t0, "cpu_s": c3 - c0, "samples": n,
             "duration_s": float(rec.imus[0].time_s[-1] - rec.imus[0].time_s[0]), "events": len(ev.events),
             "peak_rss_mb": peak_rss_mb(), "rss_after_imports_mb": base}
 
@@ -64,13 +65,15 @@ def main(argv=None) -> int:
         path = Path(tmp) / "long.mcap"
         t = time.perf_counter()
         make_log(path, args.minutes, args.rate_hz)
+        print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs",
+              file=sys.stderr)
         print(f"log: {args.minutes:g} min, 2 shanks at {args.rate_hz:g} Hz, {path.stat().st_size / 1e6:.1f} MB (written in "
               f"{time.perf_counter() - t:.1f} s)", file=sys.stderr)
         for i in range(args.repeat):
             out = subprocess.run([sys.executable, __file__, "--child", str(path)], check=True, capture_output=True, text=True).stdout
             r = json.loads(out.strip().splitlines()[-1])
             print(f"run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
-                  f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time; {r['events']} events; "
+                  f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time (CPU {r['cpu_s']:.2f} s); {r['events']} events; "
                   f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
     return 0
 

@@ -99,7 +99,7 @@ def segment_kinematics(rec: Recording, keypoints: bool = True) -> dict:
         for segment, key in (("shank", side), ("thigh", f"{side}_thigh")):
             imu = rec.imu(side, segment)
             if imu is not None:
-                out[key] = ShankKalman().fit(imu).result_
+                out[key] = ShankKalman().fit(imu, keep_filtered=False).result_
     if keypoints and not any(k in out for k in ("right", "left")) and rec.keypoints is not None:
         out = keypoint_segment_kinematics(rec.keypoints)
     return out

@@ -331,13 +331,18 @@ class ShankKalman:
         prep = self.prepare(imu)
         dt = prep["dt"]
         xs, ps, pp = self._forward6(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
-        if self.params.stride_gravity_updates and self._add_stride_gravity(prep, xs, ps, pp):
+        strides = self.steady_strides(prep) if self.params.stride_gravity_updates else []
+        if strides:
+            self._add_stride_gravity(prep, xs, ps, pp, strides)  # smooths this first pass in place
+            del xs, ps, pp  # before the second pass allocates its own (a long log: ~120 bytes a sample)
             xs, ps, pp = self._forward6(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
         self.filtered_ = self._result(imu, prep, xs, ps, smoothed=False) if keep_filtered or not smooth else None
         if smooth:
             rts_scan(xs, ps, pp, float(dt))  # in place: xs, ps are now the smoothed state
             del pp
-            self.result_ = self._result(imu, prep, xs, ps, smoothed=True)
+            for k in ("force", "axial", "z_acc", "r_acc"):  # inputs of the passes, not of the result
+                prep.pop(k, None)
+            self.result_ = self._result(imu, prep, xs, ps, smoothed=True, inplace=True)
         else:
             self.result_ = self.filtered_
         self.static_mask_ = prep["static"]
@@ -357,36 +362,38 @@ class ShankKalman:
         top = float(np.percentile(slow, 99))
         peaks = find_peaks(slow, height=max(50.0, 0.5 * top), distance=int(0.5 * fs))
         d = np.diff(peaks) / fs
-        out = []
-        for j in range(1, d.size - 1):
-            lo, hi = STRIDE_TIME_RANGE_S
-            if not lo <= d[j] <= hi:
-                continue
-            if abs(d[j - 1] - d[j]) > p.stride_similarity * d[j] or abs(d[j + 1] - d[j]) > p.stride_similarity * d[j]:
-                continue
-            a, b = int(peaks[j]), int(peaks[j + 1])
-            if prep["static"][a:b].any() or not np.all(np.isfinite(prep["force"][a:b])):
-                continue
-            if abs(float(np.nanmean(prep["axial"][a:b]))) > p.stride_turn_rate_deg_s * RAD_PER_DEG:
-                continue  # turning: the stride is not planar (and its centripetal force is not gravity)
-            out.append((a, b))
-        return out
+        if d.size < 3:
+            return []
+        lo, hi = STRIDE_TIME_RANGE_S
+        j = np.arange(1, d.size - 1)
+        ok = (d[j] >= lo) & (d[j] <= hi) & (np.abs(d[j - 1] - d[j]) <= p.stride_similarity * d[j]) & \
+            (np.abs(d[j + 1] - d[j]) <= p.stride_similarity * d[j])
+        a, b = peaks[j], peaks[j + 1]
+        # per stride, by cumulative sums: any quasi-static sample, any non-finite force, mean axial rate
+        csum = lambda x: np.concatenate([[0.0], np.cumsum(x)])  # noqa: E731
+        n_static = csum(prep["static"])
+        n_bad = csum(~np.isfinite(prep["force"]))
+        ax = csum(np.nan_to_num(prep["axial"]))
+        ok &= (n_static[b] - n_static[a] == 0) & (n_bad[b] - n_bad[a] == 0)
+        ok &= np.abs((ax[b] - ax[a]) / (b - a)) <= p.stride_turn_rate_deg_s * RAD_PER_DEG  # a turn is not planar
+        return list(zip(a[ok].tolist(), b[ok].tolist()))
 
-    def _add_stride_gravity(self, prep: dict, xs, ps, pp) -> int:
+    def _add_stride_gravity(self, prep: dict, xs, ps, pp, strides=None) -> int:
         """Second pass input: the gyro-integrated angle's offset from each steady stride's mean
-        specific force, as an angle measurement at the stride's midpoint. Returns how many."""
+        specific force, as an angle measurement at the stride's midpoint. Returns how many.
+        Smooths the forward pass (xs, ps) in place: the caller runs the filter again after it."""
         from ._kalman_scan import rts_scan
 
-        strides = self.steady_strides(prep)
+        strides = self.steady_strides(prep) if strides is None else strides
         if not strides:
             return 0
-        xsm, psm = xs.copy(), ps.copy()
-        rts_scan(xsm, psm, pp, float(prep["dt"]))  # the smoothed angle: the best trajectory to rotate by
+        xsm = xs
+        rts_scan(xsm, ps, pp, float(prep["dt"]))  # in place: the smoothed angle, the best trajectory to rotate by
         theta = xsm[:, 0] + prep["offset"]          # the sensor's own inclination estimate
         var = (self.params.stride_gravity_noise_deg * RAD_PER_DEG) ** 2
+        rot = np.concatenate([[0.0], np.cumsum(np.nan_to_num(prep["force"] * np.exp(-1j * theta)))])  # strides: all finite
         for a, b in strides:
-            m = np.mean(prep["force"][a:b] * np.exp(-1j * theta[a:b]))
-            e = -float(np.angle(m))                 # θ̂ = true + e
+            e = -float(np.angle(rot[b] - rot[a]))  # the stride's mean specific force is e from vertical: θ̂ = true + e
             mid = (a + b) // 2
             if np.isfinite(prep["z_acc"][mid]):
                 continue
@@ -395,12 +402,16 @@ class ShankKalman:
             prep["stride_updates"][mid] = True
         return int(prep["stride_updates"].sum())
 
-    def _result(self, imu, prep, xs, ps, smoothed: bool) -> ShankKinematics:
-        """Kinematics in degrees from the state (n, 3) and covariance upper entries (n, 6) in radians."""
+    def _result(self, imu, prep, xs, ps, smoothed: bool, inplace: bool = False) -> ShankKinematics:
+        """Kinematics in degrees from the state (n, 3) and covariance upper entries (n, 6) in radians
+        (`inplace`: ps is scaled in place, no copy)."""
+        if inplace:
+            ps *= DEG_PER_RAD**2
+        cov = _sym(ps if inplace else ps * DEG_PER_RAD**2)
         return ShankKinematics(
             side=imu.side, topic=imu.topic, time_s=prep["time_s"],
             angle_deg=xs[:, 0] * DEG_PER_RAD, rate_deg_s=xs[:, 1] * DEG_PER_RAD, bias_deg_s=xs[:, 2] * DEG_PER_RAD,
-            covariance_deg=_sym(ps * DEG_PER_RAD**2),
+            covariance_deg=cov,
             static_mask=prep["static"], stance_mask=prep["stance"], gyro_deg_s=prep["gyro"] * DEG_PER_RAD,
             mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
             smoothed=smoothed, params=self.params)
