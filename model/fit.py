@@ -20,8 +20,10 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
 
 * rates (one per signal): (ŵ(p_k) − w̄(p_k)) / max(SD_k, ``rate_sd_floor_deg_s``) / √n at the stride
   percentages p_k, the prediction time-normalised by its own cycle time t4 and averaged over each
-  p_k's bin (½ grid step either side; the model's rates jump at impacts, and a bin mean moves
-  continuously with a jump where a point value would not), so a block's cost is ½·mean z²; times
+  p_k's bin (½ grid step either side), computed as the segment *angle*'s change over the bin / its
+  width: the model's rates jump at impacts (heel strike, knee lock), so a point value, or a rate
+  integrated from 5 ms samples, jumps whenever an impact passes a sample instant, while the sampled
+  angles, and so this bin mean, move continuously with the variables; a block's cost is ½·mean z²; times
   ``weights.rates`` (and ``weights.thigh`` for a thigh: the model's thigh is the hip angle on a
   pelvis that does not move, so it is trusted less than the shanks);
 * times: (T̂ − T)/``time_sd_s`` for stride, stance (right) and swing (right), times ``weights.times``;
@@ -39,8 +41,11 @@ Jacobians by forward differences on the fast engine (`model.engine.simulate_lane
 trajectory): the base point and the six initial-condition steps in one batched call, one call per
 parameter step; a step that crosses into an invalid gait is taken backwards instead. Starts: the best
 valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
-default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets). The fitted
-cycle is re-simulated on the readable path (`simulate_cycle`) and reported from there.
+default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets), each screened
+by a short local fit, the best two continued; then "hops" (the best point kicked and refitted: the
+cost has kinks where the model's events change, at which a trust region stalls). The fitted cycle
+is re-simulated on the readable path (`simulate_cycle`) and reported from there;
+`FitResult.stage_seconds` says where the time went.
 """
 from __future__ import annotations
 
@@ -100,6 +105,24 @@ class LumpedParameter:
         d = dict(getattr(p, name))
         d["1" + key] = d["2" + key] = v
         return replace(p, **{name: d})
+
+
+def _with_values(base: MuscleParams, lumped, values) -> MuscleParams:
+    """``base`` with each of ``lumped`` (LumpedParameter) set to its value, in one `replace` (the
+    same as chaining `LumpedParameter.set`, one validation instead of one per parameter)."""
+    upd: dict = {}
+    for lp, v in zip(lumped, values):
+        kind, key = _FIELDS[lp.name]
+        v = float(v)
+        if kind == "push":
+            upd["push_off_nm_per_kg"] = {"1": v, "2": v}
+        elif kind == "frac":
+            upd["push_off_knee_fraction"] = min(1.0, max(0.0, v))
+        else:
+            name = "stiffness_nm_per_deg" if kind == "k" else "rest_deg"
+            d = upd.setdefault(name, dict(getattr(base, name)))
+            d["1" + key] = d["2" + key] = v
+    return replace(base, **upd) if upd else base
 
 
 _FIELDS = {"k_hip_swing_nm_per_deg": ("k", "13"), "rest_hip_swing_deg": ("rest", "13"),
@@ -203,6 +226,8 @@ class FitResult:
     engine_valid: bool = False
     toe_off_shift_s: float = 0.0
     toe_off_shift_sd_s: float = 0.0
+    stage_seconds: dict = field(default_factory=dict)
+    stage_evaluations: dict = field(default_factory=dict)
 
     @property
     def rms_shank_deg_s(self) -> dict:
@@ -223,6 +248,7 @@ class FitResult:
                 "rms_pct_of_range": {k: num(100 * v / self.range_deg_s[k], 2) for k, v in self.rms_deg_s.items()},
                 "correlation": {k: num(v) for k, v in self.correlation.items()},
                 "evaluations": self.evaluations, "seconds": num(self.seconds, 3), "n_starts": self.n_starts,
+                "stage_seconds": dict(self.stage_seconds), "stage_evaluations": dict(self.stage_evaluations),
                 "ic": {n: num(v) for n, v in zip(IC_NAMES, self.ic.as_array())},
                 "ic_sd": {n: num(v) for n, v in zip(IC_NAMES, self.ic_sd)},
                 "params": {k: num(v, 6) for k, v in self.params.items()},
@@ -258,14 +284,15 @@ def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool
     pct = np.asarray(pct, float)
     out = {}
     for n in names:
-        y = _signal(cycle.dtheta[keep], n)
         if not bin_mean:
+            y = _signal(cycle.dtheta[keep], n)
             out[n] = np.interp((pct / 100.0 * T + shift_s) % T if cycle.valid else pct / 100.0 * T, t, y)
             continue
         half = 0.5 * np.gradient(pct) / 100.0
         d = shift_s if cycle.valid else 0.0
         lo, hi = np.clip(pct / 100.0 - half, 0, 1) * T + d, np.clip(pct / 100.0 + half, 0, 1) * T + d
-        F = np.r_[0.0, np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))]
+        F = _signal(cycle.theta[keep], n)  # the segment angle: its difference over a bin is the rate's integral
+        F = F - F[0]
 
         def G(x):  # the integral of the periodic extension
             k = np.floor(x / T) if cycle.valid else 0.0
@@ -310,9 +337,7 @@ class _Problem:
     def params_of(self, pvec) -> MuscleParams:
         key = tuple(np.round(np.asarray(pvec, float), 12))
         if key not in self._params:
-            p = self.base
-            for lp, v in zip(self.lumped, key):
-                p = lp.set(p, v)
+            p = _with_values(self.base, self.lumped, key)
             if len(self._params) > 4096:
                 self._params.clear()
             self._params[key] = p
@@ -336,6 +361,46 @@ class _Problem:
         valid = res.valid
         return R, valid
 
+    def _bin_means(self, res, X, sigs) -> np.ndarray:
+        """(n, signals, k) the predicted rate averaged over each grid point's bin, as the difference
+        of the segment *angle* at the bin's ends over its width. The rates jump at impacts (heel
+        strike, knee lock) and a sampled rate changes discontinuously when a jump passes a sample
+        instant (which made the residuals, and the Jacobian's forward differences, jump); the
+        sampled angles are continuous in the variables, so this bin mean is too. The angle is
+        interpolated linearly between the 5 ms samples (and the cycle's end state at t4 for a valid
+        cycle, its periodic extension past t4: θ(t + t4) = θ(t) + θ(t4) − θ(0)); an invalid cycle
+        holds its last sample."""
+        n, k = len(X), len(self.target.pct)
+        dt = res.sample_dt_s
+        ns = res.n_samples.astype(np.int64)
+        valid = res.valid
+        A = np.stack([_signal(res.sample_theta_deg, s) for s in sigs], axis=-1)  # (n, m, nsig)
+        A_end = np.stack([_signal(res.theta_end_deg, s) for s in sigs], axis=-1)  # (n, nsig)
+        m = A.shape[1]
+        A = np.concatenate([A, np.zeros((n, 1, len(sigs)))], axis=1)
+        rows = np.arange(n)
+        iv = np.flatnonzero(valid & (ns <= m))
+        A[iv, ns[iv]] = A_end[iv]
+        last = ns - 1 + (valid & (ns <= m))  # index of the last point of each lane
+        T = np.where(valid, res.cycle_time_s, self.target.stride_s)
+        T = np.where(np.isfinite(T) & (T > 0), T, self.target.stride_s)
+        u_lo, u_hi = self.bins
+        e = np.concatenate([u_lo, u_hi])[None, :] * T[:, None] + (X[:, -1:] if self.shift else 0.0)
+        wrap = np.where(valid[:, None], np.floor(e / T[:, None]), 0.0)
+        e_in = e - wrap * T[:, None]
+        j = np.clip(np.floor(e_in / dt).astype(np.int64), 0, np.maximum(last - 1, 0)[:, None])
+        t_j = j * dt
+        t_j1 = np.where(j + 1 <= (ns - 1)[:, None], (j + 1) * dt, T[:, None])
+        a = np.clip((e_in - t_j) / np.maximum(t_j1 - t_j, 1e-12), 0.0, 1.0)[..., None]
+        jr = rows[:, None]
+        Ae = A[jr, j] * (1.0 - a) + A[jr, np.minimum(j + 1, m)] * a
+        per = np.where(valid[:, None], A_end - np.nan_to_num(A[:, 0]), 0.0)  # θ(t4) − θ(0) per lane and signal
+        Ae = Ae + wrap[..., None] * per[:, None, :]
+        width = (e[:, k:] - e[:, :k])
+        pred = (Ae[:, k:] - Ae[:, :k]) / np.maximum(width, 1e-9)[..., None]  # (n, k, nsig)
+        pred[last < 1] = 0.0
+        return np.nan_to_num(np.moveaxis(pred, 2, 1))
+
     def _residuals(self, res, X) -> np.ndarray:
         tg, w = self.target, self.w
         n = len(X)
@@ -343,36 +408,11 @@ class _Problem:
         dt = res.sample_dt_s
         T_meas = tg.stride_s
         o = 0
-        t_fail = np.maximum(0.0, (res.n_samples - 1) * dt)
+        ns = res.n_samples.astype(np.int64)
+        t_fail = np.maximum(0.0, (ns - 1) * dt)
         k = len(tg.pct)
         sigs = self.signals
-        Y = np.stack([_signal(res.sample_dtheta_deg_s, s) for s in sigs], axis=-1)  # (n, m, nsig)
-        Y_end = np.stack([_signal(res.dtheta_end_deg_s, s) for s in sigs], axis=-1)  # (n, nsig)
-        pred = np.zeros((n, len(sigs), k))
-        u_lo, u_hi = self.bins
-        for i in range(n):
-            ns = int(res.n_samples[i])
-            if ns == 0:
-                continue
-            t = res.sample_t_s[:ns]
-            y = Y[i, :ns]
-            if res.valid[i]:
-                T = res.cycle_time_s[i]
-                t, y = np.r_[t, T], np.vstack([y, Y_end[i]])
-            else:
-                T = T_meas
-            # the mean over each grid point's bin, not the value at it: the rates jump at impacts
-            # (heel strike, knee lock), and a jump passing a grid point would make the residual
-            # discontinuous in the variables; the bin mean moves continuously with it
-            F = np.vstack([np.zeros(len(sigs)), np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t)[:, None], axis=0)])
-            e = np.r_[u_lo, u_hi] * T + (X[i, -1] if self.shift else 0.0)
-            wrap = np.floor(e / T) if res.valid[i] else np.zeros_like(e)  # the periodic extension past t4
-            e = e - wrap * T
-            j = np.clip(np.searchsorted(t, e) - 1, 0, len(t) - 2)
-            a = np.clip((e - t[j]) / np.maximum(t[j + 1] - t[j], 1e-12), 0.0, 1.0)[:, None]
-            Fe = F[j] * (1 - a) + F[j + 1] * a + wrap[:, None] * F[-1]
-            e = e + wrap * T
-            pred[i] = ((Fe[k:] - Fe[:k]) / np.maximum(e[k:] - e[:k], 1e-9)[:, None]).T
+        pred = self._bin_means(res, X, sigs)
         for q, s in enumerate(sigs):
             out[:, o:o + k] = (pred[:, q] - tg.rates[s][0]) * self.inv_sd[s]
             o += k
@@ -433,12 +473,15 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
                        max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
+                       screen_iterations: int = 10, n_keep: int = 2,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
                        progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
     ``target`` (module docstring). ``base_params``: the set the fitted parameters replace values of
     (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
-    scan lanes; ``max_iterations``: least_squares function evaluations per start; ``n_hops``
+    scan lanes, each screened with ``screen_iterations`` least_squares function evaluations, the
+    ``n_keep`` best then continued to ``max_iterations`` (``n_keep=0``: every start gets the whole
+    budget); ``n_hops``
     refits of the best point kicked by N(0, ``hop_sd``) in the scaled variables (Table 1 steps,
     prior SDs), half the budget each; ``fit_shift``: also fit the toe-off timing offset (module
     docstring). An invalid gait
@@ -459,8 +502,20 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     w = FitWeights() if weights is None else weights
     prob = _Problem(subject, target, w, parameters, base, rtol, threads, fit_shift)
     rng = np.random.default_rng(seed)
+    stage_seconds: dict = {}
+    stage_evals: dict = {}
+    stage = {"name": None, "t": time.perf_counter(), "ev": 0}
+
+    def enter(name):  # book the time and engine lanes since the last call to the stage then running
+        now = time.perf_counter()
+        if stage["name"]:
+            k = stage["name"]
+            stage_seconds[k] = stage_seconds.get(k, 0.0) + now - stage["t"]
+            stage_evals[k] = stage_evals.get(k, 0) + prob.evaluations - stage["ev"]
+        stage.update(name=name, t=now, ev=prob.evaluations)
 
     # 1. The scan: one batched call per parameter set.
+    enter("scan")
     say("scanning start points")
     cand = _scan_candidates(prob, rng, n_scan_ic, n_scan_param_sets)
     R, valid = prob.simulate(cand, threads=None)  # a big batch: all threads
@@ -513,12 +568,15 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         J = ((Rp - r0[None, :]) / np.where(step == 0, 1.0, step)[:, None]).T
         return J
 
-    def local(x0, budget):
+    def local(x0, budget, penalty=None):
         z0 = np.clip(x0 / prob.scale, prob.lo / prob.scale, prob.hi / prob.scale)
-        r0 = fun(z0)
-        c0 = 0.5 * float(r0 @ r0)
-        prob.penalty = max(2.0 * c0, 100.0) if cache[z0.tobytes()][1] else 1e4
-        cache.clear()
+        if penalty is None:  # a new start: the invalid-gait penalty from its own cost
+            r0 = fun(z0)
+            c0 = 0.5 * float(r0 @ r0)
+            penalty = max(2.0 * c0, 100.0) if cache[z0.tobytes()][1] else 1e4
+        if penalty != prob.penalty:
+            prob.penalty = penalty
+            cache.clear()
         zf, status, message, left = z0, -1, "no iteration", budget
         for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
             try:
@@ -535,10 +593,25 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         return {"start_x": x0, "x": zf * prob.scale, "cost": 0.5 * float(rf @ rf), "valid": cache[zf.tobytes()][1],
                 "status": status, "message": message, "penalty": prob.penalty, "z": zf}
 
+    def resume(run, budget):
+        """Continue a run that stopped on its budget from where it stopped (same penalty)."""
+        more = local(run["x"], budget, penalty=run["penalty"])
+        if more["valid"] >= run["valid"] and more["cost"] <= run["cost"] + 1e-9:
+            return {**more, "start_x": run["start_x"]}
+        return run
+
+    enter("starts")
     runs = []
+    screen = min(max_iterations, screen_iterations) if 0 < n_keep < len(starts_x) else max_iterations
     for k, x0 in enumerate(starts_x):
         say(f"fitting from start {k + 1} of {len(starts_x)}")
-        runs.append(local(x0, max_iterations))
+        runs.append(local(x0, screen))
+    if screen < max_iterations:  # the n_keep best screened starts get the rest of the budget
+        order = sorted(range(len(runs)), key=lambda q: (not runs[q]["valid"], runs[q]["cost"]))
+        for q in order[:n_keep]:
+            if runs[q]["status"] == 0:
+                say(f"continuing start {q + 1}")
+                runs[q] = resume(runs[q], max_iterations - screen)
     # hops: the best fit so far, kicked by N(0, hop_sd) in the scaled variables and refitted (a fit
     # often stalls against the edge of the valid region; a kick can land it on a better side)
     for k in range(n_hops):
@@ -547,6 +620,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             break
         best_run = min(pool, key=lambda r: r["cost"])
         x = np.clip(best_run["x"] + hop_sd * prob.scale * rng.standard_normal(prob.n), prob.lo, prob.hi)
+        enter("hops")
         say(f"hop {k + 1} of {n_hops}")
         runs.append(local(x, max_iterations // 2))
     if not runs:  # no start at all (cannot happen: the scan always has candidates)
@@ -556,15 +630,14 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     if pool:
         best_run = min(pool, key=lambda r: r["cost"])
         if best_run["status"] == 0:
+            enter("polish")
             say("polishing the best fit")
-            more = local(best_run["x"], max_iterations)
-            if more["valid"] and more["cost"] <= best_run["cost"] + 1e-9:
-                more["start_x"] = best_run["start_x"]
-                runs[next(k for k, r in enumerate(runs) if r is best_run)] = more
+            runs[next(k for k, r in enumerate(runs) if r is best_run)] = resume(best_run, max_iterations)
 
     # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
     #    fit presses against it), where the engine's rtol and the reference's can disagree; then the
     #    point is moved back toward its start until the readable cycle walks too.
+    enter("readable_path")
     say("checking the fitted cycle on the readable path")
     best, cyc, checked = None, None, 0
     for run in sorted(runs, key=lambda r: (not r["valid"], r["cost"])):
@@ -582,6 +655,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
                 break
         if best is not None and (cyc.valid or not run["valid"]):
             break
+    enter("uncertainty")
     prob.penalty = best["penalty"]
     cache.clear()
     zb = best["z"]
@@ -593,6 +667,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         sd = np.sqrt(np.clip(np.diag(cov_z), 0.0, None)) * prob.scale
     except np.linalg.LinAlgError:
         sd = np.full(prob.n, np.nan)
+    enter(None)
     xb = best["x"]
     params = prob.params_of(xb[6:6 + prob.np_])
     shift = float(xb[-1]) if prob.shift else 0.0
@@ -622,7 +697,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         muscle_params=params, cycle=cyc, pct=target.pct.copy(), predicted=pred,
         measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error() if cyc.valid else math.nan,
         n_starts=len(runs), starts=[{k: v for k, v in r.items() if k != "z"} for r in runs],
-        optimizer_status=best["status"], engine_valid=best["valid"])
+        optimizer_status=best["status"], engine_valid=best["valid"],
+        stage_seconds={k: round(v, 4) for k, v in stage_seconds.items()}, stage_evaluations=stage_evals)
 
 
 def synthetic_target(subject: Subject, ic, params: MuscleParams | None = None, *, rng=None, n_strides: int = 10,
