@@ -29,7 +29,9 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
 * times: (T̂ − T)/``time_sd_s`` for stride, stance (right) and swing (right), times ``weights.times``;
 * periodic: the signed state residuals θ_s(t4) − θ_s(t0) / ``periodic_theta_sd_deg`` and
   θ̇_s(t4) − θ̇_s(t0) / ``periodic_dtheta_sd_deg_s`` (the components of E, Eq. 17; the SD ratio 10 is
-  E's f = 0.1), times ``weights.periodic``;
+  E's f = 0.1), times ``weights.periodic`` (2: 1° and 10 °/s per unit; the scan and the screened
+  starts use ``weights.periodic_start`` = 1, a continuation: with the full weight from the start
+  the fits end in more different local minima, on the Marpino walks up to 3× the best cost);
 * ic_prior: L⁻¹(x − μ) with Σ = LLᵀ (Mahalanobis), times ``weights.ic_prior``;
 * param_prior: (p − p̄)/SD_p (and δ/40 ms), times ``weights.param_prior``;
 * invalid: 0 for a valid gait; else a penalty above twice the start's cost that falls with the
@@ -154,7 +156,8 @@ class FitWeights:
     rates: float = 1.0
     thigh: float = 0.5
     times: float = 1.0
-    periodic: float = 1.0
+    periodic: float = 2.0
+    periodic_start: float | None = 1.0
     ic_prior: float = 0.5
     param_prior: float = 0.5
     rate_sd_floor_deg_s: float = 15.0
@@ -500,7 +503,10 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         raise ModelInputError(f"parameters: unknown {unknown}; expected names of model.fit.LUMPED ({', '.join(LUMPED)})")
     base = MuscleParams() if base_params is None else base_params
     w = FitWeights() if weights is None else weights
-    prob = _Problem(subject, target, w, parameters, base, rtol, threads, fit_shift)
+    # continuation: the scan and the starts see a softer periodicity weight (with the full weight the
+    # cost has more local minima: the fits end further apart), the hops and the polish the full one
+    w_start = w if w.periodic_start is None else replace(w, periodic=min(w.periodic, w.periodic_start))
+    prob = _Problem(subject, target, w_start, parameters, base, rtol, threads, fit_shift)
     rng = np.random.default_rng(seed)
     stage_seconds: dict = {}
     stage_evals: dict = {}
@@ -612,6 +618,12 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             if runs[q]["status"] == 0:
                 say(f"continuing start {q + 1}")
                 runs[q] = resume(runs[q], max_iterations - screen)
+    if prob.w != w:  # the full weights from here on: re-cost the runs' end points in one batch
+        prob.w = w
+        cache.clear()
+        R, v = prob.simulate(np.array([r["x"] for r in runs]))
+        for r, rr, vv in zip(runs, R, v):
+            r["cost"], r["valid"] = 0.5 * float(rr @ rr), bool(vv)
     # hops: the best fit so far, kicked by N(0, hop_sd) in the scaled variables and refitted (a fit
     # often stalls against the edge of the valid region; a kick can land it on a better side)
     for k in range(n_hops):
@@ -625,22 +637,26 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         runs.append(local(x, max_iterations // 2))
     if not runs:  # no start at all (cannot happen: the scan always has candidates)
         raise ModelInputError("fit: no start point")
-    # a best fit stopped by its budget (not by a tolerance) gets one more budget from where it stopped
+    # a best fit stopped by its budget (not by a tolerance) gets a third more from where it stopped
     pool = [r for r in runs if r["valid"]]
     if pool:
         best_run = min(pool, key=lambda r: r["cost"])
         if best_run["status"] == 0:
             enter("polish")
             say("polishing the best fit")
-            runs[next(k for k, r in enumerate(runs) if r is best_run)] = resume(best_run, max_iterations)
+            runs[next(k for k, r in enumerate(runs) if r is best_run)] = resume(best_run, max(5, max_iterations // 3))
 
     # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
     #    fit presses against it), where the engine's rtol and the reference's can disagree; then the
     #    point is moved back toward its start until the readable cycle walks too.
     enter("readable_path")
     say("checking the fitted cycle on the readable path")
-    best, cyc, checked = None, None, 0
+    # Where the best run's point must be moved back, its (engine) cost rises, often above the next
+    # run's: the next runs are checked too while their cost is below the best moved point's.
+    best, cyc, best_cost, checked = None, None, math.inf, 0
     for run in sorted(runs, key=lambda r: (not r["valid"], r["cost"])):
+        if best is not None and (not run["valid"] or run["cost"] >= best_cost or checked >= 8):
+            break
         z_start = np.clip(run["start_x"] / prob.scale, prob.lo / prob.scale, prob.hi / prob.scale)
         for a in (1.0, 0.99, 0.95, 0.85, 0.6, 0.0) if run["valid"] else (1.0,):
             z = z_start + a * (run["z"] - z_start)
@@ -648,13 +664,13 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             c = simulate_cycle(subject, InitialConditions.from_array(x[:6]), params=prob.params_of(x[6:6 + prob.np_]))
             checked += 1
             if c.valid or not run["valid"]:
-                if a != 1.0:
-                    run = {**run, "z": z, "x": x, "message": run["message"] + f" (moved {100 * (1 - a):.0f} % back "
-                           "toward its start: the readable path's cycle did not walk at the optimum)"}
-                best, cyc = run, c
+                cost_a = run["cost"] if a == 1.0 else 0.5 * float(fun(z) @ fun(z))
+                if best is None or cost_a < best_cost:
+                    cand = run if a == 1.0 else {
+                        **run, "z": z, "x": x, "cost": cost_a, "message": run["message"] + f" (moved {100 * (1 - a):.0f} % "
+                        "back toward its start: the readable path's cycle did not walk at the optimum)"}
+                    best, cyc, best_cost = cand, c, cost_a
                 break
-        if best is not None and (cyc.valid or not run["valid"]):
-            break
     enter("uncertainty")
     prob.penalty = best["penalty"]
     cache.clear()

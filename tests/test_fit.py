@@ -8,8 +8,8 @@
   table over 20 seeds, where some fits end in a local minimum worse than the truth (docs/validation.md);
 * an invalid start is a result, not an exception; bad targets are clear errors;
 * `ppclmp run --json` carries `fit` with the issue's keys; `--cycle-csv` writes the fitted cycle;
-* Dorschky P01 (the sample recording; its mocap needs ../shared/data): the numbers are in
-  docs/validation.md — here only what today's model does reach (valid cycle, shank correlation).
+* Dorschky P01 (the sample recording; its mocap needs ../shared/data): every target of the issue,
+  those met asserted, those missed strict xfails with the measured value (docs/validation.md).
 """
 from __future__ import annotations
 
@@ -144,26 +144,6 @@ def test_report_and_rerun_show_the_fit(run_json):
     assert (out / "r.rrd").stat().st_size > 10_000
 
 
-def test_dorschky_fitted_angles_against_mocap(run_json, shared_data):
-    """The fitted cycle's right hip and knee against the stride's optical mocap (flexion +), aligned
-    at the detected right toe-off (59.9 % of the heel-strike stride in the sample). Today's model:
-    hip r ≈ 0.97, knee r ≈ 0.9 but RMSE ≈ 20° (no stance-knee flexion); docs/validation.md."""
-    d = np.genfromtxt(shared_data / "biomac_imu2d_dorschky" / "P01_normwalking.csv", delimiter=",", names=True)
-    cyc = run_json[0]["fit"]["cycle"]
-    rows = list(csv.reader(open(run_json[1], newline="")))
-    t = np.array([float(r[0]) for r in rows[1:]])
-    hip, knee = (np.array([float(r[rows[0].index(c)]) for r in rows[1:]]) for c in ("theta21_deg", "theta22_deg"))
-    pct = np.linspace(0, 100, 101)
-    keep = np.r_[True, np.diff(t) > 0]
-    tt = (pct / 100 * cyc["cycle_time_s"] + run_json[0]["fit"]["toe_off_shift_s"]) % cyc["cycle_time_s"]
-    u = (59.9 + pct) % 100
-    ref_hip = np.interp(u, np.arange(101), np.degrees(np.r_[d["angle_hip_flexion_r_mean"], d["angle_hip_flexion_r_mean"][0]]))
-    ref_knee = np.interp(u, np.arange(101), -np.degrees(np.r_[d["angle_knee_angle_r_mean"], d["angle_knee_angle_r_mean"][0]]))
-    r_hip = np.corrcoef(np.interp(tt, t[keep], hip[keep]), ref_hip)[0, 1]
-    r_knee = np.corrcoef(np.interp(tt, t[keep], knee[keep]), ref_knee)[0, 1]
-    assert r_hip > 0.9 and r_knee > 0.8, (r_hip, r_knee)
-
-
 def test_a_fit_stopped_by_its_budget_is_polished():
     """With a tiny budget the best local fit stops on max_nfev (status 0) and gets one more budget."""
     rng, ic, params, pv = _truth(0)
@@ -173,3 +153,59 @@ def test_a_fit_stopped_by_its_budget_is_polished():
                              progress=msgs.append)
     assert "polishing the best fit" in msgs
     assert res.cycle is not None and isinstance(res.reason, str)
+
+
+# ---- Dorschky P01 against the issue's targets ("What it must show"): met ones assert with a
+# tolerance, missed ones are strict xfails (an improvement shows as XPASS, then move it up).
+
+@pytest.fixture(scope="module")
+def dorschky_metrics(run_json, shared_data):
+    """Every number the issue names for Dorschky P01, from `ppclmp run --json` / --cycle-csv and
+    the stride's optical mocap (right hip flexion, knee flexion; aligned at the detected right
+    toe-off, 59.9 % of the heel-strike stride in the sample, with the fitted toe-off offset)."""
+    out, path = run_json
+    fit = out["fit"]
+    cyc = fit["cycle"]
+    m = {"valid": bool(cyc["valid"]), "E": fit["E"], "speed_m_s": cyc["speed_m_s"], "stride_s": cyc["cycle_time_s"],
+         "rms_pct_right": fit["rms_pct_of_range"]["right_shank"], "r_right": fit["correlation_shank"]["right"],
+         "r_left": fit["correlation_shank"]["left"]}
+    d = np.genfromtxt(shared_data / "biomac_imu2d_dorschky" / "P01_normwalking.csv", delimiter=",", names=True)
+    rows = list(csv.reader(open(path, newline="")))
+    t = np.array([float(r[0]) for r in rows[1:]])
+    hip, knee = (np.array([float(r[rows[0].index(c)]) for r in rows[1:]]) for c in ("theta21_deg", "theta22_deg"))
+    pct = np.linspace(0, 100, 101)
+    keep = np.r_[True, np.diff(t) > 0]
+    tt = (pct / 100 * cyc["cycle_time_s"] + fit["toe_off_shift_s"]) % cyc["cycle_time_s"]
+    u = (59.9 + pct) % 100
+    ref_hip = np.interp(u, np.arange(101), np.degrees(np.r_[d["angle_hip_flexion_r_mean"], d["angle_hip_flexion_r_mean"][0]]))
+    ref_knee = np.interp(u, np.arange(101), -np.degrees(np.r_[d["angle_knee_angle_r_mean"], d["angle_knee_angle_r_mean"][0]]))
+    k, h = np.interp(tt, t[keep], knee[keep]), np.interp(tt, t[keep], hip[keep])
+    m.update(knee_rmse_deg=float(np.sqrt(np.mean((k - ref_knee) ** 2))), knee_r=float(np.corrcoef(k, ref_knee)[0, 1]),
+             hip_r=float(np.corrcoef(h, ref_hip)[0, 1]))
+    return m
+
+
+def _missed(reason):
+    return pytest.mark.xfail(strict=True, reason=reason)
+
+
+@pytest.mark.parametrize("name, ok", [
+    pytest.param("valid", lambda m: m["valid"], id="valid"),
+    pytest.param("speed", lambda m: abs(m["speed_m_s"] / 1.292 - 1) <= 0.10, id="speed-within-10%"),
+    pytest.param("stride", lambda m: abs(m["stride_s"] / 1.214 - 1) <= 0.05, id="stride-within-5%"),
+    pytest.param("E", lambda m: m["E"] <= 5.0, id="E<=5"),
+    pytest.param("knee_r", lambda m: m["knee_r"] >= 0.95, id="knee-r>=0.95"),
+    pytest.param("hip_r", lambda m: m["hip_r"] >= 0.95, id="hip-r>=0.95"),
+    pytest.param("rms_right", lambda m: m["rms_pct_right"] <= 8.0, id="right-shank-rms<=8%",
+                 marks=_missed("measured 11-12 % of range (docs/validation.md): the model's right swing rises "
+                               "early and its terminal swing is not braked like the measured one")),
+    pytest.param("r_right", lambda m: m["r_right"] >= 0.97, id="right-shank-r>=0.97",
+                 marks=_missed("measured r 0.92-0.93 (docs/validation.md)")),
+    pytest.param("r_left", lambda m: m["r_left"] >= 0.97, id="left-shank-r>=0.97",
+                 marks=_missed("measured r 0.95-0.96 (docs/validation.md)")),
+    pytest.param("knee_rmse", lambda m: m["knee_rmse_deg"] <= 8.0, id="knee-rmse<=8deg",
+                 marks=_missed("measured 18° (docs/validation.md): the model's stance knee stays straight where "
+                               "the mocap knee flexes to 20-25°")),
+])
+def test_dorschky_issue_targets(dorschky_metrics, name, ok):
+    assert ok(dorschky_metrics), (name, dorschky_metrics)
