@@ -22,7 +22,8 @@ from .anthropometry import Subject
 from .errors import ModelInputError
 from .initial import toe_off_state
 from .transitions import (ANKLE_FREE, ANKLE_LOCKED, GROUND_EPS_M, HEEL_DOWN_EPS_RAD, HEEL_RATE_EPS,  # noqa: F401
-                          KNEE_EPS, swing_ankle_start_mode, toe_stubs_at_toe_off, trailing_heel_comes_down)
+                          KNEE_EPS, heel_rocker_starts, swing_ankle_start_mode, toe_stubs_at_toe_off,
+                          trailing_heel_comes_down)
 from .params import MuscleParams
 from .phases import DoubleStance, StanceSwing, foot_points, heel_strike
 from .state import InitialConditions
@@ -55,12 +56,14 @@ REASONS = {
     "no_heel_strike": "no heel strike within the time limit",
     "no_toe_off": "no toe-off within the time limit",
     "chain_singular": "the double-stance chain reached a singular configuration",
+    "heel_rocker_unfinished": "the front foot was still on its heel rocker when single stance began "
+                              "(a single stance on the heel is not modelled)",
 }
 
 
 @dataclass(frozen=True)
 class GaitEvent:
-    name: str  # heel_strike, toe_off, knee_lock, knee_unlock, ankle_lock, heel_off
+    name: str  # heel_strike, toe_off, knee_lock, knee_unlock, ankle_lock, heel_off, foot_flat
     side: str  # left / right
     t_s: float
 
@@ -407,34 +410,46 @@ def _last_toe_off_s(events) -> float:
     return max(e.t_s for e in events if e.name == "toe_off")
 
 
-def _run_double_stance(body, params, front_side, front_ankle, rear_toe, front_knee, y, t, t_limit, rec, events_out):
+def _run_double_stance(body, params, front_side, front_pivot, rear_toe, front_knee, y, t, t_limit, rec, events_out,
+                       rocker_c=None):
     """Double stance until the trailing leg's toe-off: its toe unloads (normal force reaches 0) or
     the push-off is spent (the trailing ankle reaches ``push_off_end_deg``), whichever is first.
 
     The trailing foot starts flat. If the chain pivoting on its toe would not lift the heel, the
     heel stays down (``foot_flat``: the trailing leg pivots about its ankle) until it would:
-    heel-off. A heel that comes back down after heel-off ends the gait (``trailing_heel_down``)."""
+    heel-off. A heel that comes back down after heel-off ends the gait (``trailing_heel_down``).
+    With ``rocker_c`` (not None) the front foot starts on its heel rocker, pivoting about its heel
+    at ``front_pivot`` with pitch rocker_c + κ·θ_f1, until it lands flat (``foot_flat`` event, the
+    foot-slap impact); the front ankle is then L6 ahead of the heel and L3 above it.
+    Returns (system, y, t, front ankle)."""
     rear_side = 3 - front_side
     label = f"double stance, {SIDE_NAME[front_side]} in front"
+    kappa = params.heel_rocker_ratio if rocker_c is not None else 0.0
+    cf = 0.0 if rocker_c is None else rocker_c
+
+    def chain(knee_locked_, push_off_=True, foot_flat_=False):
+        return DoubleStance(body, params, front_side, front_pivot, rear_toe, front_knee, knee_locked_, push_off_,
+                            foot_flat=foot_flat_, rocker_ratio=kappa, rocker_c=cf)
+
     if y[4] > -HEEL_RATE_EPS:
         # The heel strike stopped the body (e.g. a flat trailing foot with a straight knee: a
         # toggle position of the chain that no forward motion of the front leg can leave).
         raise _Failure("front_reversed", "the heel strike stopped the body's forward motion")
-    knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0 and \
-        DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, True).free_knee_accel(y) <= 0.0
+    knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0 and chain(True).free_knee_accel(y) <= 0.0
     push_end = None if params.push_off_end_deg is None else math.radians(params.push_off_end_deg)
     push_off = push_end is None or y[3] > push_end
     # The trailing foot starts flat: whether its heel stays down is decided by its pitch rate and
     # acceleration on the toe pivot, not by the roundoff of a sign-change event at pitch 0.
-    f = DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, knee_locked, push_off).rhs(t, y)
+    f = chain(knee_locked, push_off).rhs(t, y)
     foot_flat = trailing_heel_comes_down(f[1] - f[2] + f[3], f[5] - f[6] + f[7])
     if foot_flat:
         y = y.copy()
         y[7] = y[6] - y[5]  # pitch rate exactly 0 (the heel-strike impact leaves it at roundoff)
     while True:
-        sys = DoubleStance(body, params, front_side, front_ankle, rear_toe, front_knee, knee_locked, push_off,
-                           foot_flat=foot_flat)
+        sys = chain(knee_locked, push_off, foot_flat)
         names, evs = [], []
+        if kappa > 0.0:
+            names.append("front_flat"); evs.append(_event(lambda t, y: sys.front_pitch(y[0]), -1))
         if foot_flat:
             names.append("heel_off"); evs.append(_event(lambda t, y: sys.free_pitch_accel(y), -1))
         else:
@@ -455,9 +470,20 @@ def _run_double_stance(body, params, front_side, front_ankle, rear_toe, front_kn
             raise _Failure("no_toe_off")
         name, t, y = hit
         if name in ("unload", "push_end"):
+            if kappa > 0.0:
+                raise _Failure("heel_rocker_unfinished", f"the {SIDE_NAME[front_side]} foot was still on its heel "
+                                                         f"(pitch {math.degrees(sys.front_pitch(y[0])):.1f} deg) at toe-off")
             events_out.append(GaitEvent("toe_off", SIDE_NAME[rear_side], t))
-            return sys, y, t
-        if name == "heel_off":
+            return sys, y, t, np.asarray(front_pivot, dtype=float)
+        if name == "front_flat":
+            y = y.copy()
+            y[4:] = sys.foot_slap(y)
+            front_pivot = sys.flat_ankle_xy()
+            kappa, cf = 0.0, 0.0
+            events_out.append(GaitEvent("foot_flat", SIDE_NAME[front_side], t))
+            if y[4] > -HEEL_RATE_EPS:
+                raise _Failure("front_reversed", "the foot-flat impact stopped the body's forward motion")
+        elif name == "heel_off":
             foot_flat = False
             events_out.append(GaitEvent("heel_off", SIDE_NAME[rear_side], t))
         elif name == "heel_down":
@@ -520,12 +546,23 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
             pts = ss.swing_points(y_hs)
             front_ankle = pts["ankle"]
             rear_toe = foot_points(body, np.asarray(ankle_xy, float), 0.0)[1]
-            steps.append(float(front_ankle[0] - ankle_xy[0]))
             front_knee = float(y_hs[2])
+            # The heel rocker (model.transitions): the foot lands on its heel and rolls flat about it;
+            # its ankle ends L6 ahead of the heel. Without it the foot is set flat about its ankle.
+            pitch_hs = float(y_hs[1] - y_hs[2] + y_hs[3])
+            rocker = bool(heel_rocker_starts(params.heel_rocker_ratio, pitch_hs))
+            rocker_c = pitch_hs - params.heel_rocker_ratio * float(y_hs[1]) if rocker else None
+            front_pivot = pts["heel"] if rocker else front_ankle
+            steps.append(float((pts["heel"][0] + body.L6 if rocker else front_ankle[0]) - ankle_xy[0]))
             q = np.array([y_hs[1], y_hs[0], stance_knee, -(y_hs[0] - stance_knee)])
             load_n = ss.foot_load(y_hs)  # the trailing foot's pre-impact load (the contact law)
             contact, dq = heel_strike(body, ankle_xy, stance_knee, y_hs, rear_toe,
-                                      load_impulse_ns=load_n * params.heel_strike_contact_s)
+                                      load_impulse_ns=load_n * params.heel_strike_contact_s,
+                                      rocker_ratio=params.heel_rocker_ratio if rocker else 0.0)
+            if contact == "released" and rocker:
+                events.append(GaitEvent("toe_off", SIDE_NAME[stance_side], t))
+                raise _Failure("heel_rocker_unfinished", f"the {SIDE_NAME[stance_side]} foot left the ground at heel "
+                                                         f"strike, the {SIDE_NAME[swing_side]} foot on its heel")
             if contact == "released":
                 # The ground would have to pull the trailing toe down: it leaves at heel strike (a
                 # double stance of zero duration); its foot leaves flat, translating with the ankle.
@@ -538,7 +575,8 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
                                lambda yy: nxt.hip_xy(yy[0]))
                 continue
             y = np.concatenate([q, dq])
-            ds, y, t = _run_double_stance(body, params, swing_side, front_ankle, rear_toe, front_knee, y, t, t_max_s, rec, events)
+            ds, y, t, front_ankle = _run_double_stance(body, params, swing_side, front_pivot, rear_toe, front_knee, y, t,
+                                                       t_max_s, rec, events, rocker_c)
             # Toe-off of the trailing leg: the front leg becomes the stance leg, the trailing one swings.
             ankle_xy, stance_knee, stance_side = front_ankle, front_knee, swing_side
             # The foot's mass sits at the ankle, so nothing carries its rotation once the toe is off:

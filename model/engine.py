@@ -34,21 +34,21 @@ REASON_CODES: tuple = (None,) + tuple(REASONS)
 _CODE = {name: i for i, name in enumerate(REASON_CODES) if name}
 R_EQ11, R_TOE_STUB, R_LANDED_BEHIND, R_STANCE_REVERSED = (_CODE[k] for k in
                                                           ("eq11_no_solution", "toe_stub", "landed_behind", "stance_reversed"))
-R_FRONT_REVERSED, R_HEEL_DOWN, R_NO_HS, R_NO_TO, R_SINGULAR = (_CODE[k] for k in (
-    "front_reversed", "trailing_heel_down", "no_heel_strike", "no_toe_off", "chain_singular"))
+R_FRONT_REVERSED, R_HEEL_DOWN, R_NO_HS, R_NO_TO, R_SINGULAR, R_ROCKER = (_CODE[k] for k in (
+    "front_reversed", "trailing_heel_down", "no_heel_strike", "no_toe_off", "chain_singular", "heel_rocker_unfinished"))
 
 DEFAULT_RTOL = 1e-6
 DEFAULT_ATOL = 1e-8
 
 # -- phase context (a float vector) ------------------------------------------------------------
 X_PHASE, X_SIDE, X_KNEE, X_AX, X_AY, X_TX, X_TY, X_KNEE_LOCKED, X_ANKLE_LOCKED, X_PUSH, X_PAPER, \
-    X_TOE_CLEAR, X_PUSH_END, X_FOOT_FLAT = range(14)
-NX = 14
+    X_TOE_CLEAR, X_PUSH_END, X_FOOT_FLAT, X_ROCKER_K, X_ROCKER_C = range(16)
+NX = 16
 PH_SS, PH_DS = 0, 1
 
 # -- events -------------------------------------------------------------------------------------
 EV_HEEL, EV_TOE, EV_SS_REVERSE, EV_SS_KNEE, EV_SS_UNLOCK, EV_TOE_CLEAR, EV_ANKLE, \
-    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE, EV_HEEL_OFF = range(14)
+    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE, EV_HEEL_OFF, EV_FRONT_FLAT = range(15)
 MAX_EV = 6
 
 # -- per-lane outputs (columns of the float output matrix) ----------------------------------------
@@ -105,7 +105,7 @@ def _rhs(b, c, p, x, y, out, oo, w):
                         x[X_PAPER] != 0.0, y, out, oo, w)
         return True
     ok = K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                           x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w)
+                           x[X_ROCKER_K], x[X_ROCKER_C], x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w)
     for i in range(4):
         out[oo + i] = y[4 + i]
         out[oo + 4 + i] = w[K.W_DDQ + i]
@@ -144,7 +144,7 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
         e = ev[k]
         if e == EV_UNLOAD:
             if not fresh and not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                                   x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0,
+                                                   x[X_ROCKER_K], x[X_ROCKER_C], x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0,
                                                    K.BAUMGARTE_HZ, y, w):
                 return False
             g[k] = K.ds_toe_force_kernel(b, y, w)[1]
@@ -156,14 +156,16 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
             g[k] = y[4]
         elif e == EV_DS_UNLOCK:
             if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                     False, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
+                                     x[X_ROCKER_K], x[X_ROCKER_C], False, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
                 return False
             g[k] = w[K.W_DDQ + 2]
         elif e == EV_HEEL_OFF:
             if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                     x[X_KNEE_LOCKED] != 0.0, False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
+                                     x[X_ROCKER_K], x[X_ROCKER_C], x[X_KNEE_LOCKED] != 0.0, False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
                 return False
             g[k] = w[K.W_DDQ + 1] - w[K.W_DDQ + 2] + w[K.W_DDQ + 3]
+        elif e == EV_FRONT_FLAT:  # the front foot's pitch on its heel rocker
+            g[k] = x[X_ROCKER_C] + x[X_ROCKER_K] * y[0]
         else:  # EV_DS_KNEE
             g[k] = y[2]
     return True
@@ -200,8 +202,10 @@ def _sample_store(x, y, row):
     a = 0 if lead == 1 else 3
     o = 3 - a
     kn = x[X_KNEE]
-    row[a], row[a + 1], row[a + 2] = y[0], kn, -(y[0] - kn)
-    row[6 + a], row[6 + a + 1], row[6 + a + 2] = y[4], 0.0, -y[4]
+    rk = x[X_ROCKER_K] if x[X_PHASE] == PH_DS else 0.0   # the front foot on its heel rocker: ψ = cf + κ·θ_f1
+    psi = x[X_ROCKER_C] + rk * y[0] if rk > 0.0 else 0.0
+    row[a], row[a + 1], row[a + 2] = y[0], kn, psi - (y[0] - kn)
+    row[6 + a], row[6 + a + 1], row[6 + a + 2] = y[4], 0.0, (rk - 1.0) * y[4]
     for i in range(3):
         row[o + i] = y[1 + i]
         row[6 + o + i] = y[5 + i]
@@ -470,6 +474,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             x[X_ANKLE_LOCKED] = 0.0 if ankle_mode == 1 else 1.0
             x[X_PAPER] = 1.0 if paper else 0.0
             x[X_TOE_CLEAR] = p[K.P_TOE_CLEARANCE]
+            x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
             if first:
                 first = False
                 f0 = buf[170:178]
@@ -546,9 +551,14 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             out[O_KNEE_HS_L] = y[2]
         # ---------------- heel strike ----------------
         K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
-        fax, fay = pts[4], pts[5]
+        # the heel rocker (model.transitions): the front leg pivots about its heel until foot flat
+        pitch_hs = y[1] - y[2] + y[3]
+        rocker = K.heel_rocker_starts(p[K.P_ROCKER], pitch_hs)
+        kappa = p[K.P_ROCKER] if rocker else 0.0
+        cf = pitch_hs - kappa * y[1] if rocker else 0.0
+        fax, fay = (pts[6], pts[7]) if rocker else (pts[4], pts[5])
         hx_, hy_, rtx, rty = K.foot_points_kernel(b, ax, ay, 0.0)
-        out[O_STEP1 + half] = fax - ax
+        out[O_STEP1 + half] = (fax + b[K.B_L6] if rocker else fax) - ax
         front_knee = y[2]
         q0, q1, q2, q3 = y[1], y[0], stance_knee, -(y[0] - stance_knee)
         yhs = buf[178:186]
@@ -559,9 +569,12 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
         f0 = buf[170:178]
         _rhs(b, c, p, x, yhs, f0, 0, w)
         load_impulse = K.stance_foot_load_kernel(b, ax, ay, stance_knee, yhs, f0) * p[K.P_HS_CONTACT_S]
-        contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, load_impulse, hso, w)
+        contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, load_impulse, kappa, hso, w)
         if contact < 0:
             code = R_SINGULAR
+            break
+        if contact == K.HS_RELEASED and rocker:
+            code = R_ROCKER
             break
         y[0], y[1], y[2], y[3] = q0, q1, q2, q3
         if contact == K.HS_RELEASED:
@@ -599,12 +612,13 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
         x[X_AX], x[X_AY] = fax, fay
         x[X_TX], x[X_TY] = rtx, rty
         x[X_PUSH_END] = push_end
+        x[X_ROCKER_K], x[X_ROCKER_C] = kappa, cf
         if y[4] > -HEEL_RATE_EPS:  # the heel strike stopped the body (model.cycle._run_double_stance)
             code = R_FRONT_REVERSED
             break
         knee_locked = False
         if y[2] <= KNEE_EPS and y[6] <= 0.0:
-            if not K.ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, False, False, True,
+            if not K.ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, cf, False, False, True,
                                      K.BAUMGARTE_HZ, y, w):
                 code = R_SINGULAR
                 break
@@ -625,12 +639,16 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
             x[X_PUSH] = 1.0 if push_off else 0.0
             x[X_FOOT_FLAT] = 1.0 if foot_flat else 0.0
+            nev = 0
+            if kappa > 0.0:
+                ev[nev], evdir[nev] = EV_FRONT_FLAT, -1.0
+                nev += 1
             if foot_flat:
-                ev[0], evdir[0] = EV_HEEL_OFF, -1.0
-                nev = 1
+                ev[nev], evdir[nev] = EV_HEEL_OFF, -1.0
+                nev += 1
             else:
-                ev[0], evdir[0] = EV_UNLOAD, -1.0
-                nev = 1
+                ev[nev], evdir[nev] = EV_UNLOAD, -1.0
+                nev += 1
                 if push_off and not math.isnan(push_end):
                     ev[nev], evdir[nev] = EV_PUSH_END, -1.0
                     nev += 1
@@ -652,7 +670,24 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
                 break
             e = ev[slot]
             if e == EV_UNLOAD or e == EV_PUSH_END:
+                if kappa > 0.0:
+                    code = R_ROCKER
                 break
+            if e == EV_FRONT_FLAT:  # the foot-slap impact; the front leg then pivots about its ankle
+                if not K.ds_foot_slap_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat,
+                                             y, dqf, w):
+                    code = R_SINGULAR
+                    break
+                for i in range(4):
+                    y[4 + i] = dqf[i]
+                fax, fay = fax + b[K.B_L6], fay + b[K.B_L3]
+                kappa, cf = 0.0, 0.0
+                x[X_AX], x[X_AY] = fax, fay
+                x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
+                if y[4] > -HEEL_RATE_EPS:
+                    code = R_FRONT_REVERSED
+                    break
+                continue
             if e == EV_HEEL_OFF:
                 foot_flat = False
                 continue
@@ -664,7 +699,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
                 break
             if e == EV_DS_KNEE:
                 y[2] = 0.0
-                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, True, foot_flat, y, dqf, w):
+                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, True, foot_flat, y, dqf, w):
                     code = R_SINGULAR
                     break
                 for i in range(4):

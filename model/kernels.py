@@ -32,22 +32,24 @@ from .anthropometry import G_M_S2
 # The contact rules at phase starts, the heel-strike contact law and every transition tolerance
 # live in `model.transitions` (one definition for both paths); re-exported here for callers.
 from .transitions import (CONTACT_HORIZON_S, CONTACT_TOL_M, HEEL_DOWN_EPS_RAD, KNEE_STOP_EPS,  # noqa: F401
-                          PITCH_RATE_EPS, heel_strike_keeps_contact, moves_below, swing_ankle_start_mode,
+                          PITCH_RATE_EPS, heel_rocker_starts, heel_strike_keeps_contact, moves_below, swing_ankle_start_mode,
                           toe_stubs_at_toe_off, trailing_heel_comes_down)
 
 HALF_PI = math.pi / 2
 G = G_M_S2
 
 # -- body vector ------------------------------------------------------------------------------
-B_L1, B_L2, B_L3, B_L4, B_L5, B_L6, B_M1, B_M2, B_M3, B_M4, B_M0, B_FOOT_LINK, B_FOOT_ANGLE = range(13)
-NB = 13
+B_L1, B_L2, B_L3, B_L4, B_L5, B_L6, B_M1, B_M2, B_M3, B_M4, B_M0, B_FOOT_LINK, B_FOOT_ANGLE, \
+    B_HEEL_LINK, B_HEEL_ANGLE = range(15)
+NB = 15
 
 # -- chain pack: offsets of C and G of each chain ----------------------------------------------
 C_ST, G_ST = 0, 4          # stance / front leg: [shank (L2, M2), thigh (L1, M1, end M4)]
 C_SW, G_SW = 6, 10         # swing leg: [thigh (L1, M1), shank (L2, M2, end M3)]
 C_RE, G_RE = 12, 21        # trailing leg in DS: [foot link (FL, 0, end M3), shank (L2, M2), thigh (L1, M1)]
 C_PAPER_STANCE = 24        # Eq. 3 as printed
-NC = 25
+C_RK, G_RK = 25, 34        # front leg on its heel rocker: [heel→ankle link (HL, 0, end M3), shank, thigh + M4]
+NC = 37
 
 # -- parameter vector ---------------------------------------------------------------------------
 P_K13, P_R13, P_K23, P_R23, P_K12, P_R12, P_K22, P_R22, P_D1, P_D2, P_D3, P_PUSH_PER_KG, \
@@ -65,9 +67,10 @@ P_ANKLE_EARLY = 2 * NPS + 8    # 1: a swing ankle whose return lifts the toe sta
 P_BRAKE_REST = 2 * NPS + 9     # terminal-swing knee brake: active below this knee flexion (rad)
 P_BRAKE_K = 2 * NPS + 10       # its stiffness (Nm/rad)
 P_BRAKE_D = 2 * NPS + 11       # its damping at full extension (Nm·s/rad), ramping from 0 at the rest angle
-NP = 2 * NPS + 12
+P_ROCKER = 2 * NPS + 12        # heel-rocker ratio κ (foot pitch rate / leg rate); 0: the foot set flat at heel strike
+NP = 2 * NPS + 13
 
-WORK = 320  # scratch floats a kernel call may use
+WORK = 400  # scratch floats a kernel call may use
 
 # Eq. 11 status codes (toe_off_kernel)
 EQ11_OK, EQ11_TOO_HIGH, EQ11_HEEL_BELOW, EQ11_SINGULAR = 0, 1, 2, 3
@@ -82,6 +85,8 @@ def body_vector(body) -> np.ndarray:
     v[:11] = [body.L1, body.L2, body.L3, body.L4, body.L5, body.L6, body.M1, body.M2, body.M3, body.M4, body.M0]
     v[B_FOOT_LINK] = body.foot_link_m
     v[B_FOOT_ANGLE] = body.foot_link_angle_rad
+    v[B_HEEL_LINK] = math.hypot(body.L6, body.L3)
+    v[B_HEEL_ANGLE] = math.atan2(body.L3, body.L6)
     return v
 
 
@@ -111,6 +116,7 @@ def param_vector(params) -> np.ndarray:
     v[P_BRAKE_REST] = math.radians(float(getattr(params, "swing_knee_brake_deg", 0.0)))
     v[P_BRAKE_K] = float(getattr(params, "swing_knee_brake_nm_per_deg", 0.0)) * 180.0 / math.pi
     v[P_BRAKE_D] = float(getattr(params, "swing_knee_brake_nms_per_deg", 0.0)) * 180.0 / math.pi
+    v[P_ROCKER] = float(getattr(params, "heel_rocker_ratio", 0.0))
     return v
 
 
@@ -198,6 +204,11 @@ def chain_pack_kernel(b, c):
     e[0], e[1], e[2] = b[B_M3], 0.0, 0.0
     chain_coefficients(l, m, e, c[C_RE:C_RE + 9], c[G_RE:G_RE + 3])
     c[C_PAPER_STANCE] = paper_stance_coefficient(b)
+    # front leg on its heel rocker, from the heel: heel→ankle link (M3 at the ankle), shank, thigh + M4
+    l[0], l[1], l[2] = b[B_HEEL_LINK], b[B_L2], b[B_L1]
+    m[0], m[1], m[2] = 0.0, b[B_M2], b[B_M1]
+    e[0], e[1], e[2] = b[B_M3], 0.0, b[B_M4]
+    chain_coefficients(l, m, e, c[C_RK:C_RK + 9], c[G_RK:G_RK + 3])
 
 
 def chain_pack(b: np.ndarray) -> np.ndarray:
@@ -538,10 +549,22 @@ W_MQ, W_HQ, W_GQ, W_GAM, W_TAU, W_DDQ, W_LAM = 40, 56, 60, 68, 70, 150, 154
 
 
 @njit(cache=True, inline='always')
-def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w):
+def ds_front_rocker(b, c, kappa, cf, q0, dq0, w):
+    """The front leg on its heel rocker (docs/equations.md §4): one rigid-knee chain from the heel,
+    [heel→ankle link (M3 at the ankle), shank, thigh + M4], directions a = [cf + κq0 + α_h,
+    q0 − k + π/2, q0 + π/2] (the shank's offset is applied by the caller), all driven by q0 with
+    S = [κ, 1, 1]. Writes cos a, sin a, ȧ at w[160:169], M (3×3) at w[169:178], h at w[178:181]."""
+    w[166], w[167], w[168] = kappa * dq0, dq0, dq0
+    chain_mass_bias_w(c, C_RK, G_RK, 3, w, 160, 163, 166, 169, 178)
+
+
+@njit(cache=True, inline='always')
+def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w):
     """Mass matrix Mq (4×4), bias hq (4), hip-closure Jacobian Gq (2×4) and its velocity bias γ (2)
     of the double-stance chain (into w at W_MQ, W_HQ, W_GQ, W_GAM) for y = [q, q̇]; returns the hip
-    gap (front hip − trailing hip) as (gx, gy)."""
+    gap (front hip − trailing hip) as (gx, gy). kappa > 0: the front leg is on its heel rocker,
+    pivoting about its heel at (fax, fay) with its foot pitch ψ = cf + κ·θ_f1 (`ds_front_rocker`);
+    kappa = 0: it pivots about its ankle at (fax, fay), foot flat."""
     a0 = y[0] + HALF_PI - front_knee
     a1 = y[0] + HALF_PI
     a2 = y[1] - y[2] + y[3] + math.pi - b[B_FOOT_ANGLE]
@@ -557,12 +580,37 @@ def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w):
     da3 = y[5] - y[6]
     da4 = y[5]
     w[5], w[6], w[7], w[8], w[9] = da0, da1, da2, da3, da4
-    chain_mass_bias_w(c, C_ST, G_ST, 2, w, 140, 145, 5, 10, 14)
     chain_mass_bias_w(c, C_RE, G_RE, 3, w, 142, 147, 7, 16, 25)
-    # Sᵀ M S: front block from q0 (columns of S: [1, 1]); rear block with T = [[1,-1,1],[1,-1,0],[1,0,0]]
     for i in range(16):
         w[W_MQ + i] = 0.0
-    w[W_MQ] = w[10] + w[11] + w[12] + w[13]
+    lf0, lf1 = b[B_L2], b[B_L1]
+    # front block (one coordinate q0) and its hip end
+    if kappa > 0.0:
+        aF = cf + kappa * y[0] + b[B_HEEL_ANGLE]
+        cF, sF = math.cos(aF), math.sin(aF)
+        lh = b[B_HEEL_LINK]
+        w[160], w[161], w[162], w[163], w[164], w[165] = cF, c0, c1, sF, s0, s1
+        ds_front_rocker(b, c, kappa, cf, y[0], y[4], w)
+        mf, hf = 0.0, 0.0
+        for j in range(3):
+            sj = kappa if j == 0 else 1.0
+            hf += sj * w[178 + j]
+            for k in range(3):
+                mf += sj * (kappa if k == 0 else 1.0) * w[169 + j * 3 + k]
+        w[W_MQ] = mf
+        w[W_HQ] = hf
+        gxf, gyf = -kappa * lh * sF - lf0 * s0 - lf1 * s1, kappa * lh * cF + lf0 * c0 + lf1 * c1
+        wfF = lh * kappa * kappa * y[4] * y[4]
+        bfx, bfy = -wfF * cF, -wfF * sF
+        fx, fy = fax + lh * cF + lf0 * c0 + lf1 * c1, fay + lh * sF + lf0 * s0 + lf1 * s1
+    else:
+        chain_mass_bias_w(c, C_ST, G_ST, 2, w, 140, 145, 5, 10, 14)
+        w[W_MQ] = w[10] + w[11] + w[12] + w[13]
+        w[W_HQ] = w[14] + w[15]
+        gxf, gyf = -lf0 * s0 - lf1 * s1, lf0 * c0 + lf1 * c1
+        bfx, bfy = 0.0, 0.0
+        fx, fy = fax + lf0 * c0 + lf1 * c1, fay + lf0 * s0 + lf1 * s1
+    # Sᵀ M S, rear block with T = [[1,-1,1],[1,-1,0],[1,0,0]]
     for r in range(3):  # u = Mr T
         m0, m1, m2 = w[16 + r * 3], w[16 + r * 3 + 1], w[16 + r * 3 + 2]
         w[28 + r * 3] = m0 + m1 + m2
@@ -573,28 +621,23 @@ def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w):
         w[W_MQ + 4 + 1 + j] = u0 + u1 + u2
         w[W_MQ + 8 + 1 + j] = -(u0 + u1)
         w[W_MQ + 12 + 1 + j] = u0
-    w[W_HQ] = w[14] + w[15]
     w[W_HQ + 1] = w[25] + w[26] + w[27]
     w[W_HQ + 2] = -(w[25] + w[26])
     w[W_HQ + 3] = w[25]
     # hip closure: front end − rear end; Jacobians of the ends [−l sin a; l cos a]
-    lf0, lf1 = b[B_L2], b[B_L1]
     lr0, lr1, lr2 = b[B_FOOT_LINK], b[B_L2], b[B_L1]
-    gx0, gy0 = -lf0 * s0, lf0 * c0
-    gx1, gy1 = -lf1 * s1, lf1 * c1
     gx2, gy2 = lr0 * s2, -lr0 * c2
     gx3, gy3 = lr1 * s3, -lr1 * c3
     gx4, gy4 = lr2 * s4, -lr2 * c4
-    w[W_GQ], w[W_GQ + 4] = gx0 + gx1, gy0 + gy1
+    w[W_GQ], w[W_GQ + 4] = gxf, gyf
     w[W_GQ + 1], w[W_GQ + 5] = gx2 + gx3 + gx4, gy2 + gy3 + gy4
     w[W_GQ + 2], w[W_GQ + 6] = -(gx2 + gx3), -(gy2 + gy3)
     w[W_GQ + 3], w[W_GQ + 7] = gx2, gy2
     # γ = front end-acceleration bias − rear one, bias = −Σ l ȧ² (cos a, sin a)
     wf0, wf1 = lf0 * da0 * da0, lf1 * da1 * da1
     wr0, wr1, wr2 = lr0 * da2 * da2, lr1 * da3 * da3, lr2 * da4 * da4
-    w[W_GAM] = -(wf0 * c0 + wf1 * c1) + (wr0 * c2 + wr1 * c3 + wr2 * c4)
-    w[W_GAM + 1] = -(wf0 * s0 + wf1 * s1) + (wr0 * s2 + wr1 * s3 + wr2 * s4)
-    fx, fy = fax + lf0 * c0 + lf1 * c1, fay + lf0 * s0 + lf1 * s1
+    w[W_GAM] = bfx - (wf0 * c0 + wf1 * c1) + (wr0 * c2 + wr1 * c3 + wr2 * c4)
+    w[W_GAM + 1] = bfy - (wf0 * s0 + wf1 * s1) + (wr0 * s2 + wr1 * s3 + wr2 * s4)
     rx, ry = rtx + lr0 * c2 + lr1 * c3 + lr2 * c4, rty + lr0 * s2 + lr1 * s3 + lr2 * s4
     return fx - rx, fy - ry
 
@@ -616,13 +659,14 @@ BAUMGARTE_HZ = 20.0
 
 
 @njit(cache=True)
-def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, knee_locked, foot_flat, push, baumgarte_hz, y, w):
+def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, push,
+                    baumgarte_hz, y, w):
     """q̈ (into w[W_DDQ:W_DDQ+4]) and the hip force λ (w[W_LAM:W_LAM+2], on the front chain) from
     the KKT system [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f),
     y = [q, q̇]. The trailing leg's coordinates q_r = [θ_r1, θ_r2, θ_r3] = T·u are reduced by its
     active stops: knee locked (θ_r2 = 0) and/or foot flat (pitch θ_r1 − θ_r2 + θ_r3 = 0, the foot
     pivoting about its ankle instead of its toe). Returns False if singular."""
-    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w)
+    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w)
     ds_torques_kernel(b, p, front_side, push, y, w)
     om = 2 * math.pi * baumgarte_hz
     G = W_GQ
@@ -758,11 +802,11 @@ def ds_toe_force_kernel(b, y, w):
 
 
 @njit(cache=True)
-def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, foot_flat, y, out, w):
+def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w):
     """Velocities after heel strike (or a trailing knee lock, or the trailing heel landing), into
     out (4): the plastic projection of q̇ = y[4:8] onto the closed chain (and θ̇_r2 = 0 if the knee
     is locked, θ̇_r1 − θ̇_r2 + θ̇_r3 = 0 if the trailing foot is flat)."""
-    ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, y, w)
+    ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w)
     Gm = w[74:90]
     for i in range(8):
         Gm[i] = w[W_GQ + i]
@@ -778,6 +822,51 @@ def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, knee_locked, foot_fla
     if not project_velocity_kernel(w[W_MQ:W_MQ + 16], 4, Gm, m, y[4:8], out, w[90:]):
         return False
     # the constraints exactly, not their roundoff: the lock tests read these signs
+    if knee_locked:
+        out[2] = 0.0
+    if foot_flat:
+        out[3] = out[2] - out[1]
+    return True
+
+
+@njit(cache=True)
+def ds_foot_slap_kernel(b, c, front_knee, hx, hy, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w):
+    """Foot flat at the end of the heel rocker (docs/equations.md §4): the front toe lands, the
+    rocker's ankle constraint lets go and the ground stops the foot. A perfectly plastic impact in
+    the five coordinates u = [a_F (heel→ankle link), θ_f1, θ_r1, θ_r2, θ_r3] with the rocker chain's
+    mass matrix: before, ȧ_F = κ θ̇_f1; after, ȧ_F = 0 with the hip closed (and the trailing knee /
+    foot stops held). The front leg then pivots about its ankle. q̇⁺ (4) into out; False if singular."""
+    ds_system_kernel(b, c, front_knee, hx, hy, rtx, rty, kappa, cf, y, w)
+    n = 5
+    M5, Gm, u0, u1 = w[200:225], w[225:250], w[250:255], w[255:260]
+    for i in range(25):
+        M5[i] = 0.0
+        Gm[i] = 0.0
+    M5[0] = w[169]
+    M5[1] = w[170] + w[171]
+    M5[5] = w[172] + w[175]
+    M5[6] = w[173] + w[174] + w[176] + w[177]
+    for i in range(3):
+        for j in range(3):
+            M5[(2 + i) * n + 2 + j] = w[W_MQ + (1 + i) * 4 + 1 + j]
+    lh, lf0, lf1 = b[B_HEEL_LINK], b[B_L2], b[B_L1]
+    Gm[0], Gm[1] = -lh * w[163], -lf0 * w[164] - lf1 * w[165]
+    Gm[5], Gm[6] = lh * w[160], lf0 * w[161] + lf1 * w[162]
+    for j in range(3):
+        Gm[2 + j] = w[W_GQ + 1 + j]
+        Gm[n + 2 + j] = w[W_GQ + 5 + j]
+    Gm[2 * n] = 1.0                                    # the foot stops
+    m = 3
+    if knee_locked:
+        Gm[m * n + 3] = 1.0
+        m += 1
+    if foot_flat:
+        Gm[m * n + 2], Gm[m * n + 3], Gm[m * n + 4] = 1.0, -1.0, 1.0
+        m += 1
+    u0[0], u0[1], u0[2], u0[3], u0[4] = kappa * y[4], y[4], y[5], y[6], y[7]
+    if not project_velocity_kernel(M5, n, Gm, m, u0, u1, w[260:]):
+        return False
+    out[0], out[1], out[2], out[3] = u1[1], u1[2], u1[3], u1[4]
     if knee_locked:
         out[2] = 0.0
     if foot_flat:
@@ -835,14 +924,16 @@ def _hs_point_jacobian(b, leg, depth, phi1, phi2, frac, J, row):
 
 
 @njit(cache=True)
-def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, out, w):
+def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, kappa, out, w):
     """Heel strike as a perfectly plastic impact of the whole body (the landing foot pinned, its
     knee locked where it is; the trailing toe pinned, or the trailing foot flat if the toe pivot
     would drive its heel into the ground; the trailing knee stopped if it would hyper-extend), the
     ground's impulses unilateral by the contact law of `model.transitions`: the trailing toe (or flat
     foot) is released, and the trailing leg leaves the ground at heel strike (a double stance of
     zero duration), only if its vertical impulse P_y plus load_impulse = F_y·τ (its pre-impact load
-    over the contact time, N·s; 0: the rigid law) is negative.
+    over the contact time, N·s; 0: the rigid law) is negative. kappa > 0: the landing foot starts
+    its heel rocker, so its heel is pinned instead of its ankle, the foot pitching at κ times the
+    shank's rate (docs/equations.md §4); kappa = 0: its ankle is pinned (the foot set flat).
     y: the single-stance + swing state [θ_s, θ_w1, θ_w2, θ_w3, rates] at heel strike, stance ankle
     (sax, say) with its knee locked at stance_knee, the trailing toe at (rtx, rty).
     Returns HS_TOE / HS_FLAT with the double-stance q̇ = [θ̇_f1, θ̇_r1, θ̇_r2, θ̇_r3] in out[0:4],
@@ -887,11 +978,18 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, out, w
     z0[5] = ds_
     # the toe → trailing ankle direction d (the trailing ankle is the stance ankle)
     dx, dy = sax - rtx, say - rty
+    # the landing heel relative to its ankle, R(ψ)(−L6, −L3), ψ the landing foot's pitch
+    psi = y[1] - y[2] + y[3]
+    rhx = -b[B_L6] * math.cos(psi) + b[B_L3] * math.sin(psi)
+    rhy = -b[B_L6] * math.sin(psi) - b[B_L3] * math.cos(psi)
     knee_stop, flat, toe = False, False, True
     status = HS_TOE
     out[4] = math.nan
     for _it in range(6):  # at most: knee stop, foot flat, release, knee stop again
         _hs_point_jacobian(b, 0, 2, pf1, pf2, 1.0, Gm, 0)          # front ankle pinned (2 rows)
+        if kappa > 0.0:                                            # ... or its heel, on the rocker
+            Gm[3] += -kappa * rhy
+            Gm[n + 3] += kappa * rhx
         m = 2
         for i in range(n):
             Gm[m * n + i] = 0.0

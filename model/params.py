@@ -53,6 +53,12 @@ class MuscleParams:
     swing_ankle_early_return: a swing ankle that leaves the ground plantar-flexed of its target
         starts its return at toe-off (dorsiflexing lifts the toe); False (`paper()`): always held
         until the toe has cleared.
+    heel_rocker_ratio: κ of the heel rocker (docs/equations.md §4): the landing foot strikes with its
+        heel and rolls flat about it, its pitch changing at κ times the stance leg's rate (the
+        pretibial muscles lowering the foot; κ = 1 is a locked ankle), until the toe lands (foot
+        flat), after which the leg pivots about its ankle, L3 above the floor. 0 (`paper()`): the
+        foot is set flat about its ankle at heel contact, as the paper's Eq. 13 (that ankle stays
+        at its contact height, above L3, for the rest of the stance).
     swing_knee_brake_deg / _nm_per_deg / _nms_per_deg: the terminal-swing knee brake (hamstrings):
         below this swing-knee flexion a one-sided flexing torque k_b·δ − d_b·(δ/θ_b)·θ̇_2 (δ the
         extension past θ_b; never pulling) slows the shank before heel strike. 0: off (`paper()`).
@@ -72,6 +78,7 @@ class MuscleParams:
     toe_clearance_m: float = 0.01
     heel_strike_contact_s: float = 0.01
     swing_ankle_early_return: bool = True
+    heel_rocker_ratio: float = 0.0
     swing_knee_brake_deg: float | None = None
     swing_knee_brake_nm_per_deg: float | None = None
     swing_knee_brake_nms_per_deg: float | None = None
@@ -108,6 +115,8 @@ class MuscleParams:
                 and self.swing_knee_brake_nms_per_deg >= 0.0):
             raise ModelInputError("swing_knee_brake_deg (0..90), swing_knee_brake_nm_per_deg, swing_knee_brake_nms_per_deg: "
                                   "expected non-negative numbers")
+        if not (math.isfinite(self.heel_rocker_ratio) and 0.0 <= self.heel_rocker_ratio <= 20.0):
+            raise ModelInputError(f"heel_rocker_ratio={self.heel_rocker_ratio}: expected 0 (off) .. 20")
         if not (math.isfinite(self.heel_strike_contact_s) and 0.0 <= self.heel_strike_contact_s <= 0.1):
             raise ModelInputError(f"heel_strike_contact_s={self.heel_strike_contact_s}: expected 0..0.1 s")
         if not (math.isfinite(self.swing_ankle_target_deg) and -30.0 <= self.swing_ankle_target_deg <= 30.0):
@@ -129,6 +138,7 @@ class MuscleParams:
             swing_ankle_target_deg=0.0,
             heel_strike_contact_s=0.0,
             swing_ankle_early_return=False,
+            heel_rocker_ratio=0.0,
             swing_knee_brake_deg=0.0,
             swing_knee_brake_nm_per_deg=0.0,
             swing_knee_brake_nms_per_deg=0.0,

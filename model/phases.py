@@ -236,11 +236,18 @@ class DoubleStance:
     push_off: bool = True
     baumgarte_hz: float = 20.0
     foot_flat: bool = False
+    rocker_ratio: float = 0.0
+    rocker_c: float = 0.0
 
     def __post_init__(self):
         b = self.body
         self.rear_side = 3 - self.front_side
-        self.front = Chain([Link(b.L2, b.M2), Link(b.L1, b.M1, b.M4)], self.front_ankle_xy)
+        self.rocker = self.rocker_ratio > 0.0
+        if self.rocker:  # on the heel rocker: front_ankle_xy is the heel contact point
+            self.front = Chain([Link(math.hypot(b.L6, b.L3), 0.0, b.M3), Link(b.L2, b.M2), Link(b.L1, b.M1, b.M4)],
+                               self.front_ankle_xy)
+        else:
+            self.front = Chain([Link(b.L2, b.M2), Link(b.L1, b.M1, b.M4)], self.front_ankle_xy)
         self.rear = Chain([Link(b.foot_link_m, 0.0, b.M3), Link(b.L2, b.M2), Link(b.L1, b.M1)], self.rear_toe_xy)
         d0 = b.foot_link_angle_rad
         # a = S q + a0 for [front shank, front thigh, rear foot, rear shank, rear thigh].
@@ -255,9 +262,21 @@ class DoubleStance:
         K.ds_angles(self._b, float(self.front_knee), np.ascontiguousarray(q, dtype=float), a)
         return a
 
+    def front_pitch(self, q0: float) -> float:
+        """The front foot's pitch ψ (toe up +): cf + κ·θ_f1 on the heel rocker, 0 once flat."""
+        return float(self.rocker_c + self.rocker_ratio * q0) if self.rocker else 0.0
+
+    def _front_angles(self, q, dq):
+        """Directions and rates of the front chain's links (heel→ankle link first on the rocker)."""
+        a = self.angles(q)[:2]
+        if not self.rocker:
+            return a, np.array([dq[0], dq[0]])
+        aF = self.front_pitch(q[0]) + math.atan2(self.body.L3, self.body.L6)
+        return np.array([aF, a[0], a[1]]), np.array([self.rocker_ratio * dq[0], dq[0], dq[0]])
+
     def _args(self):
         return (self._b, self._c, float(self.front_knee), float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
-                float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]))
+                float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), float(self.rocker_ratio), float(self.rocker_c))
 
     def _y(self, q, dq) -> np.ndarray:
         return np.concatenate([np.asarray(q, dtype=float), np.asarray(dq, dtype=float)])
@@ -278,7 +297,8 @@ class DoubleStance:
         flat = self.foot_flat if flat is None else flat
         if not K.ds_solve_kernel(self._b, self._c, self._p, self.front_side, float(self.front_knee),
                                  float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
-                                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), bool(locked), bool(flat),
+                                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), float(self.rocker_ratio),
+                                 float(self.rocker_c), bool(locked), bool(flat),
                                  self.push_off, float(self.baumgarte_hz), y, self._w):
             _singular()
 
@@ -304,6 +324,18 @@ class DoubleStance:
             _singular()
         return out
 
+    def foot_slap(self, y: np.ndarray) -> np.ndarray:
+        """Velocities after the front foot lands flat at the end of its heel rocker (`ds_foot_slap_kernel`)."""
+        out = np.empty(4)
+        if not K.ds_foot_slap_kernel(*self._args()[:7], float(self.rocker_ratio), float(self.rocker_c),
+                                     bool(self.knee_locked), bool(self.foot_flat), self._y(y[:4], y[4:]), out, self._w):
+            _singular()
+        return out
+
+    def flat_ankle_xy(self) -> np.ndarray:
+        """Where the front ankle is once the foot is flat: L6 ahead of the heel, L3 above it."""
+        return np.asarray(self.front_ankle_xy, dtype=float) + np.array([self.body.L6, self.body.L3])
+
     def toe_force(self, q, dq) -> np.ndarray:
         """Ground reaction (N) on the trailing toe: Newton's law for the trailing chain."""
         y = self._y(q, dq)
@@ -320,19 +352,22 @@ class DoubleStance:
 
     def points(self, q: np.ndarray) -> dict[str, np.ndarray]:
         a = self.angles(q)
-        jf = self.front.joints(a[:2])
+        jf = self.front.joints(self._front_angles(q, np.zeros(4))[0])
+        if self.rocker:
+            jf = jf[1:]  # from the ankle up, the heel being the pivot
         jr = self.rear.joints(a[2:])
         b = self.body
         rear_pitch = q[1] - q[2] + q[3]
         heel_r, toe_r = foot_points(b, jr[1], rear_pitch)
-        heel_f, toe_f = foot_points(b, jf[0], 0.0)
+        heel_f, toe_f = foot_points(b, jf[0], self.front_pitch(q[0]))
         return {"hip": jf[2], "front_knee": jf[1], "front_ankle": jf[0], "front_heel": heel_f, "front_toe": toe_f,
                 "rear_knee": jr[2], "rear_ankle": jr[1], "rear_heel": heel_r, "rear_toe": toe_r}
 
     def joint_angles(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q, dq = y[:4], y[4:]
-        fr = [q[0], self.front_knee, -(q[0] - self.front_knee)]
-        dfr = [dq[0], 0.0, -dq[0]]
+        # the front ankle: θ_f3 = ψ − (θ_f1 − θ_f2), ψ = 0 once flat, cf + κ·θ_f1 on the rocker
+        fr = [q[0], self.front_knee, self.front_pitch(q[0]) - (q[0] - self.front_knee)]
+        dfr = [dq[0], 0.0, (self.rocker_ratio if self.rocker else 0.0) * dq[0] - dq[0]]
         rr, drr = list(q[1:]), list(dq[1:])
         if self.front_side == 1:
             return np.array(fr + rr), np.array(dfr + drr)
@@ -342,9 +377,10 @@ class DoubleStance:
         """Kinetic + gravity (from the ground) + spring energy (J); conserved without push-off/damping."""
         q, dq = y[:4], y[4:]
         a, da = self.angles(q), self._S @ dq
+        af, daf = self._front_angles(q, dq)
         p, f, r = self.params, self.front_side, self.rear_side
-        e = self.front.kinetic_energy(a[:2], da[:2]) + self.rear.kinetic_energy(a[2:], da[2:])
-        e += self.front.potential_energy(a[:2]) + self.front.total_mass * G_M_S2 * self.front.pivot[1]
+        e = self.front.kinetic_energy(af, daf) + self.rear.kinetic_energy(a[2:], da[2:])
+        e += self.front.potential_energy(af) + self.front.total_mass * G_M_S2 * self.front.pivot[1]
         e += self.rear.potential_energy(a[2:]) + self.rear.total_mass * G_M_S2 * self.rear.pivot[1]
         e += 0.5 * p.k(f, 1, 2) * (q[0] - p.rest_rad(f, 1, 2)) ** 2
         e += 0.5 * p.k(r, 1, 2) * (q[1] - p.rest_rad(r, 1, 2)) ** 2
@@ -353,25 +389,26 @@ class DoubleStance:
 
 
 def heel_strike(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
-                load_impulse_ns: float = 0.0) -> tuple[str, np.ndarray]:
+                load_impulse_ns: float = 0.0, rocker_ratio: float = 0.0) -> tuple[str, np.ndarray]:
     """Heel strike as a plastic impact of the whole body with unilateral ground contacts
     (`kernels.hs_impact_kernel`): ("toe" | "flat", double-stance q̇) while the trailing foot stays on
     the ground on its toe or flat, ("released", single-stance + swing rates) when the contact law
     (`model.transitions.heel_strike_keeps_contact`, with load_impulse_ns = F_y·τ) releases it, so
-    that the trailing leg leaves the ground at heel strike."""
-    status, dq, _ = heel_strike_impulse(body, stance_ankle_xy, stance_knee, y, rear_toe_xy, load_impulse_ns)
+    that the trailing leg leaves the ground at heel strike. rocker_ratio κ > 0: the landing heel is
+    pinned (the foot starts its heel rocker), else the landing ankle."""
+    status, dq, _ = heel_strike_impulse(body, stance_ankle_xy, stance_knee, y, rear_toe_xy, load_impulse_ns, rocker_ratio)
     return status, dq
 
 
 def heel_strike_impulse(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
-                        load_impulse_ns: float = 0.0) -> tuple[str, np.ndarray, float]:
+                        load_impulse_ns: float = 0.0, rocker_ratio: float = 0.0) -> tuple[str, np.ndarray, float]:
     """`heel_strike` and the rigid impact's vertical impulse P_y (N·s) on the trailing foot in the
     last contact configuration tested (negative: the ground would have to pull it)."""
     b, _ = _body_arrays(body)
     out = np.empty(6)
     status = K.hs_impact_kernel(b, float(stance_ankle_xy[0]), float(stance_ankle_xy[1]), float(stance_knee),
                                 np.ascontiguousarray(y, dtype=float), float(rear_toe_xy[0]), float(rear_toe_xy[1]),
-                                float(load_impulse_ns), out, _work())
+                                float(load_impulse_ns), float(rocker_ratio), out, _work())
     if status < 0:
         _singular()
     return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], out[:4].copy(), float(out[4])

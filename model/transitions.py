@@ -13,6 +13,13 @@ Tolerances
     HEEL_DOWN_EPS_RAD   the trailing heel-down event fires at this foot pitch (toe up +)
     PITCH_RATE_EPS      a trailing-foot pitch rate above this at heel strike drives the heel down
     CONTACT_HORIZON_S / CONTACT_TOL_M   the contact rule at phase starts (below)
+    ROCKER_MIN_PITCH_RAD a landing foot pitched up by less than this lands flat (no heel rocker)
+
+Heel rocker (`heel_rocker_starts`, docs/equations.md §4)
+    With MuscleParams.heel_rocker_ratio κ > 0 the landing foot strikes with its heel pinned and
+    rolls flat about it, its pitch ψ = cf + κ·θ_f1 (cf fixed at heel strike) until ψ = 0 (the
+    foot-flat event, `kernels.ds_foot_slap_kernel`); then the leg pivots about its ankle, L3 above
+    the floor. Both paths decide with the same function whether the rocker starts.
 
 Heel-strike contact law (`heel_strike_keeps_contact`)
     The rigid whole-body impact (`kernels.hs_impact_kernel`) gives the impulse P the ground must
@@ -38,6 +45,7 @@ GROUND_EPS_M = 1e-9
 HEEL_RATE_EPS = 1e-9
 HEEL_DOWN_EPS_RAD = 1e-9
 PITCH_RATE_EPS = 1e-9
+ROCKER_MIN_PITCH_RAD = 1e-9
 
 # Contact at a phase start. The swing toe leaves the ground at toe-off (Eq. 11 at t0; the closed
 # chain at t2), the trailing foot is flat when double stance starts: the point starts *on* the ground
@@ -99,3 +107,10 @@ def swing_ankle_start_mode(th3, dth3, target, early_return):
     if early_return and th3 < target:
         return ANKLE_FREE
     return ANKLE_HELD
+
+
+@njit(cache=True)
+def heel_rocker_starts(kappa, pitch):
+    """Does the landing foot (pitch ψ at heel strike, toe up +) start a heel rocker? Only with the
+    rocker on (κ > 0) and the toe up; a foot that lands flat pivots about its ankle at once."""
+    return kappa > 0.0 and pitch > ROCKER_MIN_PITCH_RAD

@@ -242,7 +242,7 @@ def test_heel_strike_whole_body_mass_matrix_against_segment_kinetic_energy():
     toe = foot_points(b, stance_ankle, 0.0)[1]
     y = np.array([*np.radians((-14.0, 18.0, 6.0, 0.0)), *np.radians((-95.0, 30.0, -40.0, 0.0))])
     w = np.zeros(K.WORK)
-    K.hs_impact_kernel(bv, 0.0, b.L3, 0.0, y, toe[0], toe[1], 0.0, np.empty(6), w)
+    K.hs_impact_kernel(bv, 0.0, b.L3, 0.0, y, toe[0], toe[1], 0.0, 0.0, np.empty(6), w)
     M = w[:36].reshape(6, 6)
     phis = (y[1], y[1] - y[2], y[0], y[0])  # front thigh, shank; trailing thigh, shank (absolute, forward +)
     n = lambda a: np.array([math.cos(a), math.sin(a)])   # noqa: E731  d/dφ of a link's direction
