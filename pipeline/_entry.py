@@ -20,7 +20,11 @@ if not _ignored:
 def main() -> int:
     try:
         from .cli import main as cli_main
-    except KeyboardInterrupt:  # pragma: no cover - only between the two handlers
+    except BaseException as exc:  # pragma: no cover - only between the two handlers
+        from .interrupt import caused_by_interrupt
+
+        if not caused_by_interrupt(exc):
+            raise
         print("ppclmp: interrupted", file=_sys.stderr)
         return 130
     if not _ignored:

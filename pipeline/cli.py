@@ -72,8 +72,11 @@ def _describe(exc: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .interrupt import caused_by_interrupt, hold_unraisable_interrupts
+
     argv = sys.argv[1:] if argv is None else list(argv)
     command = _selected(argv) or "ppclmp"
+    hold_unraisable_interrupts()
     try:
         args = build_parser(argv).parse_args(argv)
         if args.command in COMPILING:  # say so while numba compiles (first run after an install)
@@ -94,10 +97,16 @@ def main(argv: list[str] | None = None) -> int:
             pass
         return 0
     except Exception as exc:  # noqa: BLE001  (only the user's mistakes are caught; the rest re-raised)
+        if caused_by_interrupt(exc):  # Ctrl-C inside an import surfaces as an ImportError
+            print(f"ppclmp {command}: interrupted", file=sys.stderr)
+            return 130
         try:
             user = _user_errors()
-        except KeyboardInterrupt:
-            return 130
+        except BaseException as inner:
+            if caused_by_interrupt(inner):
+                print(f"ppclmp {command}: interrupted", file=sys.stderr)
+                return 130
+            raise
         if not isinstance(exc, user):
             raise
         print(f"ppclmp {command}: error: {_describe(exc)}", file=sys.stderr)

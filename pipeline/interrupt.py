@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 
 
@@ -21,3 +22,37 @@ def deferred():
         signal.signal(signal.SIGINT, old)
     if got:
         raise KeyboardInterrupt
+
+
+def caused_by_interrupt(exc: BaseException | None) -> bool:
+    """True when `exc` is a KeyboardInterrupt or was raised while handling one.
+
+    A Ctrl-C that lands inside a module's initialisation (numba, llvmlite, scipy) comes out as an
+    ImportError ("initialization failed") whose context is the KeyboardInterrupt: still a Ctrl-C."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def hold_unraisable_interrupts() -> None:
+    """A Ctrl-C inside a callback Python cannot raise from (importlib's weakref callbacks) would be
+    printed as 'Exception ignored in ...' with a traceback and then lost; deliver it to the main
+    thread instead, where the command's handler turns it into one line and exit status 130."""
+    default = sys.unraisablehook
+    if getattr(default, "_ppclmp", False):  # already installed (main() called again in-process)
+        return
+
+    def hook(unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            import _thread
+
+            _thread.interrupt_main()
+            return
+        default(unraisable)
+
+    hook._ppclmp = True
+    sys.unraisablehook = hook

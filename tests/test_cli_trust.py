@@ -340,3 +340,46 @@ def test_compile_notice_speaks_while_numba_compiles_and_only_then():
     lines = out.getvalue().splitlines()
     assert lines[0].startswith("ppclmp run: compiling the PPCLMP model") and "warmup" in lines[0]
     assert sum("still compiling" in x for x in lines) >= 2 and lines[-1].startswith("ppclmp run: compiled in")
+
+
+def test_ctrl_c_inside_an_import_is_an_interrupt_not_a_traceback(monkeypatch, capsys):
+    """A Ctrl-C that lands in a module's initialisation surfaces as ImportError('initialization
+    failed') with the KeyboardInterrupt as its context (seen under load): one line, exit 130."""
+    from pipeline import cmd_inspect
+
+    def interrupted_import(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed")
+
+    monkeypatch.setattr(cmd_inspect, "run", interrupted_import)  # add_parser binds func=run when called
+    assert main(["inspect", str(CSV)]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "ppclmp inspect: interrupted"
+    # a real ImportError is still a bug, not an interrupt
+    from pipeline.interrupt import caused_by_interrupt
+
+    assert not caused_by_interrupt(ImportError("no module"))
+
+
+def test_an_interrupt_python_cannot_raise_reaches_the_main_thread():
+    """importlib's weakref callbacks cannot raise: the hook re-delivers the Ctrl-C to the main
+    thread instead of printing 'Exception ignored in ...' and losing it."""
+    import sys as _sys
+    import types
+
+    from pipeline.interrupt import hold_unraisable_interrupts
+
+    old = _sys.unraisablehook
+    try:
+        hold_unraisable_interrupts()
+        hold_unraisable_interrupts()  # idempotent
+        assert getattr(_sys.unraisablehook, "_ppclmp", False)
+        with pytest.raises(KeyboardInterrupt):
+            _sys.unraisablehook(types.SimpleNamespace(exc_type=KeyboardInterrupt, exc_value=KeyboardInterrupt(),
+                                                      exc_traceback=None, err_msg=None, object=None))
+            for _ in range(10_000_000):  # the pending interrupt fires at the next bytecode check
+                pass
+    finally:
+        _sys.unraisablehook = old
