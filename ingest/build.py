@@ -58,7 +58,12 @@ def build_imu(
     if spec.ml_axis is not None and spec.ml_sign is not None:
         ml_axis, ml_sign, axis_source = spec.ml_axis, spec.ml_sign, "declared"
         if segment in ("shank", "thigh") and res["gyro"].shape[0] >= 200:
-            d_axis, d_sign = detect_ml_axis(res["gyro"])
+            # the sagittal axis lies across the segment: rotation about the long axis (a turn's yaw
+            # while the segment is upright, axial rotation) is left out of the comparison
+            along = spec.long_axis if spec.long_axis is not None else detect_long_axis(res["acc"])[0]
+            across = [a for a in range(3) if a != along]
+            d_axis, d_sign = detect_ml_axis(res["gyro"][:, across])
+            d_axis = across[min(d_axis, len(across) - 1)]
             if (d_axis, d_sign) != (ml_axis, ml_sign):
                 warnings.append(
                     f"{label}: declared sagittal axis {'+' if ml_sign > 0 else '-'}gyro_{'xyz'[ml_axis]}, but the largest rotation "
