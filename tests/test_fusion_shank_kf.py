@@ -123,3 +123,30 @@ def test_ingest_synthetic_walk_angle_and_calibration(rate_hz):
         assert np.sqrt(np.mean(err ** 2)) < 1.5
         assert np.mean(np.abs(err) < 1.96 * kin.angle_sd_deg[m]) >= 0.90
         assert np.median(kin.angle_sd_deg[m]) < 4.0
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_stride_gravity_calibrates_a_walk_without_standing(seed):
+    """No standing in the log (ingest's generator, its standing cut away): the angle's offset comes
+    from the steady strides' mean specific force (`stride_gravity_updates`). The filter's zero is
+    then the sensor's own vertical, so its angle is the truth plus the mounting misalignment; without
+    the stride updates that constant is unknown (the first sample's inclination, in mid-walk)."""
+    from ingest.records import ImuRecording
+    from ingest.synthetic import synthesize_walk
+
+    w = synthesize_walk(n_strides=20, rate_hz=100.0, seed=seed)
+    a, b = w.walking_interval_s
+    m = (w.truth_time_s > a + 0.5) & (w.truth_time_s < b - 0.5)
+    for side in ("left", "right"):
+        imu = w.recording.imu(side)
+        cut = ImuRecording(imu.topic, imu.side, imu.segment, imu.time_s[m], imu.gyro_rad_s[m], imu.acc_m_s2[m],
+                           ml_axis=imu.ml_axis, ml_sign=imu.ml_sign, long_axis=imu.long_axis, long_sign=imu.long_sign)
+        truth = w.truth_shank_angle_deg[side][m] + w.truth_misalignment_deg[side]
+        on = ShankKalman().fit(cut)
+        off = ShankKalman(ShankKalmanParams(stride_gravity_updates=False)).fit(cut).result_
+        kin = on.result_
+        assert not kin.calibrated_from_standing and len(on.steady_strides(on.prepare(cut))) >= 12
+        err = kin.angle_deg - truth
+        assert np.sqrt(np.mean(err ** 2)) < 1.5 and abs(np.mean(err)) < 1.0
+        assert np.mean(np.abs(err) < 1.96 * kin.angle_sd_deg) >= 0.9
+        assert np.median(kin.angle_sd_deg) < 2.0 < np.median(off.angle_sd_deg)  # the data, not the initial SD, decide
