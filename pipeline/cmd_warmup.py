@@ -30,6 +30,12 @@ def run(args) -> int:
         ic = np.tile(np.asarray(WALKING_IC_DEG, dtype=float), (4, 1))
         ic[1:, 3] += np.array([-10.0, 0.0, 10.0])
         simulate_batch(np.full(4, "male"), np.full(4, 1.70), np.full(4, 88.0), ic)  # the fast engine (run, optimize)
+        from fusion._kalman_scan import forward_scan, rts_scan  # the shank/thigh filter of `run` (fusion)
+
+        xs, ps, pp = np.zeros((2, 3)), np.zeros((2, 6)), np.zeros((2, 6))
+        eye6 = np.array([1.0, 0, 0, 1.0, 0, 1.0])
+        forward_scan(np.zeros(2), np.zeros(2), np.ones(2), 0.01, 1.0, 0.0, 1.0, 1.0, 1.0, np.zeros(3), eye6, xs, ps, pp)
+        rts_scan(xs, ps, pp, 0.01)
     where = {"numba": "numba's cache", "tmp": f"the temporary cache {STATE['dir']}",
              "off": "nowhere (no writable cache folder: each process compiles again)"}.get(STATE["mode"], "numba's cache")
     if not args.quiet:
