@@ -46,3 +46,20 @@ def test_every_reference_event_is_found_or_categorised(shared_data):
     hs = np.concatenate([h.errors_ms for h in honest if h.name == "heel_strike"])
     to = np.concatenate([h.errors_ms for h in honest if h.name == "toe_off"])
     assert 10 <= np.median(np.abs(hs)) <= 18 and 35 <= np.median(np.abs(to)) <= 50  # the figures docs/validation.md reports
+
+
+def test_marpino_as_mcap_gives_the_same_events(shared_data, tmp_path):
+    """The issue scores "the Marpino MCAPs": written as a ROS 2 IMU MCAP (log time from 1.7e9 s) and
+    read back, a walk gives the same events as its CSV, on the MCAP log clock, no shift applied."""
+    from fusion.recording import detect_events
+    from ingest import open_recording
+    from ingest.mcap_io import write_imu_mcap
+    from ingest.table import read_marpino_csv
+
+    rec = read_marpino_csv(shared_data / "marpino_walking_dataset" / "csv" / "Young_20180713_2.csv")
+    write_imu_mcap(tmp_path / "m.mcap", rec)
+    m = open_recording(tmp_path / "m.mcap")
+    a, b = detect_events(rec).events, detect_events(m).events
+    assert [(e.side, e.name, e.valid) for e in a] == [(e.side, e.name, e.valid) for e in b] and len(a) >= 18
+    assert m.time_origin.source == "mcap_log_time" and m.time_origin.start_ns == 1_700_000_000 * 10**9
+    np.testing.assert_allclose([e.t_s - 1.7e9 for e in b], [e.t_s for e in a], rtol=0, atol=1e-6)
