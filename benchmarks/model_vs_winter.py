@@ -1,6 +1,6 @@
 """Figure and RMS of one predicted cycle's right hip, knee and ankle beside Winter's normative curves.
 
-    python benchmarks/model_vs_winter.py [--ic 16,-8,25,-100,90,145] [--out docs/figures/cycle_vs_winter.png]
+    python benchmarks/model_vs_winter.py [--ic 18,-10,44,-100,100,170] [--out docs/figures/cycle_vs_winter.png]
 """
 from __future__ import annotations
 

@@ -35,11 +35,11 @@ from pipeline.winter import compare_with_winter, plot_comparison  # noqa: E402
 
 WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
 # case: (subject, target speed, free parameters solved for unless --free is given; () with a
-# target speed = model.periodic.DEFAULT_SPEED_FREE). The free sets are the smallest found to close
-# the default set's cycle (docs/validation.md "Periodic gait").
+# target speed = model.periodic.DEFAULT_SPEED_FREE). With the heel rocker of the default set the
+# six initial conditions alone close the cycle (docs/validation.md "Periodic gait"): no free parameter.
 CASES = {
-    "male": (Subject("male", 1.70, 88.0), None, ("swing_ankle_target", "push_off")),
-    "female": (Subject("female", 1.62, 60.0), None, ("swing_ankle_target", "push_off", "swing_hip_k")),
+    "male": (Subject("male", 1.70, 88.0), None, ()),
+    "female": (Subject("female", 1.62, 60.0), None, ()),
     "speed1.0": (Subject("male", 1.70, 88.0), 1.0, ()),
     "speed1.3": (Subject("male", 1.70, 88.0), 1.3, ()),
 }

@@ -1,6 +1,6 @@
 """Stick figures of one predicted cycle (every 50 ms), to look at the gait.
 
-    python benchmarks/stick_figure.py [--ic 16,-8,25,-100,90,145] [--out docs/figures/stick_figure.png]
+    python benchmarks/stick_figure.py [--ic 18,-10,44,-100,100,170] [--out docs/figures/stick_figure.png]
 """
 from __future__ import annotations
 

@@ -560,7 +560,6 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
                                       load_impulse_ns=load_n * params.heel_strike_contact_s,
                                       rocker_ratio=params.heel_rocker_ratio if rocker else 0.0)
             if contact == "released" and rocker:
-                events.append(GaitEvent("toe_off", SIDE_NAME[stance_side], t))
                 raise _Failure("heel_rocker_unfinished", f"the {SIDE_NAME[stance_side]} foot left the ground at heel "
                                                          f"strike, the {SIDE_NAME[swing_side]} foot on its heel")
             if contact == "released":

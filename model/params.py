@@ -74,11 +74,11 @@ class MuscleParams:
     swing_knee_stop: str = "lock"
     swing_ankle_hz: float = 3.0
     swing_ankle_damping: float = 0.7
-    swing_ankle_target_deg: float = 11.0
+    swing_ankle_target_deg: float = 18.0
     toe_clearance_m: float = 0.01
     heel_strike_contact_s: float = 0.01
     swing_ankle_early_return: bool = True
-    heel_rocker_ratio: float = 0.0
+    heel_rocker_ratio: float = 6.0
     swing_knee_brake_deg: float | None = None
     swing_knee_brake_nm_per_deg: float | None = None
     swing_knee_brake_nms_per_deg: float | None = None
@@ -190,4 +190,4 @@ DEFAULT_KNEE_BRAKE = (0.0, 0.0, 0.0)
 DEFAULT_DAMPING = {"11": 0.12, "21": 0.12, "12": 0.044, "22": 0.044}
 # A walking cycle of the default set, inside Table 1's valid ranges: θ11, θ21, θ22 (deg),
 # θ̇11, θ̇21, θ̇22 (deg/s) at right toe-off (docs/validation.md).
-WALKING_IC_DEG = (16.0, -8.0, 25.0, -100.0, 90.0, 145.0)
+WALKING_IC_DEG = (18.0, -10.0, 44.0, -100.0, 100.0, 170.0)

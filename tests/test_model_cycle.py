@@ -16,14 +16,14 @@ def test_default_set_walks_inside_the_papers_ranges(cycle):
     assert cycle.valid, cycle.detail
     # Speed inside Table 2's range (0.83–1.36 m/s), swing and stance inside Table 3's. The step is
     # longer than Table 3's largest (0.76 m): with a finite double stance the calibrated default set
-    # steps 0.85 m (docs/equations.md §7, a known shortfall), so the bound here is 0.9 m.
+    # steps 0.90 m (docs/equations.md §7, a known shortfall; measured ankle to ankle with the feet
+    # flat, the heel rocker's stance ankle L6 ahead of the heel contact), so the bound here is 0.92 m.
     assert 0.83 <= cycle.speed_m_s <= 1.36
-    assert 0.35 <= cycle.step_length_m <= 0.90
+    assert 0.35 <= cycle.step_length_m <= 0.92
     assert 0.10 <= cycle.swing_time_s <= 0.56
     assert 0.21 <= cycle.stance_time_s <= 1.1
-    # Snapshot of the calibrated default set (docs/equations.md §7): right heel strike 0.488 s,
-    # right toe-off again at 1.428 s, hip 1.699 m further: 1.19 m/s (0.97 before the double stance).
-    assert cycle.speed_m_s == pytest.approx(1.19, abs=0.01)
+    # Snapshot of the default set with the heel rocker (docs/equations.md §7): cycle 1.472 s, 1.22 m/s.
+    assert cycle.speed_m_s == pytest.approx(1.22, abs=0.01)
     assert cycle.cycle_time_s == pytest.approx(cycle.swing_time_s + cycle.stance_time_s, abs=1e-12)
 
 
@@ -57,8 +57,8 @@ def test_state_continuity_across_transitions(cycle):
 
 def test_initial_state_follows_eqs_12_to_16(cycle):
     th0 = cycle.theta[0]
-    assert th0[0] == pytest.approx(16) and th0[1] == 0 and th0[2] == pytest.approx(-16)
-    assert th0[3] == pytest.approx(-8) and th0[4] == pytest.approx(25)
+    assert th0[0] == pytest.approx(WALKING_IC_DEG[0]) and th0[1] == 0 and th0[2] == pytest.approx(-WALKING_IC_DEG[0])
+    assert th0[3] == pytest.approx(WALKING_IC_DEG[1]) and th0[4] == pytest.approx(WALKING_IC_DEG[2])
 
 
 def test_error_vectors_and_global_error(cycle):
@@ -89,9 +89,15 @@ def test_printed_model_does_not_walk():
     ((5, -5, 20, -150, 275, 75), "front_reversed"),
 ])
 def test_invalid_gaits_are_results(ic, reason):
-    c = simulate_cycle(SUBJECT, InitialConditions(*ic))
+    # without the heel rocker (heel_rocker_ratio 0), so that each reason of the base model is reached;
+    # with it, the two released-foot cases below end on the landing heel (heel_rocker_unfinished)
+    import dataclasses
+    c = simulate_cycle(SUBJECT, InitialConditions(*ic), dataclasses.replace(MuscleParams(), heel_rocker_ratio=0.0))
     assert not c.valid and c.reason == reason and c.detail
     assert np.all(np.isnan(c.error_theta)) and math.isnan(c.speed_m_s)
+    if reason in ("stance_reversed", "front_reversed"):
+        r = simulate_cycle(SUBJECT, InitialConditions(*ic))
+        assert not r.valid and r.reason == "heel_rocker_unfinished" and "heel" in r.detail
 
 
 @pytest.mark.parametrize("kwargs,word", [

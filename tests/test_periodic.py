@@ -138,7 +138,8 @@ def gait_params() -> MuscleParams:
                         damping_nms_per_deg={"11": 0.12, "21": 0.12, "12": 0.044, "22": 0.044},
                         push_off_nm_per_kg={"1": 1.55, "2": 1.55}, push_off_knee_fraction=0.15, push_off_end_deg=-7.0,
                         heel_strike_contact_s=0.01, swing_ankle_early_return=True, swing_knee_brake_deg=0.0,
-                        swing_knee_brake_nm_per_deg=0.0, swing_knee_brake_nms_per_deg=0.0)
+                        swing_knee_brake_nm_per_deg=0.0, swing_knee_brake_nms_per_deg=0.0,
+                        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0)
 
 
 # An earlier candidate of the same calibration (12:17): closes with the swing-ankle target alone.
@@ -158,7 +159,8 @@ def ds_params() -> MuscleParams:
         p, damping_nms_per_deg={**p.damping_nms_per_deg, "11": v["c1"], "21": v["c1"], "12": v["c2"], "22": v["c2"]},
         push_off_nm_per_kg={"1": v["r32"], "2": v["r32"]}, push_off_knee_fraction=v["knee_frac"],
         push_off_end_deg=v["push_end"], swing_knee_brake_deg=v["brake_deg"], swing_knee_brake_nm_per_deg=v["brake_k"],
-        swing_knee_brake_nms_per_deg=v["brake_d"], heel_strike_contact_s=0.01, swing_ankle_early_return=True)
+        swing_knee_brake_nms_per_deg=v["brake_d"], heel_strike_contact_s=0.01, swing_ankle_early_return=True,
+        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0)
 
 
 # name: (subject, parameter set, free parameters, target speed). With a target speed, free=()
@@ -178,6 +180,13 @@ CASES = {
         reason="1.3 m/s: the periodic orbit's swing toe stubs on the readable path (stall at max |r| 0.0054)",
         strict=False)),
     "ds-male": (MALE, "ds", ("swing_ankle_target",), None),
+    # The default set with the heel rocker (docs/equations.md §4): the stance ankle ends L3 above the
+    # floor at every foot flat, so Eq. 11 holds at t4 and the six initial conditions alone close the
+    # cycle (no free parameter); the target speeds free DEFAULT_SPEED_FREE.
+    "rocker-male": (MALE, "default", (), None),
+    "rocker-female": (FEMALE, "default", (), None),
+    "rocker-male-1.0": (MALE, "default", (), 1.0),
+    "rocker-male-1.3": (MALE, "default", (), 1.3),
 }
 _SOLVED: dict = {}
 
@@ -190,7 +199,7 @@ def _case(name):
 def _solve(name):
     if name not in _SOLVED:
         subject, pset, free, speed = _case(name)
-        params = gait_params() if pset == "gait" else ds_params()
+        params = {"gait": gait_params, "ds": ds_params, "default": MuscleParams}[pset]()
         _SOLVED[name] = find_periodic_gait(subject, params=params, free=free, target_speed_m_s=speed)
     return _SOLVED[name]
 
@@ -211,7 +220,8 @@ def test_periodic_gait_converges(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["male", "female", pytest.param("male-1.3", marks=CASES["male-1.3"].marks), "ds-male"])
+@pytest.mark.parametrize("name", ["male", "female", pytest.param("male-1.3", marks=CASES["male-1.3"].marks), "ds-male",
+                                  "rocker-male", "rocker-female", "rocker-male-1.0", "rocker-male-1.3"])
 def test_five_strides_repeat(name):
     res = _solve(name)
     if not res.converged:
@@ -219,6 +229,22 @@ def test_five_strides_repeat(name):
     cycles, dev = repeat_strides(_case(name)[0], res.ic, res.params, n=5)
     assert len(dev) == 5 and all(c.valid for c in cycles)
     assert np.max(dev) < 0.05, f"stride deviations {dev} deg (Floquet |lambda| {np.abs(res.floquet_multipliers)})"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["rocker-male", "rocker-female"])
+def test_the_rocker_closes_with_the_six_initial_conditions_alone(name):
+    """No free parameter, all twelve components of Eqs. 9–10 closed (θ23, θ̇23 included: the stance
+    ankle stands L3 above the floor at t4 as at t0), and the cycle meets issue 9's double-stance targets."""
+    res = _solve(name)
+    assert res.converged and res.free == {}
+    assert max(abs(v) for v in res.residual_components.values()) < 1e-3
+    c = res.cycle
+    assert np.all((c.double_stance_pct >= 8.0) & (c.double_stance_pct <= 15.0))
+    assert np.all((c.toe_off_knee_deg >= 30.0) & (c.toe_off_knee_deg <= 45.0))
+    assert np.all((c.toe_off_ankle_deg >= -20.0) & (c.toe_off_ankle_deg <= -5.0))
+    assert np.all(c.toe_force_min_n > 0.0)
+    assert np.all(c.terminal_swing_shank_ratio < 0.5)
 
 
 @pytest.mark.slow
