@@ -93,6 +93,8 @@ class LumpedParameter:
             return float(p.push_off_nm_per_kg.get("2", 0.0))
         if kind == "frac":
             return float(p.push_off_knee_fraction)
+        if kind == "field":
+            return float(getattr(p, key))
         d = p.stiffness_nm_per_deg if kind == "k" else p.rest_deg
         return float(d.get("2" + key, 0.0))
 
@@ -103,6 +105,8 @@ class LumpedParameter:
             return replace(p, push_off_nm_per_kg={"1": v, "2": v})
         if kind == "frac":
             return replace(p, push_off_knee_fraction=min(1.0, max(0.0, v)))
+        if kind == "field":
+            return replace(p, **{key: v})
         name = "stiffness_nm_per_deg" if kind == "k" else "rest_deg"
         d = dict(getattr(p, name))
         d["1" + key] = d["2" + key] = v
@@ -120,6 +124,8 @@ def _with_values(base: MuscleParams, lumped, values) -> MuscleParams:
             upd["push_off_nm_per_kg"] = {"1": v, "2": v}
         elif kind == "frac":
             upd["push_off_knee_fraction"] = min(1.0, max(0.0, v))
+        elif kind == "field":
+            upd[key] = v
         else:
             name = "stiffness_nm_per_deg" if kind == "k" else "rest_deg"
             d = upd.setdefault(name, dict(getattr(base, name)))
@@ -131,7 +137,8 @@ _FIELDS = {"k_hip_swing_nm_per_deg": ("k", "13"), "rest_hip_swing_deg": ("rest",
            "k_knee_swing_nm_per_deg": ("k", "23"), "rest_knee_swing_deg": ("rest", "23"),
            "push_off_nm_per_kg": ("push", None), "push_off_knee_fraction": ("frac", None),
            "k_knee_ds_nm_per_deg": ("k", "22"), "rest_knee_ds_deg": ("rest", "22"),
-           "k_hip_ds_nm_per_deg": ("k", "12"), "rest_hip_ds_deg": ("rest", "12")}
+           "k_hip_ds_nm_per_deg": ("k", "12"), "rest_hip_ds_deg": ("rest", "12"),
+           "heel_rocker_ratio": ("field", "heel_rocker_ratio")}
 
 LUMPED = {p.name: p for p in (
     LumpedParameter("k_hip_swing_nm_per_deg", "Nm/deg", 0.2, 10.0, 1.0, "swing hip spring k_i13"),
@@ -144,6 +151,7 @@ LUMPED = {p.name: p for p in (
     LumpedParameter("rest_knee_ds_deg", "deg", 0.0, 90.0, 15.0, "its rest angle θ⁰_i22"),
     LumpedParameter("k_hip_ds_nm_per_deg", "Nm/deg", 0.0, 5.0, 0.6, "hip spring in double stance k_i12"),
     LumpedParameter("rest_hip_ds_deg", "deg", -20.0, 40.0, 8.0, "its rest angle θ⁰_i12"),
+    LumpedParameter("heel_rocker_ratio", "1", 0.0, 20.0, 2.0, "heel rocker κ: the foot's pitch per leg angle while it rolls onto the heel"),
 )}
 DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "k_knee_swing_nm_per_deg",
                       "rest_knee_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction")
