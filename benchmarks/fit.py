@@ -1,7 +1,7 @@
 """The fit to a recording (`model.fit.fit_to_measurement`, issue 10): speed, self-consistency and
 real recordings.
 
-    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino] [--figure docs/figures/fit_dorschky.png]
+    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed] [--repeat 3] [--figure docs/figures/fit_dorschky.png]
 
 * self-consistency: targets synthesised from the model itself (`model.fit.synthetic_target`: the
   readable cycle at known initial conditions and lumped parameters, 10 strides at 100 Hz, white gyro
@@ -14,7 +14,10 @@ real recordings.
   knee / hip angles against the stride's optical mocap angles (../shared/data);
 * Marpino (all five walks, ../shared/data; no subject metadata: male, 1.75 m, 70 kg as the tests).
 
-Seconds are wall time of one fit on this machine with the numba cache warm (the first call compiles).
+Seconds are wall time of one fit on this machine with the numba cache warm (the first call compiles);
+``--only speed`` fits the Dorschky target ``--repeat`` times and prints wall and CPU seconds, cycles
+simulated and the seconds of each stage (`FitResult.stage_seconds`), with the load average (the
+machine is shared: wall time under load is not the fit's).
 """
 from __future__ import annotations
 
@@ -155,6 +158,12 @@ def recording_row(path, label, sex=None, stature=None, mass=None, mocap=False):
         row["hip_r"] = float(np.corrcoef(hip, ref["hip"])[0, 1])
         row["hip_rmse"] = float(np.sqrt(np.mean((hip - ref["hip"]) ** 2)))
         row["pct_to"] = pct_to
+        stance = (pct / 100.0 * cyc.cycle_time_s + fit.toe_off_shift_s) % cyc.cycle_time_s >= cyc.swing_time_s
+        d = knee - ref["knee"]
+        row["knee_bias"] = float(np.mean(d))
+        row["knee_rmse_swing"], row["knee_rmse_stance"] = (float(np.sqrt(np.mean(d[s] ** 2))) for s in (~stance, stance))
+        row["knee_bias_swing"], row["knee_bias_stance"] = (float(np.mean(d[s])) for s in (~stance, stance))
+        row["knee_peak"], row["knee_peak_ref"] = float(knee.max()), float(ref["knee"].max())
         row["_curves"] = (pct, knee, hip, ref)
     row["_res"] = res
     return row
@@ -192,10 +201,17 @@ def dorschky(figure: str | None) -> str:
         line("hip r vs mocap", "≥ 0.95", f"{row['hip_r']:.3f} (RMSE {row['hip_rmse']:.1f}°)", row["hip_r"] >= 0.95)
     fit = row["_res"].fit
     t.append("")
+    if "knee_bias" in row:
+        t.append(f"Knee against mocap: mean error {row['knee_bias']:+.1f}° (swing {row['knee_bias_swing']:+.1f}°, RMSE "
+                 f"{row['knee_rmse_swing']:.1f}°; stance {row['knee_bias_stance']:+.1f}°, RMSE {row['knee_rmse_stance']:.1f}°); "
+                 f"peak swing flexion {row['knee_peak']:.0f}° against {row['knee_peak_ref']:.0f}°; without the mean offset "
+                 f"the RMSE would be {np.sqrt(max(row['knee_rmse'] ** 2 - row['knee_bias'] ** 2, 0)):.1f}°.")
     t.append(f"Toe-off offset fitted: the model's t0 {1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms "
              "after the detected right toe-off (the comparisons above use it).")
     t.append(f"Signals fitted: {', '.join(row['signals'])}; {row['evaluations']} cycles simulated, fit {row['seconds_fit']:.2f} s "
              f"(whole `ppclmp run` {row['seconds_run']:.1f} s); converged: {row['converged']} ({row['reason']}).")
+    t.append("Where the fit's time went (s / cycles simulated): " + ", ".join(
+        f"{k} {v:.2f} / {fit.stage_evaluations.get(k, 0)}" for k, v in fit.stage_seconds.items()) + ".")
     t.append("Fitted: " + ", ".join(f"{k} {v:.1f}" for k, v in json.loads(json.dumps(fit.summary()["ic"])).items())
              + "; " + ", ".join(f"{k} {v:.4g}" for k, v in fit.params.items()) + ".")
     t.append("Other signals: " + ", ".join(f"{n.replace('_', ' ')} RMS {fit.rms_deg_s[n]:.0f} °/s "
@@ -263,14 +279,49 @@ def marpino() -> str:
     return "\n".join(t)
 
 
+def speed(repeat: int) -> str:
+    """The Dorschky fit alone, ``repeat`` times warm: wall and CPU seconds, cycles, stages."""
+    import pipeline.run as R
+    captured = {}
+    real = R.fit_to_measurement
+
+    def grab(subject, target, **kw):
+        captured["args"] = (subject, target)
+        return real(subject, target, **kw)
+    R.fit_to_measurement = grab
+    try:
+        R.run_recording(str(DORSCHKY_MCAP))
+    finally:
+        R.fit_to_measurement = real
+    subject, target = captured["args"]
+    t = ["| run | wall s | CPU s | cycles | per cycle ms (CPU) | scan | starts | hops | polish | readable path |", "|" + "---|" * 10]
+    for k in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        fit = fit_to_measurement(subject, target)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        st = fit.stage_seconds
+        t.append(f"| {k + 1} | {wall:.2f} | {cpu:.2f} | {fit.evaluations} | {1e3 * cpu / fit.evaluations:.2f} | "
+                 + " | ".join(f"{st.get(s, 0.0):.2f}" for s in ("scan", "starts", "hops", "polish", "readable_path")) + " |")
+        print(t[-1], file=sys.stderr)
+    try:
+        load = " (load average %.1f %.1f %.1f)" % tuple(__import__("os").getloadavg())
+    except OSError:
+        load = ""
+    return "\n".join(t) + f"\n\nDorschky P01 target, fit only, numba cache warm{load}."
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--only", choices=["self", "dorschky", "marpino"])
+    ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed"])
+    ap.add_argument("--repeat", type=int, default=3, help="--only speed: fits to time")
     ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
     a = ap.parse_args(argv)
     from model.engine import warm_up
     warm_up()
+    if a.only == "speed":
+        print("### Speed\n\n" + speed(a.repeat) + "\n")
+        return 0
     if a.only in (None, "dorschky"):
         print("### Dorschky P01\n\n" + dorschky(a.figure) + "\n")
     if a.only in (None, "marpino"):
