@@ -281,18 +281,19 @@ def marpino() -> str:
 
 def speed(repeat: int) -> str:
     """The Dorschky fit alone, ``repeat`` times warm: wall and CPU seconds, cycles, stages."""
+    import model.fit as F
     import pipeline.run as R
     captured = {}
-    real = R.fit_to_measurement
+    real = F.fit_to_measurement
 
-    def grab(subject, target, **kw):
+    def grab(subject, target, **kw):  # run_recording imports model.fit's function when it runs
         captured["args"] = (subject, target)
         return real(subject, target, **kw)
-    R.fit_to_measurement = grab
+    F.fit_to_measurement = grab
     try:
         R.run_recording(str(DORSCHKY_MCAP))
     finally:
-        R.fit_to_measurement = real
+        F.fit_to_measurement = real
     subject, target = captured["args"]
     t = ["| run | wall s | CPU s | cycles | per cycle ms (CPU) | scan | starts | hops | polish | readable path |", "|" + "---|" * 10]
     for k in range(repeat):
