@@ -274,6 +274,7 @@ class FitResult:
 
 SAMPLE_DT_S = 0.005
 SHIFT_SD_S, SHIFT_BOUND_S = 0.04, 0.15  # prior SD and bound of the toe-off timing offset (s)
+STALL_GAIN = 5e-3  # a fit whose cost falls by less than this share over a whole (polish) budget has converged
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
 
 
@@ -610,7 +611,13 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     def resume(run, budget):
         """Continue a run that stopped on its budget from where it stopped (same penalty)."""
         more = local(run["x"], budget, penalty=run["penalty"])
-        if more["valid"] >= run["valid"] and more["cost"] <= run["cost"] + 1e-9:
+        gain = run["cost"] - more["cost"]
+        if more["valid"] >= run["valid"] and gain >= -1e-9:
+            if more["status"] == 0 and gain <= STALL_GAIN * max(run["cost"], 1e-9):
+                # the budget ran out again, but the cost has stopped falling: a stationary point
+                # (the trust region creeps along a kink of the cost, where xtol is reached slowly)
+                more = {**more, "status": 0, "stalled": True, "message": f"the cost changed by {100 * gain / max(run['cost'], 1e-9):.2g} % "
+                        f"over the last {budget} evaluations (< {100 * STALL_GAIN:g} %)"}
             return {**more, "start_x": run["start_x"]}
         return run
 
@@ -645,14 +652,17 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         runs.append(local(x, max_iterations // 2))
     if not runs:  # no start at all (cannot happen: the scan always has candidates)
         raise ModelInputError("fit: no start point")
-    # a best fit stopped by its budget (not by a tolerance) gets a third more from where it stopped
+    # a best fit stopped by its budget (not by a tolerance) gets a third more from where it stopped,
+    # three times at most, until a tolerance stops it or its cost stops falling (STALL_GAIN)
     pool = [r for r in runs if r["valid"]]
     if pool:
-        best_run = min(pool, key=lambda r: r["cost"])
-        if best_run["status"] == 0:
+        k_best = min((k for k, r in enumerate(runs) if r["valid"]), key=lambda k: runs[k]["cost"])
+        for _ in range(3):
+            if runs[k_best]["status"] != 0 or runs[k_best].get("stalled"):
+                break
             enter("polish")
             say("polishing the best fit")
-            runs[next(k for k, r in enumerate(runs) if r is best_run)] = resume(best_run, max(5, max_iterations // 3))
+            runs[k_best] = resume(runs[k_best], max(5, max_iterations // 3))
 
     # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
     #    fit presses against it), where the engine's rtol and the reference's can disagree; then the
@@ -705,7 +715,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             rms[s] = float(np.sqrt(np.mean((pred[s] - m) ** 2)))
             corr[s] = float(np.corrcoef(pred[s], m)[0, 1]) if np.std(pred[s]) > 0 else math.nan
     if cyc.valid:
-        converged, reason = best["status"] > 0, best["message"]
+        converged, reason = best["status"] > 0 or bool(best.get("stalled")), best["message"]
         if not best["valid"]:
             converged, reason = False, "the engine judged the fitted point invalid, the readable path valid"
     elif best["valid"]:
