@@ -206,8 +206,9 @@ def dorschky(figure: str | None) -> str:
                  f"{row['knee_rmse_swing']:.1f}°; stance {row['knee_bias_stance']:+.1f}°, RMSE {row['knee_rmse_stance']:.1f}°); "
                  f"peak swing flexion {row['knee_peak']:.0f}° against {row['knee_peak_ref']:.0f}°; without the mean offset "
                  f"the RMSE would be {np.sqrt(max(row['knee_rmse'] ** 2 - row['knee_bias'] ** 2, 0)):.1f}°.")
-    t.append(f"Toe-off offset fitted: the model's t0 {1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms "
-             "after the detected right toe-off (the comparisons above use it).")
+    t.append(f"Toe-off offset fitted: toe_off_shift_s {1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms, "
+             f"i.e. the model's t0 lies {-1e3 * fit.toe_off_shift_s:+.0f} ms after the detected right toe-off "
+             "(the comparisons above use it).")
     t.append(f"Signals fitted: {', '.join(row['signals'])}; {row['evaluations']} cycles simulated, fit {row['seconds_fit']:.2f} s "
              f"(whole `ppclmp run` {row['seconds_run']:.1f} s); converged: {row['converged']} ({row['reason']}).")
     t.append("Where the fit's time went (s / cycles simulated): " + ", ".join(

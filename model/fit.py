@@ -12,7 +12,9 @@ bounds are `IC_BOUNDS`, physiological limits) and the lumped parameters `LUMPED`
 ``parameters`` (default `DEFAULT_PARAMETERS`: swing hip and knee stiffness and rest angle, push-off
 magnitude and its knee share, both sides alike), each with bounds and a population prior centred on
 the walking default set `MuscleParams()` (docs/equations.md §7), and (``fit_shift``) the toe-off
-timing offset δ: the measured stride's 0 % lies δ before the model's t0 (prior N(0, 40 ms), bounds
+timing offset δ = ``toe_off_shift_s``: the measured stride's 0 % (the detected right toe-off) is
+compared with the model at its time δ, i.e. the model's t0 lies −δ *after* the detected toe-off
+(δ < 0: the model leaves the ground later than the detector said; prior N(0, 40 ms), bounds
 ±150 ms; the shank-gyro toe-off detector runs 25–100 ms early against foot pressure,
 docs/validation.md), the model's cycle wrapped round periodically for the comparison.
 
@@ -285,8 +287,8 @@ def _signal(dtheta: np.ndarray, name: str) -> np.ndarray:
 
 def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool = False, shift_s: float = 0.0) -> dict:
     """The readable cycle's segment rates (deg/s) at ``pct`` % of its cycle time (of the simulated
-    part's end for an invalid cycle) after ``shift_s`` (the measured stride's 0 % lies ``shift_s``
-    before the model's t0; wrapped round the cycle); ``bin_mean``: the mean over each point's bin
+    part's end for an invalid cycle) plus ``shift_s`` (the model at time p·t4 + shift_s, wrapped round
+    the cycle: the model's t0 lies −shift_s after the measured stride's 0 %); ``bin_mean``: the mean over each point's bin
     instead (what the fit compares, see the module docstring)."""
     if not len(cycle.t):
         return {}

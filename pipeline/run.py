@@ -107,7 +107,8 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
 def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.ndarray,
                         shift_s: float = 0.0) -> ShankComparison | None:
     """Each measured right stride (toe-off to toe-off) and the predicted cycle on a % grid; the
-    cycle's t0 ``shift_s`` after the detected toe-off (the fit's toe-off offset), wrapped round."""
+    model at p·t4 + ``shift_s`` for the stride's p (the fit's toe-off offset: the cycle's t0 lies
+    −shift_s after the detected toe-off), wrapped round."""
     if not cycle.valid or len(toe_offs) < 2:
         return None
     pct = np.linspace(0.0, 100.0, N_PCT)
@@ -227,7 +228,7 @@ def format_text(res: RunResult) -> str:
                      f"({'converged' if fit.converged else 'NOT converged'}: {fit.reason}; {fit.evaluations} cycles, {fit.seconds:.1f} s):")
         lines.append("  ic " + ", ".join(f"{n} {v:.1f} ± {sd:.1f}" for n, v, sd in zip(IC_NAMES, fit.ic.as_array(), fit.ic_sd)))
         lines.append("  params " + ", ".join(f"{n} {v:.3g} ± {fit.params_sd[n]:.2g}" for n, v in fit.params.items()))
-        lines.append(f"  the model's t0 {1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms after the detected right toe-off")
+        lines.append(f"  the model's t0 {-1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms after the detected right toe-off")
         if r["valid"]:
             lines.append(f"  fitted cycle: speed {r['speed_m_s']:.2f} m/s, step {r['step_length_m']:.2f} m, cycle {r['cycle_time_s']:.3f} s, "
                          f"swing {r['swing_time_s']:.2f} s, stance {r['stance_time_s']:.2f} s, E {r['global_error']:.1f}")

@@ -209,3 +209,15 @@ def _missed(reason):
 ])
 def test_dorschky_issue_targets(dorschky_metrics, name, ok):
     assert ok(dorschky_metrics), (name, dorschky_metrics)
+
+
+def test_toe_off_shift_sign_convention(cycle):
+    """toe_off_shift_s = δ: the measured stride's p % is compared with the model at p·t4 + δ, so the
+    model's t0 appears at −δ/t4 of the measured stride (δ < 0: the model's toe-off comes after the
+    detected one) — the wording of `ppclmp run`'s text and docs/validation.md."""
+    T = cycle.cycle_time_s
+    delta = -0.07
+    keep = np.r_[True, np.diff(cycle.t) > 0]
+    at_t0 = float((cycle.dtheta[keep, 3] - cycle.dtheta[keep, 4])[1])  # just after t0 (the rate is continuous there)
+    p = np.array([100.0 * (-delta + cycle.t[keep][1]) / T])
+    assert cycle_rates(cycle, p, ("right_shank",), shift_s=delta)["right_shank"][0] == pytest.approx(at_t0, abs=1e-6)
