@@ -140,7 +140,10 @@ _FIELDS = {"k_hip_swing_nm_per_deg": ("k", "13"), "rest_hip_swing_deg": ("rest",
            "push_off_nm_per_kg": ("push", None), "push_off_knee_fraction": ("frac", None),
            "k_knee_ds_nm_per_deg": ("k", "22"), "rest_knee_ds_deg": ("rest", "22"),
            "k_hip_ds_nm_per_deg": ("k", "12"), "rest_hip_ds_deg": ("rest", "12"),
-           "heel_rocker_ratio": ("field", "heel_rocker_ratio")}
+           "heel_rocker_ratio": ("field", "heel_rocker_ratio"),
+           "swing_knee_brake_deg": ("field", "swing_knee_brake_deg"),
+           "swing_knee_brake_nm_per_deg": ("field", "swing_knee_brake_nm_per_deg"),
+           "swing_knee_brake_nms_per_deg": ("field", "swing_knee_brake_nms_per_deg")}
 
 LUMPED = {p.name: p for p in (
     LumpedParameter("k_hip_swing_nm_per_deg", "Nm/deg", 0.2, 10.0, 1.0, "swing hip spring k_i13"),
@@ -154,6 +157,9 @@ LUMPED = {p.name: p for p in (
     LumpedParameter("k_hip_ds_nm_per_deg", "Nm/deg", 0.0, 5.0, 0.6, "hip spring in double stance k_i12"),
     LumpedParameter("rest_hip_ds_deg", "deg", -20.0, 40.0, 8.0, "its rest angle θ⁰_i12"),
     LumpedParameter("heel_rocker_ratio", "1", 0.0, 20.0, 2.0, "heel rocker κ: the foot's pitch per leg angle while it rolls onto the heel"),
+    LumpedParameter("swing_knee_brake_deg", "deg", 0.0, 60.0, 20.0, "terminal-swing knee brake: the flexion below which it acts θ_b"),
+    LumpedParameter("swing_knee_brake_nm_per_deg", "Nm/deg", 0.0, 3.0, 0.5, "its stiffness k_b"),
+    LumpedParameter("swing_knee_brake_nms_per_deg", "Nm·s/deg", 0.0, 0.2, 0.05, "its damping d_b"),
 )}
 DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "k_knee_swing_nm_per_deg",
                       "rest_knee_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction")
