@@ -197,15 +197,15 @@ def _missed(reason):
     pytest.param("knee_r", lambda m: m["knee_r"] >= 0.95, id="knee-r>=0.95"),
     pytest.param("hip_r", lambda m: m["hip_r"] >= 0.95, id="hip-r>=0.95"),
     pytest.param("rms_right", lambda m: m["rms_pct_right"] <= 8.0, id="right-shank-rms<=8%",
-                 marks=_missed("measured 11-12 % of range (docs/validation.md): the model's right swing rises "
+                 marks=_missed("measured 12.4 % of range (docs/validation.md): the model's right swing peaks "
                                "early and its terminal swing is not braked like the measured one")),
     pytest.param("r_right", lambda m: m["r_right"] >= 0.97, id="right-shank-r>=0.97",
-                 marks=_missed("measured r 0.92-0.93 (docs/validation.md)")),
+                 marks=_missed("measured r 0.923 (docs/validation.md)")),
     pytest.param("r_left", lambda m: m["r_left"] >= 0.97, id="left-shank-r>=0.97",
-                 marks=_missed("measured r 0.95-0.96 (docs/validation.md)")),
+                 marks=_missed("measured r 0.949 (docs/validation.md)")),
     pytest.param("knee_rmse", lambda m: m["knee_rmse_deg"] <= 8.0, id="knee-rmse<=8deg",
-                 marks=_missed("measured 18° (docs/validation.md): the model's stance knee stays straight where "
-                               "the mocap knee flexes to 20-25°")),
+                 marks=_missed("measured 18.1° (docs/validation.md), a −17° mean offset: the model's stance knee "
+                               "stays straight where the mocap knee flexes to 20-25°")),
 ])
 def test_dorschky_issue_targets(dorschky_metrics, name, ok):
     assert ok(dorschky_metrics), (name, dorschky_metrics)
