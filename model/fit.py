@@ -39,11 +39,12 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
 * invalid: 0 for a valid gait; else a penalty above twice the start's cost that falls with the
   part of the stride simulated before the failure, so an invalid start is climbed out of and a
   valid start never steps into an invalid gait (least_squares only accepts steps that lower the
-  cost). The rates of an invalid cycle use its simulated part (held at the last value after it).
+  cost). The rates of an invalid cycle use its simulated part (its angles held at the last sample
+  after it: rate 0 there).
 
 Jacobians by forward differences on the fast engine (`model.engine.simulate_lanes` with its sampled
-trajectory): the base point and the six initial-condition steps in one batched call, one call per
-parameter step; a step that crosses into an invalid gait is taken backwards instead. Starts: the best
+trajectory): every step of one Jacobian in one batched call (each lane with its own parameter set);
+a step that crosses into an invalid gait is taken backwards instead. Starts: the best
 valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
 default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets), each screened
 by a short local fit, the best two continued; then "hops" (the best point kicked and refitted: the
