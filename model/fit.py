@@ -12,7 +12,9 @@ bounds are `IC_BOUNDS`, physiological limits) and the lumped parameters `LUMPED`
 ``parameters`` (default `DEFAULT_PARAMETERS`: swing hip and knee stiffness and rest angle, push-off
 magnitude and its knee share, both sides alike), each with bounds and a population prior centred on
 the walking default set `MuscleParams()` (docs/equations.md §7), and (``fit_shift``) the toe-off
-timing offset δ: the measured stride's 0 % lies δ before the model's t0 (prior N(0, 40 ms), bounds
+timing offset δ = ``toe_off_shift_s``: the measured stride's 0 % (the detected right toe-off) is
+compared with the model at its time δ, i.e. the model's t0 lies −δ *after* the detected toe-off
+(δ < 0: the model leaves the ground later than the detector said; prior N(0, 40 ms), bounds
 ±150 ms; the shank-gyro toe-off detector runs 25–100 ms early against foot pressure,
 docs/validation.md), the model's cycle wrapped round periodically for the comparison.
 
@@ -37,11 +39,12 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
 * invalid: 0 for a valid gait; else a penalty above twice the start's cost that falls with the
   part of the stride simulated before the failure, so an invalid start is climbed out of and a
   valid start never steps into an invalid gait (least_squares only accepts steps that lower the
-  cost). The rates of an invalid cycle use its simulated part (held at the last value after it).
+  cost). The rates of an invalid cycle use its simulated part (its angles held at the last sample
+  after it: rate 0 there).
 
 Jacobians by forward differences on the fast engine (`model.engine.simulate_lanes` with its sampled
-trajectory): the base point and the six initial-condition steps in one batched call, one call per
-parameter step; a step that crosses into an invalid gait is taken backwards instead. Starts: the best
+trajectory): every step of one Jacobian in one batched call (each lane with its own parameter set);
+a step that crosses into an invalid gait is taken backwards instead. Starts: the best
 valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
 default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets), each screened
 by a short local fit, the best two continued; then "hops" (the best point kicked and refitted: the
@@ -93,6 +96,8 @@ class LumpedParameter:
             return float(p.push_off_nm_per_kg.get("2", 0.0))
         if kind == "frac":
             return float(p.push_off_knee_fraction)
+        if kind == "field":
+            return float(getattr(p, key))
         d = p.stiffness_nm_per_deg if kind == "k" else p.rest_deg
         return float(d.get("2" + key, 0.0))
 
@@ -103,6 +108,8 @@ class LumpedParameter:
             return replace(p, push_off_nm_per_kg={"1": v, "2": v})
         if kind == "frac":
             return replace(p, push_off_knee_fraction=min(1.0, max(0.0, v)))
+        if kind == "field":
+            return replace(p, **{key: v})
         name = "stiffness_nm_per_deg" if kind == "k" else "rest_deg"
         d = dict(getattr(p, name))
         d["1" + key] = d["2" + key] = v
@@ -120,6 +127,8 @@ def _with_values(base: MuscleParams, lumped, values) -> MuscleParams:
             upd["push_off_nm_per_kg"] = {"1": v, "2": v}
         elif kind == "frac":
             upd["push_off_knee_fraction"] = min(1.0, max(0.0, v))
+        elif kind == "field":
+            upd[key] = v
         else:
             name = "stiffness_nm_per_deg" if kind == "k" else "rest_deg"
             d = upd.setdefault(name, dict(getattr(base, name)))
@@ -131,7 +140,11 @@ _FIELDS = {"k_hip_swing_nm_per_deg": ("k", "13"), "rest_hip_swing_deg": ("rest",
            "k_knee_swing_nm_per_deg": ("k", "23"), "rest_knee_swing_deg": ("rest", "23"),
            "push_off_nm_per_kg": ("push", None), "push_off_knee_fraction": ("frac", None),
            "k_knee_ds_nm_per_deg": ("k", "22"), "rest_knee_ds_deg": ("rest", "22"),
-           "k_hip_ds_nm_per_deg": ("k", "12"), "rest_hip_ds_deg": ("rest", "12")}
+           "k_hip_ds_nm_per_deg": ("k", "12"), "rest_hip_ds_deg": ("rest", "12"),
+           "heel_rocker_ratio": ("field", "heel_rocker_ratio"),
+           "swing_knee_brake_deg": ("field", "swing_knee_brake_deg"),
+           "swing_knee_brake_nm_per_deg": ("field", "swing_knee_brake_nm_per_deg"),
+           "swing_knee_brake_nms_per_deg": ("field", "swing_knee_brake_nms_per_deg")}
 
 LUMPED = {p.name: p for p in (
     LumpedParameter("k_hip_swing_nm_per_deg", "Nm/deg", 0.2, 10.0, 1.0, "swing hip spring k_i13"),
@@ -144,6 +157,10 @@ LUMPED = {p.name: p for p in (
     LumpedParameter("rest_knee_ds_deg", "deg", 0.0, 90.0, 15.0, "its rest angle θ⁰_i22"),
     LumpedParameter("k_hip_ds_nm_per_deg", "Nm/deg", 0.0, 5.0, 0.6, "hip spring in double stance k_i12"),
     LumpedParameter("rest_hip_ds_deg", "deg", -20.0, 40.0, 8.0, "its rest angle θ⁰_i12"),
+    LumpedParameter("heel_rocker_ratio", "1", 0.0, 20.0, 2.0, "heel rocker κ: the foot's pitch per leg angle while it rolls onto the heel"),
+    LumpedParameter("swing_knee_brake_deg", "deg", 0.0, 60.0, 20.0, "terminal-swing knee brake: the flexion below which it acts θ_b"),
+    LumpedParameter("swing_knee_brake_nm_per_deg", "Nm/deg", 0.0, 3.0, 0.5, "its stiffness k_b"),
+    LumpedParameter("swing_knee_brake_nms_per_deg", "Nm·s/deg", 0.0, 0.2, 0.05, "its damping d_b"),
 )}
 DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "k_knee_swing_nm_per_deg",
                       "rest_knee_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction")
@@ -266,6 +283,7 @@ class FitResult:
 
 SAMPLE_DT_S = 0.005
 SHIFT_SD_S, SHIFT_BOUND_S = 0.04, 0.15  # prior SD and bound of the toe-off timing offset (s)
+STALL_GAIN = 5e-3  # a fit whose cost falls by less than this share over a whole (polish) budget has converged
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
 
 
@@ -276,8 +294,8 @@ def _signal(dtheta: np.ndarray, name: str) -> np.ndarray:
 
 def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool = False, shift_s: float = 0.0) -> dict:
     """The readable cycle's segment rates (deg/s) at ``pct`` % of its cycle time (of the simulated
-    part's end for an invalid cycle) after ``shift_s`` (the measured stride's 0 % lies ``shift_s``
-    before the model's t0; wrapped round the cycle); ``bin_mean``: the mean over each point's bin
+    part's end for an invalid cycle) plus ``shift_s`` (the model at time p·t4 + shift_s, wrapped round
+    the cycle: the model's t0 lies −shift_s after the measured stride's 0 %); ``bin_mean``: the mean over each point's bin
     instead (what the fit compares, see the module docstring)."""
     if not len(cycle.t):
         return {}
@@ -602,7 +620,13 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     def resume(run, budget):
         """Continue a run that stopped on its budget from where it stopped (same penalty)."""
         more = local(run["x"], budget, penalty=run["penalty"])
-        if more["valid"] >= run["valid"] and more["cost"] <= run["cost"] + 1e-9:
+        gain = run["cost"] - more["cost"]
+        if more["valid"] >= run["valid"] and gain >= -1e-9:
+            if more["status"] == 0 and gain <= STALL_GAIN * max(run["cost"], 1e-9):
+                # the budget ran out again, but the cost has stopped falling: a stationary point
+                # (the trust region creeps along a kink of the cost, where xtol is reached slowly)
+                more = {**more, "status": 0, "stalled": True, "message": f"the cost changed by {100 * gain / max(run['cost'], 1e-9):.2g} % "
+                        f"over the last {budget} evaluations (< {100 * STALL_GAIN:g} %)"}
             return {**more, "start_x": run["start_x"]}
         return run
 
@@ -637,14 +661,17 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         runs.append(local(x, max_iterations // 2))
     if not runs:  # no start at all (cannot happen: the scan always has candidates)
         raise ModelInputError("fit: no start point")
-    # a best fit stopped by its budget (not by a tolerance) gets a third more from where it stopped
+    # a best fit stopped by its budget (not by a tolerance) gets a third more from where it stopped,
+    # three times at most, until a tolerance stops it or its cost stops falling (STALL_GAIN)
     pool = [r for r in runs if r["valid"]]
     if pool:
-        best_run = min(pool, key=lambda r: r["cost"])
-        if best_run["status"] == 0:
+        k_best = min((k for k, r in enumerate(runs) if r["valid"]), key=lambda k: runs[k]["cost"])
+        for _ in range(3):
+            if runs[k_best]["status"] != 0 or runs[k_best].get("stalled"):
+                break
             enter("polish")
             say("polishing the best fit")
-            runs[next(k for k, r in enumerate(runs) if r is best_run)] = resume(best_run, max(5, max_iterations // 3))
+            runs[k_best] = resume(runs[k_best], max(5, max_iterations // 3))
 
     # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
     #    fit presses against it), where the engine's rtol and the reference's can disagree; then the
@@ -697,7 +724,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             rms[s] = float(np.sqrt(np.mean((pred[s] - m) ** 2)))
             corr[s] = float(np.corrcoef(pred[s], m)[0, 1]) if np.std(pred[s]) > 0 else math.nan
     if cyc.valid:
-        converged, reason = best["status"] > 0, best["message"]
+        converged, reason = best["status"] > 0 or bool(best.get("stalled")), best["message"]
         if not best["valid"]:
             converged, reason = False, "the engine judged the fitted point invalid, the readable path valid"
     elif best["valid"]:
