@@ -182,12 +182,19 @@ class ToeOffEstimate:
 
 
 def kalman_update(mean, cov, z, R, H, return_gain: bool = False):
-    """Posterior of N(mean, cov) after z = H x + v, v ~ N(0, R): `filterpy.kalman.update` (Joseph
-    form); with `return_gain` also the gain K."""
-    from filterpy.kalman import update
+    """Posterior of N(mean, cov) after z = H x + v, v ~ N(0, R), in the Joseph form of
+    `filterpy.kalman.update` (tests/test_fusion_thigh.py checks it equal to filterpy's); with
+    `return_gain` also the gain K.
 
-    x, P, _, K, _, _ = update(np.asarray(mean, dtype=float), np.asarray(cov, dtype=float), np.asarray(z, dtype=float),
-                              np.asarray(R, dtype=float), np.asarray(H, dtype=float), return_all=True)
+    Written out (four lines) rather than imported: `import filterpy.kalman` pulls in scipy.stats
+    through filterpy.stats, 1.3–2 s of every `ppclmp run` (`python -X importtime`), for one update."""
+    x, P = np.asarray(mean, dtype=float), np.asarray(cov, dtype=float)
+    z, R, H = np.asarray(z, dtype=float), np.asarray(R, dtype=float), np.asarray(H, dtype=float)
+    S = H @ P @ H.T + R
+    K = np.linalg.solve(S.T, H @ P.T).T  # K = P Hᵀ S⁻¹
+    x = x + K @ (z - H @ x)
+    IKH = np.eye(P.shape[0]) - K @ H
+    P = IKH @ P @ IKH.T + K @ R @ K.T
     return (x, P, K) if return_gain else (x, P)
 
 

@@ -129,3 +129,8 @@ def test_kalman_update_is_filterpys_and_the_closed_form():
     x_ref = P_ref @ (np.linalg.solve(P, m) + H.T @ np.linalg.solve(R, z))
     assert np.allclose(Pp, P_ref, rtol=1e-9, atol=1e-12) and np.allclose(x, x_ref, rtol=1e-9, atol=1e-12)
     assert np.allclose(K, P @ H.T @ np.linalg.inv(H @ P @ H.T + R))
+    from filterpy.kalman import update  # the reference the written-out Joseph form must equal
+
+    xf, Pf, _, Kf, _, _ = update(m, P, z, R, H, return_all=True)
+    assert np.allclose(x, xf, rtol=1e-12, atol=1e-12) and np.allclose(Pp, Pf, rtol=1e-12, atol=1e-12)
+    assert np.allclose(K, Kf, rtol=1e-12, atol=1e-12)
