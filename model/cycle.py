@@ -82,8 +82,8 @@ class GaitCycle:
     hip_xy_m: np.ndarray
     phase: np.ndarray
     events: list[GaitEvent]
-    theta0: np.ndarray | None
-    dtheta0: np.ndarray | None
+    theta0_deg: np.ndarray | None  # the toe-off state θ_s(t0) of Eqs. 11–16 (deg), None if it could not be built
+    dtheta0_deg_s: np.ndarray | None  # its θ̇_s(t0) (deg/s)
     step_lengths_m: list[float] = field(default_factory=list)
     discontinuities: dict[str, float] = field(default_factory=dict)
     equations: str = "derived"
@@ -106,7 +106,7 @@ class GaitCycle:
         (its θ̇23 rolls the trailing foot over its toe; the recorded swing starts with the ankle at rest)."""
         if not self.valid:
             return np.full(6, np.nan)
-        return np.abs(np.degrees(self.dtheta0) - self.dtheta[-1])
+        return np.abs(self.dtheta0_deg_s - self.dtheta[-1])
 
     def global_error(self, f: float = DEFAULT_F) -> float:
         """E = ‖ε_θ‖ + f‖ε_θ̇‖ (Eq. 17, `global_error`); f < 1 weights posture over speed (§3.1)."""
@@ -271,8 +271,8 @@ class GaitCycle:
             "swing_knee_peak_deg": num(self.swing_knee_peak_deg),
             "shank_rate_25ms_before_hs_deg_s": [num(v) for v in self.shank_rate_before_hs_deg_s()],
             "terminal_swing_shank_ratio": [num(v) for v in self.terminal_swing_shank_ratio],
-            "theta0_deg": None if self.theta0 is None else [num(v) for v in np.degrees(self.theta0)],
-            "dtheta0_deg_s": None if self.dtheta0 is None else [num(v) for v in np.degrees(self.dtheta0)],
+            "theta0_deg": None if self.theta0_deg is None else [num(v) for v in self.theta0_deg],
+            "dtheta0_deg_s": None if self.dtheta0_deg_s is None else [num(v) for v in self.dtheta0_deg_s],
             "events": [{"name": e.name, "side": e.side, "t_s": num(e.t_s)} for e in self.events],
             "acceleration_jumps_deg_s2": {k: num(v) for k, v in self.discontinuities.items()},
         }
@@ -594,7 +594,9 @@ def _result(valid, reason, detail, rec, events, steps, th0, dth0, equations) -> 
         valid=valid, reason=reason, detail=detail,
         t=np.array(rec.t), theta=deg(np.array(rec.th).reshape(n, 6)), dtheta=deg(np.array(rec.dth).reshape(n, 6)),
         ddtheta=deg(np.array(rec.ddth).reshape(n, 6)), hip_xy_m=np.array(rec.hip).reshape(n, 2),
-        phase=np.array(rec.phase, dtype=object), events=events, theta0=th0, dtheta0=dth0,
+        phase=np.array(rec.phase, dtype=object), events=events,
+        theta0_deg=None if th0 is None else deg(np.asarray(th0, dtype=float)),
+        dtheta0_deg_s=None if dth0 is None else deg(np.asarray(dth0, dtype=float)),
         step_lengths_m=steps, equations=equations, toe_force_n=np.array(rec.toe_force),
     )
     cyc.discontinuities = acceleration_jumps(cyc)

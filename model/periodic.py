@@ -435,7 +435,7 @@ class PeriodicGait:
         if self.cycle is None or not self.cycle.valid:
             return {}
         d_th = self.cycle.theta[-1] - self.cycle.theta[0]
-        d_dth = self.cycle.dtheta[-1] - np.degrees(self.cycle.dtheta0)
+        d_dth = self.cycle.dtheta[-1] - self.cycle.dtheta0_deg_s
         return {**{n: float(v) for n, v in zip(STATE_NAMES, d_th)}, **{n: float(v) for n, v in zip(RATE_NAMES, d_dth)}}
 
     def free_residuals(self) -> tuple[float, float]:
@@ -542,7 +542,7 @@ def _reference_rows(smap: StrideMap, u) -> tuple[np.ndarray | None, GaitCycle]:
     if not cyc.valid:
         return None, cyc
     d_th = cyc.theta[-1] - cyc.theta[0]
-    d_dth = cyc.dtheta[-1] - np.degrees(cyc.dtheta0)
+    d_dth = cyc.dtheta[-1] - cyc.dtheta0_deg_s
     return smap.rows_of(d_th[None, :], d_dth[None, :], [cyc.speed_m_s])[0], cyc
 
 

@@ -117,7 +117,7 @@ def test_states_at_t4_within_0p05_deg_and_0p5_deg_s(pairs):
     n_valid = 0
     for _, lanes, refs in pairs:
         for k, cyc in enumerate(refs):
-            np.testing.assert_allclose(lanes.theta0_deg[k], np.degrees(cyc.theta0) if cyc.theta0 is not None else np.nan,
+            np.testing.assert_allclose(lanes.theta0_deg[k], cyc.theta0_deg if cyc.theta0_deg is not None else np.nan,
                                        atol=1e-9)
             if not cyc.valid:
                 assert np.all(np.isnan(lanes.error_theta[k])) and np.isnan(lanes.speed_m_s[k])

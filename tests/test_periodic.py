@@ -110,7 +110,7 @@ def test_stride_map_residual_is_the_readable_paths_eq9_10():
     if not cyc.valid:
         pytest.skip(f"the walking default is not a valid cycle on this model ({cyc.reason})")
     d_th = cyc.theta[-1] - cyc.theta[0]
-    d_dth = cyc.dtheta[-1] - np.degrees(cyc.dtheta0)
+    d_dth = cyc.dtheta[-1] - cyc.dtheta0_deg_s
     expect = np.concatenate([d_th[[0, 3, 4]], 0.1 * d_dth[[0, 3, 4]], d_th[[1, 2, 5]], 0.1 * d_dth[[1, 2, 5]]])
     np.testing.assert_allclose(R[0], expect, atol=2e-3)
     np.testing.assert_allclose(smap.from_u(smap.to_u(ic))[0], ic)
