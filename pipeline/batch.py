@@ -38,7 +38,7 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .batch_manifest import STUDY_FORMAT, BatchInputError, Inputs, PatientSpec
+from .batch_manifest import STUDY_FORMAT, BatchInputError, Inputs, PatientSpec, sha256_file
 
 STATUS = "status.json"
 PATIENTS = "patients"
@@ -49,18 +49,6 @@ STATUS_FORMAT = "ppclmp-batch-patient-1"
 # ---------------------------------------------------------------------------------------------
 # Configuration and keys
 # ---------------------------------------------------------------------------------------------
-
-def sha256_file(path, chunk: int = 1 << 20) -> str | None:
-    """SHA-256 of a file, None when it cannot be read."""
-    try:
-        h = hashlib.sha256()
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(chunk), b""):
-                h.update(block)
-        return h.hexdigest()
-    except OSError:
-        return None
-
 
 def code_digest() -> str:
     """SHA-256 of ppclmp's own Python source (model, fusion, ingest, pipeline) and shipped data:
@@ -367,6 +355,24 @@ def check_out_dir(out: Path) -> None:
                               "choose a new or empty folder")
 
 
+def warm_model(progress: bool = True) -> None:
+    """Compile (or load from numba's cache) the model here, with the compile notice on stderr,
+    before workers start: on a fresh install the pool's workers then load the cache instead of
+    each compiling for minutes in silence. Warm: about a second."""
+    from .compile_notice import compile_notice
+
+    with compile_notice("batch", quiet=not progress):
+        import numpy as np
+
+        from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+        from model.batch import simulate_batch
+
+        subject = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
+        simulate_cycle(subject, InitialConditions.from_array(WALKING_IC_DEG))  # the readable path
+        ic = np.tile(np.asarray(WALKING_IC_DEG, dtype=float), (2, 1))
+        simulate_batch(np.full(2, "male"), np.full(2, 1.70), np.full(2, 88.0), ic)  # the fast engine (the fit)
+
+
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -551,6 +557,8 @@ def run_batch(inputs: Inputs, out: str | os.PathLike, *, pdf: bool = False, jobs
                 if own:
                     client.close()
         else:
+            if todo:
+                warm_model(progress)
             _run_local(todo, jobs or os.cpu_count() or 1, done)
     except KeyboardInterrupt:
         interrupted = True

@@ -78,6 +78,18 @@ class PatientSpec:
         return cls(**known)
 
 
+def sha256_file(path, chunk: int = 1 << 20) -> str | None:
+    """SHA-256 (hex) of a file's bytes; None when it cannot be read."""
+    try:
+        h = hashlib.sha256()
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(chunk), b""):
+                h.update(block)
+        return h.hexdigest()
+    except OSError:
+        return None
+
+
 def _number(path, row, col, text, lo, hi, unit) -> float | None:
     text = (text or "").strip()
     if not text:

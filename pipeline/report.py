@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
-import hashlib
 import html
 import io
 import json
@@ -26,6 +25,7 @@ from model import IC_NAMES
 
 from . import style
 from .atomic import write_text_atomic
+from .batch_manifest import sha256_file
 from .run import RunResult, shown_cycle
 
 DISCLAIMER = ("Research use only — not a diagnosis. These numbers come from a simplified walking model "
@@ -120,17 +120,6 @@ def _warning_words(w: str) -> str:
 def signal_label(name: str) -> str:
     """'right_shank' → 'right shank angular velocity (deg/s)'."""
     return f"{name.replace('_', ' ')} angular velocity (deg/s)"
-
-
-def sha256_file(path, chunk: int = 1 << 20) -> str | None:
-    try:
-        h = hashlib.sha256()
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(chunk), b""):
-                h.update(block)
-        return h.hexdigest()
-    except OSError:
-        return None
 
 
 def is_synthetic(rec) -> bool:

@@ -144,3 +144,74 @@ def test_interrupted_batch_leaves_whole_patients_and_resumes(tmp_path):
     assert main(["batch", str(out / "study.json"), "--out", str(out3), "--quiet", "--jobs", "1"]) == 1
     assert "changed since the study was saved" in _rows(out3)["p001"]["reason"]
     os.sync()
+
+
+def test_ctrl_c_on_a_running_pool_leaves_only_whole_patients(tmp_path):
+    """A real SIGINT to `ppclmp batch --jobs 2` once the first patient is in: exit 130, one line,
+    every patient folder either complete (all its files, hashes as recorded) or without outputs,
+    no temporaries; progress was one line per patient on stderr (not a terminal)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    m = cohort(tmp_path / "in", 3, seed=9)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    p = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(m), "--out", str(out), "--jobs", "2"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 400
+    while not list(out.glob("patients/*/status.json")) and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert lines[-1] == "ppclmp batch: interrupted" and "Traceback" not in err
+    assert lines[0].startswith("ppclmp batch: 3 patient(s) to run") and any(" p00" in ln and " ok (" in ln for ln in lines)
+    assert not list(out.rglob("*.part"))
+    complete = 0
+    for d in (out / "patients").iterdir():
+        st = json.loads((d / "status.json").read_text()) if (d / "status.json").exists() else None
+        files = sorted(x.name for x in d.iterdir() if x.name != "status.json")
+        if st is None:
+            assert files == [], files
+        else:
+            assert files == sorted(st["files"]) and all(sha256_file(d / n) == h for n, h in st["files"].items())
+            complete += 1
+    assert 1 <= complete < 3
+    rows = _rows(out)
+    assert sum(r["status"] == "not run" for r in rows.values()) == 3 - complete
+    res = run_batch(load_inputs(m), out, jobs=2, progress=False)  # the same command finishes the rest
+    assert res.skipped == complete and res.counts["ok"] == 3
+
+
+def test_index_table_sorts_in_a_browser(batch, tmp_path):
+    """Clicking a heading of the index's table (in headless Chromium) sorts the rows by that column."""
+    import re
+
+    from pipeline.batch_browser import dump_dom, find_chromium
+
+    if find_chromium() is None:
+        if os.environ.get("PPCLMP_REQUIRE_CHROMIUM"):
+            raise RuntimeError("PPCLMP_REQUIRE_CHROMIUM is set but no chromium is on PATH")
+        pytest.skip("no Chromium on PATH (apt-get install chromium)")
+    _, _, out, _ = batch
+    page = (out / "index.html").read_text()
+    heads = re.findall(r"<th>(.*?)</th>", page.split("class='sortable'")[1].split("</thead>")[0])
+    col = heads.index("right stride time (s)")
+    probe = ("<script>window.addEventListener('load',function(){var th=document.querySelectorAll('table.sortable th')[%d];"
+             "var ids=function(){return Array.from(document.querySelectorAll('table.sortable tbody tr')).map(function(r){"
+             "return r.cells[0].textContent})};th.click();var a=ids();th.click();var d=ids();var p=document.createElement('pre');"
+             "p.id='probe';p.textContent=JSON.stringify([a,d]);document.body.appendChild(p)});</script>" % col)
+    copy = out / "index-probe.html"
+    copy.write_text(page.replace("</body>", probe + "</body>"))
+    try:
+        dom = dump_dom(copy)
+    finally:
+        copy.unlink()
+    asc, desc = json.loads(re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S).group(1).replace("&quot;", '"'))
+    rows = _rows(out)
+    with_time = sorted((float(r["right_stride_s"]), pid) for pid, r in rows.items() if r["right_stride_s"])
+    assert [pid for _, pid in with_time] == [p for p in asc if rows[p]["right_stride_s"]]
+    assert [pid for _, pid in reversed(with_time)] == [p for p in desc if rows[p]["right_stride_s"]]
