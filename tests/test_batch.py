@@ -19,6 +19,16 @@ from pipeline.cli import main
 pytestmark = pytest.mark.slow  # the whole run (fit) per patient, a process pool
 
 
+def without_times(d):
+    """A run.json without what may differ between two runs of the same inputs: the date and the
+    wall-clock times (keys naming seconds, e.g. the fit's ``seconds``)."""
+    if isinstance(d, dict):
+        return {k: without_times(v) for k, v in d.items() if k != "generated_utc" and "seconds" not in k}
+    if isinstance(d, list):
+        return [without_times(v) for v in d]
+    return d
+
+
 def _bad_cohort(folder: Path) -> Path:
     m = cohort(folder, 2, seed=3)
     write_walk(folder / "still.mcap", seed=5, standing_only=True)
@@ -129,12 +139,8 @@ def test_interrupted_batch_leaves_whole_patients_and_resumes(tmp_path):
     out2 = tmp_path / "again"
     assert main(["batch", str(out / "study.json"), "--out", str(out2), "--quiet", "--jobs", "2"]) == 0
     for pid in ("p001", "p002"):
-        a = json.loads((out / "patients" / pid / "run.json").read_text())
-        b = json.loads((out2 / "patients" / pid / "run.json").read_text())
-        for d in (a, b):
-            d["batch"].pop("generated_utc")
-            d["batch"].pop("study")  # manifest.csv, then study.json
-            d["fit"].pop("seconds")
+        a, b = (without_times(json.loads((d / "patients" / pid / "run.json").read_text())) for d in (out, out2))
+        a["batch"].pop("study"), b["batch"].pop("study")  # manifest.csv, then study.json
         assert a["batch"] == b["batch"], (a["batch"], b["batch"])
         assert a == b
     # a changed input is refused when regenerating from the study (its hash was saved)

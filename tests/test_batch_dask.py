@@ -12,6 +12,7 @@ import pytest
 
 from pipeline.batch_synthetic import cohort
 from pipeline.cli import main
+from test_batch import without_times
 
 pytestmark = pytest.mark.slow  # a Dask cluster, worker processes and a fit
 
@@ -46,9 +47,6 @@ def test_batch_on_a_local_cluster_matches_the_local_run(tmp_path, capsys):
     st = json.loads((tmp_path / "dask" / "patients" / "p001" / "status.json").read_text())
     assert not st["worker"].endswith(f":{os.getpid()}")  # it ran in a worker process
     assert main(["batch", str(m), "--out", str(tmp_path / "local"), "--jobs", "1", "--quiet"]) == 1
-    a, b = (json.loads((tmp_path / d / "patients" / "p001" / "run.json").read_text()) for d in ("dask", "local"))
-    for d in (a, b):
-        d["batch"].pop("generated_utc")
-        d["fit"].pop("seconds")
+    a, b = (without_times(json.loads((tmp_path / d / "patients" / "p001" / "run.json").read_text())) for d in ("dask", "local"))
     assert a == b  # the same numbers, the same input path (the worker read a shipped copy)
     assert rows["p001"] == {**_rows(tmp_path / "local")["p001"], "seconds": rows["p001"]["seconds"]}

@@ -4,6 +4,7 @@ right leg's colour), printed to PDF (pages with the text and the figures as imag
 (units, words beside symbols and verdicts, provenance, no repository paths)."""
 from __future__ import annotations
 
+import html
 import io
 import json
 import os
@@ -84,7 +85,8 @@ def _looks_like_a_plot(f: dict) -> bool:
 
 def test_screenshot_shows_every_figure(report, tmp_path):
     seen = _figures_seen(report, tmp_path)
-    assert len(seen) == 2  # fitted vs measured (four IMUs), joint angles vs Winter (the unfitted cycle does not walk)
+    # fitted vs measured (four IMUs), joint angles vs Winter, and the unfitted prediction when it walks
+    assert len(seen) == 3 - ("No figure of the unfitted prediction" in report.read_text())
     for f in seen:
         assert f["ok"] and f["nw"] >= 800, f  # decoded, at full resolution
         assert f["w"] >= 800 and f["h"] >= 250, f  # laid out at a readable size
@@ -131,13 +133,20 @@ def test_report_text_is_readable(report):
                   "E, the global error (the paper's Eq. 17)", "measured by the sensors",
                   "x-axis: % of the stride from right toe-off", "x-axis: % gait cycle from right heel strike",
                   "software", "SHA-256", sha256_file(SAMPLE), "Data quality", "strides found", "CV (%)",
-                  "the swing toe hit the ground before heel strike", "agreement"):
+                  "agreement"):
         assert words in text, words
+    # each cycle's verdict in words: it walks, or the model's reason in words beside its code
+    from model.cycle import REASONS
+
+    verdicts = re.findall(r"<td class=\"l\">(walks: [^<]*|does not walk: [^<]*)</td>", text)
+    assert len(verdicts) == 2
+    for v in verdicts:
+        assert v == "walks: a complete, valid gait cycle" or any(v.startswith(f"does not walk: {html.escape(w)}") for w in REASONS.values()), v
     assert 'alt="figure"' not in text and 'alt="angles"' not in text
     assert "docs/" not in text and ".md" not in text  # no pointers at repository files
     assert "PRIOR-DOMINATED" not in text and "mostly from the" in text
     # every figure names its one x-axis origin in its title
     titles = re.findall(r"<p class='figtitle'><strong>(.*?)</strong>", text)
-    assert len(titles) == 2
+    assert len(titles) == 3 - ("No figure of the unfitted prediction" in text)
     for title in titles:
         assert "x-axis:" in title and ("0 = right toe-off" in title or "from right toe-off" in title) != ("right heel strike" in title), title
