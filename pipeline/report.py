@@ -454,7 +454,7 @@ def _cycle_html(res: RunResult) -> list[str]:
     rows = [_cycle_row("predicted from the measured initial conditions (not fitted)", res.cycle)]
     if res.fit is not None:
         rows.append(_cycle_row("fitted to the recording" if res.fit.cycle.valid else "nearest cycle the fit found", res.fit.cycle))
-    return ["<h2>Predicted gait cycle (PPCLMP model)</h2>",
+    return ["<h2>Predicted gait cycle (PPCLMP)</h2>",
             _table(["cycle", "verdict", "speed (m/s)", "step length (m)", "swing (s)", "stance (s)", "E, global error (Eq. 17)"],
                    rows, left_cols=2),
             "<p class='note'>E, the global error (the paper's Eq. 17): how far the body's posture and joint speeds at the end "

@@ -76,10 +76,11 @@ def test_html_report_is_self_contained(tmp_path, capsys, shared_data):
     out = tmp_path / "report.html"
     assert main(["run", str(SAMPLE), "--quiet", "--report", str(out)]) == 0
     text = out.read_text()
-    for section in ("Strides", "Initial conditions at right toe-off", "Predicted gait cycle (PPCLMP)", "Model fitted to the recording"):
+    for section in ("Data quality", "Spatio-temporal parameters", "Initial conditions at right toe-off",
+                    "Predicted gait cycle (PPCLMP)", "Model fitted to the recording"):
         assert f"<h2>{section}</h2>" in text
     assert text.count("data:image/png;base64,") >= 2  # shank rate and Winter figures embedded
-    assert "http" not in text.split("<small>")[0]  # nothing fetched from elsewhere
+    assert "http" not in text  # nothing fetched from elsewhere
     assert not list(tmp_path.glob("*.part"))
 
 
