@@ -154,12 +154,12 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
                      ic_mean=est.mean, ic_cov=est.covariance, n_strides=len(d))
 
 
-def run_recording(path: str, *, open_options: dict | None = None, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
-                  progress=None) -> RunResult:
+def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
+                  progress=None, open_options: dict | None = None) -> RunResult:
+    """`open_options`: passed to `ingest.open.open_recording` (e.g. ``sensor_map``, ``time_source``)."""
     say = progress or (lambda msg: None)
     say("reading")
-    # damage: the recovered data are used, `report_damage` names it; open_options (e.g. sensor_map, time_source): to open_recording
-    rec = open_recording(path, recover=True, **(open_options or {}))
+    rec = open_recording(path, recover=True, **(open_options or {}))  # damage: the recovered data are used, `report_damage` names it
     subject = _subject(rec, sex, stature_m, mass_kg)
     say("events")
     events = detect_events(rec)
