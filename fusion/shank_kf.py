@@ -14,14 +14,15 @@ zero in the standing neutral posture), ω its rate, b the gyro's bias about the 
   optionally (``stance_updates``, off by default: see there) mid-stance samples passing a looser
   gate do too, with a larger noise.
 
-The matrices are those of a filterpy `KalmanFilter` (`ShankKalman.filterpy_filter` builds it); the
-batch pass here is the same arithmetic: the forward pass on Python scalars, the smoother as a blocked numpy scan
-(a test checks both against a per-sample filterpy loop and filterpy's `rts_smoother`).
+The model is a filterpy `KalmanFilter` (`ShankKalman.filterpy_filter` builds it from `matrices`: Q is
+filterpy's ``Q_continuous_white_noise`` for [φ, ω] beside the bias walk); the batch pass evaluates
+filterpy's predict/update and ``rts_smoother`` recursions compiled (`fusion._kalman_scan`: filterpy's
+own per-sample loop runs at ≈ 50 µs a sample, 40× real time on a 200 Hz two-shank log), and a test
+checks both passes against the per-sample filterpy loop and ``rts_smoother``.
 """
 from __future__ import annotations
 
 import math
-from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,12 +77,33 @@ class ShankKalmanParams(ParamsMixin):
     (shank angle 0): it removes the sensor's mounting tilt. Off: the sensor's own vertical is 0."""
     standing_min_s: float = 1.0
     """Shortest quasi-static run accepted as the standing calibration."""
+    stride_gravity_updates: bool = True
+    """Calibrate the angle from walking itself (docs/fusion.md, "Segment angles from the stride's
+    gravity"): over one steady stride the segment's velocity returns to its start value, so the
+    stride-mean specific force in the world frame is gravity alone. Rotating the accelerometer by
+    the gyro-integrated angle and averaging over a stride gives that angle's offset error e
+    (the mean points e away from vertical); the filter is run again with φ̂ − e as a measurement
+    of the angle at each steady stride's midpoint (noise ``stride_gravity_noise_deg``). Steady:
+    the interval between two mid-swing peaks of the segment's own gyro whose neighbouring intervals
+    on both sides are within ``stride_similarity`` of it (gait initiation/termination accelerate
+    and are excluded), with no standing sample inside and no turn. On the four straight Marpino
+    walks, after the standing calibration, the offsets it finds are −3.1 … +3.4° (SD 1.8°): the two
+    calibrations agree to about the noise assumed here."""
+    stride_gravity_noise_deg: float = 2.0
+    stride_similarity: float = 0.15
+    stride_turn_rate_deg_s: float = 25.0
+    """A stride whose mean rotation about the segment's long axis exceeds this is a turn: not used."""
+    standing_max_tilt_deg: float = 30.0
+    """A quasi-static run is *standing* only if the segment's long axis is within this of vertical
+    (sitting holds a thigh horizontal: that is no neutral posture). A run beyond it is used for the
+    bias and the accelerometer updates, never as the neutral posture."""
 
     def __post_init__(self) -> None:
         for name in ("gyro_noise_density_deg_s_rthz", "angular_accel_density_deg_s2_rthz", "bias_walk_deg_s_rtsec",
                      "acc_angle_noise_deg", "static_acc_tol_m_s2", "static_gyro_deg_s", "static_angular_accel_deg_s2", "gravity_m_s2",
                      "stance_acc_tol_m_s2", "stance_gyro_deg_s", "stance_angular_accel_deg_s2", "stance_acc_angle_noise_deg",
-                     "initial_angle_sd_deg", "initial_rate_sd_deg_s", "initial_bias_sd_deg_s", "standing_min_s"):
+                     "initial_angle_sd_deg", "initial_rate_sd_deg_s", "initial_bias_sd_deg_s", "standing_min_s",
+                     "standing_max_tilt_deg", "stride_gravity_noise_deg", "stride_similarity", "stride_turn_rate_deg_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise FusionError(f"ShankKalmanParams.{name}={value!r}: expected a positive finite number")
@@ -152,13 +174,13 @@ def sensor_axes(imu: ImuRecording) -> tuple[np.ndarray, np.ndarray]:
 def _angular_accel(w: np.ndarray, dt: float, window_s: float = 0.05) -> np.ndarray:
     """dω/dt by a Savitzky–Golay derivative over ≈ 50 ms (a plain difference of a noisy 200 Hz gyro
     is ±100 deg/s² of noise, which would break every standing period into pieces)."""
-    from scipy.signal import savgol_filter
+    from ._signal import savgol_derivative
 
     n = int(round(window_s / dt)) | 1
     n = max(5, n)
     if w.size < n or not np.all(np.isfinite(w)):
         return np.gradient(w, dt)
-    return savgol_filter(w, n, 2, deriv=1, delta=dt)
+    return savgol_derivative(w, n, 2, dt)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -230,8 +252,9 @@ class ShankKalman:
         offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * RAD_PER_DEG, False
         if p.neutral_from_standing:
             min_len = int(round(p.standing_min_s / dt))
+            tilt_max = p.standing_max_tilt_deg * RAD_PER_DEG
             for start, stop in _runs(static):
-                if stop - start >= min_len:
+                if stop - start >= min_len and abs(float(np.mean(incl[start:stop]))) <= tilt_max:
                     offset = float(np.mean(incl[start:stop]))
                     bias0 = float(np.nanmean(w_sag[start:stop]))
                     calibrated = True
@@ -244,6 +267,7 @@ class ShankKalman:
         x0 = np.array([angle0, rate0, bias0])
         P0 = np.diag([(p.initial_angle_sd_deg * RAD_PER_DEG) ** 2, (p.initial_rate_sd_deg_s * RAD_PER_DEG) ** 2, bias0_sd**2])
         return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "r_acc": r_acc, "static": static, "stance": stance,
+                "force": (acc @ u) + 1j * (acc @ a), "stride_updates": np.zeros(t.size, dtype=bool), "axial": gyro @ u,
                 "x0": x0, "P0": P0,
                 "offset": offset, "calibrated": calibrated}
 
@@ -266,137 +290,131 @@ class ShankKalman:
         an update of (x0, P0) without a prediction, every later sample a predict + update (a
         non-finite gyro or accelerometer value skips that update). `r_acc`: per-sample variance of
         the accelerometer angle (rad²; default the params' quasi-static value)."""
+        xs, ps, pp = self._forward6(gyro, z_acc, dt, x0, P0, r_acc)
+        return xs, _sym(ps), _sym(pp)
+
+    def _forward6(self, gyro, z_acc, dt, x0, P0, r_acc):
+        """The compiled forward pass (`fusion._kalman_scan.forward_scan`): covariances as (n, 6)
+        upper entries [00, 01, 02, 11, 12, 22]."""
+        from ._kalman_scan import forward_scan
+
         m = self.matrices(dt)
         Q = m["Q"]
-        q00, q01, q11, q22 = float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]), float(Q[2, 2])
-        rg, ra = float(m["R_gyro"][0, 0]), float(m["R_acc"][0, 0])
+        ra = float(m["R_acc"][0, 0])
         n = gyro.size
-        out = array("d")  # flat float buffers: no per-sample objects for the garbage collector to scan
-        prior = array("d")
-        push, push_prior = out.extend, prior.extend
-        x0_, x1, x2 = map(float, x0)
-        p00, p01, p02, p11, p12, p22 = (float(P0[0, 0]), float(P0[0, 1]), float(P0[0, 2]),
-                                        float(P0[1, 1]), float(P0[1, 2]), float(P0[2, 2]))
-        g_list = gyro.tolist()
-        a_list = z_acc.tolist()
-        r_list = (np.full(n, ra) if r_acc is None else np.where(np.isfinite(r_acc), r_acc, ra)).tolist()
-        for k in range(n):
-            if k:
-                x0_ += dt * x1
-                p00 += 2.0 * dt * p01 + dt * dt * p11 + q00
-                p01 += dt * p11 + q01
-                p02 += dt * p12
-                p11 += q11
-                p22 += q22
-            push_prior((p00, p01, p02, p11, p12, p22))
-            g = g_list[k]
-            if g == g:  # gyro: H = [0, 1, 1]
-                h0, h1, h2 = p01 + p02, p11 + p12, p12 + p22
-                s = h1 + h2 + rg
-                y = (g - x1 - x2) / s
-                x0_ += h0 * y
-                x1 += h1 * y
-                x2 += h2 * y
-                p00 -= h0 * h0 / s
-                p01 -= h0 * h1 / s
-                p02 -= h0 * h2 / s
-                p11 -= h1 * h1 / s
-                p12 -= h1 * h2 / s
-                p22 -= h2 * h2 / s
-            z = a_list[k]
-            if z == z:  # accelerometer angle: H = [1, 0, 0]
-                h0, h1, h2 = p00, p01, p02
-                s = p00 + r_list[k]
-                y = (z - x0_) / s
-                x0_ += h0 * y
-                x1 += h1 * y
-                x2 += h2 * y
-                p00 -= h0 * h0 / s
-                p01 -= h0 * h1 / s
-                p02 -= h0 * h2 / s
-                p11 -= h1 * h1 / s
-                p12 -= h1 * h2 / s
-                p22 -= h2 * h2 / s
-            push((x0_, x1, x2, p00, p01, p02, p11, p12, p22))
-        arr = np.frombuffer(out, dtype=float).reshape(n, 9)
-        return arr[:, :3].copy(), _sym(arr[:, 3:]), _sym(np.frombuffer(prior, dtype=float).reshape(n, 6))
+        r = np.full(n, ra) if r_acc is None else np.where(np.isfinite(r_acc), r_acc, ra)
+        P0 = np.asarray(P0, dtype=float)
+        p0 = np.array([P0[0, 0], P0[0, 1], P0[0, 2], P0[1, 1], P0[1, 2], P0[2, 2]])
+        xs, ps, pp = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6))
+        forward_scan(np.ascontiguousarray(gyro, dtype=float), np.ascontiguousarray(z_acc, dtype=float), r, float(dt),
+                     float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]), float(Q[2, 2]), float(m["R_gyro"][0, 0]),
+                     np.asarray(x0, dtype=float).copy(), p0, xs, ps, pp)
+        return xs, ps, pp
 
-    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float, block: int = 256):
-        """RTS smoother over a forward pass: the recursion of filterpy's `rts_smoother`,
-        evaluated as a blocked scan (a test checks it against filterpy to round-off).
+    def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float):
+        """RTS smoother over a forward pass: filterpy's `rts_smoother` recursion, compiled
+        (`fusion._kalman_scan.rts_scan`; a test checks it against filterpy to round-off)."""
+        from ._kalman_scan import rts_scan
 
-        With gains K_k = P_k Fᵀ Pp_{k+1}⁻¹ (data-independent, all at once), the smoother is two
-        backward affine recursions, x̂_k = K_k x̂_{k+1} + (x_k − K_k F x_k) and
-        P̂_k = K_k P̂_{k+1} K_kᵀ + (P_k − K_k Pp_{k+1} K_kᵀ). Maps of this form compose
-        associatively, so they are composed inside blocks of `block` samples (vectorised over the
-        blocks), chained across blocks, then applied: a few numpy passes instead of n Python steps."""
-        n = xs.shape[0]
-        F = self.matrices(dt)["F"]
-        K = np.swapaxes(np.linalg.solve(Pp[1:], F @ Ps[:-1]), 1, 2)  # (n-1, 3, 3), Pp symmetric
-        d = xs[:-1] - (K @ (xs[:-1] @ F.T)[:, :, None])[:, :, 0]
-        C = Ps[:-1] - K @ Pp[1:] @ np.swapaxes(K, 1, 2)
-        xsm = np.empty_like(xs)
-        Psm = np.empty_like(Ps)
-        xsm[-1], Psm[-1] = xs[-1], Ps[-1]
-        xsm[:-1], Psm[:-1] = _backward_scan(K, d, C, xs[-1], Ps[-1], block)
-        return xsm, 0.5 * (Psm + np.swapaxes(Psm, 1, 2))
+        iu = ([0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2])
+        xsm = np.array(xs, dtype=float, copy=True)
+        ps = np.ascontiguousarray(np.asarray(Ps)[:, iu[0], iu[1]])
+        rts_scan(xsm, ps, np.ascontiguousarray(np.asarray(Pp)[:, iu[0], iu[1]]), float(dt))
+        return xsm, _sym(ps)
 
     # ---------------------------------------------------------------- the verb
-    def fit(self, imu: ImuRecording, smooth: bool = True) -> "ShankKalman":
+    def fit(self, imu: ImuRecording, smooth: bool = True, keep_filtered: bool = True) -> "ShankKalman":
+        """Filter (and smooth) `imu`. ``keep_filtered=False`` does not keep the forward pass as
+        ``filtered_`` (its arrays are smoothed in place: half the memory on a long log)."""
+        from ._kalman_scan import rts_scan
+
         prep = self.prepare(imu)
         dt = prep["dt"]
-        xs, Ps, Pp = self.forward(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
-        self.filtered_ = self._result(imu, prep, xs, Ps, smoothed=False)
+        xs, ps, pp = self._forward6(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
+        strides = self.steady_strides(prep) if self.params.stride_gravity_updates else []
+        if strides:
+            self._add_stride_gravity(prep, xs, ps, pp, strides)  # smooths this first pass in place
+            del xs, ps, pp  # before the second pass allocates its own (a long log: ~120 bytes a sample)
+            xs, ps, pp = self._forward6(prep["gyro"], prep["z_acc"], dt, prep["x0"], prep["P0"], prep["r_acc"])
+        self.filtered_ = self._result(imu, prep, xs, ps, smoothed=False) if keep_filtered or not smooth else None
         if smooth:
-            xsm, Psm = self.smooth(xs, Ps, Pp, dt)
-            self.result_ = self._result(imu, prep, xsm, Psm, smoothed=True)
+            rts_scan(xs, ps, pp, float(dt))  # in place: xs, ps are now the smoothed state
+            del pp
+            for k in ("force", "axial", "z_acc", "r_acc"):  # inputs of the passes, not of the result
+                prep.pop(k, None)
+            self.result_ = self._result(imu, prep, xs, ps, smoothed=True, inplace=True)
         else:
             self.result_ = self.filtered_
         self.static_mask_ = prep["static"]
         return self
 
-    def _result(self, imu, prep, xs, Ps, smoothed: bool) -> ShankKinematics:
-        scale = np.array([1.0, 1.0, 1.0]) * DEG_PER_RAD
+    def steady_strides(self, prep: dict) -> list[tuple[int, int]]:
+        """[start, stop) sample ranges of the steady strides (see ``stride_gravity_updates``)."""
+        from ._signal import find_peaks
+        from .events import STRIDE_TIME_RANGE_S, lowpass
+
+        p = self.params
+        g = np.nan_to_num(prep["gyro"]) * DEG_PER_RAD
+        fs = 1.0 / prep["dt"]
+        if g.size < 3 * fs:
+            return []
+        slow = lowpass(g, fs, 3.0)
+        top = float(np.percentile(slow, 99))
+        peaks = find_peaks(slow, height=max(50.0, 0.5 * top), distance=int(0.5 * fs))
+        d = np.diff(peaks) / fs
+        if d.size < 3:
+            return []
+        lo, hi = STRIDE_TIME_RANGE_S
+        j = np.arange(1, d.size - 1)
+        ok = (d[j] >= lo) & (d[j] <= hi) & (np.abs(d[j - 1] - d[j]) <= p.stride_similarity * d[j]) & \
+            (np.abs(d[j + 1] - d[j]) <= p.stride_similarity * d[j])
+        a, b = peaks[j], peaks[j + 1]
+        # per stride, by cumulative sums: any quasi-static sample, any non-finite force, mean axial rate
+        csum = lambda x: np.concatenate([[0.0], np.cumsum(x)])  # noqa: E731
+        n_static = csum(prep["static"])
+        n_bad = csum(~np.isfinite(prep["force"]))
+        ax = csum(np.nan_to_num(prep["axial"]))
+        ok &= (n_static[b] - n_static[a] == 0) & (n_bad[b] - n_bad[a] == 0)
+        ok &= np.abs((ax[b] - ax[a]) / (b - a)) <= p.stride_turn_rate_deg_s * RAD_PER_DEG  # a turn is not planar
+        return list(zip(a[ok].tolist(), b[ok].tolist()))
+
+    def _add_stride_gravity(self, prep: dict, xs, ps, pp, strides=None) -> int:
+        """Second pass input: the gyro-integrated angle's offset from each steady stride's mean
+        specific force, as an angle measurement at the stride's midpoint. Returns how many.
+        Smooths the forward pass (xs, ps) in place: the caller runs the filter again after it."""
+        from ._kalman_scan import rts_scan
+
+        strides = self.steady_strides(prep) if strides is None else strides
+        if not strides:
+            return 0
+        xsm = xs
+        rts_scan(xsm, ps, pp, float(prep["dt"]))  # in place: the smoothed angle, the best trajectory to rotate by
+        theta = xsm[:, 0] + prep["offset"]          # the sensor's own inclination estimate
+        var = (self.params.stride_gravity_noise_deg * RAD_PER_DEG) ** 2
+        rot = np.concatenate([[0.0], np.cumsum(np.nan_to_num(prep["force"] * np.exp(-1j * theta)))])  # strides: all finite
+        for a, b in strides:
+            e = -float(np.angle(rot[b] - rot[a]))  # the stride's mean specific force is e from vertical: θ̂ = true + e
+            mid = (a + b) // 2
+            if np.isfinite(prep["z_acc"][mid]):
+                continue
+            prep["z_acc"][mid] = xsm[mid, 0] - e
+            prep["r_acc"][mid] = var
+            prep["stride_updates"][mid] = True
+        return int(prep["stride_updates"].sum())
+
+    def _result(self, imu, prep, xs, ps, smoothed: bool, inplace: bool = False) -> ShankKinematics:
+        """Kinematics in degrees from the state (n, 3) and covariance upper entries (n, 6) in radians
+        (`inplace`: ps is scaled in place, no copy)."""
+        if inplace:
+            ps *= DEG_PER_RAD**2
+        cov = _sym(ps if inplace else ps * DEG_PER_RAD**2)
         return ShankKinematics(
             side=imu.side, topic=imu.topic, time_s=prep["time_s"],
             angle_deg=xs[:, 0] * DEG_PER_RAD, rate_deg_s=xs[:, 1] * DEG_PER_RAD, bias_deg_s=xs[:, 2] * DEG_PER_RAD,
-            covariance_deg=Ps * scale[None, :, None] * scale[None, None, :],
+            covariance_deg=cov,
             static_mask=prep["static"], stance_mask=prep["stance"], gyro_deg_s=prep["gyro"] * DEG_PER_RAD,
             mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
             smoothed=smoothed, params=self.params)
-
-
-def _backward_scan(K, d, C, x_last, P_last, block: int):
-    """Solve x_k = K_k x_{k+1} + d_k and P_k = K_k P_{k+1} K_kᵀ + C_k for k = m-1 … 0, with
-    x_m = x_last, P_m = P_last (m = len(K)). Composition of (K1, d1, C1) after (K2, d2, C2):
-    (K1 K2, K1 d2 + d1, K1 C2 K1ᵀ + C1)."""
-    m = K.shape[0]
-    L = max(1, min(block, m))
-    nb = -(-m // L)
-    pad = nb * L - m
-    eye = np.broadcast_to(np.eye(3), (pad, 3, 3))
-    Kb = np.concatenate([K, eye]).reshape(nb, L, 3, 3)
-    db = np.concatenate([d, np.zeros((pad, 3))]).reshape(nb, L, 3)
-    Cb = np.concatenate([C, np.zeros((pad, 3, 3))]).reshape(nb, L, 3, 3)
-    # suffix compositions inside each block: G_i = map_i ∘ map_{i+1} ∘ … ∘ map_{L-1}
-    GK, Gd, GC = np.empty_like(Kb), np.empty_like(db), np.empty_like(Cb)
-    GK[:, -1], Gd[:, -1], GC[:, -1] = Kb[:, -1], db[:, -1], Cb[:, -1]
-    for i in range(L - 2, -1, -1):
-        Ki = Kb[:, i]
-        GK[:, i] = Ki @ GK[:, i + 1]
-        Gd[:, i] = (Ki @ Gd[:, i + 1, :, None])[:, :, 0] + db[:, i]
-        GC[:, i] = Ki @ GC[:, i + 1] @ np.swapaxes(Ki, 1, 2) + Cb[:, i]
-    # chain across blocks, last to first: the value entering block j (from block j+1's start)
-    x_in = np.empty((nb, 3))
-    P_in = np.empty((nb, 3, 3))
-    x, P = np.asarray(x_last, dtype=float), np.asarray(P_last, dtype=float)
-    for j in range(nb - 1, -1, -1):
-        x_in[j], P_in[j] = x, P
-        x = GK[j, 0] @ x + Gd[j, 0]
-        P = GK[j, 0] @ P @ GK[j, 0].T + GC[j, 0]
-    xo = (GK @ x_in[:, None, :, None])[..., 0] + Gd
-    Po = GK @ P_in[:, None] @ np.swapaxes(GK, 2, 3) + GC
-    return xo.reshape(nb * L, 3)[:m], Po.reshape(nb * L, 3, 3)[:m]
 
 
 def _sym(flat6: np.ndarray) -> np.ndarray:

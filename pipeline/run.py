@@ -9,6 +9,7 @@ This is the design card's main job: a wearable recording in, an understanding of
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,8 +19,12 @@ from fusion.recording import RecordingEvents, detect_events, measured_toe_offs, 
 from fusion.shank_kf import ShankKinematics
 from ingest.open import open_recording
 from ingest.records import Recording
-from model import IC_NAMES, GaitCycle, Subject, simulate_cycle
-from model.fit import FitResult, FitTarget, fit_to_measurement
+from model.anthropometry import Subject
+from model.state import IC_NAMES
+
+if TYPE_CHECKING:  # the cycle and the fit (scipy.integrate, numba) are imported when a run needs them
+    from model import GaitCycle
+    from model.fit import FitResult, FitTarget
 
 N_PCT = 101  # the stride resampled at 0, 1, …, 100 % from right toe-off
 N_PCT_FIT = 51  # the fit's grid: 0, 2, …, 100 %
@@ -134,6 +139,8 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
     """The fit's target from the recording: each measured shank's and thigh's rate, mean and SD over
     the right toe-off → toe-off strides, the right side's stride / stance / swing times, the fusion
     prior on the initial conditions. None when there is not one whole stride."""
+    from model.fit import FitTarget
+
     pct = np.linspace(0.0, 100.0, N_PCT_FIT)
     rates = {}
     for seg, group in (("shank", kin), ("thigh", thigh)):
@@ -157,6 +164,9 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
 def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
                   progress=None, open_options: dict | None = None) -> RunResult:
     """`open_options`: passed to `ingest.open.open_recording` (e.g. ``sensor_map``, ``time_source``)."""
+    from model import simulate_cycle
+    from model.fit import fit_to_measurement
+
     say = progress or (lambda msg: None)
     say("reading")
     rec = open_recording(path, recover=True, **(open_options or {}))  # damage: the recovered data are used, `report_damage` names it
@@ -236,30 +246,3 @@ def shown_cycle(res: RunResult) -> GaitCycle:
     """The cycle to draw: the fitted one (the nearest found when no valid gait is near the data),
     else the one predicted from the measured initial conditions."""
     return res.cycle if res.fit is None else res.fit.cycle
-
-
-def rerun_measured(res: RunResult) -> dict:
-    """{side: (time_s, rate deg/s)} of one measured stride per side, aligned to the predicted cycle's t = 0."""
-    out = {}
-    toe = sorted(e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off")
-    if not toe:
-        return out
-    t0 = toe[0]
-    for side, k in res.kinematics.items():
-        sel = (k.time_s >= t0) & (k.time_s <= t0 + max(shown_cycle(res).t[-1], 0.0) + 1e-9)
-        out[side] = (k.time_s[sel] - t0, k.rate_deg_s[sel])
-    return out
-
-
-def rerun_fit_measured(res: RunResult) -> dict:
-    """{signal: (time_s, mean, SD)} of the measured stride mean on the fitted cycle's time axis
-    (% of the stride × the fitted cycle time), for the Rerun overlay."""
-    fit = res.fit
-    if fit is None or not len(fit.cycle.t):
-        return {}
-    T = fit.cycle.cycle_time_s if fit.cycle.valid else float(fit.cycle.t[-1])
-    t = fit.pct / 100.0 * T + fit.toe_off_shift_s  # on the cycle's clock, wrapped round
-    t = t % T if fit.cycle.valid else t
-    order = np.argsort(t, kind="stable")
-    return {s: (t[order], m[order], sd[order]) for s, (m, sd) in fit.measured.items()}
-
