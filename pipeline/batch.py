@@ -151,10 +151,10 @@ def summary_row(res, spec: PatientSpec) -> dict:
 
 def _render(res, spec: PatientSpec, config: dict, prov: dict, tmp: Path) -> dict[str, bytes]:
     """The patient's output files, rendered in `tmp`, as {name: bytes}."""
+    from .cli import build_parser
+    from .cmd_run import OUTPUTS
     from .options import generator
     from .report import render_html
-    from .rerun_view import save_cycle_rrd
-    from .run import rerun_fit_measured, rerun_measured, shown_cycle
 
     winter = None
     if config.get("winter"):
@@ -167,8 +167,10 @@ def _render(res, spec: PatientSpec, config: dict, prov: dict, tmp: Path) -> dict
     doc = {"generator": generator(), "batch": {k: v for k, v in prov.items() if k not in ("config", "winter_path")},
            **res.to_dict()}
     files["run.json"] = (json.dumps(doc, indent=1, allow_nan=False, default=str) + "\n").encode()
+    # the .rrd: `ppclmp run --rerun`'s own renderer, with that command's defaults for its other options
     rrd = tmp / "run.rrd"
-    save_cycle_rrd(rrd, res.subject.body, shown_cycle(res), measured=rerun_measured(res), measured_mean=rerun_fit_measured(res))
+    run_args = build_parser(["run", "recording"]).parse_args(["run", str(res.path), "--rerun", str(rrd)])
+    dict((dest, render) for dest, _, render in OUTPUTS)["rerun"](rrd, res, run_args)
     files["run.rrd"] = rrd.read_bytes()
     if config.get("pdf"):
         from .batch_browser import html_to_pdf
