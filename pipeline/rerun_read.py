@@ -4,7 +4,7 @@ holds without a viewer.
 
     from pipeline.rerun_read import read_rrd
     rrd = read_rrd("walk.rrd")
-    t_ns, v = rrd["/recording/right_shank/rate/filtered"].scalars("recording_time")
+    t_ns, v = rrd["/recording/right_shank/rate/measured"].series("recording_time")  # columns: raw, filtered
 """
 from __future__ import annotations
 
@@ -55,6 +55,16 @@ class Entity:
         """(times int64, values float) of a Scalars entity on `timeline` (one scalar per row)."""
         t, v = self.rows(timeline, "Scalars:scalars")
         return t, np.array([np.nan if x is None or not len(x) else x[0] for x in v], dtype=float)
+
+    def series(self, timeline: str):
+        """(times int64 (n,), values (n, k)) of a Scalars entity holding k series per row."""
+        t, v = self.rows(timeline, "Scalars:scalars")
+        k = max((len(x) for x in v if x is not None), default=0)
+        out = np.full((len(v), k), np.nan)
+        for i, x in enumerate(v):
+            if x:
+                out[i, :len(x)] = x
+        return t, out
 
     def static_value(self, component: str):
         for c in self.chunks:

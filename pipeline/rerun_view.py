@@ -10,8 +10,10 @@ Timelines
 
 Entity tree (``SEG`` is right_shank, left_shank, right_thigh, left_thigh — or any other IMU's
 ``side_segment``; ``J`` hip, knee, ankle; ``SIDE`` right, left)
-  /recording/SEG/rate/raw          sagittal gyro as recorded (deg/s; IMUs only)
-  /recording/SEG/rate/filtered     the fusion's smoothed rate (`segment_kinematics`)
+  /recording/SEG/rate/measured     two series, the sagittal gyro as recorded and the fusion's smoothed
+                                   rate (`segment_kinematics`), on the IMU's sample grid (deg/s)
+  /recording/SEG/rate/raw, …/filtered  instead, when there is only one of them (an IMU without
+                                   kinematics, a keypoint-derived segment) or their grids differ
   /recording/SEG/rate/model        the fitted (else predicted) cycle laid over each stride
   /recording/SEG/residual          filtered − model (deg/s)
   /recording/SEG/angle/measured    segment inclination (deg, θ_i1 − θ_i2 for a shank, θ_i1 for a thigh)
@@ -304,13 +306,21 @@ def segments_of(res) -> dict[str, Segment]:
 
 def overlay_strides(res) -> np.ndarray:
     """(n, 2) right toe-off → toe-off intervals the model is laid over: consecutive valid right
-    toe-offs (those the fit used, `fusion.recording.measured_toe_offs`) 0.5–2.5 s apart."""
-    from fusion.recording import measured_toe_offs
-
+    toe-offs 0.5–2.5 s apart at which every segment has finite kinematics — the toe-offs the fit
+    used (`fusion.recording.measured_toe_offs`, here vectorised: its per-toe-off loop cost 0.6 s
+    on a one-hour log)."""
     from .run import MAX_STRIDE_S, MIN_STRIDE_S
 
-    kins = {**res.kinematics, **{f"{s}_thigh": k for s, k in res.thigh_kinematics.items()}}
-    to = measured_toe_offs(res.recording, res.events, kins)
+    to = np.array(sorted(e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off"))
+    for k in [*res.kinematics.values(), *res.thigh_kinematics.values()]:
+        if not to.size:
+            break
+        t = k.time_s
+        i = np.clip(np.searchsorted(t, to) - 1, 0, t.size - 2)
+        ok = (to >= t[0]) & (to <= t[-1])
+        for y in (k.angle_deg, k.rate_deg_s):
+            ok &= np.isfinite(y[i]) & np.isfinite(y[i + 1])
+        to = to[ok]
     if to.size < 2:
         return np.zeros((0, 2))
     pairs = np.column_stack([to[:-1], to[1:]])
@@ -367,14 +377,26 @@ def log_recording(rec: rr.RecordingStream, res, *, video: str | None = None) -> 
     for key, s in segs.items():
         side = key.split("_")[0]
         rgb = style.side_rgb(side)
-        if s.imu is not None and s.imu.n_samples:
-            _series(rec, seg_rate(key, "raw"), f"{key.replace('_', ' ')} gyro, raw (deg/s)", rgb, width=1.0, alpha=style.RAW_ALPHA)
-            scal(seg_rate(key, "raw"), s.imu.time_s, s.imu.sagittal_gyro_rad_s * DEG)
-        if s.kin is None:
-            continue
+        name = key.replace("_", " ")
+        raw = s.imu is not None and s.imu.n_samples > 0
         k = s.kin
-        _series(rec, seg_rate(key, "filtered"), f"{key.replace('_', ' ')} rate, filtered (deg/s)", rgb, width=2.0)
-        scal(seg_rate(key, "filtered"), k.time_s, k.rate_deg_s)
+        if raw and k is not None and np.array_equal(s.imu.time_s, k.time_s):
+            # one entity, two series (raw, filtered) on the one sample grid: half the rows of two entities
+            p = seg_rate(key, "measured")
+            rec.log(p, rr.SeriesLines(colors=[_rgba(rgb, style.RAW_ALPHA), _rgba(rgb)], widths=[1.0, 2.0],
+                                      names=[f"{name} gyro, raw (deg/s)", f"{name} rate, filtered (deg/s)"]), static=True)
+            rec.send_columns(p, indexes=[_time_column(TIMELINE, k.time_s, kind)],
+                             columns=rr.Scalars.columns(scalars=np.column_stack([s.imu.sagittal_gyro_rad_s * DEG, k.rate_deg_s])))
+            view.add(p, k.time_s.size)
+        else:
+            if raw:
+                _series(rec, seg_rate(key, "raw"), f"{name} gyro, raw (deg/s)", rgb, width=1.0, alpha=style.RAW_ALPHA)
+                scal(seg_rate(key, "raw"), s.imu.time_s, s.imu.sagittal_gyro_rad_s * DEG)
+            if k is not None:
+                _series(rec, seg_rate(key, "filtered"), f"{name} rate, filtered (deg/s)", rgb, width=2.0)
+                scal(seg_rate(key, "filtered"), k.time_s, k.rate_deg_s)
+        if k is None:
+            continue
         _series(rec, seg_angle(key, "measured"), f"{key.replace('_', ' ')} angle, measured (deg)", rgb, width=2.0)
         scal(seg_angle(key, "measured"), k.time_s, k.angle_deg)
         if key not in _SEGMENT_COLS or not len(strides):

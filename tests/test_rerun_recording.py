@@ -83,7 +83,7 @@ def test_entity_tree_timelines_and_blueprint(saved, sample):
     path, rrd, _run, _ev = saved
     assert path.read_bytes()[:4] == b"RRF2" and has_blueprint(path)
     for seg in ("right_shank", "left_shank"):
-        for p in ("rate/raw", "rate/filtered", "rate/model", "residual", "angle/measured", "angle/model"):
+        for p in ("rate/measured", "rate/model", "residual", "angle/measured", "angle/model"):
             assert f"/recording/{seg}/{p}" in rrd, p
     for side in ("right", "left"):
         assert f"/recording/strides/{side}" in rrd
@@ -149,13 +149,14 @@ def test_raw_and_filtered_signals_as_recorded_and_fused(saved, sample):
     _path, rrd, _run, _ev = saved
     for imu in sample.recording.imus:
         key = f"{imu.side}_{imu.segment}"
-        t_ns, v = rrd[f"/recording/{key}/rate/raw"].scalars("recording_time")
-        assert t_ns.size == imu.n_samples
+        t_ns, v = rrd[f"/recording/{key}/rate/measured"].series("recording_time")
+        assert t_ns.size == imu.n_samples and v.shape == (imu.n_samples, 2)  # series: raw, filtered
         np.testing.assert_allclose(t_ns / 1e9, imu.time_s, atol=1e-6, rtol=0)
-        np.testing.assert_allclose(v, imu.sagittal_gyro_rad_s * DEG, rtol=1e-12)
+        np.testing.assert_allclose(v[:, 0], imu.sagittal_gyro_rad_s * DEG, rtol=1e-12)
         kin = sample.kinematics[imu.side]
-        t_ns, v = rrd[f"/recording/{key}/rate/filtered"].scalars("recording_time")
-        np.testing.assert_allclose(v, kin.rate_deg_s, rtol=1e-12)
+        np.testing.assert_allclose(v[:, 1], kin.rate_deg_s, rtol=1e-12)
+        names = rrd[f"/recording/{key}/rate/measured"].static_value("SeriesLines:names")
+        assert len(names) == 2 and "raw" in names[0] and "filtered" in names[1]
         t_ns, v = rrd[f"/recording/{key}/angle/measured"].scalars("recording_time")
         np.testing.assert_allclose(v, kin.angle_deg, rtol=1e-12)
         assert t_ns.size == kin.time_s.size
@@ -166,6 +167,18 @@ def _overlay_strides(events_json):
     pairs = np.column_stack([to[:-1], to[1:]])
     d = np.diff(to)
     return pairs[(d >= 0.5) & (d <= 2.5)]
+
+
+def test_overlaid_strides_are_the_fits_toe_offs(sample):
+    """`rerun_view.overlay_strides` (vectorised) against `fusion.recording.measured_toe_offs`."""
+    from fusion.recording import measured_toe_offs
+    from pipeline.rerun_view import overlay_strides
+
+    kins = {**sample.kinematics, **{f"{s}_thigh": k for s, k in sample.thigh_kinematics.items()}}
+    to = measured_toe_offs(sample.recording, sample.events, kins)
+    d = np.diff(to)
+    want = np.column_stack([to[:-1], to[1:]])[(d >= 0.5) & (d <= 2.5)]
+    np.testing.assert_array_equal(overlay_strides(sample), want)
 
 
 def test_each_strides_model_overlay_and_residual(saved, sample):
@@ -284,8 +297,11 @@ def test_thigh_imus_and_measured_joint_angles(tmp_path, capsys):
     from ingest import open_recording
 
     rec = open_recording(DORSCHKY)
-    raw = sorted(p for p in rrd if p.endswith("/rate/raw"))
-    assert raw == sorted(f"/recording/{i.side}_{i.segment}/rate/raw" for i in rec.imus) and len(raw) == 4
+    raw = sorted(p for p in rrd if p.endswith("/rate/measured"))
+    assert raw == sorted(f"/recording/{i.side}_{i.segment}/rate/measured" for i in rec.imus) and len(raw) == 4
+    for i in rec.imus:  # every IMU's raw gyro, as recorded
+        _t, v = rrd[f"/recording/{i.side}_{i.segment}/rate/measured"].series("recording_time")
+        np.testing.assert_allclose(v[:, 0], i.sagittal_gyro_rad_s * DEG, rtol=1e-12)
     for seg in ("right_thigh", "left_thigh"):
         assert f"/recording/{seg}/rate/model" in rrd and f"/recording/{seg}/residual" in rrd
     for side in ("right", "left"):
