@@ -701,13 +701,48 @@ def new_stream(recording_id: str | None = None) -> rr.RecordingStream:
     return rec
 
 
-def save_cycle_rrd(path, body, cycle, **_ignored) -> None:
-    """An .rrd file of one model cycle (atomically): `simulate --rerun`, `periodic --rerun`."""
+def log_measured_on_cycle(rec, measured: dict | None = None, measured_mean: dict | None = None) -> None:
+    """Measured data on the model's clock (``cycle_time``), beside `log_model_cycle`'s rates:
+    `measured` {side: (time_s, shank rate deg/s)}, `measured_mean` {signal: (time_s, mean, SD)}
+    (`pipeline.run.rerun_measured` / `rerun_fit_measured`)."""
+    for side, (t, w) in (measured or {}).items():
+        p = model_path(f"{side}_shank", "measured")
+        _series(rec, p, f"{side} shank rate, measured (deg/s)", style.MEASURED_RGB, width=1.0)
+        _scalars(rec, p, MODEL_TIMELINE, t, w)
+    for signal, (t, m, sd) in (measured_mean or {}).items():
+        m, sd = np.asarray(m, float), np.asarray(sd, float)
+        for name, v in (("mean", m), ("minus_sd", m - sd), ("plus_sd", m + sd)):
+            p = model_path(signal, "measured", name)
+            _series(rec, p, f"{signal.replace('_', ' ')} measured {name.replace('_', ' ')} (deg/s)",
+                    style.MEASURED_RGB if name == "mean" else style.MEASURED_BAND_RGB, width=1.5)
+            _scalars(rec, p, MODEL_TIMELINE, t, v)
+
+
+def save_cycle_rrd(path, body, cycle, measured: dict | None = None, measured_mean: dict | None = None) -> None:
+    """An .rrd file of one model cycle (atomically): `simulate --rerun`, `periodic --rerun`; with
+    `measured`/`measured_mean` also those on the cycle's clock (`log_measured_on_cycle`)."""
     from .atomic import atomic_path
     from .rerun_sink import emit
 
+    def log(rec):
+        log_model_cycle(rec, body, cycle)
+        log_measured_on_cycle(rec, measured, measured_mean)
+
     with atomic_path(path) as tmp:
-        emit(("save", tmp), model_blueprint(), lambda rec: log_model_cycle(rec, body, cycle))
+        emit(("save", tmp), model_blueprint(), log)
+
+
+def save_recording_rrd(path, res, *, video: str | None = None) -> RecordingView:
+    """An .rrd file (atomically) of a whole `pipeline.run.RunResult` against the model — what
+    `ppclmp run --rerun FILE.rrd` writes (`log_recording`, `run_blueprint`)."""
+    from .atomic import atomic_path
+    from .rerun_sink import emit
+
+    held = {}
+    bp = run_blueprint(recording_segments(res), video=video is not None and res.recording.keypoints is not None)
+    with atomic_path(path) as tmp:
+        emit(("save", tmp), bp, lambda rec: held.setdefault("view", log_recording(rec, res, video=video)))
+    return held["view"]
 
 
 def recording_segments(res) -> list[str]:

@@ -235,3 +235,30 @@ def shown_cycle(res: RunResult) -> GaitCycle:
     """The cycle to draw: the fitted one (the nearest found when no valid gait is near the data),
     else the one predicted from the measured initial conditions."""
     return res.cycle if res.fit is None else res.fit.cycle
+
+
+def rerun_measured(res: RunResult) -> dict:
+    """{side: (time_s, rate deg/s)} of one measured stride per side, aligned to the predicted cycle's t = 0."""
+    out = {}
+    toe = sorted(e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off")
+    if not toe:
+        return out
+    t0 = toe[0]
+    for side, k in res.kinematics.items():
+        sel = (k.time_s >= t0) & (k.time_s <= t0 + max(shown_cycle(res).t[-1], 0.0) + 1e-9)
+        out[side] = (k.time_s[sel] - t0, k.rate_deg_s[sel])
+    return out
+
+
+def rerun_fit_measured(res: RunResult) -> dict:
+    """{signal: (time_s, mean, SD)} of the measured stride mean on the fitted cycle's time axis
+    (% of the stride × the fitted cycle time), for the Rerun overlay."""
+    fit = res.fit
+    if fit is None or not len(fit.cycle.t):
+        return {}
+    T = fit.cycle.cycle_time_s if fit.cycle.valid else float(fit.cycle.t[-1])
+    t = fit.pct / 100.0 * T + fit.toe_off_shift_s  # on the cycle's clock, wrapped round
+    t = t % T if fit.cycle.valid else t
+    order = np.argsort(t, kind="stable")
+    return {s: (t[order], m[order], sd[order]) for s, (m, sd) in fit.measured.items()}
+

@@ -422,3 +422,22 @@ def test_rejected_events_and_strides_are_marked(shared_data, tmp_path, capsys):
     t_ns, v = rrd[f"/recording/strides/{bad[0]['side']}"].scalars("recording_time")
     k = int(np.argmin(np.abs(t_ns / 1e9 - bad[0]["start_s"])))
     assert v[k] == 0.0
+
+
+def test_library_entry_points(saved, sample, tmp_path):
+    """`save_recording_rrd` writes what `ppclmp run --rerun` writes; the older `save_cycle_rrd(...,
+    measured=, measured_mean=)` (one cycle with the measured strides on its clock) still works."""
+    from pipeline.rerun_read import read_rrd
+    from pipeline.rerun_view import save_cycle_rrd, save_recording_rrd
+    from pipeline.run import rerun_fit_measured, rerun_measured, shown_cycle
+
+    _path, rrd, _run, _ev = saved
+    view = save_recording_rrd(tmp_path / "lib.rrd", sample)
+    lib = read_rrd(tmp_path / "lib.rrd")
+    assert set(lib) == set(rrd) and view.rows["/recording/log"] == len(rrd["/recording/log"].rows("recording_time", "TextLog:text")[0])
+    fm = rerun_fit_measured(sample)
+    save_cycle_rrd(tmp_path / "cycle.rrd", sample.subject.body, shown_cycle(sample), measured=rerun_measured(sample), measured_mean=fm)
+    cyc = read_rrd(tmp_path / "cycle.rrd")
+    t, m = cyc["/model/right_shank/measured/mean"].scalars("cycle_time")
+    np.testing.assert_allclose(m, fm["right_shank"][1], atol=1e-12)
+    assert "/model/right_shank/measured" in cyc and "/model/knee/right" in cyc
