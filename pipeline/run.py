@@ -9,6 +9,7 @@ This is the design card's main job: a wearable recording in, an understanding of
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,8 +19,12 @@ from fusion.recording import RecordingEvents, detect_events, measured_toe_offs, 
 from fusion.shank_kf import ShankKinematics
 from ingest.open import open_recording
 from ingest.records import Recording
-from model import IC_NAMES, GaitCycle, Subject, simulate_cycle
-from model.fit import FitResult, FitTarget, fit_to_measurement
+from model.anthropometry import Subject
+from model.state import IC_NAMES
+
+if TYPE_CHECKING:  # the cycle and the fit (scipy.integrate, numba) are imported when a run needs them
+    from model import GaitCycle
+    from model.fit import FitResult, FitTarget
 
 N_PCT = 101  # the stride resampled at 0, 1, …, 100 % from right toe-off
 N_PCT_FIT = 51  # the fit's grid: 0, 2, …, 100 %
@@ -102,7 +107,8 @@ def _subject(rec: Recording, sex, stature_m, mass_kg) -> Subject:
 def compare_right_shank(cycle: GaitCycle, kin: ShankKinematics, toe_offs: np.ndarray,
                         shift_s: float = 0.0) -> ShankComparison | None:
     """Each measured right stride (toe-off to toe-off) and the predicted cycle on a % grid; the
-    cycle's t0 ``shift_s`` after the detected toe-off (the fit's toe-off offset), wrapped round."""
+    model at p·t4 + ``shift_s`` for the stride's p (the fit's toe-off offset: the cycle's t0 lies
+    −shift_s after the detected toe-off), wrapped round."""
     if not cycle.valid or len(toe_offs) < 2:
         return None
     pct = np.linspace(0.0, 100.0, N_PCT)
@@ -134,6 +140,8 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
     """The fit's target from the recording: each measured shank's and thigh's rate, mean and SD over
     the right toe-off → toe-off strides, the right side's stride / stance / swing times, the fusion
     prior on the initial conditions. None when there is not one whole stride."""
+    from model.fit import FitTarget
+
     pct = np.linspace(0.0, 100.0, N_PCT_FIT)
     rates = {}
     for seg, group in (("shank", kin), ("thigh", thigh)):
@@ -155,10 +163,14 @@ def measurement_target(kin: dict, thigh: dict, toe_offs: np.ndarray, events: Rec
 
 
 def run_recording(path: str, *, sex: str | None = None, stature_m: float | None = None, mass_kg: float | None = None,
-                  progress=None) -> RunResult:
+                  progress=None, open_options: dict | None = None) -> RunResult:
+    """`open_options`: passed to `ingest.open.open_recording` (e.g. ``sensor_map``, ``time_source``)."""
+    from model import simulate_cycle
+    from model.fit import fit_to_measurement
+
     say = progress or (lambda msg: None)
     say("reading")
-    rec = open_recording(path, recover=True)  # damage: the recovered data are used, `report_damage` names it
+    rec = open_recording(path, recover=True, **(open_options or {}))  # damage: the recovered data are used, `report_damage` names it
     subject = _subject(rec, sex, stature_m, mass_kg)
     say("events")
     events = detect_events(rec)
@@ -216,7 +228,7 @@ def format_text(res: RunResult) -> str:
                      f"({'converged' if fit.converged else 'NOT converged'}: {fit.reason}; {fit.evaluations} cycles, {fit.seconds:.1f} s):")
         lines.append("  ic " + ", ".join(f"{n} {v:.1f} ± {sd:.1f}" for n, v, sd in zip(IC_NAMES, fit.ic.as_array(), fit.ic_sd)))
         lines.append("  params " + ", ".join(f"{n} {v:.3g} ± {fit.params_sd[n]:.2g}" for n, v in fit.params.items()))
-        lines.append(f"  the model's t0 {1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms after the detected right toe-off")
+        lines.append(f"  the model's t0 {-1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms after the detected right toe-off")
         if r["valid"]:
             lines.append(f"  fitted cycle: speed {r['speed_m_s']:.2f} m/s, step {r['step_length_m']:.2f} m, cycle {r['cycle_time_s']:.3f} s, "
                          f"swing {r['swing_time_s']:.2f} s, stance {r['stance_time_s']:.2f} s, E {r['global_error']:.1f}")

@@ -110,7 +110,7 @@ def test_stride_map_residual_is_the_readable_paths_eq9_10():
     if not cyc.valid:
         pytest.skip(f"the walking default is not a valid cycle on this model ({cyc.reason})")
     d_th = cyc.theta[-1] - cyc.theta[0]
-    d_dth = cyc.dtheta[-1] - np.degrees(cyc.dtheta0)
+    d_dth = cyc.dtheta[-1] - cyc.dtheta0_deg_s
     expect = np.concatenate([d_th[[0, 3, 4]], 0.1 * d_dth[[0, 3, 4]], d_th[[1, 2, 5]], 0.1 * d_dth[[1, 2, 5]]])
     np.testing.assert_allclose(R[0], expect, atol=2e-3)
     np.testing.assert_allclose(smap.from_u(smap.to_u(ic))[0], ic)
@@ -138,7 +138,8 @@ def gait_params() -> MuscleParams:
                         damping_nms_per_deg={"11": 0.12, "21": 0.12, "12": 0.044, "22": 0.044},
                         push_off_nm_per_kg={"1": 1.55, "2": 1.55}, push_off_knee_fraction=0.15, push_off_end_deg=-7.0,
                         heel_strike_contact_s=0.01, swing_ankle_early_return=True, swing_knee_brake_deg=0.0,
-                        swing_knee_brake_nm_per_deg=0.0, swing_knee_brake_nms_per_deg=0.0)
+                        swing_knee_brake_nm_per_deg=0.0, swing_knee_brake_nms_per_deg=0.0,
+                        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0)
 
 
 # An earlier candidate of the same calibration (12:17): closes with the swing-ankle target alone.
@@ -158,7 +159,8 @@ def ds_params() -> MuscleParams:
         p, damping_nms_per_deg={**p.damping_nms_per_deg, "11": v["c1"], "21": v["c1"], "12": v["c2"], "22": v["c2"]},
         push_off_nm_per_kg={"1": v["r32"], "2": v["r32"]}, push_off_knee_fraction=v["knee_frac"],
         push_off_end_deg=v["push_end"], swing_knee_brake_deg=v["brake_deg"], swing_knee_brake_nm_per_deg=v["brake_k"],
-        swing_knee_brake_nms_per_deg=v["brake_d"], heel_strike_contact_s=0.01, swing_ankle_early_return=True)
+        swing_knee_brake_nms_per_deg=v["brake_d"], heel_strike_contact_s=0.01, swing_ankle_early_return=True,
+        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0)
 
 
 # name: (subject, parameter set, free parameters, target speed). With a target speed, free=()
@@ -171,15 +173,21 @@ CASES = {
     # (max |eps_theta| 0.0147 deg, E 0.024): the swing hip's stiffness moves it off
     "female": (FEMALE, "gait", ("swing_ankle_target", "push_off", "swing_hip_k"), None),
     "male-1.0": (MALE, "gait", (), 1.0),
-    # At 1.3 m/s the fixed point lies inside the toe-stub region on the readable path (its swing
-    # steps capped at 2 ms since gait b47d617 see a toe dip the engine's lanes skirt): the shooting
-    # stalls at max |r| 0.0054 with every Gauss-Newton fraction a toe_stub. A measured shortfall.
-    "male-1.3": pytest.param((MALE, "gait", (), 1.3), marks=pytest.mark.xfail(
-        reason="1.3 m/s: the periodic orbit's swing toe stubs on the readable path (stall at max |r| 0.0054)",
-        strict=False)),
+    # At 1.3 m/s this (pre-rocker) set's shooting used to stall at max |r| 0.0054 on the toe-stub
+    # boundary; since gait ad91da5 moved WALKING_IC_DEG (the last of the default starts) it converges
+    # (the xfail it carried is removed).
+    "male-1.3": (MALE, "gait", (), 1.3),
     "ds-male": (MALE, "ds", ("swing_ankle_target",), None),
+    # The default set with the heel rocker (docs/equations.md §4): the stance ankle ends L3 above the
+    # floor at every foot flat, so Eq. 11 holds at t4 and the six initial conditions alone close the
+    # cycle (no free parameter); the target speeds free DEFAULT_SPEED_FREE.
+    "rocker-male": (MALE, "default", (), None),
+    "rocker-female": (FEMALE, "default", (), None),
+    "rocker-male-1.0": (MALE, "default", (), 1.0),
+    "rocker-male-1.3": (MALE, "default", (), 1.3),
 }
 _SOLVED: dict = {}
+PRE_ROCKER_WALKING_IC = (16.0, -8.0, 25.0, -100.0, 90.0, 145.0)
 
 
 def _case(name):
@@ -190,8 +198,13 @@ def _case(name):
 def _solve(name):
     if name not in _SOLVED:
         subject, pset, free, speed = _case(name)
-        params = gait_params() if pset == "gait" else ds_params()
-        _SOLVED[name] = find_periodic_gait(subject, params=params, free=free, target_speed_m_s=speed)
+        params = {"gait": gait_params, "ds": ds_params, "default": MuscleParams}[pset]()
+        res = find_periodic_gait(subject, params=params, free=free, target_speed_m_s=speed)
+        if not res.converged and pset != "default":
+            # the last start these cases had: WALKING_IC_DEG of the set before the heel rocker
+            alt = find_periodic_gait(subject, params=params, free=free, target_speed_m_s=speed, seed_ic=PRE_ROCKER_WALKING_IC)
+            res = alt if alt.converged else res
+        _SOLVED[name] = res
     return _SOLVED[name]
 
 
@@ -211,7 +224,8 @@ def test_periodic_gait_converges(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["male", "female", pytest.param("male-1.3", marks=CASES["male-1.3"].marks), "ds-male"])
+@pytest.mark.parametrize("name", ["male", "female", "male-1.3", "ds-male",
+                                  "rocker-male", "rocker-female", "rocker-male-1.0", "rocker-male-1.3"])
 def test_five_strides_repeat(name):
     res = _solve(name)
     if not res.converged:
@@ -219,6 +233,22 @@ def test_five_strides_repeat(name):
     cycles, dev = repeat_strides(_case(name)[0], res.ic, res.params, n=5)
     assert len(dev) == 5 and all(c.valid for c in cycles)
     assert np.max(dev) < 0.05, f"stride deviations {dev} deg (Floquet |lambda| {np.abs(res.floquet_multipliers)})"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["rocker-male", "rocker-female"])
+def test_the_rocker_closes_with_the_six_initial_conditions_alone(name):
+    """No free parameter, all twelve components of Eqs. 9–10 closed (θ23, θ̇23 included: the stance
+    ankle stands L3 above the floor at t4 as at t0), and the cycle meets issue 9's double-stance targets."""
+    res = _solve(name)
+    assert res.converged and res.free == {}
+    assert max(abs(v) for v in res.residual_components.values()) < 1e-3
+    c = res.cycle
+    assert np.all((c.double_stance_pct >= 8.0) & (c.double_stance_pct <= 15.0))
+    assert np.all((c.toe_off_knee_deg >= 30.0) & (c.toe_off_knee_deg <= 45.0))
+    assert np.all((c.toe_off_ankle_deg >= -20.0) & (c.toe_off_ankle_deg <= -5.0))
+    assert np.all(c.toe_force_min_n > 0.0)
+    assert np.all(c.terminal_swing_shank_ratio < 0.5)
 
 
 @pytest.mark.slow
