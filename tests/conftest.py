@@ -8,6 +8,7 @@ as a whole (``pytestmark = pytest.mark.slow``) is then not even imported, so its
 hypothesis, OpenCV) cost nothing."""
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -43,3 +44,27 @@ def cycle():
     from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
 
     return simulate_cycle(Subject("male", 1.70, 88.0), InitialConditions(*WALKING_IC_DEG))
+
+
+@pytest.fixture(scope="module")
+def offline_rerun(tmp_path_factory):
+    """Rerun's analytics off and its config/data folders private to a test module (rerun 0.41 has no
+    variable or `rr.init` option for analytics, only its config file); after the module, no usage
+    events may have been recorded."""
+    d = tmp_path_factory.mktemp("rerun_home")
+    cfg = d / "config" / "rerun"
+    cfg.mkdir(parents=True)
+    (cfg / "analytics.json").write_text(json.dumps({"analytics_enabled": False, "analytics_id": "ppclmp-tests", "metadata": {},
+                                                    "config_file_path": str(cfg / "analytics.json"),
+                                                    "data_dir_path": str(d / "data" / "rerun" / "analytics")}))
+    keys = ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME")
+    old = {k: os.environ.get(k) for k in keys}
+    os.environ.update(XDG_CONFIG_HOME=str(d / "config"), XDG_DATA_HOME=str(d / "data"), XDG_CACHE_HOME=str(d / "cache"))
+    yield d
+    for k, v in old.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+    analytics = d / "data" / "rerun" / "analytics"
+    assert not (analytics.exists() and [p for p in analytics.iterdir() if p.stat().st_size > 0])  # no usage events recorded

@@ -23,26 +23,8 @@ LINUX = sys.platform.startswith("linux") and Path("/proc/net/tcp").exists()
 
 
 @pytest.fixture(scope="module", autouse=True)
-def offline_rerun(tmp_path_factory):
-    """Rerun's analytics off and its config/data dirs private to these tests."""
-    d = tmp_path_factory.mktemp("rerun_home")
-    cfg = d / "config" / "rerun"
-    cfg.mkdir(parents=True)
-    (cfg / "analytics.json").write_text(json.dumps({"analytics_enabled": False, "analytics_id": "ppclmp-tests", "metadata": {},
-                                                    "config_file_path": str(cfg / "analytics.json"),
-                                                    "data_dir_path": str(d / "data" / "rerun" / "analytics")}))
-    keys = ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME")
-    old = {k: os.environ.get(k) for k in keys}
-    os.environ.update(XDG_CONFIG_HOME=str(d / "config"), XDG_DATA_HOME=str(d / "data"), XDG_CACHE_HOME=str(d / "cache"))
-    yield d
-    # analytics disabled: the viewer processes recorded no usage events
-    events = list((d / "data" / "rerun" / "analytics").glob("*")) if (d / "data" / "rerun" / "analytics").exists() else []
-    for k, v in old.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
-    assert not [p for p in events if p.stat().st_size > 0], events
+def _offline(offline_rerun):  # tests/conftest.py: analytics off, private config
+    return offline_rerun
 
 
 def free_port() -> int:

@@ -21,25 +21,8 @@ DEG = 180.0 / np.pi
 
 
 @pytest.fixture(scope="module", autouse=True)
-def offline_rerun(tmp_path_factory):
-    """Rerun's analytics off and its config/data dirs private to these tests (no network)."""
-    d = tmp_path_factory.mktemp("rerun_home")
-    cfg = d / "config" / "rerun"
-    cfg.mkdir(parents=True)
-    (cfg / "analytics.json").write_text(json.dumps({"analytics_enabled": False, "analytics_id": "ppclmp-tests", "metadata": {},
-                                                    "config_file_path": str(cfg / "analytics.json"),
-                                                    "data_dir_path": str(d / "data" / "rerun" / "analytics")}))
-    keys = ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME")
-    old = {k: os.environ.get(k) for k in keys}
-    os.environ.update(XDG_CONFIG_HOME=str(d / "config"), XDG_DATA_HOME=str(d / "data"), XDG_CACHE_HOME=str(d / "cache"))
-    yield d
-    for k, v in old.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
-    analytics = d / "data" / "rerun" / "analytics"
-    assert not (analytics.exists() and [p for p in analytics.iterdir() if p.stat().st_size > 0])  # no usage events recorded
+def _offline(offline_rerun):  # tests/conftest.py: analytics off, private config
+    return offline_rerun
 
 
 def _json(capsys, argv):
