@@ -417,15 +417,9 @@ def connect(address):
 
 def _run_dask(client, tasks, on_done):
     """At most a window of patients in flight; each input file shipped (scattered) with its task."""
-    from distributed import as_completed
+    from .dask_window import run_windowed
 
-    n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-    window = 2 * n_workers + 1
-    queue = list(tasks)
-    inflight: dict = {}
-
-    def submit():
-        t = queue.pop(0)
+    def submit(t):
         spec = PatientSpec.from_dict(t["spec"])
         payload = {}
         for role, p in spec.files().items():
@@ -433,28 +427,22 @@ def _run_dask(client, tasks, on_done):
                 payload[role] = fh.read()
         data = client.scatter([payload], hash=False)[0] if payload else None  # one future for the whole dict
         fut = client.submit(run_patient, t, data, pure=False, key=f"ppclmp-batch-{t['key'][:16]}-{time.monotonic_ns()}")
-        inflight[fut.key] = (fut, data, t)
-        return fut
+        return fut, (data, t)
 
-    try:
-        ac = as_completed([submit() for _ in range(min(window, len(queue)))])
-        for fut in ac:
-            _, data, t = inflight.pop(fut.key)
-            try:
-                outcome = fut.result()
-            except Exception as exc:  # noqa: BLE001  a worker died: that patient fails, the rest go on
-                outcome = {"patient_id": t["spec"]["patient_id"], "folder": t["spec"]["folder"], "key": t["key"],
-                           "status": "failed", "reason": f"the Dask worker failed ({type(exc).__name__}: {exc})",
-                           "warnings": [], "summary": {}, "files": {}, "seconds": 0.0}
-            fut.release()
-            if data is not None:
-                data.release()
-            on_done(outcome)
-            if queue:
-                ac.add(submit())
-    except BaseException:
-        client.cancel([f for f, _, _ in inflight.values()])
-        raise
+    def finished(fut, context):
+        data, t = context
+        try:
+            outcome = fut.result()
+        except Exception as exc:  # noqa: BLE001  a worker died: that patient fails, the rest go on
+            outcome = {"patient_id": t["spec"]["patient_id"], "folder": t["spec"]["folder"], "key": t["key"],
+                       "status": "failed", "reason": f"the Dask worker failed ({type(exc).__name__}: {exc})",
+                       "warnings": [], "summary": {}, "files": {}, "seconds": 0.0}
+        fut.release()
+        if data is not None:
+            data.release()
+        on_done(outcome)
+
+    run_windowed(client, tasks, submit, finished, extra=1)
 
 
 def _refused_outcome(spec: PatientSpec, reason: str) -> dict:

@@ -488,31 +488,17 @@ def _run_pool(workers, todo, rows_of, params, equations, engine, f, write_part):
 
 def _run_dask(client, todo, rows_of, params, equations, engine, f, write_part):
     """Submit at most a window of chunks at a time; write each part as its result arrives."""
-    from distributed import as_completed
+    from .dask_window import run_windowed
 
-    n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-    window = 2 * n_workers + 2
-    queue = list(todo)
-    inflight: dict = {}
+    def submit(k):
+        return client.submit(compute_chunk, rows_of(k), params, equations, engine, f, pure=False), k
 
-    def submit():
-        k = queue.pop(0)
-        fut = client.submit(compute_chunk, rows_of(k), params, equations, engine, f, pure=False)
-        inflight[fut.key] = (fut, k)
-        return fut
+    def finished(fut, k):
+        cols = fut.result()
+        fut.release()
+        write_part(k, cols)
 
-    try:
-        ac = as_completed([submit() for _ in range(min(window, len(queue)))])
-        for fut in ac:
-            _, k = inflight.pop(fut.key)
-            cols = fut.result()
-            fut.release()
-            write_part(k, cols)
-            if queue:
-                ac.add(submit())
-    except BaseException:
-        client.cancel([fut for fut, _ in inflight.values()])
-        raise
+    run_windowed(client, todo, submit, finished, extra=2)
 
 
 def read_results(path: str | os.PathLike, columns: list[str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
