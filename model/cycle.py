@@ -22,8 +22,8 @@ from .anthropometry import Subject
 from .errors import ModelInputError
 from .initial import toe_off_state
 from .transitions import (ANKLE_FREE, ANKLE_LOCKED, GROUND_EPS_M, HEEL_DOWN_EPS_RAD, HEEL_RATE_EPS,  # noqa: F401
-                          KNEE_EPS, heel_rocker_starts, swing_ankle_start_mode, toe_stubs_at_toe_off,
-                          trailing_heel_comes_down)
+                          KNEE_EPS, SK_FREE, SK_LOCKED, SK_OFF, heel_rocker_starts, stance_knee_mode,
+                          swing_ankle_start_mode, toe_stubs_at_toe_off, trailing_heel_comes_down)
 from .params import MuscleParams
 from .phases import DoubleStance, StanceSwing, foot_points, heel_strike
 from .state import InitialConditions
@@ -63,7 +63,7 @@ REASONS = {
 
 @dataclass(frozen=True)
 class GaitEvent:
-    name: str  # heel_strike, toe_off, knee_lock, knee_unlock, ankle_lock, heel_off, foot_flat
+    name: str  # heel_strike, toe_off, knee_lock, knee_unlock, ankle_lock, heel_off, foot_flat, stance_knee_lock, stance_knee_unlock
     side: str  # left / right
     t_s: float
 
@@ -316,7 +316,7 @@ class _Recorder:
         self.ddth.append(ddth)
         self.hip.append(hip_of(y))
         self.phase.append(phase_name)
-        self.toe_force.append(float(system.toe_force(y[:4], y[4:])[1]) if isinstance(system, DoubleStance) else math.nan)
+        self.toe_force.append(system.toe_force_y(y) if isinstance(system, DoubleStance) else math.nan)
 
 
 def _integrate(system, y0, t0, t_limit, events, max_step=np.inf):
@@ -336,8 +336,23 @@ def _first_event(sol, names):
     return best
 
 
+def yielding_knee(params: MuscleParams, equations: str) -> bool:
+    """Is the stance knee a degree of freedom (the yielding knee; never with the printed equations)?"""
+    return bool(params.stance_knee_yield) and equations != "paper"
+
+
+def _stance_knee_start(body, params, equations, stance_side, ankle_xy, y) -> int:
+    """The stance knee's mode at the start of single stance (`model.transitions.stance_knee_mode`)."""
+    if not yielding_knee(params, equations):
+        return SK_OFF
+    probe = StanceSwing(body, params, stance_side, ankle_xy, 0.0, knee_mode=SK_FREE, equations=equations)
+    return int(stance_knee_mode(True, float(y[8]), float(y[9]), probe.free_stance_knee_accel(y)))
+
+
 def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_knee, y, t, t_limit, rec, events_out):
-    """Single stance of `stance_side` + swing of the other leg until the swing heel strikes."""
+    """Single stance of `stance_side` + swing of the other leg until the swing heel strikes. With the
+    yielding stance knee y carries [θ_sk, θ̇_sk] (y[8:10]), which locks at its extension stop and
+    unlocks there (`stance_knee_mode`) as the swing knee does."""
     swing_side = 3 - stance_side
     label = f"{SIDE_NAME[stance_side]} single stance / {SIDE_NAME[swing_side]} swing"
     knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
@@ -348,17 +363,20 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
     ankle_mode = {ANKLE_LOCKED: "locked", ANKLE_FREE: "free"}.get(int(mode), "held")
     if knee_locked:
         y = y.copy(); y[2] = 0.0; y[6] = 0.0
+    sk = _stance_knee_start(body, params, equations, stance_side, ankle_xy, y)
+    if sk == SK_LOCKED:
+        y = y.copy(); y[8] = 0.0; y[9] = 0.0
     first = True
     while True:
-        sys = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, knee_locked, ankle_mode != "free", equations)
+        sys = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, knee_locked, ankle_mode != "free", equations, sk)
         if first and toe_stubs_at_toe_off(*sys.toe_motion(y), GROUND_EPS_M):
-            rec.append(t, y, sys, label, lambda yy: sys.hip_xy(yy[0]))
+            rec.append(t, y, sys, label, sys.hip_of)
             raise _Failure("toe_stub", f"the {SIDE_NAME[swing_side]} toe moved into the ground at toe-off")
         first = False
         names, evs = [], []
         names.append("heel"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[0] + GROUND_EPS_M, -1))
         names.append("toe"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[1] + GROUND_EPS_M, -1))
-        names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
+        names.append("reverse"); evs.append(_event(lambda t, y: sys.reverse_value(y), +1))
         if not knee_locked:
             names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
         elif params.swing_knee_stop == "one_sided":
@@ -368,12 +386,16 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
         elif ankle_mode == "free":
             direction = 1.0 if y[3] < ankle_target else -1.0
             names.append("ankle"); evs.append(_event(lambda t, y: y[3] - ankle_target, direction))
+        if sk == SK_FREE:
+            names.append("sk_lock"); evs.append(_event(lambda t, y: y[8], -1))
+        elif sk == SK_LOCKED:
+            names.append("sk_unlock"); evs.append(_event(lambda t, y: sys.free_stance_knee_accel(y), +1))
         # DOP853 at rtol 1e-10 takes steps of tens of ms in swing; a toe that grazes the ground for a
         # few ms between two steps would pass unseen (a sign-change event), so swing steps are capped.
         sol = _integrate(sys, y, t, t_limit, evs, max_step=SWING_MAX_STEP_S)
         hit = _first_event(sol, names)
         t_end = hit[1] if hit else float(sol.t[-1])
-        rec.add(sol, t_end, sys, label, lambda yy: sys.hip_xy(yy[0]))
+        rec.add(sol, t_end, sys, label, sys.hip_of)
         if hit is None:
             raise _Failure("no_heel_strike")
         name, t, y = hit
@@ -397,6 +419,13 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
         elif name == "unlock":
             knee_locked = False
             events_out.append(GaitEvent("knee_unlock", SIDE_NAME[swing_side], t))
+        elif name == "sk_lock":
+            y = sys.stance_knee_lock(y)
+            sk = SK_LOCKED
+            events_out.append(GaitEvent("stance_knee_lock", SIDE_NAME[stance_side], t))
+        elif name == "sk_unlock":
+            sk = SK_FREE
+            events_out.append(GaitEvent("stance_knee_unlock", SIDE_NAME[stance_side], t))
         elif name == "toe_clear":
             ankle_mode = "free"
         elif name == "ankle":
@@ -427,61 +456,76 @@ def _run_double_stance(body, params, front_side, front_pivot, rear_toe, front_kn
     kappa = params.heel_rocker_ratio if rocker_c is not None else 0.0
     cf = 0.0 if rocker_c is None else rocker_c
 
-    def chain(knee_locked_, push_off_=True, foot_flat_=False):
+    def chain(knee_locked_, push_off_=True, foot_flat_=False, fk_=SK_OFF):
         return DoubleStance(body, params, front_side, front_pivot, rear_toe, front_knee, knee_locked_, push_off_,
-                            foot_flat=foot_flat_, rocker_ratio=kappa, rocker_c=cf)
+                            foot_flat=foot_flat_, rocker_ratio=kappa, rocker_c=cf, front_knee_mode=fk_)
 
-    if y[4] > -HEEL_RATE_EPS:
+    def front_knee_start(y_, knee_locked_, push_off_, foot_flat_):
+        """The front knee's mode (`stance_knee_mode`) at the start of double stance or after an impact."""
+        if len(y_) <= 8:
+            return SK_OFF
+        acc = chain(knee_locked_, push_off_, foot_flat_, SK_FREE).free_front_knee_accel(y_)
+        return int(stance_knee_mode(True, float(y_[8]), float(y_[9]), acc))
+
+    if chain(False).reverse_value(y) > -HEEL_RATE_EPS:
         # The heel strike stopped the body (e.g. a flat trailing foot with a straight knee: a
         # toggle position of the chain that no forward motion of the front leg can leave).
         raise _Failure("front_reversed", "the heel strike stopped the body's forward motion")
-    knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0 and chain(True).free_knee_accel(y) <= 0.0
+    fk0 = SK_OFF if len(y) <= 8 else SK_FREE if y[8] > KNEE_EPS or y[9] > 0.0 else SK_LOCKED
+    knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0 and chain(True, fk_=fk0).free_knee_accel(y) <= 0.0
     push_end = None if params.push_off_end_deg is None else math.radians(params.push_off_end_deg)
     push_off = push_end is None or y[3] > push_end
+    fk = front_knee_start(y, knee_locked, push_off, False)
+    if fk == SK_LOCKED:
+        y = y.copy(); y[8] = 0.0; y[9] = 0.0
     # The trailing foot starts flat: whether its heel stays down is decided by its pitch rate and
     # acceleration on the toe pivot, not by the roundoff of a sign-change event at pitch 0.
-    f = chain(knee_locked, push_off).rhs(t, y)
+    f = chain(knee_locked, push_off, fk_=fk).rhs(t, y)
     foot_flat = trailing_heel_comes_down(f[1] - f[2] + f[3], f[5] - f[6] + f[7])
     if foot_flat:
         y = y.copy()
         y[7] = y[6] - y[5]  # pitch rate exactly 0 (the heel-strike impact leaves it at roundoff)
     while True:
-        sys = chain(knee_locked, push_off, foot_flat)
+        sys = chain(knee_locked, push_off, foot_flat, fk)
         names, evs = [], []
         if kappa > 0.0:
-            names.append("front_flat"); evs.append(_event(lambda t, y: sys.front_pitch(y[0]), -1))
+            names.append("front_flat"); evs.append(_event(lambda t, y: sys.pitch_of(y), -1))
         if foot_flat:
             names.append("heel_off"); evs.append(_event(lambda t, y: sys.free_pitch_accel(y), -1))
         else:
-            names.append("unload"); evs.append(_event(lambda t, y: sys.toe_force(y[:4], y[4:])[1], -1))
+            names.append("unload"); evs.append(_event(lambda t, y: sys.toe_force_y(y), -1))
             if push_off and push_end is not None:
                 names.append("push_end"); evs.append(_event(lambda t, y: y[3] - push_end, -1))
             names.append("heel_down"); evs.append(_event(lambda t, y: y[1] - y[2] + y[3] - HEEL_DOWN_EPS_RAD, +1))
-        names.append("reverse"); evs.append(_event(lambda t, y: y[4], +1))
+        names.append("reverse"); evs.append(_event(lambda t, y: sys.reverse_value(y), +1))
         if knee_locked:
             names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
         else:
             names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
+        if fk == SK_FREE:
+            names.append("fk_lock"); evs.append(_event(lambda t, y: y[8], -1))
+        elif fk == SK_LOCKED:
+            names.append("fk_unlock"); evs.append(_event(lambda t, y: sys.free_front_knee_accel(y), +1))
         sol = _integrate(sys, y, t, t_limit, evs)
         hit = _first_event(sol, names)
         t_end = hit[1] if hit else float(sol.t[-1])
-        rec.add(sol, t_end, sys, label, lambda yy: sys.points(yy[:4])["hip"])
+        rec.add(sol, t_end, sys, label, lambda yy: sys.points(sys.split(yy)[0])["hip"])
         if hit is None:
             raise _Failure("no_toe_off")
         name, t, y = hit
         if name in ("unload", "push_end"):
             if kappa > 0.0:
                 raise _Failure("heel_rocker_unfinished", f"the {SIDE_NAME[front_side]} foot was still on its heel "
-                                                         f"(pitch {math.degrees(sys.front_pitch(y[0])):.1f} deg) at toe-off")
+                                                         f"(pitch {math.degrees(sys.pitch_of(y)):.1f} deg) at toe-off")
             events_out.append(GaitEvent("toe_off", SIDE_NAME[rear_side], t))
             return sys, y, t, np.asarray(front_pivot, dtype=float)
         if name == "front_flat":
             y = y.copy()
-            y[4:] = sys.foot_slap(y)
+            _set_rates(y, sys.foot_slap(y))
             front_pivot = sys.flat_ankle_xy()
             kappa, cf = 0.0, 0.0
             events_out.append(GaitEvent("foot_flat", SIDE_NAME[front_side], t))
-            if y[4] > -HEEL_RATE_EPS:
+            if chain(False).reverse_value(y) > -HEEL_RATE_EPS:
                 raise _Failure("front_reversed", "the foot-flat impact stopped the body's forward motion")
         elif name == "heel_off":
             foot_flat = False
@@ -492,12 +536,27 @@ def _run_double_stance(body, params, front_side, front_pivot, rear_toe, front_kn
             raise _Failure("front_reversed")
         elif name == "knee":
             y = y.copy(); y[2] = 0.0
-            y[4:] = sys.impact(y[:4], y[4:], knee_locked=True)
+            _set_rates(y, sys.impact(*sys.split(y), knee_locked=True))
             knee_locked = True
             events_out.append(GaitEvent("knee_lock", SIDE_NAME[rear_side], t))
         elif name == "unlock":
             knee_locked = False
             events_out.append(GaitEvent("knee_unlock", SIDE_NAME[rear_side], t))
+        elif name == "fk_lock":
+            y = y.copy(); y[8] = 0.0
+            _set_rates(y, sys.impact(*sys.split(y), front_lock=True))
+            fk = SK_LOCKED
+            events_out.append(GaitEvent("stance_knee_lock", SIDE_NAME[front_side], t))
+        elif name == "fk_unlock":
+            fk = SK_FREE
+            events_out.append(GaitEvent("stance_knee_unlock", SIDE_NAME[front_side], t))
+
+
+def _set_rates(y, dq):
+    """Write an impact's rates into the double-stance state: q̇ (4), and θ̇_fk when dq has it."""
+    y[4:8] = dq[:4]
+    if len(dq) > 4:
+        y[9] = dq[4]
 
 
 def _check_inputs(subject, ic, params, equations):
@@ -532,10 +591,13 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
     events.append(GaitEvent("toe_off", "right", 0.0))
     # Left (side 1) ankle at the origin, foot flat; the right toe on the ground behind.
     ankle_xy = np.array([0.0, body.L3])
-    stance_knee = 0.0
+    stance_knee = float(th[1])   # 0 (Eq. 12) unless ic.theta12 starts the front knee flexed
     # As at every toe-off, the swing ankle starts at rest (θ̇23 of Eq. 11 rolls the foot over a toe
     # that is now leaving the ground; docs/equations.md §5); θ̇_s(t0) keeps it for Eqs. 9-10.
     y = np.array([th[0], th[3], th[4], th[5], dth[0], dth[3], dth[4], 0.0])
+    knee_dof = yielding_knee(params, equations)
+    if knee_dof:  # the stance knee's state, straight at t0 (Eq. 12: θ12 = θ̇12 = 0)
+        y = np.append(y, [th[1], dth[1]])
     t = 0.0
     stance_side = 1
     try:
@@ -551,10 +613,13 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
             # its ankle ends L6 ahead of the heel. Without it the foot is set flat about its ankle.
             pitch_hs = float(y_hs[1] - y_hs[2] + y_hs[3])
             rocker = bool(heel_rocker_starts(params.heel_rocker_ratio, pitch_hs))
-            rocker_c = pitch_hs - params.heel_rocker_ratio * float(y_hs[1]) if rocker else None
+            # ψ = cf + κ·(front shank): θ_f1 with the locked knee, θ_f1 − θ_fk with the yielding one
+            shank_hs = float(y_hs[1] - y_hs[2]) if knee_dof else float(y_hs[1])
+            rocker_c = pitch_hs - params.heel_rocker_ratio * shank_hs if rocker else None
             front_pivot = pts["heel"] if rocker else front_ankle
             steps.append(float((pts["heel"][0] + body.L6 if rocker else front_ankle[0]) - ankle_xy[0]))
-            q = np.array([y_hs[1], y_hs[0], stance_knee, -(y_hs[0] - stance_knee)])
+            sk_hs, dsk_hs = (float(y_hs[8]), float(y_hs[9])) if knee_dof else (stance_knee, 0.0)
+            q = np.array([y_hs[1], y_hs[0], sk_hs, -(y_hs[0] - sk_hs)])
             load_n = ss.foot_load(y_hs)  # the trailing foot's pre-impact load (the contact law)
             contact, dq = heel_strike(body, ankle_xy, stance_knee, y_hs, rear_toe,
                                       load_impulse_ns=load_n * params.heel_strike_contact_s,
@@ -567,13 +632,18 @@ def simulate_cycle(subject: Subject, ic: InitialConditions, params: MuscleParams
                 # double stance of zero duration); its foot leaves flat, translating with the ankle.
                 events.append(GaitEvent("toe_off", SIDE_NAME[stance_side], t))
                 y = np.array([q[0], q[1], q[2], q[3], dq[0], dq[1], dq[2], -(dq[1] - dq[2])])
+                if knee_dof:  # the landing knee was rigid in the impact: it starts single stance at rest
+                    y = np.append(y, [front_knee, 0.0])
                 ankle_xy, stance_knee, stance_side = front_ankle, front_knee, swing_side
                 if len(steps) == 2:  # the cycle ends at this right toe-off: record θ_s, θ̇_s there
-                    nxt = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, ankle_locked=True, equations=equations)
+                    nxt = StanceSwing(body, params, stance_side, ankle_xy, stance_knee, ankle_locked=True, equations=equations,
+                                      knee_mode=SK_FREE if knee_dof else SK_OFF)
                     rec.append(t, y, nxt, f"{SIDE_NAME[stance_side]} single stance / {SIDE_NAME[3 - stance_side]} swing",
-                               lambda yy: nxt.hip_xy(yy[0]))
+                               nxt.hip_of)
                 continue
             y = np.concatenate([q, dq])
+            if knee_dof:  # the landing (front) knee: rigid in the impact, free (or at its stop) after it
+                y = np.append(y, [front_knee, 0.0])
             ds, y, t, front_ankle = _run_double_stance(body, params, swing_side, front_pivot, rear_toe, front_knee, y, t,
                                                        t_max_s, rec, events, rocker_c)
             # Toe-off of the trailing leg: the front leg becomes the stance leg, the trailing one swings.

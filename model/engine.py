@@ -42,14 +42,16 @@ DEFAULT_ATOL = 1e-8
 
 # -- phase context (a float vector) ------------------------------------------------------------
 X_PHASE, X_SIDE, X_KNEE, X_AX, X_AY, X_TX, X_TY, X_KNEE_LOCKED, X_ANKLE_LOCKED, X_PUSH, X_PAPER, \
-    X_TOE_CLEAR, X_PUSH_END, X_FOOT_FLAT, X_ROCKER_K, X_ROCKER_C = range(16)
-NX = 16
+    X_TOE_CLEAR, X_PUSH_END, X_FOOT_FLAT, X_ROCKER_K, X_ROCKER_C, X_SK = range(17)
+NX = 17   # X_SK: the stance / front knee's mode (kernels.SK_*; not SK_OFF: y carries it at y[8:10])
+NS = K.NY_KNEE  # the integrator's stage stride: the largest state (10 with the yielding stance knee, else 8 used)
 PH_SS, PH_DS = 0, 1
 
 # -- events -------------------------------------------------------------------------------------
 EV_HEEL, EV_TOE, EV_SS_REVERSE, EV_SS_KNEE, EV_SS_UNLOCK, EV_TOE_CLEAR, EV_ANKLE, \
-    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE, EV_HEEL_OFF, EV_FRONT_FLAT = range(15)
-MAX_EV = 6
+    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE, EV_HEEL_OFF, EV_FRONT_FLAT, \
+    EV_SK_LOCK, EV_SK_UNLOCK, EV_FK_LOCK, EV_FK_UNLOCK = range(19)
+MAX_EV = 8
 
 # -- per-lane outputs (columns of the float output matrix) ----------------------------------------
 O_T_HS_R, O_T_TO_L, O_T_HS_L, O_T_TO_R, O_STEP1, O_STEP2, O_HIP0, O_HIP_END = range(8)
@@ -99,17 +101,26 @@ SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 
 @njit(cache=True)
 def _rhs(b, c, p, x, y, out, oo, w):
-    """ẏ of the current phase into out[oo:oo+8]; False if the double-stance system is singular."""
+    """ẏ of the current phase into out[oo:oo+len(y)]; False if the double-stance system is singular."""
+    sk = int(x[X_SK])
     if x[X_PHASE] == PH_SS:
         K.ss_rhs_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_KNEE_LOCKED] != 0.0, x[X_ANKLE_LOCKED] != 0.0,
-                        x[X_PAPER] != 0.0, y, out, oo, w)
+                        x[X_PAPER] != 0.0, y, out, oo, w, sk)
         return True
-    ok = K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                           x[X_ROCKER_K], x[X_ROCKER_C], x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w)
+    ok = _ds_solve(b, c, p, x, x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, sk, y, w)
     for i in range(4):
         out[oo + i] = y[4 + i]
         out[oo + 4 + i] = w[K.W_DDQ + i]
+    if sk != K.SK_OFF:
+        out[oo + 8], out[oo + 9] = y[9], w[K.W_DDK]
     return ok
+
+
+@njit(cache=True, inline='always')
+def _ds_solve(b, c, p, x, knee_locked, foot_flat, sk, y, w):
+    """`kernels.ds_solve_kernel` for the double-stance context x (its stops and knee mode overridable)."""
+    return K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY], x[X_ROCKER_K],
+                             x[X_ROCKER_C], knee_locked, foot_flat, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w, sk)
 
 
 @njit(cache=True)
@@ -128,24 +139,27 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
             elif e == EV_TOE:
                 g[k] = toe_y + GROUND_EPS_M
             elif e == EV_SS_REVERSE:
-                g[k] = y[4]
+                g[k] = K.ss_reverse_value(b, y)
             elif e == EV_SS_KNEE:
                 g[k] = y[2]
             elif e == EV_SS_UNLOCK:
                 g[k] = K.swing_accel_free_kernel(b, c, p, int(x[X_SIDE]), x[X_PAPER] != 0.0, y[1], y[2], y[5], 0.0, w)[1]
             elif e == EV_TOE_CLEAR:
                 g[k] = toe_y - x[X_TOE_CLEAR]
+            elif e == EV_SK_LOCK:
+                g[k] = y[8]
+            elif e == EV_SK_UNLOCK:
+                g[k] = K.stance_free_accel_kernel(c, p, y[0], y[8], y[4], y[9], w)[1]
             else:  # EV_ANKLE
                 g[k] = y[3] - p[K.P_ANKLE_TARGET]
         return True
+    sk = int(x[X_SK])
     for k in range(nev):
         if only >= 0 and k != only:
             continue
         e = ev[k]
         if e == EV_UNLOAD:
-            if not fresh and not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                                   x[X_ROCKER_K], x[X_ROCKER_C], x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0,
-                                                   K.BAUMGARTE_HZ, y, w):
+            if not fresh and not _ds_solve(b, c, p, x, x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, sk, y, w):
                 return False
             g[k] = K.ds_toe_force_kernel(b, y, w)[1]
         elif e == EV_PUSH_END:
@@ -153,19 +167,23 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
         elif e == EV_HEEL_DOWN:
             g[k] = y[1] - y[2] + y[3] - K.HEEL_DOWN_EPS_RAD
         elif e == EV_DS_REVERSE:
-            g[k] = y[4]
+            g[k] = K.ds_reverse_value(b, x[X_ROCKER_K], x[X_ROCKER_C], y)
         elif e == EV_DS_UNLOCK:
-            if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                     x[X_ROCKER_K], x[X_ROCKER_C], False, x[X_FOOT_FLAT] != 0.0, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
+            if not _ds_solve(b, c, p, x, False, x[X_FOOT_FLAT] != 0.0, sk, y, w):
                 return False
             g[k] = w[K.W_DDQ + 2]
         elif e == EV_HEEL_OFF:
-            if not K.ds_solve_kernel(b, c, p, int(x[X_SIDE]), x[X_KNEE], x[X_AX], x[X_AY], x[X_TX], x[X_TY],
-                                     x[X_ROCKER_K], x[X_ROCKER_C], x[X_KNEE_LOCKED] != 0.0, False, x[X_PUSH] != 0.0, K.BAUMGARTE_HZ, y, w):
+            if not _ds_solve(b, c, p, x, x[X_KNEE_LOCKED] != 0.0, False, sk, y, w):
                 return False
             g[k] = w[K.W_DDQ + 1] - w[K.W_DDQ + 2] + w[K.W_DDQ + 3]
+        elif e == EV_FK_LOCK:
+            g[k] = y[8]
+        elif e == EV_FK_UNLOCK:
+            if not _ds_solve(b, c, p, x, x[X_KNEE_LOCKED] != 0.0, x[X_FOOT_FLAT] != 0.0, K.SK_FREE, y, w):
+                return False
+            g[k] = w[K.W_DDK]
         elif e == EV_FRONT_FLAT:  # the front foot's pitch on its heel rocker
-            g[k] = x[X_ROCKER_C] + x[X_ROCKER_K] * y[0]
+            g[k] = K.rocker_pitch(x[X_ROCKER_K], x[X_ROCKER_C], y)
         else:  # EV_DS_KNEE
             g[k] = y[2]
     return True
@@ -177,20 +195,20 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
 
 @njit(cache=True, inline='always')
 def _dense(yo, Q, h, s, out):
-    """y(t_old + s·h) from the step's quartic interpolant (Q = Kᵀ P, 8×4 row-major)."""
+    """y(t_old + s·h) from the step's quartic interpolant (Q = Kᵀ P, n×4 row-major, n = len(out))."""
     s2 = s * s
-    for i in range(8):
+    for i in range(out.shape[0]):
         out[i] = yo[i] + h * (Q[i * 4] * s + Q[i * 4 + 1] * s2 + Q[i * 4 + 2] * s2 * s + Q[i * 4 + 3] * s2 * s2)
 
 
 @njit(cache=True, inline='always')
-def _dense_coeffs(Kst, Q):
-    """The step's interpolant coefficients Q = Kᵀ P (8×4 row-major)."""
-    for i in range(8):
+def _dense_coeffs(Kst, Q, n):
+    """The step's interpolant coefficients Q = Kᵀ P (n×4 row-major; stages at stride NS)."""
+    for i in range(n):
         for m in range(4):
             acc = 0.0
             for j in range(7):
-                acc += Kst[j * 8 + i] * _P[j, m]
+                acc += Kst[j * NS + i] * _P[j, m]
             Q[i * 4 + m] = acc
 
 
@@ -201,11 +219,13 @@ def _sample_store(x, y, row):
     lead = 3 - int(x[X_SIDE]) if x[X_PHASE] == PH_SS else int(x[X_SIDE])
     a = 0 if lead == 1 else 3
     o = 3 - a
-    kn = x[X_KNEE]
+    kn, dkn = x[X_KNEE], 0.0
+    if y.shape[0] > 8:     # the yielding stance knee
+        kn, dkn = y[8], y[9]
     rk = x[X_ROCKER_K] if x[X_PHASE] == PH_DS else 0.0   # the front foot on its heel rocker: ψ = cf + κ·θ_f1
-    psi = x[X_ROCKER_C] + rk * y[0] if rk > 0.0 else 0.0
+    psi = K.rocker_pitch(rk, x[X_ROCKER_C], y) if rk > 0.0 else 0.0
     row[a], row[a + 1], row[a + 2] = y[0], kn, psi - (y[0] - kn)
-    row[6 + a], row[6 + a + 1], row[6 + a + 2] = y[4], 0.0, (rk - 1.0) * y[4]
+    row[6 + a], row[6 + a + 1], row[6 + a + 2] = y[4], dkn, (rk - 1.0) * (y[4] - dkn)
     for i in range(3):
         row[o + i] = y[1 + i]
         row[6 + o + i] = y[5 + i]
@@ -234,15 +254,16 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
     t_end without an event, -1 singular system, -2 step size underflow. hstate[0] carries the step
     size between phases. sst = [dt, next sample index, samples written] of the optional sampled
     trajectory (rows of samp; dt ≤ 0: off), filled on each accepted step's dense output."""
-    Kst = buf[0:56]        # 7 stages × 8
-    yn = buf[56:64]
-    ys = buf[64:72]
-    Q = buf[72:104]
-    g0 = buf[104:110]
-    g1 = buf[110:116]
-    yr = buf[116:124]
-    gr = buf[124:130]
-    f0 = Kst[0:8]
+    n = y.shape[0]         # 8, or 10 with the yielding stance knee
+    Kst = buf[0:70]        # 7 stages × NS
+    yn = buf[70:70 + n]
+    ys = buf[80:80 + n]
+    Q = buf[90:130]
+    g0 = buf[130:138]
+    g1 = buf[138:146]
+    yr = buf[146:146 + n]
+    gr = buf[156:164]
+    f0 = Kst[0:n]
     if not _rhs(b, c, p, x, y, Kst, 0, w):
         return -1, -1, t
     counters[1] += 1
@@ -256,22 +277,22 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
         # scipy's select_initial_step (order 4)
         d0 = 0.0
         d1 = 0.0
-        for i in range(8):
+        for i in range(n):
             sc = atol + abs(y[i]) * rtol
             d0 += (y[i] / sc) ** 2
             d1 += (f0[i] / sc) ** 2
-        d0 = math.sqrt(d0 / 8)
-        d1 = math.sqrt(d1 / 8)
+        d0 = math.sqrt(d0 / n)
+        d1 = math.sqrt(d1 / n)
         h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-        for i in range(8):
+        for i in range(n):
             yn[i] = y[i] + h0 * f0[i]
-        if not _rhs(b, c, p, x, yn, Kst, 8, w):
+        if not _rhs(b, c, p, x, yn, Kst, NS, w):
             return -1, -1, t
         d2 = 0.0
-        for i in range(8):
+        for i in range(n):
             sc = atol + abs(y[i]) * rtol
-            d2 += ((Kst[8 + i] - f0[i]) / sc) ** 2
-        d2 = math.sqrt(d2 / 8) / h0
+            d2 += ((Kst[NS + i] - f0[i]) / sc) ** 2
+        d2 = math.sqrt(d2 / n) / h0
         if d1 <= 1e-15 and d2 <= 1e-15:
             h1 = max(1e-6, h0 * 1e-3)
         else:
@@ -286,31 +307,31 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
                 h = t_end - t
             # stages
             for s in range(1, 6):
-                for i in range(8):
+                for i in range(n):
                     acc = 0.0
                     for j in range(s):
-                        acc += _A[s, j] * Kst[j * 8 + i]
+                        acc += _A[s, j] * Kst[j * NS + i]
                     ys[i] = y[i] + h * acc
-                if not _rhs(b, c, p, x, ys, Kst, s * 8, w):
+                if not _rhs(b, c, p, x, ys, Kst, s * NS, w):
                     return -1, -1, t
-            for i in range(8):
+            for i in range(n):
                 acc = 0.0
                 for j in range(6):
-                    acc += _B[j] * Kst[j * 8 + i]
+                    acc += _B[j] * Kst[j * NS + i]
                 yn[i] = y[i] + h * acc
-            if not _rhs(b, c, p, x, yn, Kst, 48, w):
+            if not _rhs(b, c, p, x, yn, Kst, 6 * NS, w):
                 return -1, -1, t
             counters[1] += 6
             if ds:
                 counters[3] += 6
             err = 0.0
-            for i in range(8):
+            for i in range(n):
                 acc = 0.0
                 for j in range(7):
-                    acc += _E[j] * Kst[j * 8 + i]
+                    acc += _E[j] * Kst[j * NS + i]
                 sc = atol + max(abs(y[i]), abs(yn[i])) * rtol
                 err += (h * acc / sc) ** 2
-            err = math.sqrt(err / 8)
+            err = math.sqrt(err / n)
             if err < 1.0:
                 if err == 0.0:
                     fac = MAX_FACTOR
@@ -345,7 +366,7 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
             down = g0[k] >= 0.0 and g1[k] <= 0.0
             if (evdir[k] > 0 and up) or (evdir[k] < 0 and down):
                 if not have_q:
-                    _dense_coeffs(Kst, Q)
+                    _dense_coeffs(Kst, Q, n)
                     have_q = True
                 # Illinois on s in [0, 1] (brentq's convention: a zero at an end is the root)
                 sa, sb = 0.0, 1.0
@@ -382,21 +403,21 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
                     first, t_first = k, te
         if sst[0] > 0.0:
             if not have_q:
-                _dense_coeffs(Kst, Q)
+                _dense_coeffs(Kst, Q, n)
                 have_q = True
             _sample_step(x, y, Q, h, t, t_first if first >= 0 else t_new, samp, sst, yr)
         if first >= 0:
             s_root = (t_first - t) / h if h > 0 else 0.0
             _dense(y, Q, h, s_root, yr)
-            for i in range(8):
+            for i in range(n):
                 y[i] = yr[i]
             if not ds and abs(y[5] - y[6]) > counters[4]:
                 counters[4] = abs(y[5] - y[6])
             hstate[0] = h_next
             return 1, first, t_first
-        for i in range(8):
+        for i in range(n):
             y[i] = yn[i]
-            Kst[i] = Kst[48 + i]
+            Kst[i] = Kst[6 * NS + i]
         for k in range(nev):
             g0[k] = g1[k]
         t = t_new
@@ -410,6 +431,40 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
 # ==============================================================================================
 
 @njit(cache=True)
+def _stance_knee_start(c, p, y, w):
+    """The stance knee's mode at the start of single stance (model.transitions.stance_knee_mode;
+    SK_OFF when y does not carry it); at its stop y[8:10] is set to exactly 0."""
+    if y.shape[0] <= 8:
+        return K.SK_OFF
+    acc = K.stance_free_accel_kernel(c, p, y[0], y[8], y[4], y[9], w)[1]
+    sk = K.stance_knee_mode(True, y[8], y[9], acc)
+    if sk == K.SK_LOCKED:
+        y[8], y[9] = 0.0, 0.0
+    return sk
+
+
+@njit(cache=True, inline='always')
+def _knee_events(sk, ev_lock, ev_unlock, ev, evdir, nev):
+    """Append the stance / front knee's event: its lock at the stop while free, its unlock while there."""
+    if sk == K.SK_FREE:
+        ev[nev], evdir[nev] = ev_lock, -1.0
+        nev += 1
+    elif sk == K.SK_LOCKED:
+        ev[nev], evdir[nev] = ev_unlock, 1.0
+        nev += 1
+    return nev
+
+
+@njit(cache=True, inline='always')
+def _set_ds_rates(y, dq, fk):
+    """An impact's double-stance rates into y: q̇ (4), and θ̇_fk with the free front knee."""
+    for i in range(4):
+        y[4 + i] = dq[i]
+    if fk == K.SK_FREE:
+        y[9] = dq[4]
+
+
+@njit(cache=True)
 def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp):
     """Simulate one cycle; fills out[0:NO] (and samp's rows at t = k·dt_samp when dt_samp > 0) and
     returns the reason code (0: valid)."""
@@ -418,8 +473,10 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
     for i in range(O_NSTEPS, O_SHANK_PEAK + 1):
         out[i] = 0.0
     th, dth = buf[200:206], buf[206:212]
-    y = buf[212:220]
-    x = buf[220:220 + NX]
+    knee_dof = p[K.P_SK_ON] != 0.0 and not paper     # the yielding stance knee (model.cycle.yielding_knee)
+    ny = K.NY_KNEE if knee_dof else 8
+    y = buf[212:212 + ny]
+    x = buf[222:222 + NX]
     evdir = buf[400:400 + MAX_EV]
     hstate = buf[240:241]
     hstate[0] = 0.0
@@ -429,8 +486,9 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
     counters[5] = math.inf
     pts = buf[244:254]
     dq = buf[254:258]
-    dqf = buf[258:262]
-    ibuf = buf[270:]
+    dqf = buf[258:263]
+    yk = buf[264:274]
+    ibuf = buf[500:700]
     sst = buf[420:423]
     sst[0], sst[1], sst[2] = dt_samp, 0.0, 0.0
     status = K.toe_off_kernel(b, paper, ic, th, dth)
@@ -440,14 +498,16 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
         out[O_TH0 + i] = th[i]
         out[O_DTH0 + i] = dth[i]
     ax, ay = 0.0, b[K.B_L3]
-    stance_knee = 0.0
+    stance_knee = th[1]   # 0 (Eq. 12) unless ic carries the front knee θ12 (ic[6:8])
     y[0], y[1], y[2], y[3] = th[0], th[3], th[4], th[5]
     y[4], y[5], y[6], y[7] = dth[0], dth[3], dth[4], 0.0  # swing ankle starts at rest (see cycle.py)
+    if knee_dof:
+        y[8], y[9] = th[1], dth[1]    # the stance knee, straight at t0 (Eq. 12)
     if dt_samp > 0.0 and samp.shape[0] > 0:
-        x[X_PHASE], x[X_SIDE], x[X_KNEE] = PH_SS, 2.0, 0.0
+        x[X_PHASE], x[X_SIDE], x[X_KNEE] = PH_SS, 2.0, th[1]
         _sample_store(x, y, samp[0])
         sst[1], sst[2] = 1.0, 1.0
-    hx0, hy0 = K.stance_hip(b, ax, ay, 0.0, th[0])
+    hx0, hy0 = K.stance_hip(b, ax, ay, th[1], th[0])
     out[O_HIP0] = hx0
     t = 0.0
     stance_side = 1
@@ -464,9 +524,11 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
         if knee_locked:
             y[2] = 0.0
             y[6] = 0.0
+        sk = _stance_knee_start(c, p, y, w)
         first = True
         while True:
             x[X_PHASE] = PH_SS
+            x[X_SK] = sk
             x[X_SIDE] = swing_side
             x[X_KNEE] = stance_knee
             x[X_AX], x[X_AY] = ax, ay
@@ -477,7 +539,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
             if first:
                 first = False
-                f0 = buf[170:178]
+                f0 = buf[170:180]
                 _rhs(b, c, p, x, y, f0, 0, w)
                 th_, tv_, ta_ = K.swing_toe_motion(b, ax, ay, stance_knee, y, f0)
                 if K.toe_stubs_at_toe_off(th_, tv_, ta_, GROUND_EPS_M):
@@ -500,6 +562,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             elif ankle_mode == 1:
                 ev[nev], evdir[nev] = EV_ANKLE, 1.0 if y[3] < ankle_target else -1.0
                 nev += 1
+            nev = _knee_events(sk, EV_SK_LOCK, EV_SK_UNLOCK, ev, evdir, nev)
             st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
             if st < 0:
                 code = R_SINGULAR if st == -1 else R_NO_HS
@@ -521,7 +584,6 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
                 code = R_STANCE_REVERSED
                 break
             if e == EV_SS_KNEE:
-                yk = buf[262:270]
                 if not K.swing_knee_impact_kernel(c, paper, y, yk, w):
                     code = R_SINGULAR
                     break
@@ -531,6 +593,13 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
                 knee_locked = True
             elif e == EV_SS_UNLOCK:
                 knee_locked = False
+            elif e == EV_SK_LOCK:   # the stance knee at its extension stop (plastic impact)
+                K.stance_knee_lock_kernel(c, y, yk, w)
+                for i in range(ny):
+                    y[i] = yk[i]
+                sk = K.SK_LOCKED
+            elif e == EV_SK_UNLOCK:
+                sk = K.SK_FREE
             elif e == EV_TOE_CLEAR:
                 ankle_mode = 1
             else:  # ankle lock
@@ -555,18 +624,19 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
         pitch_hs = y[1] - y[2] + y[3]
         rocker = K.heel_rocker_starts(p[K.P_ROCKER], pitch_hs)
         kappa = p[K.P_ROCKER] if rocker else 0.0
-        cf = pitch_hs - kappa * y[1] if rocker else 0.0
+        cf = (pitch_hs - kappa * (y[1] - y[2] if knee_dof else y[1])) if rocker else 0.0   # ψ geared to the shank
         fax, fay = (pts[6], pts[7]) if rocker else (pts[4], pts[5])
         hx_, hy_, rtx, rty = K.foot_points_kernel(b, ax, ay, 0.0)
         out[O_STEP1 + half] = (fax + b[K.B_L6] if rocker else fax) - ax
         front_knee = y[2]
-        q0, q1, q2, q3 = y[1], y[0], stance_knee, -(y[0] - stance_knee)
-        yhs = buf[178:186]
-        hso = buf[186:192]
-        for i in range(8):
+        kn_hs = y[8] if knee_dof else stance_knee
+        q0, q1, q2, q3 = y[1], y[0], kn_hs, -(y[0] - kn_hs)
+        yhs = buf[180:180 + ny]
+        hso = buf[190:196]
+        for i in range(ny):
             yhs[i] = y[i]
         # the trailing foot's pre-impact load (the contact law, model.transitions)
-        f0 = buf[170:178]
+        f0 = buf[170:180]
         _rhs(b, c, p, x, yhs, f0, 0, w)
         load_impulse = K.stance_foot_load_kernel(b, ax, ay, stance_knee, yhs, f0) * p[K.P_HS_CONTACT_S]
         contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, load_impulse, kappa, hso, w)
@@ -577,6 +647,8 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             code = R_ROCKER
             break
         y[0], y[1], y[2], y[3] = q0, q1, q2, q3
+        if knee_dof:   # the landing knee: rigid in the impact, at rest after it
+            y[8], y[9] = front_knee, 0.0
         if contact == K.HS_RELEASED:
             # the trailing leg leaves the ground at heel strike (model.cycle.simulate_cycle)
             y[4], y[5], y[6], y[7] = hso[0], hso[1], hso[2], -(hso[1] - hso[2])
@@ -613,22 +685,33 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
         x[X_TX], x[X_TY] = rtx, rty
         x[X_PUSH_END] = push_end
         x[X_ROCKER_K], x[X_ROCKER_C] = kappa, cf
-        if y[4] > -HEEL_RATE_EPS:  # the heel strike stopped the body (model.cycle._run_double_stance)
+        if K.ds_reverse_value(b, kappa, cf, y) > -HEEL_RATE_EPS:  # the heel strike stopped the body (model.cycle)
             code = R_FRONT_REVERSED
             break
         knee_locked = False
+        x[X_PUSH] = 1.0
+        x[X_SK] = K.SK_OFF if not knee_dof else (K.SK_FREE if y[8] > KNEE_EPS or y[9] > 0.0 else K.SK_LOCKED)
         if y[2] <= KNEE_EPS and y[6] <= 0.0:
-            if not K.ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, cf, False, False, True,
-                                     K.BAUMGARTE_HZ, y, w):
+            if not _ds_solve(b, c, p, x, False, False, int(x[X_SK]), y, w):
                 code = R_SINGULAR
                 break
             knee_locked = w[K.W_DDQ + 2] <= 0.0
         push_off = math.isnan(push_end) or y[3] > push_end
+        x[X_PUSH] = 1.0 if push_off else 0.0
+        fk = K.SK_OFF
+        if knee_dof:   # the front knee's mode (model.transitions.stance_knee_mode)
+            if not _ds_solve(b, c, p, x, knee_locked, False, K.SK_FREE, y, w):
+                code = R_SINGULAR
+                break
+            fk = K.stance_knee_mode(True, y[8], y[9], w[K.W_DDK])
+            if fk == K.SK_LOCKED:
+                y[8], y[9] = 0.0, 0.0
+        x[X_SK] = fk
         # the trailing foot starts flat: its heel stays down unless the toe-pivot chain lifts it
         x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
         x[X_PUSH] = 1.0 if push_off else 0.0
         x[X_FOOT_FLAT] = 0.0
-        f0 = buf[170:178]
+        f0 = buf[170:180]
         if not _rhs(b, c, p, x, y, f0, 0, w):
             code = R_SINGULAR
             break
@@ -639,6 +722,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
             x[X_PUSH] = 1.0 if push_off else 0.0
             x[X_FOOT_FLAT] = 1.0 if foot_flat else 0.0
+            x[X_SK] = fk
             nev = 0
             if kappa > 0.0:
                 ev[nev], evdir[nev] = EV_FRONT_FLAT, -1.0
@@ -661,6 +745,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             else:
                 ev[nev], evdir[nev] = EV_DS_KNEE, -1.0
             nev += 1
+            nev = _knee_events(fk, EV_FK_LOCK, EV_FK_UNLOCK, ev, evdir, nev)
             st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
             if st < 0:
                 code = R_SINGULAR if st == -1 else R_NO_TO
@@ -675,16 +760,15 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
                 break
             if e == EV_FRONT_FLAT:  # the foot-slap impact; the front leg then pivots about its ankle
                 if not K.ds_foot_slap_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat,
-                                             y, dqf, w):
+                                             y, dqf, w, fk):
                     code = R_SINGULAR
                     break
-                for i in range(4):
-                    y[4 + i] = dqf[i]
+                _set_ds_rates(y, dqf, fk)
                 fax, fay = fax + b[K.B_L6], fay + b[K.B_L3]
                 kappa, cf = 0.0, 0.0
                 x[X_AX], x[X_AY] = fax, fay
                 x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
-                if y[4] > -HEEL_RATE_EPS:
+                if K.ds_reverse_value(b, 0.0, 0.0, y) > -HEEL_RATE_EPS:
                     code = R_FRONT_REVERSED
                     break
                 continue
@@ -697,14 +781,21 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             if e == EV_DS_REVERSE:
                 code = R_FRONT_REVERSED
                 break
-            if e == EV_DS_KNEE:
-                y[2] = 0.0
-                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, True, foot_flat, y, dqf, w):
+            if e == EV_DS_KNEE or e == EV_FK_LOCK:   # the trailing knee / the front knee at its stop
+                if e == EV_DS_KNEE:
+                    y[2] = 0.0
+                    knee_locked = True
+                else:
+                    y[8] = 0.0
+                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, y, dqf,
+                                          w, fk, e == EV_FK_LOCK):
                     code = R_SINGULAR
                     break
-                for i in range(4):
-                    y[4 + i] = dqf[i]
-                knee_locked = True
+                _set_ds_rates(y, dqf, fk)
+                if e == EV_FK_LOCK:
+                    fk = K.SK_LOCKED
+            elif e == EV_FK_UNLOCK:
+                fk = K.SK_FREE
             else:
                 knee_locked = False
         if code != 0:
@@ -716,19 +807,20 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
         else:
             out[O_T_TO_R] = t
             # θ_s, θ̇_s at t4 (DS, left in front) and the hip
+            kn, dkn = (y[8], y[9]) if knee_dof else (front_knee, 0.0)
             out[O_TH_END + 0] = y[0]
-            out[O_TH_END + 1] = front_knee
-            out[O_TH_END + 2] = -(y[0] - front_knee)
+            out[O_TH_END + 1] = kn
+            out[O_TH_END + 2] = -(y[0] - kn)
             out[O_TH_END + 3] = y[1]
             out[O_TH_END + 4] = y[2]
             out[O_TH_END + 5] = y[3]
             out[O_DTH_END + 0] = y[4]
-            out[O_DTH_END + 1] = 0.0
-            out[O_DTH_END + 2] = -y[4]
+            out[O_DTH_END + 1] = dkn
+            out[O_DTH_END + 2] = -(y[4] - dkn)
             out[O_DTH_END + 3] = y[5]
             out[O_DTH_END + 4] = y[6]
             out[O_DTH_END + 5] = y[7]
-            hx, hy = K.ds_hip(b, front_knee, fax, fay, y[0])
+            hx, hy = K.ds_hip(b, kn, fax, fay, y[0])
             out[O_HIP_END] = hx
         # toe-off: the front leg becomes the stance leg; the swing ankle starts at rest
         ax, ay, stance_knee, stance_side = fax, fay, front_knee, swing_side
@@ -748,7 +840,7 @@ def _run_lanes(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, o
     n = IC.shape[0]
     nblocks = (n + block - 1) // block
     for kb in prange(nblocks):
-        buf = np.empty(600)
+        buf = np.empty(700)
         w = np.empty(K.WORK)
         ev = np.empty(MAX_EV, np.int64)
         lo = kb * block
@@ -851,7 +943,8 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
                    atol: float = DEFAULT_ATOL, threads: int | None = None,
                    sample_dt_s: float | None = None, params_index=None) -> LaneResults:
     """Simulate n gait cycles at once: is_male (n,) bool, stature_m (n,), mass_kg (n,) (scalars
-    broadcast), ic_deg (n, 6) = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] in deg, deg/s (`model.IC_NAMES`).
+    broadcast), ic_deg (n, 6) = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] in deg, deg/s (`model.IC_NAMES`), or (n, 8) with
+    the front knee θ12, θ̇12 at t0 appended (`model.state.KNEE_IC_NAMES`; the yielding stance knee).
 
     Same phase sequence, events and verdicts as `model.simulate_cycle` (see the module docstring);
     ``threads`` limits numba's worker threads (default: all). ``sample_dt_s``: also return the
@@ -867,8 +960,10 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     ic = np.asarray(ic_deg, dtype=float)
     if ic.ndim == 1:
         ic = ic[None, :]
-    if ic.ndim != 2 or ic.shape[1] != 6:
-        raise ModelInputError(f"ic_deg: expected shape (n, 6), got {np.shape(ic_deg)}")
+    if ic.ndim != 2 or ic.shape[1] not in (6, 8):
+        raise ModelInputError(f"ic_deg: expected shape (n, 6), or (n, 8) with θ12, θ̇12, got {np.shape(ic_deg)}")
+    if ic.shape[1] == 6:
+        ic = np.hstack([ic, np.zeros((ic.shape[0], 2))])   # the front knee straight at t0 (Eq. 12)
     n = ic.shape[0]
     if not np.all(np.isfinite(ic)):
         raise ModelInputError("ic_deg: expected finite numbers (deg, deg/s)")

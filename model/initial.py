@@ -44,7 +44,7 @@ def toe_off_state(body: Body, ic: InitialConditions, equations: str = "derived")
     θ̇23 from the time derivative of Eq. 11) by `model.kernels.toe_off_kernel`."""
     from .phases import _body_arrays
     b, _ = _body_arrays(body)
-    ic_rad = np.radians(ic.as_array())
+    ic_rad = np.radians(ic.as_array8())
     theta, dtheta = np.empty(6), np.empty(6)
     status = K.toe_off_kernel(b, equations == "paper", ic_rad, theta, dtheta)
     if status != K.EQ11_OK:

@@ -32,7 +32,7 @@ from .anthropometry import G_M_S2
 # The contact rules at phase starts, the heel-strike contact law and every transition tolerance
 # live in `model.transitions` (one definition for both paths); re-exported here for callers.
 from .transitions import (CONTACT_HORIZON_S, CONTACT_TOL_M, HEEL_DOWN_EPS_RAD, KNEE_STOP_EPS,  # noqa: F401
-                          PITCH_RATE_EPS, heel_rocker_starts, heel_strike_keeps_contact, moves_below, swing_ankle_start_mode,
+                          PITCH_RATE_EPS, SK_FREE, SK_LOCKED, SK_OFF, heel_rocker_starts, stance_knee_mode, heel_strike_keeps_contact, moves_below, swing_ankle_start_mode,
                           toe_stubs_at_toe_off, trailing_heel_comes_down)
 
 HALF_PI = math.pi / 2
@@ -68,7 +68,16 @@ P_BRAKE_REST = 2 * NPS + 9     # terminal-swing knee brake: active below this kn
 P_BRAKE_K = 2 * NPS + 10       # its stiffness (Nm/rad)
 P_BRAKE_D = 2 * NPS + 11       # its damping at full extension (Nm·s/rad), ramping from 0 at the rest angle
 P_ROCKER = 2 * NPS + 12        # heel-rocker ratio κ (foot pitch rate / leg rate); 0: the foot set flat at heel strike
-NP = 2 * NPS + 13
+P_SK_ON = 2 * NPS + 13         # 1: the yielding stance knee (a degree of freedom in single and double stance)
+P_SK_K = 2 * NPS + 14          # its spring (Nm/rad) ...
+P_SK_REST = 2 * NPS + 15       # ... rest angle (rad) ...
+P_SK_D = 2 * NPS + 16          # ... and damping (Nm·s/rad)
+NP = 2 * NPS + 17
+
+# The stance knee's modes (`model.transitions`; the state grows by [θ_k, θ̇_k] at y[8:10] unless it
+# is SK_OFF): SK_OFF the paper's knee, locked at its heel-strike angle (not a state); SK_LOCKED at its
+# extension stop (θ_k = θ̇_k = 0); SK_FREE the spring-damper knee (docs/equations.md §3-4).
+NY_KNEE = 10               # the state length with the stance knee as a degree of freedom (8 without)
 
 WORK = 400  # scratch floats a kernel call may use
 
@@ -117,6 +126,10 @@ def param_vector(params) -> np.ndarray:
     v[P_BRAKE_K] = float(getattr(params, "swing_knee_brake_nm_per_deg", 0.0)) * 180.0 / math.pi
     v[P_BRAKE_D] = float(getattr(params, "swing_knee_brake_nms_per_deg", 0.0)) * 180.0 / math.pi
     v[P_ROCKER] = float(getattr(params, "heel_rocker_ratio", 0.0))
+    v[P_SK_ON] = 1.0 if getattr(params, "stance_knee_yield", False) else 0.0
+    v[P_SK_K] = float(getattr(params, "stance_knee_stiffness_nm_per_deg", 0.0)) * 180.0 / math.pi
+    v[P_SK_REST] = math.radians(float(getattr(params, "stance_knee_rest_deg", 0.0)))
+    v[P_SK_D] = float(getattr(params, "stance_knee_damping_nms_per_deg", 0.0)) * 180.0 / math.pi
     return v
 
 
@@ -319,9 +332,47 @@ def stance_hip(b, ax, ay, knee, ths):
     return ax + b[B_L2] * math.cos(a1) + b[B_L1] * math.cos(a2), ay + b[B_L2] * math.sin(a1) + b[B_L1] * math.sin(a2)
 
 
+@njit(cache=True, inline='always')
+def rocker_pitch(kappa, cf, y):
+    """The front foot's pitch ψ = cf + κ·φ on its heel rocker (toe up +), φ the front shank's
+    inclination: θ_f1 − θ_fk with the yielding knee (y[8]), θ_f1 with the paper's locked knee (whose
+    fixed bend the offset cf absorbs). docs/equations.md §4."""
+    if y.shape[0] > 8:
+        return cf + kappa * (y[0] - y[8])
+    return cf + kappa * y[0]
+
+
+@njit(cache=True, inline='always')
+def ss_reverse_value(b, y):
+    """The single-stance reversal event's value (rising through 0: the stance leg stopped and falls
+    back): θ̇_s1 with the paper's locked knee; with the yielding knee (y[8:10]) the hip's backward
+    velocity −ẋ_hip = L2 cos(θ_s1 − θ_sk)(θ̇_s1 − θ̇_sk) + L1 cos θ_s1 θ̇_s1, over L1 + L2 (the thigh
+    may stop while the shank still carries the body forward in the loading response). With the
+    knee locked the two cross 0 together."""
+    if y.shape[0] <= 8:
+        return y[4]
+    return (b[B_L2] * math.cos(y[0] - y[8]) * (y[4] - y[9]) + b[B_L1] * math.cos(y[0]) * y[4]) / (b[B_L1] + b[B_L2])
+
+
+@njit(cache=True, inline='always')
+def ds_reverse_value(b, kappa, cf, y):
+    """The double-stance reversal value (rising through 0: the body stopped moving forward): θ̇_f1,
+    or with the yielding front knee the front hip's backward velocity −ẋ_hip / (L1 + L2) from the
+    front chain (its heel link on the rocker)."""
+    if y.shape[0] <= 8:
+        return y[4]
+    v = b[B_L2] * math.cos(y[0] - y[8]) * (y[4] - y[9]) + b[B_L1] * math.cos(y[0]) * y[4]
+    if kappa > 0.0:
+        v += b[B_HEEL_LINK] * math.sin(rocker_pitch(kappa, cf, y) + b[B_HEEL_ANGLE]) * kappa * (y[4] - y[9])
+    return v / (b[B_L1] + b[B_L2])
+
+
 @njit(cache=True)
 def swing_points_kernel(b, ax, ay, knee, y, out):
-    """Hip, knee, ankle, heel, toe (x, y pairs into out[0:10]) in single stance + swing."""
+    """Hip, knee, ankle, heel, toe (x, y pairs into out[0:10]) in single stance + swing (the stance
+    knee y[8] when the state carries it, else `knee`)."""
+    if y.shape[0] > 8:
+        knee = y[8]
     hx, hy = stance_hip(b, ax, ay, knee, y[0])
     a1 = y[1] - HALF_PI
     a2 = y[1] - y[2] - HALF_PI
@@ -335,6 +386,8 @@ def swing_points_kernel(b, ax, ay, knee, y, out):
 @njit(cache=True, inline='always')
 def swing_heel_toe_y(b, ax, ay, knee, y):
     """Heights of the swing heel and toe (the heel-strike and toe-stub event functions)."""
+    if y.shape[0] > 8:
+        knee = y[8]
     hx, hy = stance_hip(b, ax, ay, knee, y[0])
     any_ = hy + b[B_L1] * math.sin(y[1] - HALF_PI) + b[B_L2] * math.sin(y[1] - y[2] - HALF_PI)
     pitch = y[1] - y[2] + y[3]
@@ -346,17 +399,22 @@ def swing_heel_toe_y(b, ax, ay, knee, y):
 def swing_toe_motion(b, ax, ay, knee, y, f):
     """Height (m), vertical velocity and acceleration of the swing toe for state y and ẏ = f:
     toe_y = a_y + L2 cos(θs − k) + L1 cos θs − L1 cos θ1 − L2 cos(θ1 − θ2) + (L4+L5) sin ψ − L3 cos ψ,
-    ψ = θ1 − θ2 + θ3, and its first two time derivatives."""
+    ψ = θ1 − θ2 + θ3, and its first two time derivatives (the stance knee k = y[8] moving with
+    y[9], f[9] when the state carries it, else fixed at `knee`)."""
     L1, L2, L3, LF = b[B_L1], b[B_L2], b[B_L3], b[B_L4] + b[B_L5]
     s, k = y[0], knee
+    dk, ddk = 0.0, 0.0
+    if y.shape[0] > 8:
+        k, dk, ddk = y[8], f[8], f[9]
     p1, ph, ps = y[1], y[1] - y[2], y[1] - y[2] + y[3]
     ds, d1, dph, dps = f[0], f[1], f[1] - f[2], f[1] - f[2] + f[3]
     dds, dd1, ddph, ddps = f[4], f[5], f[5] - f[6], f[5] - f[6] + f[7]
+    dsk, ddsk = ds - dk, dds - ddk
     csk, ssk, cs, ss_ = math.cos(s - k), math.sin(s - k), math.cos(s), math.sin(s)
     c1, s1, cph, sph, cp, sp = math.cos(p1), math.sin(p1), math.cos(ph), math.sin(ph), math.cos(ps), math.sin(ps)
     h = ay + L2 * csk + L1 * cs - L1 * c1 - L2 * cph + LF * sp - L3 * cp
-    v = (-(L2 * ssk + L1 * ss_) * ds + L1 * s1 * d1 + L2 * sph * dph + (LF * cp + L3 * sp) * dps)
-    a = (-(L2 * csk + L1 * cs) * ds * ds - (L2 * ssk + L1 * ss_) * dds + L1 * (c1 * d1 * d1 + s1 * dd1)
+    v = (-L2 * ssk * dsk - L1 * ss_ * ds + L1 * s1 * d1 + L2 * sph * dph + (LF * cp + L3 * sp) * dps)
+    a = (-L2 * (csk * dsk * dsk + ssk * ddsk) - L1 * (cs * ds * ds + ss_ * dds) + L1 * (c1 * d1 * d1 + s1 * dd1)
          + L2 * (cph * dph * dph + sph * ddph) + (-LF * sp + L3 * cp) * dps * dps + (LF * cp + L3 * sp) * ddps)
     return h, v, a
 
@@ -392,6 +450,50 @@ def stance_accel_kernel(c, knee, th, dth, paper, w):
     w[5] = dth
     chain_mass_bias_w(c, C_ST, G_ST, 2, w, 0, 2, 4, 6, 10)
     return -(w[10] + w[11]) / (w[6] + w[7] + w[8] + w[9])
+
+
+@njit(cache=True, inline='always')
+def stance_knee_mass_bias(c, th, knee, dth, dknee, w):
+    """Mass matrix (m00, m01, m11) and bias (h0, h1) of the stance leg with a free knee, in
+    q = [θ_s1, θ_sk] (hip, knee flexion): the chain [shank, thigh + M4] on the ankle with
+    a = [θ_s1 − θ_sk + π/2, θ_s1 + π/2] = S q + a0, S = [[1, −1], [1, 0]]: Sᵀ M S, Sᵀ h."""
+    a0, a1 = th - knee + HALF_PI, th + HALF_PI
+    w[0], w[1], w[2], w[3] = math.cos(a0), math.cos(a1), math.sin(a0), math.sin(a1)
+    w[4] = dth - dknee
+    w[5] = dth
+    chain_mass_bias_w(c, C_ST, G_ST, 2, w, 0, 2, 4, 6, 10)
+    M00, M01, M10, M11 = w[6], w[7], w[8], w[9]
+    return M00 + M01 + M10 + M11, -(M00 + M10), M00, w[10] + w[11], -w[10]
+
+
+@njit(cache=True, inline='always')
+def stance_knee_torque(p, knee, dknee):
+    """The yielding stance knee's spring-damper −k(θ_k − θ_rest) − d·θ̇_k (Nm, flexion +)."""
+    return -p[P_SK_K] * (knee - p[P_SK_REST]) - p[P_SK_D] * dknee
+
+
+@njit(cache=True, inline='always')
+def stance_free_accel_kernel(c, p, th, knee, dth, dknee, w):
+    """(θ̈_s1, θ̈_sk) of the stance leg with its knee free (Lagrange's equations of the 2-link chain
+    on the ankle, the knee spring-damper the only generalized force, on θ_sk)."""
+    m00, m01, m11, h0, h1 = stance_knee_mass_bias(c, th, knee, dth, dknee, w)
+    r0, r1 = -h0, stance_knee_torque(p, knee, dknee) - h1
+    det = m00 * m11 - m01 * m01
+    return (r0 * m11 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det
+
+
+@njit(cache=True)
+def stance_knee_lock_kernel(c, y, out, w):
+    """Lock the stance knee at its extension stop: a plastic impact conserving the stance leg's
+    angular momentum about its ankle, p = m00 θ̇_s1 + m01 θ̇_sk (θ_s1 rotates the whole chain about
+    the ankle), so θ̇_s1⁺ = θ̇_s1 + (m01/m00) θ̇_sk, θ̇_sk⁺ = 0; the swing leg is unaffected (the
+    paper's decoupling). y⁺ into out (10)."""
+    for i in range(NY_KNEE):
+        out[i] = y[i]
+    m00, m01, m11, h0, h1 = stance_knee_mass_bias(c, y[0], y[8], y[4], y[9], w)
+    out[4] = y[4] + m01 / m00 * y[9]
+    out[8], out[9] = 0.0, 0.0
+    return True
 
 
 @njit(cache=True, inline='always')
@@ -492,9 +594,18 @@ def ankle_accel_kernel(p, locked, th3, dth3):
 
 
 @njit(cache=True)
-def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y, out, oo, w):
-    """ẏ (into out[oo:oo+8]) of single stance + swing, y = [θ_s1, θ_w1, θ_w2, θ_w3, θ̇_s1, θ̇_w1, θ̇_w2, θ̇_w3]."""
-    dds = stance_accel_kernel(c, knee, y[0], y[4], paper, w)
+def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y, out, oo, w, sk=SK_OFF):
+    """ẏ (into out[oo:oo+8]) of single stance + swing, y = [θ_s1, θ_w1, θ_w2, θ_w3, θ̇_s1, θ̇_w1, θ̇_w2, θ̇_w3];
+    with the stance knee as a state (sk = SK_LOCKED / SK_FREE) y[8:10] = [θ_sk, θ̇_sk] and
+    out[oo+8:oo+10] its rates (`knee` is then ignored)."""
+    if sk == SK_FREE:
+        dds, ddk = stance_free_accel_kernel(c, p, y[0], y[8], y[4], y[9], w)
+        out[oo + 8], out[oo + 9] = y[9], ddk
+    elif sk == SK_LOCKED:
+        dds = stance_accel_kernel(c, y[8], y[0], y[4], False, w)
+        out[oo + 8], out[oo + 9] = 0.0, 0.0
+    else:
+        dds = stance_accel_kernel(c, knee, y[0], y[4], paper, w)
     if knee_locked:
         dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
         dd2 = 0.0
@@ -546,25 +657,38 @@ def ds_angles(b, front_knee, q, a):
 # trailing M 16:25, h 25:28, u 28:37, Mq 40:56, hq 56:60, Gq 60:68, γ 68:70, τ 70:74,
 # LDLᵀ solve 116:137, cos a 140:145, sin a 145:150, q̈ 150:154, λ 154:156.
 W_MQ, W_HQ, W_GQ, W_GAM, W_TAU, W_DDQ, W_LAM = 40, 56, 60, 68, 70, 150, 154
+# With the front knee free (sk = SK_FREE, the fifth coordinate θ_fk = y[8]): its mass-matrix entries
+# (θ_f1, θ_fk), (θ_fk, θ_fk) 182:184, bias 184, hip-closure Jacobian column 186:188, torque 188,
+# acceleration θ̈_fk 156.
+W_MFK, W_HK, W_GK, W_TK, W_DDK = 182, 184, 186, 188, 156
 
 
 @njit(cache=True, inline='always')
-def ds_front_rocker(b, c, kappa, cf, q0, dq0, w):
-    """The front leg on its heel rocker (docs/equations.md §4): one rigid-knee chain from the heel,
+def ds_front_rocker(b, c, kappa, cf, q0, dq0, w, dk=0.0):
+    """The front leg on its heel rocker (docs/equations.md §4): one chain from the heel,
     [heel→ankle link (M3 at the ankle), shank, thigh + M4], directions a = [cf + κq0 + α_h,
-    q0 − k + π/2, q0 + π/2] (the shank's offset is applied by the caller), all driven by q0 with
-    S = [κ, 1, 1]. Writes cos a, sin a, ȧ at w[160:169], M (3×3) at w[169:178], h at w[178:181]."""
-    w[166], w[167], w[168] = kappa * dq0, dq0, dq0
+    q0 − k + π/2, q0 + π/2] (the shank's offset is applied by the caller), driven by q0 with
+    S = [κ, 1, 1] (and by a free knee θ_fk, rate dk, with the column [−κ, −1, 0]: the foot's pitch is
+    geared to the shank). Writes cos a, sin a, ȧ at w[160:169], M (3×3) at w[169:178], h at w[178:181]."""
+    w[166], w[167], w[168] = kappa * (dq0 - dk), dq0 - dk, dq0
     chain_mass_bias_w(c, C_RK, G_RK, 3, w, 160, 163, 166, 169, 178)
 
 
 @njit(cache=True, inline='always')
-def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w):
+def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w, sk=SK_OFF):
     """Mass matrix Mq (4×4), bias hq (4), hip-closure Jacobian Gq (2×4) and its velocity bias γ (2)
     of the double-stance chain (into w at W_MQ, W_HQ, W_GQ, W_GAM) for y = [q, q̇]; returns the hip
     gap (front hip − trailing hip) as (gx, gy). kappa > 0: the front leg is on its heel rocker,
     pivoting about its heel at (fax, fay) with its foot pitch ψ = cf + κ·θ_f1 (`ds_front_rocker`);
-    kappa = 0: it pivots about its ankle at (fax, fay), foot flat."""
+    kappa = 0: it pivots about its ankle at (fax, fay), foot flat. sk != SK_OFF: the front knee is
+    y[8] (`front_knee` ignored); SK_FREE: it is the fifth coordinate (rate y[9]), its mass-matrix
+    entries, bias and Jacobian column into w at W_MFK, W_HK, W_GK (the front and trailing blocks of
+    the mass matrix stay uncoupled)."""
+    dk = 0.0
+    if sk != SK_OFF:
+        front_knee = y[8]
+    if sk == SK_FREE:
+        dk = y[9]
     a0 = y[0] + HALF_PI - front_knee
     a1 = y[0] + HALF_PI
     a2 = y[1] - y[2] + y[3] + math.pi - b[B_FOOT_ANGLE]
@@ -574,7 +698,7 @@ def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w):
     s0, s1, s2, s3, s4 = math.sin(a0), math.sin(a1), math.sin(a2), math.sin(a3), math.sin(a4)
     w[140], w[141], w[142], w[143], w[144] = c0, c1, c2, c3, c4
     w[145], w[146], w[147], w[148], w[149] = s0, s1, s2, s3, s4
-    da0 = y[4]
+    da0 = y[4] - dk
     da1 = y[4]
     da2 = y[5] - y[6] + y[7]
     da3 = y[5] - y[6]
@@ -586,11 +710,11 @@ def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w):
     lf0, lf1 = b[B_L2], b[B_L1]
     # front block (one coordinate q0) and its hip end
     if kappa > 0.0:
-        aF = cf + kappa * y[0] + b[B_HEEL_ANGLE]
+        aF = (cf + kappa * y[0] if sk == SK_OFF else cf + kappa * (y[0] - y[8])) + b[B_HEEL_ANGLE]
         cF, sF = math.cos(aF), math.sin(aF)
         lh = b[B_HEEL_LINK]
         w[160], w[161], w[162], w[163], w[164], w[165] = cF, c0, c1, sF, s0, s1
-        ds_front_rocker(b, c, kappa, cf, y[0], y[4], w)
+        ds_front_rocker(b, c, kappa, cf, y[0], y[4], w, dk)
         mf, hf = 0.0, 0.0
         for j in range(3):
             sj = kappa if j == 0 else 1.0
@@ -599,14 +723,21 @@ def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w):
                 mf += sj * (kappa if k == 0 else 1.0) * w[169 + j * 3 + k]
         w[W_MQ] = mf
         w[W_HQ] = hf
+        if sk == SK_FREE:   # the knee column [−κ, −1, 0] of S (the foot geared to the shank)
+            w[W_MFK] = -kappa * (kappa * w[169] + w[172] + w[175]) - (kappa * w[170] + w[173] + w[176])
+            w[W_MFK + 1] = kappa * kappa * w[169] + kappa * (w[170] + w[172]) + w[173]
+            w[W_HK] = -kappa * w[178] - w[179]
         gxf, gyf = -kappa * lh * sF - lf0 * s0 - lf1 * s1, kappa * lh * cF + lf0 * c0 + lf1 * c1
-        wfF = lh * kappa * kappa * y[4] * y[4]
+        dsh = y[4] - dk
+        wfF = lh * kappa * kappa * dsh * dsh
         bfx, bfy = -wfF * cF, -wfF * sF
         fx, fy = fax + lh * cF + lf0 * c0 + lf1 * c1, fay + lh * sF + lf0 * s0 + lf1 * s1
     else:
         chain_mass_bias_w(c, C_ST, G_ST, 2, w, 140, 145, 5, 10, 14)
         w[W_MQ] = w[10] + w[11] + w[12] + w[13]
         w[W_HQ] = w[14] + w[15]
+        if sk == SK_FREE:   # the knee column [−1, 0] of S
+            w[W_MFK], w[W_MFK + 1], w[W_HK] = -(w[10] + w[12]), w[10], -w[14]
         gxf, gyf = -lf0 * s0 - lf1 * s1, lf0 * c0 + lf1 * c1
         bfx, bfy = 0.0, 0.0
         fx, fy = fax + lf0 * c0 + lf1 * c1, fay + lf0 * s0 + lf1 * s1
@@ -630,6 +761,10 @@ def ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w):
     gx3, gy3 = lr1 * s3, -lr1 * c3
     gx4, gy4 = lr2 * s4, -lr2 * c4
     w[W_GQ], w[W_GQ + 4] = gxf, gyf
+    w[W_GK], w[W_GK + 1] = lf0 * s0, -lf0 * c0     # ∂(front hip)/∂θ_fk (the shank turns by −θ_fk)
+    if kappa > 0.0:                                # ... and the heel link by −κ θ_fk
+        w[W_GK] += kappa * b[B_HEEL_LINK] * w[163]
+        w[W_GK + 1] -= kappa * b[B_HEEL_LINK] * w[160]
     w[W_GQ + 1], w[W_GQ + 5] = gx2 + gx3 + gx4, gy2 + gy3 + gy4
     w[W_GQ + 2], w[W_GQ + 6] = -(gx2 + gx3), -(gy2 + gy3)
     w[W_GQ + 3], w[W_GQ + 7] = gx2, gy2
@@ -660,18 +795,24 @@ BAUMGARTE_HZ = 20.0
 
 @njit(cache=True)
 def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, push,
-                    baumgarte_hz, y, w):
+                    baumgarte_hz, y, w, sk=SK_OFF):
     """q̈ (into w[W_DDQ:W_DDQ+4]) and the hip force λ (w[W_LAM:W_LAM+2], on the front chain) from
     the KKT system [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f),
     y = [q, q̇]. The trailing leg's coordinates q_r = [θ_r1, θ_r2, θ_r3] = T·u are reduced by its
     active stops: knee locked (θ_r2 = 0) and/or foot flat (pitch θ_r1 − θ_r2 + θ_r3 = 0, the foot
-    pivoting about its ankle instead of its toe). Returns False if singular."""
-    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w)
+    pivoting about its ankle instead of its toe). sk = SK_FREE: the front knee θ_fk = y[8] is a fifth
+    coordinate with the stance-knee spring-damper, the front block of M is 2×2, θ̈_fk into w[W_DDK].
+    Returns False if singular."""
+    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w, sk)
     ds_torques_kernel(b, p, front_side, push, y, w)
     om = 2 * math.pi * baumgarte_hz
     G = W_GQ
     dgx = w[G] * y[4] + w[G + 1] * y[5] + w[G + 2] * y[6] + w[G + 3] * y[7]
     dgy = w[G + 4] * y[4] + w[G + 5] * y[5] + w[G + 6] * y[6] + w[G + 7] * y[7]
+    if sk == SK_FREE:
+        dgx += w[W_GK] * y[9]
+        dgy += w[W_GK + 1] * y[9]
+        w[W_TK] = stance_knee_torque(p, y[8], y[9])
     cx = -w[W_GAM] - 2 * om * dgx - om * om * gx
     cy = -w[W_GAM + 1] - 2 * om * dgy - om * om * gy
     # T (3×n, row stride 3) maps the free trailing coordinates u onto q_r.
@@ -742,12 +883,23 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, 
     mf = w[W_MQ]
     if not mf > 0.0:
         return False
-    f_r, f_x, f_y = (w[W_TAU] - w[W_HQ]) / mf, w[G] / mf, w[G + 4] / mf
-    sxx = w[G] * f_x
-    sxy = w[G] * f_y
-    syy = w[G + 4] * f_y
-    ux = w[G] * f_r
-    uy = w[G + 4] * f_r
+    if sk == SK_FREE:   # the front block [θ_f1, θ_fk] (2×2)
+        f_r, f_x, f_y, k_r, k_x, k_y = ds_front_knee_block(w)
+        if math.isnan(f_r):
+            return False
+        sxx = w[G] * f_x + w[W_GK] * k_x
+        sxy = w[G] * f_y + w[W_GK] * k_y
+        syy = w[G + 4] * f_y + w[W_GK + 1] * k_y
+        ux = w[G] * f_r + w[W_GK] * k_r
+        uy = w[G + 4] * f_r + w[W_GK + 1] * k_r
+    else:
+        f_r, f_x, f_y = (w[W_TAU] - w[W_HQ]) / mf, w[G] / mf, w[G + 4] / mf
+        k_r, k_x, k_y = 0.0, 0.0, 0.0
+        sxx = w[G] * f_x
+        sxy = w[G] * f_y
+        syy = w[G + 4] * f_y
+        ux = w[G] * f_r
+        uy = w[G + 4] * f_r
     for i in range(n):
         gxi, gyi = w[GR + i], w[GR + 3 + i]
         sxx += gxi * w[X + i * 3 + 1]
@@ -762,6 +914,7 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, 
     lx = (bx * syy - sxy * by) / det
     ly = (sxx * by - sxy * bx) / det
     w[W_DDQ] = f_r + f_x * lx + f_y * ly
+    w[W_DDK] = k_r + k_x * lx + k_y * ly
     for a in range(3):
         acc = 0.0
         for i in range(n):
@@ -769,6 +922,22 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, 
         w[W_DDQ + 1 + a] = acc
     w[W_LAM], w[W_LAM + 1] = lx, ly
     return True
+
+
+@njit(cache=True, inline='always')
+def ds_front_knee_block(w):
+    """M_f⁻¹ applied to the front block's generalized force r = [τ_f1 − h_f1, τ_fk − h_fk] and to
+    the hip-closure columns g_x, g_y, M_f = [[m00, m0k], [m0k, mkk]] (free front knee):
+    (r0, gx0, gy0, rk, gxk, gyk); NaN if M_f is not positive definite."""
+    m00, m0k, mkk = w[W_MQ], w[W_MFK], w[W_MFK + 1]
+    det = m00 * mkk - m0k * m0k
+    if not det > 0.0:
+        return math.nan, 0.0, 0.0, 0.0, 0.0, 0.0
+    a0, ak = w[W_TAU] - w[W_HQ], w[W_TK] - w[W_HK]
+    x0, xk = w[W_GQ], w[W_GK]
+    y0, yk = w[W_GQ + 4], w[W_GK + 1]
+    return ((a0 * mkk - m0k * ak) / det, (x0 * mkk - m0k * xk) / det, (y0 * mkk - m0k * yk) / det,
+            (m00 * ak - m0k * a0) / det, (m00 * xk - m0k * x0) / det, (m00 * yk - m0k * y0) / det)
 
 
 @njit(cache=True, inline='always')
@@ -802,10 +971,17 @@ def ds_toe_force_kernel(b, y, w):
 
 
 @njit(cache=True)
-def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w):
+def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w,
+                     sk=SK_OFF, front_lock=False):
     """Velocities after heel strike (or a trailing knee lock, or the trailing heel landing), into
     out (4): the plastic projection of q̇ = y[4:8] onto the closed chain (and θ̇_r2 = 0 if the knee
-    is locked, θ̇_r1 − θ̇_r2 + θ̇_r3 = 0 if the trailing foot is flat)."""
+    is locked, θ̇_r1 − θ̇_r2 + θ̇_r3 = 0 if the trailing foot is flat). sk = SK_FREE: in the five
+    coordinates with the free front knee (`ds_impact_knee_kernel`, out (5)); SK_LOCKED: the front
+    knee is y[8] (at its stop)."""
+    if sk == SK_FREE:
+        return ds_impact_knee_kernel(b, c, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, front_lock, y, out, w)
+    if sk != SK_OFF:
+        front_knee = y[8]
     ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w)
     Gm = w[74:90]
     for i in range(8):
@@ -829,13 +1005,109 @@ def ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locke
     return True
 
 
+@njit(cache=True, inline='always')
+def ds_knee_rows(Gm, n, m, ir2, ir3, knee_locked, foot_flat):
+    """Append the trailing stops' rows to the constraint matrix Gm (m rows of n so far, zeroed; the
+    trailing knee θ_r2 in column ir2, θ_r1 and θ_r3 beside it): knee locked θ̇_r2 = 0, foot flat
+    θ̇_r1 − θ̇_r2 + θ̇_r3 = 0. Returns the new row count."""
+    if knee_locked:
+        Gm[m * n + ir2] = 1.0
+        m += 1
+    if foot_flat:
+        Gm[m * n + ir2 - 1], Gm[m * n + ir2], Gm[m * n + ir3] = 1.0, -1.0, 1.0
+        m += 1
+    return m
+
+
 @njit(cache=True)
-def ds_foot_slap_kernel(b, c, front_knee, hx, hy, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w):
+def ds_impact_knee_kernel(b, c, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, front_lock, y, out, w):
+    """`ds_impact_kernel` with the front knee free: the plastic projection of [q̇, θ̇_fk] (y[4:8],
+    y[9]) in u = [θ_f1, θ_r1, θ_r2, θ_r3, θ_fk] onto the closed chain and the active stops (the
+    trailing knee, the trailing foot flat, the front knee at its extension stop if front_lock);
+    [q̇⁺, θ̇_fk⁺] into out (5). False if singular."""
+    ds_system_kernel(b, c, 0.0, fax, fay, rtx, rty, kappa, cf, y, w, SK_FREE)
+    n = 5
+    M5, Gm, u0 = w[200:225], w[225:250], w[250:255]
+    for i in range(25):
+        M5[i] = 0.0
+        Gm[i] = 0.0
+    for i in range(4):
+        for j in range(4):
+            M5[i * n + j] = w[W_MQ + i * 4 + j]
+    M5[4], M5[20], M5[24] = w[W_MFK], w[W_MFK], w[W_MFK + 1]
+    for j in range(4):
+        Gm[j], Gm[n + j] = w[W_GQ + j], w[W_GQ + 4 + j]
+    Gm[4], Gm[n + 4] = w[W_GK], w[W_GK + 1]
+    m = ds_knee_rows(Gm, n, 2, 2, 3, knee_locked, foot_flat)
+    if front_lock:
+        Gm[m * n + 4] = 1.0
+        m += 1
+    u0[0], u0[1], u0[2], u0[3], u0[4] = y[4], y[5], y[6], y[7], y[9]
+    if not project_velocity_kernel(M5, n, Gm, m, u0, out, w[260:]):
+        return False
+    if knee_locked:
+        out[2] = 0.0
+    if foot_flat:
+        out[3] = out[2] - out[1]
+    if front_lock:
+        out[4] = 0.0
+    return True
+
+
+@njit(cache=True)
+def ds_foot_slap_knee_kernel(b, c, hx, hy, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w):
+    """`ds_foot_slap_kernel` with the front knee free: the plastic impact in the six coordinates
+    u = [a_F, θ_f1, θ_fk, θ_r1, θ_r2, θ_r3], the rocker chain's links [a_F, shank, thigh] = S u with
+    S = [[1, 0, 0], [0, 1, −1], [0, 1, 0]] (its mass matrix SᵀMS); before ȧ_F = κ (θ̇_f1 − θ̇_fk) (the
+    foot geared to the shank), after ȧ_F = 0 with the hip closed (and the trailing stops held).
+    [q̇⁺, θ̇_fk⁺] into out (5)."""
+    ds_system_kernel(b, c, 0.0, hx, hy, rtx, rty, kappa, cf, y, w, SK_FREE)
+    n = 6
+    M6, Gm, u0, u1 = w[200:236], w[236:272], w[272:278], w[278:284]
+    for i in range(36):
+        M6[i] = 0.0
+        Gm[i] = 0.0
+    R = 169  # the rocker chain's M (3×3, links [a_F, shank, thigh])
+    m00, m01, m02 = w[R], w[R + 1], w[R + 2]
+    m11, m12, m22 = w[R + 4], w[R + 5], w[R + 8]
+    M6[0], M6[1], M6[2] = m00, m01 + m02, -m01
+    M6[n + 1], M6[n + 2], M6[2 * n + 2] = m11 + 2 * m12 + m22, -(m11 + m12), m11
+    M6[n], M6[2 * n], M6[2 * n + 1] = M6[1], M6[2], M6[n + 2]
+    for i in range(3):
+        for j in range(3):
+            M6[(3 + i) * n + 3 + j] = w[W_MQ + (1 + i) * 4 + 1 + j]
+    lh, lf0, lf1 = b[B_HEEL_LINK], b[B_L2], b[B_L1]
+    Gm[0], Gm[1], Gm[2] = -lh * w[163], -lf0 * w[164] - lf1 * w[165], lf0 * w[164]
+    Gm[n], Gm[n + 1], Gm[n + 2] = lh * w[160], lf0 * w[161] + lf1 * w[162], -lf0 * w[161]
+    for j in range(3):
+        Gm[3 + j] = w[W_GQ + 1 + j]
+        Gm[n + 3 + j] = w[W_GQ + 5 + j]
+    Gm[2 * n] = 1.0                                    # the foot stops
+    m = ds_knee_rows(Gm, n, 3, 4, 5, knee_locked, foot_flat)
+    u0[0], u0[1], u0[2], u0[3], u0[4], u0[5] = kappa * (y[4] - y[9]), y[4], y[9], y[5], y[6], y[7]
+    if not project_velocity_kernel(M6, n, Gm, m, u0, u1, w[290:]):
+        return False
+    out[0], out[1], out[2], out[3], out[4] = u1[1], u1[3], u1[4], u1[5], u1[2]
+    if knee_locked:
+        out[2] = 0.0
+    if foot_flat:
+        out[3] = out[2] - out[1]
+    return True
+
+
+@njit(cache=True)
+def ds_foot_slap_kernel(b, c, front_knee, hx, hy, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w, sk=SK_OFF):
     """Foot flat at the end of the heel rocker (docs/equations.md §4): the front toe lands, the
     rocker's ankle constraint lets go and the ground stops the foot. A perfectly plastic impact in
     the five coordinates u = [a_F (heel→ankle link), θ_f1, θ_r1, θ_r2, θ_r3] with the rocker chain's
     mass matrix: before, ȧ_F = κ θ̇_f1; after, ȧ_F = 0 with the hip closed (and the trailing knee /
-    foot stops held). The front leg then pivots about its ankle. q̇⁺ (4) into out; False if singular."""
+    foot stops held). The front leg then pivots about its ankle. q̇⁺ (4) into out; False if singular.
+    sk = SK_FREE: with the front knee free (`ds_foot_slap_knee_kernel`, out (5)); SK_LOCKED: the
+    front knee is y[8] (at its stop)."""
+    if sk == SK_FREE:
+        return ds_foot_slap_knee_kernel(b, c, hx, hy, rtx, rty, kappa, cf, knee_locked, foot_flat, y, out, w)
+    if sk != SK_OFF:
+        front_knee = y[8]
     ds_system_kernel(b, c, front_knee, hx, hy, rtx, rty, kappa, cf, y, w)
     n = 5
     M5, Gm, u0, u1 = w[200:225], w[225:250], w[250:255], w[255:260]
@@ -879,12 +1151,17 @@ def stance_foot_load_kernel(b, ax, ay, knee, y, f):
     """Vertical ground reaction (N) on the stance foot in single stance + swing, by Newton's law for
     the whole body: F_y = Σ m (ÿ + g) over the stance shank, thigh and foot, the upper body M4 at
     the hip, and the swing thigh, shank and foot (their accelerations as the model moves them; the
-    stance foot is at rest). y = [θ_s, θ_w1, θ_w2, θ_w3, rates], f = ẏ; stance knee locked at `knee`."""
+    stance foot is at rest). y = [θ_s, θ_w1, θ_w2, θ_w3, rates], f = ẏ; stance knee locked at `knee`,
+    or y[8] moving at y[9], f[9] when the state carries it."""
     L1, L2 = b[B_L1], b[B_L2]
     M1, M2, M3, M4 = b[B_M1], b[B_M2], b[B_M3], b[B_M4]
     ds, dds = y[4], f[4]
+    dsh, ddsh = ds, dds                                   # the stance shank's rate and acceleration
+    if y.shape[0] > 8:
+        knee = y[8]
+        dsh, ddsh = ds - y[9], dds - f[9]
     a1, a2 = y[0] - knee + HALF_PI, y[0] + HALF_PI        # stance shank, thigh (pointing up)
-    ys1 = L2 * (dds * math.cos(a1) - ds * ds * math.sin(a1))
+    ys1 = L2 * (ddsh * math.cos(a1) - dsh * dsh * math.sin(a1))
     ys2 = L1 * (dds * math.cos(a2) - ds * ds * math.sin(a2))
     hip = ys1 + ys2
     b1, b2 = y[1] - HALF_PI, y[1] - y[2] - HALF_PI         # swing thigh, shank (pointing down)
@@ -935,7 +1212,9 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, kappa,
     its heel rocker, so its heel is pinned instead of its ankle, the foot pitching at κ times the
     shank's rate (docs/equations.md §4); kappa = 0: its ankle is pinned (the foot set flat).
     y: the single-stance + swing state [θ_s, θ_w1, θ_w2, θ_w3, rates] at heel strike, stance ankle
-    (sax, say) with its knee locked at stance_knee, the trailing toe at (rtx, rty).
+    (sax, say) with its knee locked at stance_knee, the trailing toe at (rtx, rty); with the yielding
+    stance knee y[8:10] = [θ_sk, θ̇_sk] (stance_knee ignored): its shank then turns at θ̇_s − θ̇_sk.
+    The landing knee is rigid during the impact in both cases (docs/equations.md §4).
     Returns HS_TOE / HS_FLAT with the double-stance q̇ = [θ̇_f1, θ̇_r1, θ̇_r2, θ̇_r3] in out[0:4],
     HS_RELEASED with the next single stance + swing rates [θ̇_s, θ̇_w1, θ̇_w2, 0] in out[0:4],
     or −1 if singular. out[4]: the rigid impact's vertical impulse P_y (N·s) on the trailing foot
@@ -950,6 +1229,9 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, kappa,
     # angles
     pf1 = y[1]
     pf2 = y[1] - y[2]
+    dk = 0.0
+    if y.shape[0] > 8:
+        stance_knee, dk = y[8], y[9]
     pr1 = y[0]
     pr2 = y[0] - stance_knee
     # mass matrix: M4 at the hip; rods (COM velocity + I about the COM); M3 at both ankles
@@ -970,12 +1252,12 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, kappa,
         M[(c1 + 1) * n + c1 + 1] += b[B_M2] * b[B_L2] ** 2 / 12.0
     # before the strike: the hip moves with the stance leg about its ankle (knee locked)
     ds_ = y[4]
-    z0[0] = -b[B_L2] * ds_ * math.cos(pr2) - b[B_L1] * ds_ * math.cos(pr1)
-    z0[1] = -b[B_L2] * ds_ * math.sin(pr2) - b[B_L1] * ds_ * math.sin(pr1)
+    z0[0] = -b[B_L2] * (ds_ - dk) * math.cos(pr2) - b[B_L1] * ds_ * math.cos(pr1)
+    z0[1] = -b[B_L2] * (ds_ - dk) * math.sin(pr2) - b[B_L1] * ds_ * math.sin(pr1)
     z0[2] = y[5]
     z0[3] = y[5] - y[6]
     z0[4] = ds_
-    z0[5] = ds_
+    z0[5] = ds_ - dk
     # the toe → trailing ankle direction d (the trailing ankle is the stance ankle)
     dx, dy = sax - rtx, say - rty
     # the landing heel relative to its ankle, R(ψ)(−L6, −L3), ψ the landing foot's pitch
@@ -1072,8 +1354,13 @@ def toe_off_kernel(b, paper, ic_rad, theta, dtheta):
     """θ_s(t0), θ̇_s(t0) (into theta, dtheta) from [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] (rad) by Eq. 11:
     derived (L1 + L2) cos θ11 + L3 = L3 cos β + (L4 + L5) sin β + L2 cos(θ22 − θ21) + L1 cos θ21,
     printed (L1 + L2) cos θ11 + L4 = L4 cos β + L3 sin β + L2 cos(θ22 − θ21) − L1 cos θ21, solved for the
-    heel-rise β in [0, atan2(b, a)]. Returns an EQ11_* status."""
+    heel-rise β in [0, atan2(b, a)]. Returns an EQ11_* status. ic_rad may carry the front knee
+    [θ12, θ̇12] as ic_rad[6:8] (the yielding stance knee; derived form only): the front hip is then
+    L2 cos(θ11 − θ12) + L1 cos θ11 above the front ankle instead of (L1 + L2) cos θ11."""
     t11, t21, t22, d11, d21, d22 = ic_rad[0], ic_rad[1], ic_rad[2], ic_rad[3], ic_rad[4], ic_rad[5]
+    t12, d12 = 0.0, 0.0
+    if ic_rad.shape[0] > 6 and not paper:
+        t12, d12 = ic_rad[6], ic_rad[7]
     L1, L2, L3 = b[B_L1], b[B_L2], b[B_L3]
     knee_rel = t22 - t21
     if paper:
@@ -1082,7 +1369,8 @@ def toe_off_kernel(b, paper, ic_rad, theta, dtheta):
         l1_sign = -1.0
     else:
         a, bb = L3, b[B_L4] + b[B_L5]
-        cc = (L1 + L2) * math.cos(t11) + L3 - L2 * math.cos(knee_rel) - L1 * math.cos(t21)
+        front = (L1 + L2) * math.cos(t11) if t12 == 0.0 else L2 * math.cos(t11 - t12) + L1 * math.cos(t11)
+        cc = front + L3 - L2 * math.cos(knee_rel) - L1 * math.cos(t21)
         l1_sign = 1.0
     r = math.hypot(a, bb)
     if not (a - 1e-15 <= cc <= r):
@@ -1091,10 +1379,11 @@ def toe_off_kernel(b, paper, ic_rad, theta, dtheta):
     slope = bb * math.cos(beta) - a * math.sin(beta)
     if abs(slope) < 1e-12:
         return EQ11_SINGULAR
-    dbeta = (-(L1 + L2) * math.sin(t11) * d11 + L2 * math.sin(knee_rel) * (d22 - d21)
-             + l1_sign * L1 * math.sin(t21) * d21) / slope
-    theta[0], theta[1], theta[2] = t11, 0.0, -t11
+    dfront = (-(L1 + L2) * math.sin(t11) * d11 if t12 == 0.0 and d12 == 0.0
+              else -L2 * math.sin(t11 - t12) * (d11 - d12) - L1 * math.sin(t11) * d11)
+    dbeta = (dfront + L2 * math.sin(knee_rel) * (d22 - d21) + l1_sign * L1 * math.sin(t21) * d21) / slope
+    theta[0], theta[1], theta[2] = t11, t12, -(t11 - t12)
     theta[3], theta[4], theta[5] = t21, t22, t22 - t21 - beta
-    dtheta[0], dtheta[1], dtheta[2] = d11, 0.0, -d11
+    dtheta[0], dtheta[1], dtheta[2] = d11, d12, -(d11 - d12)
     dtheta[3], dtheta[4], dtheta[5] = d21, d22, d22 - d21 - dbeta
     return EQ11_OK

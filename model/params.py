@@ -82,6 +82,10 @@ class MuscleParams:
     swing_knee_brake_deg: float | None = None
     swing_knee_brake_nm_per_deg: float | None = None
     swing_knee_brake_nms_per_deg: float | None = None
+    stance_knee_yield: bool = True
+    stance_knee_stiffness_nm_per_deg: float = 15.0
+    stance_knee_rest_deg: float = 6.0
+    stance_knee_damping_nms_per_deg: float = 0.02
 
     def __post_init__(self) -> None:
         default_set = not self.stiffness_nm_per_deg
@@ -115,6 +119,11 @@ class MuscleParams:
                 and self.swing_knee_brake_nms_per_deg >= 0.0):
             raise ModelInputError("swing_knee_brake_deg (0..90), swing_knee_brake_nm_per_deg, swing_knee_brake_nms_per_deg: "
                                   "expected non-negative numbers")
+        if not (math.isfinite(self.stance_knee_stiffness_nm_per_deg) and self.stance_knee_stiffness_nm_per_deg >= 0.0
+                and math.isfinite(self.stance_knee_damping_nms_per_deg) and self.stance_knee_damping_nms_per_deg >= 0.0
+                and math.isfinite(self.stance_knee_rest_deg) and -10.0 <= self.stance_knee_rest_deg <= 60.0):
+            raise ModelInputError("stance_knee_stiffness_nm_per_deg, stance_knee_damping_nms_per_deg: expected non-negative "
+                                  "numbers; stance_knee_rest_deg: expected -10..60 deg")
         if not (math.isfinite(self.heel_rocker_ratio) and 0.0 <= self.heel_rocker_ratio <= 20.0):
             raise ModelInputError(f"heel_rocker_ratio={self.heel_rocker_ratio}: expected 0 (off) .. 20")
         if not (math.isfinite(self.heel_strike_contact_s) and 0.0 <= self.heel_strike_contact_s <= 0.1):
@@ -142,6 +151,7 @@ class MuscleParams:
             swing_knee_brake_deg=0.0,
             swing_knee_brake_nm_per_deg=0.0,
             swing_knee_brake_nms_per_deg=0.0,
+            stance_knee_yield=False,
         )
 
     # -- queries used by the phase equations -------------------------------------------------
@@ -191,3 +201,6 @@ DEFAULT_DAMPING = {"11": 0.12, "21": 0.12, "12": 0.044, "22": 0.044}
 # A walking cycle of the default set, inside Table 1's valid ranges: θ11, θ21, θ22 (deg),
 # θ̇11, θ̇21, θ̇22 (deg/s) at right toe-off (docs/validation.md).
 WALKING_IC_DEG = (18.0, -10.0, 44.0, -100.0, 100.0, 170.0)
+# With the yielding stance knee: the front (left) knee θ12 (deg), θ̇12 (deg/s) at right toe-off of the
+# walking cycle (`InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG)`; Eq. 12's straight knee is 0, 0).
+WALKING_KNEE_IC_DEG = (0.0, 0.0)

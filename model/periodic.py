@@ -44,13 +44,17 @@ import numpy as np
 from .anthropometry import Subject
 from .cycle import GaitCycle, simulate_cycle
 from .errors import ModelInputError
-from .params import WALKING_IC_DEG, MuscleParams
-from .state import IC_NAMES, RATE_NAMES, STATE_NAMES, InitialConditions
+from .params import WALKING_IC_DEG, WALKING_KNEE_IC_DEG, MuscleParams
+from .state import IC_NAMES, KNEE_IC_NAMES, RATE_NAMES, STATE_NAMES, InitialConditions
 
 DEFAULT_F = 0.1
 SPEED_SCALE_M_S = 0.01  # 1 cm/s of speed error weighs like 1° of posture error
 FREE_IDX = (0, 3, 4)  # θ11, θ21, θ22 in the Eq. 7 order
 DEP_IDX = (1, 2, 5)  # θ12, θ13, θ23
+# With the yielding stance knee (MuscleParams.stance_knee_yield) the front knee θ12, θ̇12 at t0 is an
+# unknown too (the knee is flexed at the other foot's toe-off: Eq. 12's θ12 = 0 cannot close the
+# stride), so u has eight initial conditions and θ12 joins the free rows.
+KNEE_DEP_IDX = (2, 5)
 # Residual rows: "all" twelve components of Eqs. 9–10 (least squares where the six free initial
 # conditions cannot close the dependent ones), or only the six "free" ones (a square Newton system).
 ROWS = ("all", "free")
@@ -322,21 +326,25 @@ class StrideMap:
         self.target, self.f, self.equations = target_speed_m_s, f, equations
         self.rtol, self.atol = rtol, atol
         self.pscale = np.array([FREE_PARAMETERS[n][2] for n in free], dtype=float)
+        self.knee = bool(params.stance_knee_yield) and equations != "paper"
+        self.n_ic = 8 if self.knee else 6
         self._params_cache: dict[tuple, MuscleParams | None] = {}
         self.last_speed: np.ndarray | None = None
 
     @property
     def n_unknowns(self) -> int:
-        return 6 + len(self.free)
+        return self.n_ic + len(self.free)
 
     def to_u(self, ic_deg, pvals=()) -> np.ndarray:
+        """u from 6 (or, with the knee, 8: θ12, θ̇12 appended; 6 pads them with 0) initial conditions."""
         ic = np.asarray(ic_deg, float)
-        return np.concatenate([ic[:3], self.f * ic[3:6], np.asarray(pvals, float) / self.pscale if self.free else []])
+        knee = ([ic[6], self.f * ic[7]] if len(ic) > 6 else [0.0, 0.0]) if self.knee else []
+        return np.concatenate([ic[:3], self.f * ic[3:6], knee, np.asarray(pvals, float) / self.pscale if self.free else []])
 
     def from_u(self, u):
         u = np.asarray(u, float)
-        ic = np.concatenate([u[:3], u[3:6] / self.f])
-        return ic, u[6:] * self.pscale
+        ic = np.concatenate([u[:3], u[3:6] / self.f] + ([[u[6], u[7] / self.f]] if self.knee else []))
+        return ic, u[self.n_ic:] * self.pscale
 
     def params_for(self, pvals) -> MuscleParams | None:
         key = tuple(np.round(np.asarray(pvals, float), 12))
@@ -355,13 +363,15 @@ class StrideMap:
 
     @property
     def n_rows(self) -> int:
-        return (12 if self.rows == "all" else 6) + (self.target is not None)
+        return (12 if self.rows == "all" else self.n_ic) + (self.target is not None)
 
     def rows_of(self, d_th, d_dth, speed) -> np.ndarray:
         """Residual rows (k, n_rows) from signed θ_s(t4) − θ_s(t0) (k, 6), θ̇_s(t4) − θ̇_s(t0) (k, 6), speed (k,)."""
         f = self.f
-        fi, di = list(FREE_IDX), list(DEP_IDX)
+        fi, di = list(FREE_IDX), list(KNEE_DEP_IDX if self.knee else DEP_IDX)
         cols = [d_th[:, fi], f * d_dth[:, fi]]
+        if self.knee:   # θ12, f·θ̇12 after the six, in u's order (so that DP = I + ∂r_free/∂u)
+            cols += [d_th[:, [1]], f * d_dth[:, [1]]]
         if self.rows == "all":
             cols += [d_th[:, di], f * d_dth[:, di]]
         if self.target is not None:
@@ -381,7 +391,7 @@ class StrideMap:
         speed = np.full(k, np.nan)
         groups: dict[tuple, list[int]] = {}
         for i in range(k):
-            groups.setdefault(tuple(np.round(U[i, 6:] * self.pscale, 12)) if self.free else (), []).append(i)
+            groups.setdefault(tuple(np.round(U[i, self.n_ic:] * self.pscale, 12)) if self.free else (), []).append(i)
         for key, rows in groups.items():
             params = self.params_for(key) if self.free else self.params
             if params is None:
@@ -463,7 +473,8 @@ class PeriodicGait:
         order = np.argsort(-np.abs(fm)) if fm.size else []
         return {
             "converged": self.converged, "reason": self.reason,
-            "ic": None if self.ic is None else {n: num(v) for n, v in zip(IC_NAMES, self.ic.as_array())},
+            "ic": None if self.ic is None else {n: num(v) for n, v in zip(
+                IC_NAMES + (KNEE_IC_NAMES if self.params.stance_knee_yield else ()), self.ic.as_array8())},
             "residual_theta_deg": num(self.residual_theta_deg), "residual_dtheta_deg_s": num(self.residual_dtheta_deg_s),
             "E": num(self.E), "f": self.f,
             "floquet_multipliers": [num(abs(fm[i])) for i in order],
@@ -491,10 +502,12 @@ def cycle_residuals(cycle: GaitCycle) -> tuple[float, float]:
     return float(np.max(cycle.error_theta)), float(np.max(cycle.error_dtheta))
 
 
-def free_ic_at_end(cycle: GaitCycle) -> np.ndarray:
-    """The six free initial conditions (IC_NAMES order) at the cycle's last right toe-off t4."""
+def free_ic_at_end(cycle: GaitCycle, knee: bool = False) -> np.ndarray:
+    """The six free initial conditions (IC_NAMES order) at the cycle's last right toe-off t4, and
+    with ``knee`` the front knee θ12, θ̇12 there (`KNEE_IC_NAMES`)."""
     th, dth = cycle.theta[-1], cycle.dtheta[-1]
-    return np.array([th[0], th[3], th[4], dth[0], dth[3], dth[4]])
+    x = [th[0], th[3], th[4], dth[0], dth[3], dth[4]]
+    return np.array(x + [th[1], dth[1]] if knee else x)
 
 
 def repeat_strides(subject: Subject, ic: InitialConditions, params: MuscleParams | None = None, n: int = 5,
@@ -503,7 +516,9 @@ def repeat_strides(subject: Subject, ic: InitialConditions, params: MuscleParams
     free values; Eq. 11 closes the trailing foot); returns the cycles and the largest angle
     deviation |θ_s(t4) − θ_s*(t0)| (deg) of each stride from the first one's θ_s(t0)."""
     cycles, dev = [], []
-    x = ic.as_array()
+    params = MuscleParams() if params is None else params
+    knee = bool(params.stance_knee_yield) and equations != "paper"
+    x = ic.as_array8() if knee else ic.as_array()
     ref = None
     for _ in range(n):
         cyc = simulate_cycle(subject, InitialConditions.from_array(x), params=params, equations=equations)
@@ -514,7 +529,7 @@ def repeat_strides(subject: Subject, ic: InitialConditions, params: MuscleParams
         if ref is None:
             ref = cyc.theta[0].copy()
         dev.append(float(np.max(np.abs(cyc.theta[-1] - ref))))
-        x = free_ic_at_end(cyc)
+        x = free_ic_at_end(cyc, knee)
     return cycles, np.array(dev)
 
 
@@ -529,6 +544,8 @@ def _seeds(smap: StrideMap, params: MuscleParams, k: int, f: float) -> list[np.n
     order = np.flatnonzero(ok)[np.argsort(E[ok], kind="stable")]
     seeds = [grid[i] for i in order[:k]]
     seeds.append(np.array(WALKING_IC_DEG, float))
+    if smap.knee:   # the front knee starts at the walking default's (model.params.WALKING_KNEE_IC_DEG)
+        seeds = [np.concatenate([s, WALKING_KNEE_IC_DEG]) for s in seeds]
     return seeds
 
 
@@ -604,9 +621,12 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     p0 = [_param_value(params, n) for n in free]
     smap = StrideMap(subject, params, free, target_speed_m_s, f, equations, rows=rows)
     if seed_ic is not None:
-        seed = seed_ic.as_array() if isinstance(seed_ic, InitialConditions) else np.asarray(seed_ic, float).ravel()
-        if seed.shape != (6,) or not np.isfinite(seed).all():
-            raise ModelInputError(f"seed_ic: expected 6 finite values {IC_NAMES}")
+        seed = ((seed_ic.as_array8() if smap.knee else seed_ic.as_array()) if isinstance(seed_ic, InitialConditions)
+                else np.asarray(seed_ic, float).ravel())
+        if seed.shape == (6,) and smap.knee:
+            seed = np.concatenate([seed, WALKING_KNEE_IC_DEG])
+        if seed.shape != (smap.n_ic,) or not np.isfinite(seed).all():
+            raise ModelInputError(f"seed_ic: expected 6 finite values {IC_NAMES}" + (f" (or 8 with {KNEE_IC_NAMES})" if smap.knee else ""))
         seeds = [seed]
     else:
         seeds = _seeds(smap, params, starts, f)
@@ -644,8 +664,9 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     cond = math.nan
     if res.jacobian is not None:
         J = res.jacobian
-        fm = np.linalg.eigvals(np.eye(6) + J[:6, :6])
-        cond = float(np.linalg.cond(J[:6, :6]))  # cond(DP − I): how well the six ICs determine the fixed point
+        n = smap.n_ic
+        fm = np.linalg.eigvals(np.eye(n) + J[:n, :n])
+        cond = float(np.linalg.cond(J[:n, :n]))  # cond(DP − I): how well the six ICs determine the fixed point
     rt, rd = cycle_residuals(cycle)
     E = cycle.global_error(f) if cycle.valid else math.nan
     speed_ok = target_speed_m_s is None or (cycle.valid and abs(cycle.speed_m_s - target_speed_m_s) <= 0.005)

@@ -97,8 +97,11 @@ class StanceSwing:
     """Left/right single stance + swing (Fig. 2a, 2c). State y (radians, rad/s):
 
     [θ_s1, θ_w1, θ_w2, θ_w3, θ̇_s1, θ̇_w1, θ̇_w2, θ̇_w3] — stance hip, swing hip, knee, ankle.
-    The stance knee is locked at ``stance_knee`` (0 unless the leg landed with a bent knee); the
-    swing knee is free until it locks, the swing ankle free until it reaches neutral.
+    ``knee_mode`` SK_OFF (the paper): the stance knee is locked at ``stance_knee`` (0 unless the leg
+    landed with a bent knee). SK_LOCKED / SK_FREE (the yielding stance knee): y grows by
+    [θ_sk, θ̇_sk], the knee at its extension stop or free with its spring-damper (the stance leg a
+    2-link chain on its ankle). The swing knee is free until it locks, the swing ankle free until it
+    reaches its target.
     """
 
     body: Body
@@ -109,8 +112,10 @@ class StanceSwing:
     knee_locked: bool = False
     ankle_locked: bool = False
     equations: str = "derived"
+    knee_mode: int = K.SK_OFF
 
     def __post_init__(self):
+        self.n = 8 if self.knee_mode == K.SK_OFF else K.NY_KNEE
         self.stance = stance_chain(self.body, self.stance_ankle_xy)
         self.swing = swing_chain(self.body)
         self.swing_side = 3 - self.stance_side
@@ -140,17 +145,43 @@ class StanceSwing:
                                                  float(th1), float(th2), float(dth1), self._w))
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        out = np.empty(8)
+        out = np.empty(self.n)
         K.ss_rhs_kernel(self._b, self._c, self._p, self.swing_side, float(self.stance_knee), self.knee_locked,
-                        self.ankle_locked, self._paper, np.ascontiguousarray(y, dtype=float), out, 0, self._w)
+                        self.ankle_locked, self._paper, np.ascontiguousarray(y, dtype=float), out, 0, self._w,
+                        self.knee_mode)
         return out
 
     def knee_impact(self, y: np.ndarray) -> np.ndarray:
         """Lock the swing knee: plastic impact, angular momentum about the hip conserved."""
-        out = np.empty(8)
+        out = np.array(y, dtype=float)
         if not K.swing_knee_impact_kernel(self._c, self._paper, np.ascontiguousarray(y, dtype=float), out, self._w):
             _singular()
         return out
+
+    def reverse_value(self, y) -> float:
+        """The stance-reversal event's value (`kernels.ss_reverse_value`)."""
+        return float(K.ss_reverse_value(self._b, np.ascontiguousarray(y, dtype=float)))
+
+    def knee_value(self, y) -> tuple[float, float]:
+        """The stance knee's flexion and rate (rad, rad/s): the state's, or the locked ``stance_knee``."""
+        return (float(y[8]), float(y[9])) if self.knee_mode != K.SK_OFF else (float(self.stance_knee), 0.0)
+
+    def stance_knee_lock(self, y: np.ndarray) -> np.ndarray:
+        """Lock the yielding stance knee at its extension stop: plastic impact, the stance leg's
+        angular momentum about its ankle conserved (`kernels.stance_knee_lock_kernel`)."""
+        out = np.empty(K.NY_KNEE)
+        K.stance_knee_lock_kernel(self._c, np.ascontiguousarray(y, dtype=float), out, self._w)
+        return out
+
+    def free_stance_knee_accel(self, y: np.ndarray) -> float:
+        """θ̈_sk the stance knee would have if it were free, at its current rate (the unlock test)."""
+        return float(K.stance_free_accel_kernel(self._c, self._p, float(y[0]), float(y[8]), float(y[4]),
+                                                float(y[9]), self._w)[1])
+
+    def stance_mass_matrix(self, y: np.ndarray) -> np.ndarray:
+        """The stance leg's mass matrix in [θ_s1, θ_sk] (free knee)."""
+        m00, m01, m11, _, _ = K.stance_knee_mass_bias(self._c, float(y[0]), float(y[8]), 0.0, 0.0, self._w)
+        return np.array([[m00, m01], [m01, m11]])
 
     def free_knee_accel(self, y: np.ndarray) -> float:
         """θ̈_w2 the knee would have if it were free (for a one-sided stop: > 0 means it leaves)."""
@@ -172,8 +203,13 @@ class StanceSwing:
         return K.swing_heel_toe_y(self._b, self._ax, self._ay, float(self.stance_knee), np.ascontiguousarray(y, dtype=float))
 
     # -- geometry ------------------------------------------------------------------------
-    def hip_xy(self, ths: float) -> np.ndarray:
-        return np.array(K.stance_hip(self._b, self._ax, self._ay, float(self.stance_knee), float(ths)))
+    def hip_xy(self, ths: float, knee: float | None = None) -> np.ndarray:
+        knee = self.stance_knee if knee is None else knee
+        return np.array(K.stance_hip(self._b, self._ax, self._ay, float(knee), float(ths)))
+
+    def hip_of(self, y) -> np.ndarray:
+        """The hip for the phase state y."""
+        return self.hip_xy(y[0], self.knee_value(y)[0])
 
     def swing_points(self, y: np.ndarray) -> dict[str, np.ndarray]:
         o = np.empty(10)
@@ -182,9 +218,10 @@ class StanceSwing:
 
     def joint_angles(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """θ_s and θ̇_s (Eqs. 7–8, radians) for this phase's state."""
-        ths, th1, th2, th3, dths, dth1, dth2, dth3 = y
-        st = [ths, self.stance_knee, -(ths - self.stance_knee)]
-        dst = [dths, 0.0, -dths]
+        ths, th1, th2, th3, dths, dth1, dth2, dth3 = y[:8]
+        kn, dkn = self.knee_value(y)
+        st = [ths, kn, -(ths - kn)]
+        dst = [dths, dkn, -(dths - dkn)]
         sw, dsw = [th1, th2, th3], [dth1, dth2, dth3]
         if self.stance_side == 1:
             return np.array(st + sw), np.array(dst + dsw)
@@ -193,10 +230,13 @@ class StanceSwing:
     def energy(self, y: np.ndarray) -> tuple[float, float]:
         """(stance, swing) mechanical energy in J, gravity from the ground and the hip; each is
         conserved separately when the swing springs are the only torques (the paper's decoupling)."""
-        ths, th1, th2, _, dths, dth1, dth2, _ = y
-        a = stance_angles(ths, self.stance_knee)
-        e_st = self.stance.kinetic_energy(a, np.array([dths, dths])) + self.stance.potential_energy(a) \
+        ths, th1, th2, _, dths, dth1, dth2, _ = y[:8]
+        kn, dkn = self.knee_value(y)
+        a = stance_angles(ths, kn)
+        e_st = self.stance.kinetic_energy(a, np.array([dths - dkn, dths])) + self.stance.potential_energy(a) \
             + self.stance.total_mass * G_M_S2 * self.stance.pivot[1]
+        if self.knee_mode != K.SK_OFF:
+            e_st += 0.5 * self._p[K.P_SK_K] * (kn - self._p[K.P_SK_REST]) ** 2
         aw = swing_angles(th1, th2)
         daw = np.array([dth1, dth1 - dth2])
         p, w = self.params, self.swing_side
@@ -224,6 +264,11 @@ class DoubleStance:
     (against the upright trunk), the trailing
     knee spring k_r22, the push-off T_r32 = r·M0 plantar-flexing the trailing ankle (Eq. 4), part of
     it flexing the knee if ``push_off_knee_fraction`` > 0.
+
+    ``front_knee_mode`` SK_LOCKED / SK_FREE (the yielding stance knee): the front knee is a state,
+    y = [q, q̇, θ_fk, θ̇_fk] — at its extension stop, or free with the stance-knee spring-damper (a
+    fifth coordinate; the front block of the KKT system is 2×2). The (q, q̇) methods then take
+    q = [θ_f1, θ_r1, θ_r2, θ_r3, θ_fk] and q̇ alike.
     """
 
     body: Body
@@ -238,9 +283,11 @@ class DoubleStance:
     foot_flat: bool = False
     rocker_ratio: float = 0.0
     rocker_c: float = 0.0
+    front_knee_mode: int = K.SK_OFF
 
     def __post_init__(self):
         b = self.body
+        self.n = 8 if self.front_knee_mode == K.SK_OFF else K.NY_KNEE
         self.rear_side = 3 - self.front_side
         self.rocker = self.rocker_ratio > 0.0
         if self.rocker:  # on the heel rocker: front_ankle_xy is the heel contact point
@@ -257,80 +304,151 @@ class DoubleStance:
         self._p = K.param_vector(self.params)
         self._w = _work()
 
+    def _knee(self, q) -> float:
+        return float(q[4]) if len(q) > 4 else float(self.front_knee)
+
     def angles(self, q: np.ndarray) -> np.ndarray:
         a = np.empty(5)
-        K.ds_angles(self._b, float(self.front_knee), np.ascontiguousarray(q, dtype=float), a)
+        K.ds_angles(self._b, self._knee(q), np.ascontiguousarray(q[:4], dtype=float), a)
         return a
 
-    def front_pitch(self, q0: float) -> float:
-        """The front foot's pitch ψ (toe up +): cf + κ·θ_f1 on the heel rocker, 0 once flat."""
-        return float(self.rocker_c + self.rocker_ratio * q0) if self.rocker else 0.0
+    def front_pitch(self, q0: float, knee: float | None = None) -> float:
+        """The front foot's pitch ψ (toe up +): cf + κ·θ_f1 on the heel rocker (cf + κ·(θ_f1 − θ_fk), the
+        shank's inclination, with the yielding knee: pass ``knee``), 0 once flat (`kernels.rocker_pitch`)."""
+        if not self.rocker:
+            return 0.0
+        return float(self.rocker_c + self.rocker_ratio * (q0 if knee is None else q0 - knee))
+
+    def pitch_of(self, y) -> float:
+        """The front foot's pitch for the phase state y (the foot-flat event's value)."""
+        return self.front_pitch(y[0], y[8] if len(y) > 8 else None)
 
     def _front_angles(self, q, dq):
         """Directions and rates of the front chain's links (heel→ankle link first on the rocker)."""
         a = self.angles(q)[:2]
+        dk = float(dq[4]) if len(dq) > 4 else 0.0
         if not self.rocker:
-            return a, np.array([dq[0], dq[0]])
-        aF = self.front_pitch(q[0]) + math.atan2(self.body.L3, self.body.L6)
-        return np.array([aF, a[0], a[1]]), np.array([self.rocker_ratio * dq[0], dq[0], dq[0]])
+            return a, np.array([dq[0] - dk, dq[0]])
+        aF = self.front_pitch(q[0], q[4] if len(q) > 4 else None) + math.atan2(self.body.L3, self.body.L6)
+        return np.array([aF, a[0], a[1]]), np.array([self.rocker_ratio * (dq[0] - dk), dq[0] - dk, dq[0]])
 
     def _args(self):
         return (self._b, self._c, float(self.front_knee), float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
                 float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), float(self.rocker_ratio), float(self.rocker_c))
 
     def _y(self, q, dq) -> np.ndarray:
-        return np.concatenate([np.asarray(q, dtype=float), np.asarray(dq, dtype=float)])
+        """The kernels' state [q, q̇] (8), or [q, q̇, θ_fk, θ̇_fk] (10) from 5-coordinate q, q̇."""
+        q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+        if len(q) > 4:
+            return np.concatenate([q[:4], dq[:4], [q[4], dq[4]]])
+        return np.concatenate([q, dq])
+
+    @staticmethod
+    def split(y):
+        """(q, q̇) of the state y, 5 coordinates with the front knee when y carries it."""
+        y = np.asarray(y, dtype=float)
+        if len(y) > 8:
+            return np.append(y[:4], y[8]), np.append(y[4:8], y[9])
+        return y[:4], y[4:]
 
     def _system(self, q, dq):
         """Mass matrix, bias, constraint Jacobian and constraint bias in the 4 coordinates, and the hip gap."""
         w = self._w
-        gx, gy = K.ds_system_kernel(*self._args(), self._y(q, dq), w)
+        y = self._y(q, dq)
+        gx, gy = K.ds_system_kernel(*self._args(), y, w, int(self.front_knee_mode) if len(y) > 8 else K.SK_OFF)
         return (w[K.W_MQ:K.W_MQ + 16].reshape(4, 4).copy(), w[K.W_HQ:K.W_HQ + 4].copy(),
                 w[K.W_GQ:K.W_GQ + 8].reshape(2, 4).copy(), w[K.W_GAM:K.W_GAM + 2].copy(), np.array([gx, gy]))
+
+    def mass_matrix(self, y: np.ndarray) -> np.ndarray:
+        """The chain's mass matrix in q (4×4), or in [θ_f1, θ_r1, θ_r2, θ_r3, θ_fk] (5×5) with the free
+        front knee (the front and trailing blocks uncoupled: the legs meet only through the hip closure)."""
+        y = np.ascontiguousarray(y, dtype=float)
+        w = self._w
+        K.ds_system_kernel(*self._args(), y, w, int(self.front_knee_mode))
+        m = w[K.W_MQ:K.W_MQ + 16].reshape(4, 4).copy()
+        if self.front_knee_mode != K.SK_FREE:
+            return m
+        m5 = np.zeros((5, 5))
+        m5[:4, :4] = m
+        m5[0, 4] = m5[4, 0] = w[K.W_MFK]
+        m5[4, 4] = w[K.W_MFK + 1]
+        return m5
 
     def torques(self, q, dq, push_off: bool | None = None) -> np.ndarray:
         push = self.push_off if push_off is None else push_off
         K.ds_torques_kernel(self._b, self._p, self.front_side, bool(push), self._y(q, dq), self._w)
         return self._w[K.W_TAU:K.W_TAU + 4].copy()
 
-    def _solve(self, y, locked, flat=None):
+    def _solve(self, y, locked, flat=None, sk=None):
         flat = self.foot_flat if flat is None else flat
+        sk = self.front_knee_mode if sk is None else sk
         if not K.ds_solve_kernel(self._b, self._c, self._p, self.front_side, float(self.front_knee),
                                  float(self.front_ankle_xy[0]), float(self.front_ankle_xy[1]),
                                  float(self.rear_toe_xy[0]), float(self.rear_toe_xy[1]), float(self.rocker_ratio),
                                  float(self.rocker_c), bool(locked), bool(flat),
-                                 self.push_off, float(self.baumgarte_hz), y, self._w):
+                                 self.push_off, float(self.baumgarte_hz), y, self._w, int(sk)):
             _singular()
 
     def solve(self, q, dq, knee_locked: bool | None = None, foot_flat: bool | None = None):
-        """q̈ and the hip constraint force λ (N, acting on the front chain; −λ on the trailing one)."""
+        """q̈ and the hip constraint force λ (N, acting on the front chain; −λ on the trailing one);
+        q̈ has θ̈_fk appended when q has the front knee."""
         locked = self.knee_locked if knee_locked is None else knee_locked
         self._solve(self._y(q, dq), locked, foot_flat)
         w = self._w
-        return w[K.W_DDQ:K.W_DDQ + 4].copy(), w[K.W_LAM:K.W_LAM + 2].copy()
+        ddq = w[K.W_DDQ:K.W_DDQ + 4].copy()
+        if len(q) > 4:
+            ddq = np.append(ddq, w[K.W_DDK])
+        return ddq, w[K.W_LAM:K.W_LAM + 2].copy()
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        q, dq = y[:4], y[4:]
+        q, dq = self.split(y)
         ddq, _ = self.solve(q, dq)
+        if len(y) > 8:
+            return np.concatenate([dq[:4], ddq[:4], [dq[4], ddq[4]]])
         return np.concatenate([dq, ddq])
 
     def impact(self, q: np.ndarray, dq: np.ndarray, knee_locked: bool | None = None,
-               foot_flat: bool | None = None) -> np.ndarray:
-        """Velocities after heel strike (or knee lock): the plastic projection onto the chain."""
+               foot_flat: bool | None = None, front_lock: bool = False) -> np.ndarray:
+        """Velocities after heel strike (or a knee lock; ``front_lock``: the free front knee locking
+        at its extension stop): the plastic projection onto the chain (5 with the free front knee)."""
         locked = self.knee_locked if knee_locked is None else knee_locked
         flat = self.foot_flat if foot_flat is None else foot_flat
-        out = np.empty(4)
-        if not K.ds_impact_kernel(*self._args(), bool(locked), bool(flat), self._y(q, dq), out, self._w):
+        y = self._y(q, dq)
+        out = np.empty(5)
+        if not K.ds_impact_kernel(*self._args(), bool(locked), bool(flat), y, out, self._w,
+                                  int(self.front_knee_mode), bool(front_lock)):
             _singular()
-        return out
+        return out if self.front_knee_mode == K.SK_FREE else out[:4]
 
     def foot_slap(self, y: np.ndarray) -> np.ndarray:
-        """Velocities after the front foot lands flat at the end of its heel rocker (`ds_foot_slap_kernel`)."""
-        out = np.empty(4)
+        """Velocities after the front foot lands flat at the end of its heel rocker (`ds_foot_slap_kernel`),
+        [q̇⁺] or [q̇⁺, θ̇_fk⁺] with the free front knee."""
+        out = np.empty(5)
         if not K.ds_foot_slap_kernel(*self._args()[:7], float(self.rocker_ratio), float(self.rocker_c),
-                                     bool(self.knee_locked), bool(self.foot_flat), self._y(y[:4], y[4:]), out, self._w):
+                                     bool(self.knee_locked), bool(self.foot_flat), np.ascontiguousarray(y, dtype=float),
+                                     out, self._w, int(self.front_knee_mode)):
             _singular()
-        return out
+        return out if self.front_knee_mode == K.SK_FREE else out[:4]
+
+    def reverse_value(self, y) -> float:
+        """The body-stopped event's value (`kernels.ds_reverse_value`; the rocker's state as now)."""
+        return float(K.ds_reverse_value(self._b, float(self.rocker_ratio) if self.rocker else 0.0, float(self.rocker_c),
+                                        np.ascontiguousarray(y, dtype=float)))
+
+    def knee_value(self, y) -> tuple[float, float]:
+        """The front knee's flexion and rate (rad, rad/s)."""
+        return (float(y[8]), float(y[9])) if len(y) > 8 else (float(self.front_knee), 0.0)
+
+    def free_front_knee_accel(self, y: np.ndarray) -> float:
+        """θ̈_fk the front knee would have if it were free (the unlock test at its stop)."""
+        self._solve(np.ascontiguousarray(y, dtype=float), self.knee_locked, sk=K.SK_FREE)
+        return float(self._w[K.W_DDK])
+
+    def toe_force_y(self, y: np.ndarray) -> float:
+        """The trailing toe's normal force (N) for the phase state y."""
+        y = np.ascontiguousarray(y, dtype=float)
+        self._solve(y, self.knee_locked)
+        return float(K.ds_toe_force_kernel(self._b, y, self._w)[1])
 
     def flat_ankle_xy(self) -> np.ndarray:
         """Where the front ankle is once the foot is flat: L6 ahead of the heel, L3 above it."""
@@ -343,11 +461,11 @@ class DoubleStance:
         return np.array(K.ds_toe_force_kernel(self._b, y, self._w))
 
     def free_knee_accel(self, y: np.ndarray) -> float:
-        return float(self.solve(y[:4], y[4:], knee_locked=False)[0][2])
+        return float(self.solve(*self.split(y), knee_locked=False)[0][2])
 
     def free_pitch_accel(self, y: np.ndarray) -> float:
         """The trailing foot's pitch acceleration (toe up +) if its heel were free: < 0, the heel lifts."""
-        ddq = self.solve(y[:4], y[4:], foot_flat=False)[0]
+        ddq = self.solve(*self.split(y), foot_flat=False)[0]
         return float(ddq[1] - ddq[2] + ddq[3])
 
     def points(self, q: np.ndarray) -> dict[str, np.ndarray]:
@@ -359,15 +477,21 @@ class DoubleStance:
         b = self.body
         rear_pitch = q[1] - q[2] + q[3]
         heel_r, toe_r = foot_points(b, jr[1], rear_pitch)
-        heel_f, toe_f = foot_points(b, jf[0], self.front_pitch(q[0]))
+        heel_f, toe_f = foot_points(b, jf[0], self.front_pitch(q[0], q[4] if len(q) > 4 else None))
         return {"hip": jf[2], "front_knee": jf[1], "front_ankle": jf[0], "front_heel": heel_f, "front_toe": toe_f,
                 "rear_knee": jr[2], "rear_ankle": jr[1], "rear_heel": heel_r, "rear_toe": toe_r}
 
     def joint_angles(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q, dq = y[:4], y[4:]
+        q, dq = y[:4], y[4:8]
+        kn, dkn = self.knee_value(y)
         # the front ankle: θ_f3 = ψ − (θ_f1 − θ_f2), ψ = 0 once flat, cf + κ·θ_f1 on the rocker
-        fr = [q[0], self.front_knee, self.front_pitch(q[0]) - (q[0] - self.front_knee)]
-        dfr = [dq[0], 0.0, (self.rocker_ratio if self.rocker else 0.0) * dq[0] - dq[0]]
+        kappa = self.rocker_ratio if self.rocker else 0.0
+        if len(y) > 8:   # the foot geared to the shank θ_f1 − θ_fk
+            fr = [q[0], kn, self.front_pitch(q[0], kn) - (q[0] - kn)]
+            dfr = [dq[0], dkn, (kappa - 1.0) * (dq[0] - dkn)]
+        else:
+            fr = [q[0], kn, self.front_pitch(q[0]) - (q[0] - kn)]
+            dfr = [dq[0], dkn, kappa * dq[0] - dq[0] + dkn]
         rr, drr = list(q[1:]), list(dq[1:])
         if self.front_side == 1:
             return np.array(fr + rr), np.array(dfr + drr)
@@ -375,8 +499,8 @@ class DoubleStance:
 
     def energy(self, y: np.ndarray) -> float:
         """Kinetic + gravity (from the ground) + spring energy (J); conserved without push-off/damping."""
-        q, dq = y[:4], y[4:]
-        a, da = self.angles(q), self._S @ dq
+        q, dq = self.split(y)
+        a, da = self.angles(q), self._S @ dq[:4]
         af, daf = self._front_angles(q, dq)
         p, f, r = self.params, self.front_side, self.rear_side
         e = self.front.kinetic_energy(af, daf) + self.rear.kinetic_energy(a[2:], da[2:])
@@ -385,6 +509,8 @@ class DoubleStance:
         e += 0.5 * p.k(f, 1, 2) * (q[0] - p.rest_rad(f, 1, 2)) ** 2
         e += 0.5 * p.k(r, 1, 2) * (q[1] - p.rest_rad(r, 1, 2)) ** 2
         e += 0.5 * p.k(r, 2, 2) * (q[2] - p.rest_rad(r, 2, 2)) ** 2
+        if len(q) > 4:   # the yielding front knee's spring
+            e += 0.5 * self._p[K.P_SK_K] * (q[4] - self._p[K.P_SK_REST]) ** 2
         return float(e)
 
 

@@ -114,3 +114,23 @@ def heel_rocker_starts(kappa, pitch):
     """Does the landing foot (pitch ψ at heel strike, toe up +) start a heel rocker? Only with the
     rocker on (κ > 0) and the toe up; a foot that lands flat pivots about its ankle at once."""
     return kappa > 0.0 and pitch > ROCKER_MIN_PITCH_RAD
+
+
+# The yielding stance knee (MuscleParams.stance_knee_yield, docs/equations.md §3-4): the modes of
+# `model.kernels` (SK_OFF: the paper's knee, locked where it landed; SK_LOCKED: at its extension
+# stop; SK_FREE: the spring-damper), and its lock / unlock rule, one definition for both paths.
+SK_OFF, SK_LOCKED, SK_FREE = 0, 1, 2
+
+
+@njit(cache=True)
+def stance_knee_mode(on, th, dth, free_accel):
+    """The stance (or front) knee's mode at a phase start or after its unlock test: SK_OFF unless the
+    yielding knee is on; SK_LOCKED at its extension stop (θ ≤ KNEE_EPS, not flexing, and the net
+    torque would not flex it: the free knee's θ̈ ≤ 0); SK_FREE otherwise. Events: while free, it
+    locks when θ falls to 0 (`kernels.stance_knee_lock_kernel` / `ds_impact_kernel(front_lock=True)`,
+    a plastic impact); while locked, it unlocks when the free knee's θ̈ rises through 0."""
+    if not on:
+        return SK_OFF
+    if th <= KNEE_EPS and dth <= 0.0 and free_accel <= 0.0:
+        return SK_LOCKED
+    return SK_FREE

@@ -5,7 +5,7 @@ import argparse
 import csv
 import json
 
-from model.params import WALKING_IC_DEG
+from model.params import WALKING_IC_DEG, WALKING_KNEE_IC_DEG
 from model.state import RATE_NAMES, STATE_NAMES, InitialConditions  # light: the model itself is imported by run()
 
 from .commands import COMMANDS
@@ -19,8 +19,8 @@ def _ic(text: str) -> InitialConditions:
     except ValueError:
         raise argparse.ArgumentTypeError(f"--ic {text!r}: expected six comma-separated numbers "
                                          "θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 in deg and deg/s") from None
-    if len(values) != 6:
-        raise argparse.ArgumentTypeError(f"--ic {text!r}: expected 6 values, got {len(values)}")
+    if len(values) not in (6, 8):
+        raise argparse.ArgumentTypeError(f"--ic {text!r}: expected 6 values (or 8 with θ12,θ̇12), got {len(values)}")
     return InitialConditions.from_array(values)
 
 
@@ -28,8 +28,10 @@ def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help=COMMANDS["simulate"],
                        description="Predict one PPCLMP gait cycle (right toe-off to right toe-off).")
     add_subject_options(p, defaults={"sex": "male", "stature_m": 1.70, "mass_kg": 88.0})
-    p.add_argument("--ic", type=_ic, default=_ic(",".join(f"{v:g}" for v in WALKING_IC_DEG)),
-                   help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s (default: model.WALKING_IC_DEG, 18,-10,44,-100,100,170)")
+    p.add_argument("--ic", type=_ic, default=_ic(",".join(f"{v:g}" for v in WALKING_IC_DEG + WALKING_KNEE_IC_DEG)),
+                   help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s, optionally followed by the front "
+                        "knee θ12,θ̇12 (the yielding stance knee; default: model.WALKING_IC_DEG and "
+                        "model.params.WALKING_KNEE_IC_DEG)")
     p.add_argument("--equations", choices=["derived", "paper"], default="derived",
                    help="phase equations: derived from first principles (default) or as printed")
     p.add_argument("--params", choices=["default", "paper"], default="default",

@@ -22,8 +22,9 @@ def test_default_set_walks_inside_the_papers_ranges(cycle):
     assert 0.35 <= cycle.step_length_m <= 0.92
     assert 0.10 <= cycle.swing_time_s <= 0.56
     assert 0.21 <= cycle.stance_time_s <= 1.1
-    # Snapshot of the default set with the heel rocker (docs/equations.md §7): cycle 1.472 s, 1.22 m/s.
-    assert cycle.speed_m_s == pytest.approx(1.22, abs=0.01)
+    # Snapshot of the default set with the heel rocker and the yielding stance knee (docs/equations.md
+    # §7): cycle 1.452 s, 1.245 m/s (1.472 s, 1.22 m/s with the locked stance knee).
+    assert cycle.speed_m_s == pytest.approx(1.245, abs=0.01)
     assert cycle.cycle_time_s == pytest.approx(cycle.swing_time_s + cycle.stance_time_s, abs=1e-12)
 
 
@@ -89,10 +90,12 @@ def test_printed_model_does_not_walk():
     ((5, -5, 20, -150, 275, 75), "front_reversed"),
 ])
 def test_invalid_gaits_are_results(ic, reason):
-    # without the heel rocker (heel_rocker_ratio 0), so that each reason of the base model is reached;
-    # with it, the two released-foot cases below end on the landing heel (heel_rocker_unfinished)
+    # without the heel rocker (heel_rocker_ratio 0) and with the paper's locked stance knee, so that
+    # each reason of the base model is reached; with the rocker, the two released-foot cases below end
+    # on the landing heel (heel_rocker_unfinished)
     import dataclasses
-    c = simulate_cycle(SUBJECT, InitialConditions(*ic), dataclasses.replace(MuscleParams(), heel_rocker_ratio=0.0))
+    c = simulate_cycle(SUBJECT, InitialConditions(*ic),
+                       dataclasses.replace(MuscleParams(), heel_rocker_ratio=0.0, stance_knee_yield=False))
     assert not c.valid and c.reason == reason and c.detail
     assert np.all(np.isnan(c.error_theta)) and math.isnan(c.speed_m_s)
     if reason in ("stance_reversed", "front_reversed"):

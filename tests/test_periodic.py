@@ -111,9 +111,15 @@ def test_stride_map_residual_is_the_readable_paths_eq9_10():
         pytest.skip(f"the walking default is not a valid cycle on this model ({cyc.reason})")
     d_th = cyc.theta[-1] - cyc.theta[0]
     d_dth = cyc.dtheta[-1] - cyc.dtheta0_deg_s
-    expect = np.concatenate([d_th[[0, 3, 4]], 0.1 * d_dth[[0, 3, 4]], d_th[[1, 2, 5]], 0.1 * d_dth[[1, 2, 5]]])
+    if smap.knee:   # the yielding stance knee: θ12, f·θ̇12 are free rows after the six, in u's order
+        expect = np.concatenate([d_th[[0, 3, 4]], 0.1 * d_dth[[0, 3, 4]], d_th[[1]], 0.1 * d_dth[[1]],
+                                 d_th[[2, 5]], 0.1 * d_dth[[2, 5]]])
+        ic8 = np.concatenate([ic, [0.0, 0.0]])
+        np.testing.assert_allclose(smap.from_u(smap.to_u(ic))[0], ic8)
+    else:
+        expect = np.concatenate([d_th[[0, 3, 4]], 0.1 * d_dth[[0, 3, 4]], d_th[[1, 2, 5]], 0.1 * d_dth[[1, 2, 5]]])
+        np.testing.assert_allclose(smap.from_u(smap.to_u(ic))[0], ic)
     np.testing.assert_allclose(R[0], expect, atol=2e-3)
-    np.testing.assert_allclose(smap.from_u(smap.to_u(ic))[0], ic)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -139,7 +145,7 @@ def gait_params() -> MuscleParams:
                         push_off_nm_per_kg={"1": 1.55, "2": 1.55}, push_off_knee_fraction=0.15, push_off_end_deg=-7.0,
                         heel_strike_contact_s=0.01, swing_ankle_early_return=True, swing_knee_brake_deg=0.0,
                         swing_knee_brake_nm_per_deg=0.0, swing_knee_brake_nms_per_deg=0.0,
-                        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0)
+                        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0, stance_knee_yield=False)
 
 
 # An earlier candidate of the same calibration (12:17): closes with the swing-ankle target alone.
@@ -160,7 +166,7 @@ def ds_params() -> MuscleParams:
         push_off_nm_per_kg={"1": v["r32"], "2": v["r32"]}, push_off_knee_fraction=v["knee_frac"],
         push_off_end_deg=v["push_end"], swing_knee_brake_deg=v["brake_deg"], swing_knee_brake_nm_per_deg=v["brake_k"],
         swing_knee_brake_nms_per_deg=v["brake_d"], heel_strike_contact_s=0.01, swing_ankle_early_return=True,
-        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0)
+        swing_ankle_target_deg=11.0, heel_rocker_ratio=0.0, stance_knee_yield=False)
 
 
 # name: (subject, parameter set, free parameters, target speed). With a target speed, free=()
@@ -218,7 +224,8 @@ def test_periodic_gait_converges(name):
     assert res.cycle.valid and 0.9 <= res.cycle.speed_m_s <= 1.5
     if res.target_speed_m_s is not None:
         assert res.cycle.speed_m_s == pytest.approx(res.target_speed_m_s, abs=0.005)
-    assert len(res.floquet_multipliers) == 6
+    # six initial conditions, eight with the yielding stance knee (θ12, θ̇12 at t0 free too)
+    assert len(res.floquet_multipliers) == (8 if res.params.stance_knee_yield else 6)
     # the map's image lies on the toe-off surface: one multiplier is (numerically) zero
     assert np.min(np.abs(res.floquet_multipliers)) < 1e-3
 
@@ -276,7 +283,7 @@ def _cli(*args):
 @pytest.mark.slow
 def test_cli_json_keys_and_csv(tmp_path):
     out = tmp_path / "periodic.csv"
-    p = _cli("--sex", "male", "--stature-m", "1.70", "--mass-kg", "88", "--seed-ic", "16,-8,25,-100,90,145",
+    p = _cli("--sex", "male", "--stature-m", "1.70", "--mass-kg", "88", "--seed-ic", "18,-10,44,-100,100,170",
              "--max-iterations", "2", "--json", "--quiet", "--out", str(out))
     assert p.returncode in (0, 1), p.stderr
     assert p.stderr == ""  # --quiet
@@ -284,10 +291,11 @@ def test_cli_json_keys_and_csv(tmp_path):
     for key in ("converged", "reason", "ic", "residual_theta_deg", "residual_dtheta_deg_s", "E", "floquet_multipliers",
                 "free", "evaluations", "seconds", "cycle"):
         assert key in s, key
-    assert list(s["ic"]) == list(IC_NAMES)
+    # the six, and with the yielding stance knee (the default set) the front knee's θ12, θ̇12
+    assert list(s["ic"]) in (list(IC_NAMES), list(IC_NAMES) + ["theta12", "dtheta12"])
     assert (p.returncode == 0) == s["converged"]
     # `cycle` is exactly `ppclmp simulate --json` for those initial conditions
-    ic = ",".join(repr(s["ic"][n]) for n in IC_NAMES)
+    ic = ",".join(repr(s["ic"][n]) for n in s["ic"])
     sim = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--ic", ic, "--json"], capture_output=True,
                          text=True, cwd=REPO, env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
     assert sim.returncode == 0, sim.stderr
