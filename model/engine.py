@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numba import njit, prange
@@ -93,6 +94,7 @@ _P = np.array([
     [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
     [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+FIRST_STEP_MAX_S = 5e-4   # the largest first step of a phase (the previous phase's step is carried, capped)
 
 
 # ==============================================================================================
@@ -272,7 +274,9 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
         counters[3] += 1
     if not _events(b, c, p, x, ev, nev, y, g0, w, True, -1):
         return -1, -1, t
-    h = hstate[0]
+    # The step carried from the previous phase, capped: a phase starts at an event (a toe-off, a
+    # lock), where a contact dip shorter than the old phase's step would be stepped over.
+    h = min(hstate[0], FIRST_STEP_MAX_S)
     if h <= 0.0:
         # scipy's select_initial_step (order 4)
         d0 = 0.0
@@ -926,22 +930,28 @@ class LaneResults:
         return global_error(self.error_theta, self.error_dtheta, f)
 
 
+@lru_cache(maxsize=1024)
+def _body_rows(male: bool, stature_m: float, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
+    """`kernels.body_vector` and `chain_pack` of one subject (cached: callers such as the fit call
+    `simulate_lanes` hundreds of times with the same subjects)."""
+    b = K.body_vector(Subject("male" if male else "female", stature_m, mass_kg).body)
+    return b, K.chain_pack(b)
+
+
 def _lane_bodies(is_male, stature_m, mass_kg):
     keys = np.stack([np.asarray(is_male, dtype=float), stature_m, mass_kg], axis=1)
     uniq, index = np.unique(keys, axis=0, return_inverse=True)
     B = np.empty((len(uniq), K.NB))
     C = np.empty((len(uniq), K.NC))
     for j, (male, st, ma) in enumerate(uniq):
-        body = Subject("male" if male else "female", float(st), float(ma)).body
-        B[j] = K.body_vector(body)
-        C[j] = K.chain_pack(B[j])
+        B[j], C[j] = _body_rows(bool(male), float(st), float(ma))
     return B, C, index.ravel().astype(np.int64)
 
 
 def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | None = None,
                    equations: str = "derived", t_max_s: float = 3.0, rtol: float = DEFAULT_RTOL,
                    atol: float = DEFAULT_ATOL, threads: int | None = None,
-                   sample_dt_s: float | None = None, params_index=None) -> LaneResults:
+                   sample_dt_s: float | None = None, params_index=None, param_vectors=None) -> LaneResults:
     """Simulate n gait cycles at once: is_male (n,) bool, stature_m (n,), mass_kg (n,) (scalars
     broadcast), ic_deg (n, 6) = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] in deg, deg/s (`model.IC_NAMES`), or (n, 8) with
     the front knee θ12, θ̇12 at t0 appended (`model.state.KNEE_IC_NAMES`; the yielding stance knee).
@@ -949,10 +959,17 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     Same phase sequence, events and verdicts as `model.simulate_cycle` (see the module docstring);
     ``threads`` limits numba's worker threads (default: all). ``sample_dt_s``: also return the
     trajectory sampled every dt from t0 (`LaneResults.sample_theta_deg`); off by default (no cost).
-    ``params`` may also be a sequence of MuscleParams with ``params_index`` (n,) naming each lane's."""
+    ``params`` may also be a sequence of MuscleParams with ``params_index`` (n,) naming each lane's.
+    ``param_vectors`` (k, `kernels.NP`): the sets as `kernels.param_vector` rows instead of ``params``
+    (which is then ignored; for callers that build many sets, e.g. the fit)."""
     params = MuscleParams() if params is None else params
     plist = list(params) if isinstance(params, (list, tuple)) else [params]
-    for q in plist:
+    if param_vectors is not None:
+        pv = np.ascontiguousarray(np.atleast_2d(np.asarray(param_vectors, dtype=float)))
+        if pv.ndim != 2 or pv.shape[1] != K.NP or not np.isfinite(np.delete(pv, K.P_PUSH_END_RAD, axis=1)).all():
+            raise ModelInputError(f"param_vectors: expected a finite (k, {K.NP}) array of kernels.param_vector rows")
+        plist = [None] * len(pv)
+    for q in ([] if param_vectors is not None else plist):
         if not isinstance(q, MuscleParams):
             raise ModelInputError(f"params: expected model.MuscleParams (or a sequence of them), got {type(q).__name__}")
     if equations not in ("derived", "paper"):
@@ -981,7 +998,7 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     m = int(math.floor(t_max_s / sample_dt_s + 1e-9)) + 1 if sample_dt_s else 0
     S = np.full((n, m, 12), np.nan)
     ns = np.zeros(n, np.int64)
-    P = np.stack([K.param_vector(q) for q in plist])
+    P = pv if param_vectors is not None else np.stack([K.param_vector(q) for q in plist])
     if params_index is None:
         if len(plist) != 1:
             raise ModelInputError("params_index: expected (n,) indices into params when params is a sequence")

@@ -6,11 +6,16 @@ import json
 
 import pytest
 
+from model import WALKING_IC_DEG
 from pipeline.cli import main
+
+# the walking default (a cycle of the default set; the pre-rocker 16,-8,25,-100,90,145 no longer walks
+# with the yielding stance knee)
+WALK = ",".join(repr(float(v)) for v in WALKING_IC_DEG)
 
 
 def test_simulate_json_has_the_documented_keys(capsys):
-    assert main(["simulate", "--ic", "16,-8,25,-100,90,145", "--json"]) == 0
+    assert main(["simulate", "--ic", WALK, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("valid", "reason", "speed_m_s", "step_length_m", "swing_time_s", "stance_time_s", "cycle_time_s",
                 "error_theta_deg", "error_dtheta_deg_s", "global_error", "events"):
@@ -24,10 +29,10 @@ def test_simulate_json_has_the_documented_keys(capsys):
 
 def test_simulate_writes_trajectory_csv(tmp_path, capsys):
     out = tmp_path / "cycle.csv"
-    assert main(["simulate", "--ic", "16,-8,25,-100,90,145", "--out", str(out)]) == 0
+    assert main(["simulate", "--ic", WALK, "--out", str(out)]) == 0
     rows = list(csv.DictReader(out.open()))
     # one row per millisecond of the ~0.9 s cycle (plus the duplicated instants of each transition)
-    assert len(rows) > 850 and float(rows[0]["theta11_deg"]) == 16.0
+    assert len(rows) > 850 and float(rows[0]["theta11_deg"]) == pytest.approx(WALKING_IC_DEG[0], abs=1e-6)
     assert not list(tmp_path.glob("*.part"))
 
 
