@@ -2,15 +2,18 @@
 
 Forward shank rotation is positive (``ImuRecording.sagittal_gyro_rad_s``). Each stride shows one
 large positive mid-swing peak; heel strike is the first local minimum after it (the shank stops
-and reverses at initial contact), toe-off the deepest minimum before it (the shank's fastest
-backward rotation, as the foot leaves the ground).
+and reverses at initial contact); before it, the deepest minimum is the shank's fastest backward
+rotation in pre-swing, and the foot leaves the ground while that rotation slows down: toe-off is on
+the minimum's rising flank, where the rate has come back to ``to_rise_frac`` × the minimum.
 
 1. Mid-swing: peaks of the gyro low-passed at ``swing_lowpass_hz`` (zero-phase Butterworth),
    above ``midswing_min_deg_s`` and at least ``min_peak_distance_ms`` apart.
 2. On the gyro low-passed at ``lowpass_hz``: heel strike = first local minimum below
-   ``hs_max_deg_s`` within ``hs_window_ms`` after the mid-swing peak; toe-off = the minimum below
-   ``to_max_deg_s`` within ``to_window_ms`` before it (and after the previous heel strike). Both
-   are refined to sub-sample time by a parabola through the minimum and its neighbours.
+   ``hs_max_deg_s`` within ``hs_window_ms`` after the mid-swing peak, refined to sub-sample time by
+   a parabola through the minimum and its neighbours; toe-off = the first time after the deepest
+   minimum below ``to_max_deg_s`` within ``to_window_ms`` before the peak (and after the previous
+   heel strike) where the rate rises above ``to_rise_frac`` × that minimum (linear interpolation
+   between samples; ``to_rise_frac = 1``: the minimum itself, parabola-refined, as before).
 3. Validity per swing (and so per event): its peak at least ``peak_rel_min`` × the recording's
    median peak (a weak swing is gait initiation/termination or shuffling), the swing's mean
    |rotation about the shank's long axis| below ``turn_rate_deg_s`` (turning on the spot shows as
@@ -29,6 +32,14 @@ from ._params import ParamsMixin
 from ._signal import butter2_lowpass, filtfilt_biquad, find_peaks
 from ._units import DEG_PER_RAD
 from .errors import FusionError
+
+TO_RISE_FRAC = 0.91
+"""Where toe-off sits on the rising flank of the shank's pre-swing minimum: on the Dorschky P01
+stride mean (real tibia gyro, force-plate GRF) the vertical force falls below 20 N (0.028 BW,
+the project's plate-contact threshold) 23 ms after the gyro minimum, where the rate is 0.91 × the
+minimum (`fusion.validation.rise_frac_at_grf_toe_off`). Winter's ensemble (shank rate from hip −
+knee angles, 2 % steps) gives 0.74–0.79 at the same force; the Marpino foot-pressure walks
+(scored, not used to set it) are best at 0.84–0.85 (docs/validation.md)."""
 
 STRIDE_TIME_RANGE_S = (0.6, 2.5)
 """Durations (s) of one walking stride; a longer or shorter one is a turn, a stop or a missed event."""
@@ -61,7 +72,11 @@ class GyroEventParams(ParamsMixin):
     """45, not 30: a foot that lands and pivots in a turn keeps its shank at 25–40 deg/s (Marpino
     LongDistance_7's last right step)."""
     to_offset_ms: float = 0.0
-    """Constant added to every toe-off time (0: the gyro minimum itself)."""
+    """Constant added to every toe-off time (0: the rising-flank point itself)."""
+    to_rise_frac: float = TO_RISE_FRAC
+    """Toe-off where the pre-swing minimum of the shank rate has risen back to this fraction of
+    the minimum (1: the minimum itself). Calibrated on independent data, not on the Marpino walks
+    it is scored on: see `TO_RISE_FRAC`."""
 
     def __post_init__(self) -> None:
         for name in ("lowpass_hz", "swing_lowpass_hz", "midswing_min_deg_s", "min_peak_distance_ms", "hs_window_ms",
@@ -69,6 +84,8 @@ class GyroEventParams(ParamsMixin):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise FusionError(f"GyroEventParams.{name}={value!r}: expected a positive finite number")
+        if not (isinstance(self.to_rise_frac, (int, float)) and 0 < self.to_rise_frac <= 1):
+            raise FusionError(f"GyroEventParams.to_rise_frac={self.to_rise_frac!r}: expected a fraction of the minimum in (0, 1]")
         lo, hi = self.stride_time_range_s
         if not 0 < lo < hi:
             raise FusionError(f"GyroEventParams.stride_time_range_s={self.stride_time_range_s!r}: expected (min, max) with 0 < min < max seconds")
@@ -126,6 +143,16 @@ def lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2) -> 
         return np.asarray(x, dtype=float).copy()
     b, a = butter2_lowpass(cutoff_hz, rate_hz)
     return filtfilt_biquad(b, a, x, padlen=min(9, np.size(x) - 1))
+
+
+def _rising_flank(x: np.ndarray, i: int, frac: float, stop: int) -> float | None:
+    """Fractional index where x first rises from its minimum x[i] (< 0) back to frac·x[i], before
+    index `stop`; linear interpolation between the two samples around the crossing."""
+    level = frac * x[i]
+    for j in range(i + 1, stop):
+        if x[j] >= level:
+            return j - 1 + (level - x[j - 1]) / (x[j] - x[j - 1])
+    return None
 
 
 def _parabolic(x: np.ndarray, i: int) -> float:
@@ -225,10 +252,22 @@ class GyroEventDetector:
                     break
             if hs_k is None and p.last_step_fallback:
                 hs_k = self._settling(fast, k, fs, ms_idx[j + 1] if j + 1 < ms_idx.size else fast.size)
-            for kind, idx, offset in (("toe_off", to_k, p.to_offset_ms), ("heel_strike", hs_k, p.hs_offset_ms)):
-                if idx is None:
+            times = {}
+            if to_k is not None:
+                if p.to_rise_frac >= 1:
+                    times["toe_off"] = (to_k, float(t[to_k] + _parabolic(fast, to_k) * dt))
+                else:
+                    f = _rising_flank(fast, to_k, p.to_rise_frac, k)
+                    if f is not None:
+                        i0 = int(f)
+                        times["toe_off"] = (int(round(f)), float(t[i0] + (f - i0) * (t[i0 + 1] - t[i0])))
+            if hs_k is not None:
+                times["heel_strike"] = (hs_k, float(t[hs_k] + _parabolic(fast, hs_k) * dt))
+            for kind, offset in (("toe_off", p.to_offset_ms), ("heel_strike", p.hs_offset_ms)):
+                if kind not in times:
                     continue
-                ts = float(t[idx] + _parabolic(fast, idx) * dt + offset / 1000.0)
+                idx, ts = times[kind]
+                ts += offset / 1000.0
                 ok, why = bool(valid[j]), reasons[j]
                 if finite is not None and not finite[max(0, idx - 1):idx + 2].all():
                     ok, why = False, "+".join(filter(None, [why, "gyro_gap"]))

@@ -4,6 +4,8 @@ benchmarks/fusion_validation.py; this module takes records and arrays only).
 * `marpino_event_errors`: shank-gyro events against foot-pressure events of the same foot.
 * `stride_mean_toe_off`: toe-off/heel strike on a stride-mean shank gyro (Dorschky) against the
   stride's GRF events.
+* `rise_frac_at_grf_toe_off`: where a force-plate toe-off sits on the rising flank of a stride-mean
+  shank rate (the calibration of `GyroEventParams.to_rise_frac`).
 * `angle_errors`: RMSE / bias / correlation between two joint-angle curves.
 """
 from __future__ import annotations
@@ -123,6 +125,21 @@ def stride_mean_events(gyro_deg_s: np.ndarray, stride_s: float, params: GyroEven
             pct = pct[(pct > -25) & (pct < 100)]
             out[name] = float(pct[np.argmin(np.abs(pct - (0.0 if name == "heel_strike" else 60.0)))]) if pct.size else float("nan")
     return out
+
+
+def rise_frac_at_grf_toe_off(stride_pct: np.ndarray, shank_rate_deg_s: np.ndarray, grf_bw: np.ndarray,
+                             threshold_bw: float, stride_s: float) -> tuple[float, float]:
+    """On a periodic stride-mean curve (samples at `stride_pct`, % of the stride from heel strike):
+    the shank rate where the vertical GRF first falls below `threshold_bw` after 40 %, as a fraction
+    of the rate's pre-swing minimum (40–75 %), and the time (ms) from that minimum to the GRF toe-off.
+    Both curves are linearly interpolated onto 0.01 % steps."""
+    pct = np.asarray(stride_pct, dtype=float)
+    pf = np.linspace(0.0, 100.0, 10001)
+    period = lambda x: np.interp(pf, np.append(pct, 100.0), np.append(x, np.asarray(x)[0]))  # noqa: E731
+    rate, grf = period(shank_rate_deg_s), period(grf_bw)
+    i = int(np.argmin(np.where((pf > 40) & (pf < 75), rate, np.inf)))
+    j = int(np.flatnonzero((pf > 40) & (grf < threshold_bw))[0])
+    return float(rate[j] / rate[i]), float((pf[j] - pf[i]) / 100 * stride_s * 1000)
 
 
 def angle_errors(reference: np.ndarray, estimate: np.ndarray) -> dict[str, float]:

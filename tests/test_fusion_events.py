@@ -28,8 +28,9 @@ def test_synthetic_events_all_found_with_a_stable_offset(walk, side):
     for name in ("heel_strike", "toe_off"):
         err, missed, _ = match_events(ev.times(name), truth_times(walk, side, name), tolerance_s=0.08)
         assert missed == 0 and err.size >= 23
-        # Winter-curve kinematics: the gyro minima sit ≈ +35 ms (HS) / −45 ms (TO) from the events;
-        # the offset is stable stride to stride (it is a property of the curve, not noise)
+        # Winter-curve kinematics: the HS gyro minimum sits ≈ +35 ms from the event, the TO rising-flank
+        # point (0.91 × the minimum) ≈ −13 ms (the minimum itself −45 ms); the offset is stable stride
+        # to stride (it is a property of the curve, not noise)
         assert np.all(np.abs(err - np.median(err)) < 0.012)
         assert abs(np.median(err)) < 0.06
 
@@ -83,6 +84,41 @@ def test_params_and_errors():
         GyroEventDetector().detect(thigh)
 
 
+def test_toe_off_on_the_rising_flank_of_the_minimum():
+    """Toe-off where the pre-swing minimum has come back to to_rise_frac × its value: on a known
+    curve (a cosine trough) the time is the closed-form crossing; frac = 1 is the minimum itself."""
+    t = np.arange(0, 12, 0.01)
+    # period 1.2 s: a -200 deg/s trough at 0.5 s (mod 1.2) and a +300 deg/s swing peak at 0.8 s
+    ph = (t % 1.2)
+    g = np.where(ph < 0.65, -200 * np.cos(np.pi * (ph - 0.5) / 0.3), 300 * np.sin(np.pi * (ph - 0.65) / 0.3))
+    g = np.where(ph < 0.35, -200 * np.cos(np.pi * (0.35 - 0.5) / 0.3) * (ph / 0.35), g)
+    for frac in (1.0, 0.91, 0.5):
+        ev = GyroEventDetector(GyroEventParams(lowpass_hz=45.0, to_rise_frac=frac)).detect_arrays(t, g).events
+        to = np.array([e.t_s for e in ev if e.name == "toe_off" and 2 < e.t_s < 10])
+        expect = 0.5 + 0.3 / np.pi * np.arccos(frac)  # -200 cos(pi (t - 0.5) / 0.3) = -200 frac
+        assert to.size >= 6 and np.allclose(to % 1.2, expect, atol=0.002), (frac, to % 1.2, expect)
+    with pytest.raises(FusionError, match="to_rise_frac"):
+        GyroEventParams(to_rise_frac=1.5)
+
+
+def test_to_rise_frac_is_the_dorschky_force_plate_calibration(shared_data):
+    """TO_RISE_FRAC comes from an independent data set, not from the Marpino walks it is scored on:
+    on the Dorschky P01 stride mean (real tibia gyro, force plate) the GRF falls below 20 N there.
+    Winter's ensemble (shank rate from hip − knee) puts it lower, 0.74–0.80."""
+    from fusion.events import TO_RISE_FRAC
+    from fusion.validation import rise_frac_at_grf_toe_off
+
+    d = np.genfromtxt(shared_data / "biomac_imu2d_dorschky" / "P01_normwalking.csv", delimiter=",", names=True)
+    frac, lag_ms = rise_frac_at_grf_toe_off(d["stride_pct"], np.rad2deg(d["tibia_r_gyro_z_mean"]), d["GRF_GRF_y_r_mean"],
+                                            20.0 / (73.0 * 9.81), 1.214)
+    assert abs(frac - TO_RISE_FRAC) < 0.005 and 15 < lag_ms < 30
+    w = np.genfromtxt(shared_data / "winter_normative" / "winter_normal_cadence_2pct.csv", delimiter=",", names=True)
+    shank = w["hip_flexion_deg"] - w["knee_flexion_deg"]
+    rate = np.gradient(np.concatenate([shank[-1:], shank, shank[:1]]), 0.02 * 1.1396)[1:-1]
+    frac_w, _ = rise_frac_at_grf_toe_off(w["gait_cycle_pct"], rate, w["grf_y_r_bw_mean"], 0.028, 1.1396)
+    assert 0.70 < frac_w < 0.82
+
+
 def test_pressure_crossings_debounce():
     t = np.arange(0, 3, 0.01)
     x = np.where((t > 0.5) & (t < 1.5), 1000.0, 0.0)
@@ -104,9 +140,10 @@ def test_marpino_events_against_foot_pressure(shared_data):
     hs = np.abs(res.errors_ms("heel_strike"))
     to = np.abs(res.errors_ms("toe_off"))
     assert hs.size >= 35 and to.size >= 40
-    # measured at the 20 % pressure threshold: HS ≈ 12 ms, TO ≈ 40 ms median |error| (validation.md)
+    # measured at the 20 % pressure threshold: HS ≈ 14 ms, TO ≈ 22 ms median |error| (validation.md;
+    # 41 ms with the toe-off at the gyro minimum itself)
     assert np.median(hs) < 20.0
-    assert np.median(to) < 60.0
+    assert np.median(to) < 30.0
     # misses: reference events during turns / weak first-last steps, which the detector flags invalid
     assert res.n_missed("heel_strike") + res.n_missed("toe_off") <= 16
 

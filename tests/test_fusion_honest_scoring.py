@@ -42,10 +42,13 @@ def test_every_reference_event_is_found_or_categorised(shared_data):
     n_det = sum(h.n_detected_valid for h in honest)
     assert sum(h.n_false for h in honest) <= 0.08 * n_det  # PPV ≥ 92 %
     toe_bias = [np.mean(h.errors_ms) for h in honest if h.name == "toe_off" and h.errors_ms.size]
-    assert all(b < 0 for b in toe_bias)  # the gyro toe-off is early in every file and side
+    # the rising-flank toe-off: no longer early everywhere; Elderly_20180605_2 and Young_20180713_2 left stay
+    # 50-90 ms early (against that insole the foot IMU's push-off rate peak is 40-70 ms early too)
+    assert sum(b < 0 for b in toe_bias) >= 5 and sum(b > 0 for b in toe_bias) >= 3
     hs = np.concatenate([h.errors_ms for h in honest if h.name == "heel_strike"])
     to = np.concatenate([h.errors_ms for h in honest if h.name == "toe_off"])
-    assert 10 <= np.median(np.abs(hs)) <= 18 and 35 <= np.median(np.abs(to)) <= 50  # the figures docs/validation.md reports
+    assert 10 <= np.median(np.abs(hs)) <= 18 and 17 <= np.median(np.abs(to)) <= 27  # the figures docs/validation.md reports
+    assert -35 < np.mean(to) < -10
 
 
 def test_marpino_as_mcap_gives_the_same_events(shared_data, tmp_path):
