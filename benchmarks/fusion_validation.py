@@ -76,7 +76,7 @@ def marpino_section(data: Path) -> str:
 
 def honest_section(data: Path) -> str:
     """Issue 11 items 5 and 9: every reference event, misses by category, sensitivity, PPV, toe-off bias per file and side."""
-    from fusion.validation import MISS_CATEGORIES, NOT_WALKING, honest_event_scores
+    from fusion.validation import FOOT_REST_BEFORE_HS_S, FOOT_STILL_DEG_S, MISS_CATEGORIES, NOT_WALKING, honest_event_scores
     from ingest.table import read_marpino_csv
 
     recs = {f.stem: read_marpino_csv(f) for f in sorted((data / "marpino_walking_dataset" / "csv").glob("*.csv"))}
@@ -89,14 +89,18 @@ def honest_section(data: Path) -> str:
             "strides); one with none is a miss: `standing` (no forward swing of that shank ≥ 50 deg/s within 1 s after the "
             "toe-off / before the heel strike: weight shifts, rising from and sitting down on a chair), `weak_reference` (a "
             "channel with fewer events in the walking interval than the side's swings minus one: "
-            f"{weak}), `first_last_step`, `turn`, `other`. *Walking events* leave out {' and '.join(NOT_WALKING)}; "
+            f"{weak}), `foot_contradicts` (the foot's own IMU, used by neither detector nor reference, says the insole "
+            f"edge is not the foot leaving or landing: |foot gyro| < {FOOT_STILL_DEG_S:.0f} deg/s throughout ±50 ms of a "
+            f"toe-off edge, or for {1000 * FOOT_REST_BEFORE_HS_S:.0f} ms before a heel-strike edge), `first_last_step`, "
+            f"`turn`, `other`. *Walking events* leave out {' and '.join(NOT_WALKING)}; *real* misses leave out "
+            "`foot_contradicts` too; "
             "*steady walking*: between the side's first and last valid mid-swing, not in a turn (|mean axial shank rate| "
             "> 25 deg/s within ±0.6 s), weak channels left out. Found = matched by a valid or a flagged event; valid = "
             "by a valid one. False = detected events with no reference (none counted on a weak channel); PPV = share of "
             "the valid detected events with a reference. Errors: valid events only.", "",
             "| events | event | reference | found | found % | valid | valid % | " + " | ".join(MISS_CATEGORIES)
-            + " | missed % | valid detected | false (valid/flagged) | PPV | median \\|e\\| ms | p95 \\|e\\| ms |",
-            "|---|---|---|---|---|---|---|" + "---|" * len(MISS_CATEGORIES) + "---|---|---|---|---|---|"]
+            + " | missed % | real missed % | valid detected | false (valid/flagged) | PPV | median \\|e\\| ms | p95 \\|e\\| ms |",
+            "|---|---|---|---|---|---|---|" + "---|" * len(MISS_CATEGORIES) + "---|---|---|---|---|---|---|"]
     for label in ("all reference events", "walking events", "steady walking"):
         for name in ("heel_strike", "toe_off"):
             xs = [x for x in sc if x.name == name]
@@ -104,6 +108,7 @@ def honest_section(data: Path) -> str:
                 n_ref = sum(x.n_steady_reference for x in xs)
                 e = np.concatenate([x.steady_errors_ms for x in xs])
                 found, cats, missed = e.size, ["–"] * len(MISS_CATEGORIES), n_ref - e.size
+                real = f"{100 * missed / n_ref:.1f} %"
             else:
                 n_ref = sum(x.n_reference if label.startswith("all") else x.n_walking_reference for x in xs)
                 e = np.concatenate([x.errors_ms for x in xs])
@@ -111,20 +116,28 @@ def honest_section(data: Path) -> str:
                 cats = [("–" if (label != "all reference events" and c in NOT_WALKING) else str(sum(x.misses[c] for x in xs)))
                         for c in MISS_CATEGORIES]
                 missed = n_ref - found
+                real = f"{100 * sum(x.n_real_misses for x in xs) / n_ref:.1f} %" if label == "walking events" else "–"
             n_det = sum(x.n_detected_valid for x in xs)
             n_false = sum(x.n_false for x in xs)
             n_ff = sum(x.n_false_flagged for x in xs)
             rows.append(f"| {label} | {name.replace('_', ' ')} | {n_ref} | {found} | {100 * found / n_ref:.0f} % | {e.size} | "
                         f"{100 * e.size / n_ref:.0f} % | " + " | ".join(cats)
-                        + f" | {100 * missed / n_ref:.1f} % | {n_det} | {n_false}/{n_ff} | {100 * (n_det - n_false) / n_det:.0f} % | "
+                        + f" | {100 * missed / n_ref:.1f} % | {real} | {n_det} | {n_false}/{n_ff} | {100 * (n_det - n_false) / n_det:.0f} % | "
                         f"{np.median(np.abs(e)):.0f} | {np.percentile(np.abs(e), 95):.0f} |")
     fl: dict[str, int] = {}
     for x in sc:
         for k, v in x.flagged.items():
             fl[k] = fl.get(k, 0) + v
     ferr = np.concatenate([x.flagged_errors_ms for x in sc])
+    n_fc = sum(x.n_found_foot_contradicts for x in sc)
+    n_found = sum(x.n_found for x in sc)
+    n_false = sum(x.n_false for x in sc)
+    n_conf = sum(x.n_false_foot_confirms for x in sc)
     rows += ["", "Found by a flagged event: " + ", ".join(f"{k} {v}" for k, v in sorted(fl.items()))
              + f" (their median |e| {np.median(np.abs(ferr)):.0f} ms).", "",
+             f"The foot-IMU witness checked on the events the detector and the reference agree on: it contradicts {n_fc} of "
+             f"the {n_found} found reference events; of the {n_false} valid detections without a reference it contradicts "
+             f"{n_false - n_conf}.", "",
              "Toe-off bias (mean gyro − pressure, ms) per file and side (heel strike in brackets), valid events:", "",
              "| file | right | left |", "|---|---|---|"]
     for f in recs:

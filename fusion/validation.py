@@ -187,13 +187,36 @@ def toe_off_direct_agreement(recordings: dict, thighs: bool = True, params=None)
     return out
 
 
-MISS_CATEGORIES = ("standing", "weak_reference", "first_last_step", "turn", "other")
+MISS_CATEGORIES = ("standing", "weak_reference", "foot_contradicts", "first_last_step", "turn", "other")
 """Why a reference event has no detected event: ``standing`` (no step at all: the foot does not
 swing — weight shifts, rising from or sitting down on a chair), ``weak_reference`` (a reference
-channel that misses steps the shank made), ``first_last_step`` (before the side's first or after
-its last detected swing), ``turn`` (the shank turns about its long axis), ``other``. The first two
-are not walking events; the rest are walking events the detector missed."""
+channel that misses steps the shank made), ``foot_contradicts`` (the foot's own IMU, used by
+neither the detector nor the reference, says the insole edge is not the foot leaving or landing:
+see `FOOT_STILL_DEG_S`), ``first_last_step`` (before the side's first or after its last detected
+swing), ``turn`` (the shank turns about its long axis), ``other``. The first two are not walking
+events; the rest are walking events the detector missed, and *real* misses leave out
+``foot_contradicts`` too (`REFERENCE_CONTRADICTED`)."""
 NOT_WALKING = ("standing", "weak_reference")
+REFERENCE_CONTRADICTED = ("foot_contradicts",)
+
+FOOT_STILL_DEG_S = 50.0
+"""The foot IMU's witness (|foot gyro|, 15 Hz low-pass): a toe-off edge where the foot rotates
+slower than this throughout ±`FOOT_TOE_OFF_WINDOW_S` is no foot-off (at every matched Marpino
+toe-off edge the foot turns at ≥ 69 deg/s there, the push-off); a heel-strike edge preceded by
+≥ `FOOT_REST_BEFORE_HS_S` of such rest is no landing: the foot was down before (at every matched
+heel edge the foot had rested ≤ 0.17 s)."""
+FOOT_TOE_OFF_WINDOW_S = 0.05
+FOOT_REST_BEFORE_HS_S = 0.3
+
+
+def foot_contradicts(foot_t: np.ndarray, foot_rate_deg_s: np.ndarray, name: str, t_ref: float) -> bool:
+    """True where the foot IMU says the reference edge at `t_ref` is not the foot leaving
+    (toe-off) or landing (heel strike); see `FOOT_STILL_DEG_S`."""
+    if name == "toe_off":
+        w = np.abs(foot_t - t_ref) <= FOOT_TOE_OFF_WINDOW_S
+        return bool(w.any() and np.max(foot_rate_deg_s[w]) < FOOT_STILL_DEG_S)
+    w = (foot_t <= t_ref) & (foot_t > t_ref - FOOT_REST_BEFORE_HS_S)
+    return bool(w.sum() >= 2 and np.max(foot_rate_deg_s[w]) < FOOT_STILL_DEG_S)
 
 
 @dataclass
@@ -220,10 +243,19 @@ class HonestScore:
     steady_errors_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     n_steady_reference: int = 0
     weak_reference: bool = False
+    n_found_foot_contradicts: int = 0
+    """Found reference events the foot IMU would contradict (the witness rule's own false alarms)."""
+    n_false_foot_confirms: int = 0
+    """Valid detected events without a reference that the foot IMU does not contradict."""
 
     @property
     def n_walking_reference(self) -> int:
         return self.n_reference - sum(self.misses[c] for c in NOT_WALKING)
+
+    @property
+    def n_real_misses(self) -> int:
+        """Walking-event misses that no independent signal (the foot IMU) blames on the reference."""
+        return sum(v for c, v in self.misses.items() if c not in NOT_WALKING + REFERENCE_CONTRADICTED)
 
     @property
     def n_found(self) -> int:
@@ -268,6 +300,11 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
         fs = 1.0 / float(np.median(np.diff(t)))
         slow = lowpass(np.nan_to_num(imu.sagittal_gyro_rad_s) * DEG_PER_RAD, fs, 3.0)
         axial = np.nan_to_num(imu.long_sign * imu.gyro_rad_s[:, imu.long_axis] * DEG_PER_RAD)
+        foot = rec.imu(side, "foot")
+        if foot is not None:
+            foot_t = np.asarray(foot.time_s, dtype=float)
+            foot_w = lowpass(np.linalg.norm(np.nan_to_num(foot.gyro_rad_s), axis=1) * DEG_PER_RAD,
+                             1.0 / float(np.median(np.diff(foot_t))), 15.0)
         ms_all = ev.midswing_t_s
         ms_ok = ev.midswing_t_s[ev.midswing_valid]
         th, heel = rec.channels[f"{side}_heel_pressure"]
@@ -292,7 +329,7 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
             weak = in_walk.size < n_sw - 1
             dt_ = np.array([e.t_s for e in det])
             used = np.zeros(len(det), dtype=bool)
-            errors, flagged_err, steady_err, n_steady = [], [], [], 0
+            errors, flagged_err, steady_err, n_steady, n_fc = [], [], [], 0, 0
             flagged: dict[str, int] = {}
             misses = dict.fromkeys(MISS_CATEGORIES, 0)
             for r in ref:
@@ -305,6 +342,7 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
                 i = int(np.argmin(d)) if d.size else -1
                 if i >= 0 and d[i] <= tolerance_s:
                     used[i] = True
+                    n_fc += foot is not None and foot_contradicts(foot_t, foot_w, name, r)
                     e_ms = 1000 * (det[i].t_s - r)
                     if det[i].valid:
                         errors.append(e_ms)
@@ -319,6 +357,8 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
                     misses["standing"] += 1
                 elif weak:
                     misses["weak_reference"] += 1
+                elif foot is not None and foot_contradicts(foot_t, foot_w, name, r):
+                    misses["foot_contradicts"] += 1
                 elif not ms_all.size or r < ms_all[0] - 0.3 or r > ms_all[-1] + 0.3:
                     misses["first_last_step"] += 1
                 elif turning(r):
@@ -330,5 +370,8 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
                 fname, side, name, int(ref.size), np.array(errors), misses, n_valid,
                 0 if weak else sum(e.valid for e in unmatched), flagged=flagged, flagged_errors_ms=np.array(flagged_err),
                 n_detected=len(det), n_false_flagged=0 if weak else sum(not e.valid for e in unmatched),
-                steady_errors_ms=np.array(steady_err), n_steady_reference=int(n_steady), weak_reference=weak))
+                steady_errors_ms=np.array(steady_err), n_steady_reference=int(n_steady), weak_reference=weak,
+                n_found_foot_contradicts=int(n_fc),
+                n_false_foot_confirms=0 if weak or foot is None else sum(
+                    e.valid and not foot_contradicts(foot_t, foot_w, name, e.t_s) for e in unmatched)))
     return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fusion.validation import MISS_CATEGORIES, NOT_WALKING, honest_event_scores, marpino_event_errors
+from fusion.validation import MISS_CATEGORIES, NOT_WALKING, foot_contradicts, honest_event_scores, marpino_event_errors
 
 
 def test_every_reference_event_is_found_or_categorised(shared_data):
@@ -32,9 +32,16 @@ def test_every_reference_event_is_found_or_categorised(shared_data):
     assert by_cat["standing"] == 13 and by_cat["weak_reference"] == 1
     walking = sum(h.n_walking_reference for h in honest)
     missed_walking = sum(by_cat[c] for c in MISS_CATEGORIES if c not in NOT_WALKING)
-    # 3 of 96 walking events missed, all first/last steps (two gait-initiation toe-offs where the toe insole
-    # crosses its threshold during the weight shift, 0.3-0.5 s before the foot leaves; one toe-first landing)
-    assert walking == 96 and missed_walking == 3 == by_cat["first_last_step"]
+    # 3 of 96 walking events missed against the insoles (3.1 %), all first/last steps that the foot's own IMU
+    # contradicts: two gait-initiation toe-offs where the toe insole crosses its threshold during the weight
+    # shift while the foot is still (0.3-0.5 s before it leaves), one toe-first landing whose heel loads
+    # 0.56 s after the foot came to rest; no real miss is left
+    assert walking == 96 and missed_walking == 3 == by_cat["foot_contradicts"]
+    assert sum(h.n_real_misses for h in honest) == 0 and by_cat["first_last_step"] == by_cat["other"] == 0
+    # the witness itself: it contradicts none of the 93 reference events the detector found, nor any of the
+    # valid detections without a reference
+    assert sum(h.n_found_foot_contradicts for h in honest) == 0
+    assert sum(h.n_false_foot_confirms for h in honest) == sum(h.n_false for h in honest)
     # steady walking: every reference event found by a valid event
     assert sum(h.steady_errors_ms.size for h in honest) == sum(h.n_steady_reference for h in honest) == 59
     # the turns are found (flagged turning, kept out of the steady strides), not missed
@@ -66,3 +73,14 @@ def test_marpino_as_mcap_gives_the_same_events(shared_data, tmp_path):
     assert [(e.side, e.name, e.valid) for e in a] == [(e.side, e.name, e.valid) for e in b] and len(a) >= 18
     assert m.time_origin.source == "mcap_log_time" and m.time_origin.start_ns == 1_700_000_000 * 10**9
     np.testing.assert_allclose([e.t_s - 1.7e9 for e in b], [e.t_s for e in a], rtol=0, atol=1e-6)
+
+
+def test_foot_witness_rule():
+    """`foot_contradicts` on hand-made foot rates: a toe-off edge needs the foot moving within ±50 ms,
+    a heel-strike edge must not follow 0.3 s of rest."""
+    t = np.arange(0, 3, 0.01)
+    w = np.where((t > 1.0) & (t < 1.6), 300.0, 5.0)  # the foot swings 1.0-1.6 s, rests otherwise
+    assert not foot_contradicts(t, w, "toe_off", 1.02)  # foot leaving: moving
+    assert foot_contradicts(t, w, "toe_off", 0.6)  # an insole edge during rest
+    assert not foot_contradicts(t, w, "heel_strike", 1.62)  # landing right after the swing
+    assert foot_contradicts(t, w, "heel_strike", 2.2)  # the foot has rested 0.6 s already
