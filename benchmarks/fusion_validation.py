@@ -19,7 +19,8 @@ from fusion.events import GyroEventParams  # noqa: E402
 from fusion.initial_conditions import ToeOffEstimator  # noqa: E402
 from fusion.joint_angles import joint_angles  # noqa: E402
 from fusion.keypoint_smoother import KeypointSmoother  # noqa: E402
-from fusion.pressure import PressureEventParams  # noqa: E402
+from fusion.events import GyroEventDetector  # noqa: E402
+from fusion.pressure import PressureEventDetector, PressureEventParams  # noqa: E402
 from fusion.shank_kf import ShankKalman  # noqa: E402
 from fusion.validation import angle_errors, marpino_event_errors, stride_mean_events  # noqa: E402
 from model.state import IC_NAMES  # noqa: E402
@@ -53,12 +54,13 @@ def marpino_section(data: Path) -> str:
             m, p, s, mae = stats(e)
             lm, lp, _, _ = stats(lofo)
             out.append(f"| {label} | {name.replace('_', ' ')} | {e.size} | {res.n_missed(name, group)} | {m} | {p} | {mae} | {s} | {lm} | {lp} |")
-    # cross-data-set calibration: offsets taken from the Dorschky stride means (GRF reference), scored here
-    cal = marpino_event_errors(recs, gyro_params=GyroEventParams(to_offset_ms=26.0, hs_offset_ms=-26.0))
-    out += ["", "With constant offsets calibrated on a *different* data set (the Dorschky stride means below: toe-off "
-            "+26 ms, heel strike −26 ms), all 5 files:", "",
+    # cross-data-set calibration: the heel-strike offset from the Dorschky stride mean (GRF reference), scored
+    # here; the toe-off needs none there (its rising-flank fraction is calibrated on that force plate)
+    cal = marpino_event_errors(recs, gyro_params=GyroEventParams(hs_offset_ms=-26.0))
+    out += ["", "With the heel-strike offset calibrated on a *different* data set (the Dorschky stride mean below: −26 ms; "
+            "its toe-off needs none, the rising-flank fraction is calibrated on that force plate), all 5 files:", "",
             "| event | n | median \\|e\\| ms | p95 \\|e\\| ms | MAE ms | mean e ms |", "|---|---|---|---|---|---|"]
-    for name in ("heel_strike", "toe_off"):
+    for name in ("heel_strike",):
         e = cal.errors_ms(name)
         m, p, s_, mae = stats(e)
         out.append(f"| {name.replace('_', ' ')} | {e.size} | {m} | {p} | {mae} | {s_} |")
@@ -72,6 +74,86 @@ def marpino_section(data: Path) -> str:
             cells.append(f"{np.median(np.abs(e)):.0f} / {np.mean(e):+.0f} (n={e.size})" if e.size else "–")
         out.append(f"| {100 * frac:.0f} | {cells[0]} | {cells[1]} |")
     return "\n".join(out)
+
+
+def toe_off_feature_section(data: Path) -> str:
+    """Where toe-off sits on the shank rate's rising flank: the calibrations from independent GRF data,
+    what each gives on the Marpino insoles, and the Marpino-internal leave-one-file-out choice."""
+    from fusion.events import TO_RISE_FRAC, lowpass
+    from fusion.validation import rise_frac_at_grf_toe_off
+    from fusion._units import DEG_PER_RAD
+    from ingest.table import read_marpino_csv
+
+    d = np.genfromtxt(data / "biomac_imu2d_dorschky" / "P01_normwalking.csv", delimiter=",", names=True)
+    w = np.genfromtxt(data / "winter_normative" / "winter_normal_cadence_2pct.csv", delimiter=",", names=True)
+    shank_w = w["hip_flexion_deg"] - w["knee_flexion_deg"]
+    rate_w = np.gradient(np.concatenate([shank_w[-1:], shank_w, shank_w[:1]]), 0.02 * 1.1396)[1:-1]
+    bw20 = 20.0 / (73.0 * 9.81)  # Dorschky P01: 73 kg
+    cal = []
+    for label, thr in (("20 N (0.028 BW)", bw20), ("0.05 BW", 0.05), ("0.01 BW", 0.01)):
+        fd, ld = rise_frac_at_grf_toe_off(d["stride_pct"], np.rad2deg(d["tibia_r_gyro_z_mean"]), d["GRF_GRF_y_r_mean"], thr, 1.214)
+        fw, lw = rise_frac_at_grf_toe_off(w["gait_cycle_pct"], rate_w, w["grf_y_r_bw_mean"], thr, 1.1396)
+        cal.append(f"| {label} | {fd:.2f} ({ld:.0f} ms) | {fw:.2f} ({lw:.0f} ms) |")
+    recs = {f.stem: read_marpino_csv(f) for f in sorted((data / "marpino_walking_dataset" / "csv").glob("*.csv"))}
+    fracs = [1.0, 0.97, 0.94, TO_RISE_FRAC, 0.88, 0.85, 0.82, 0.79, 0.76, 0.73, 0.70]
+    res = {a: marpino_event_errors(recs, gyro_params=GyroEventParams(to_rise_frac=a)) for a in fracs}
+    rows = ["### Which shank-gyro feature marks toe-off (Marpino insoles, Dorschky and Winter force plates)", "",
+            "Toe-off on the rising flank of the shank rate's pre-swing minimum, where the rate has come back to "
+            "`to_rise_frac` × the minimum (1 = the minimum itself, the detector before session 5). The fraction is set "
+            "from data sets with a force plate, not from the Marpino walks it is scored on: the rate's fraction of its "
+            "minimum where the stride-mean vertical GRF falls below the threshold (and the time after the minimum), "
+            "`fusion.validation.rise_frac_at_grf_toe_off`:", "",
+            "| GRF threshold | Dorschky P01 (real tibia gyro) | Winter ensemble (shank = hip − knee, 2 % steps) |",
+            "|---|---|---|", *cal, "",
+            f"Default: **{TO_RISE_FRAC}** (`fusion.events.TO_RISE_FRAC`), the Dorschky real gyro at the 20 N plate-contact "
+            "threshold this project uses for the BMC plates. Scored on the Marpino walks (valid events inside the walking "
+            "window, 20 % insole threshold, no shift), every fraction:", "",
+            "| to_rise_frac | toe-off n | median \\|e\\| ms | p95 \\|e\\| ms | mean e ms | missed |", "|---|---|---|---|---|---|"]
+    for a in fracs:
+        e = res[a].errors_ms("toe_off")
+        m, p95, mean, _ = stats(e)
+        tag = " (default)" if a == TO_RISE_FRAC else " (the minimum)" if a == 1.0 else ""
+        rows.append(f"| {a:.2f}{tag} | {e.size} | {m} | {p95} | {mean} | {res[a].n_missed('toe_off')} |")
+    # leave one file out inside Marpino: the fraction with the smallest median |e| on the other four files
+    files = sorted(recs)
+    lofo, picks = [], []
+    for f in files:
+        others = {a: np.concatenate([r.errors_ms for r in res[a].select("toe_off", exclude_file=f)]) for a in fracs}
+        best = min(fracs, key=lambda a: np.median(np.abs(others[a])))
+        picks.append(f"{f} {best:.2f}")
+        lofo.append(np.concatenate([r.errors_ms for r in res[best].select("toe_off") if r.file == f]))
+    lofo = np.concatenate(lofo)
+    rows += ["", f"Leave one file out inside Marpino (the fraction with the smallest median |e| on the other four files, "
+             f"scored on the fifth): {'; '.join(picks)}; median |e| **{np.median(np.abs(lofo)):.0f} ms**, p95 "
+             f"{np.percentile(np.abs(lofo), 95):.0f} ms."]
+    # the foot IMU (rigid with the foot, used by nothing here) against the same insole edges: its push-off rate peak
+    rows += ["", "What the rest is: per file and side, the mean error (ms) of the shank toe-off (default) and of the foot "
+             "IMU's push-off peak (the |foot gyro| maximum within ±0.2 s of the shank toe-off, 15 Hz) against the same "
+             "insole edges, and their difference:", "", "| file | side | shank − insole | foot − insole | shank − foot |",
+             "|---|---|---|---|---|"]
+    for f, rec in recs.items():
+        for side in ("right", "left"):
+            ev = GyroEventDetector().detect(rec.imu(side, "shank")).events_
+            foot = rec.imu(side, "foot")
+            ms_ = ev.midswing_t_s[ev.midswing_valid]
+            walking = (float(ms_[0] - 1.0), float(ms_[-1] + 1.0))
+            tt, toe = rec.channels[f"{side}_toe_pressure"]
+            th, heel = rec.channels[f"{side}_heel_pressure"]
+            pr = PressureEventDetector().detect(side, th, heel, tt, toe, walking=walking)
+            ref = np.array([e.t_s for e in pr.events_ if e.name == "toe_off"])
+            tf = foot.time_s
+            fw = lowpass(np.linalg.norm(foot.gyro_rad_s, axis=1) * DEG_PER_RAD, 100.0, 15.0)
+            es, ef = [], []
+            for t0 in ev.toe_offs:
+                r = ref[np.argmin(np.abs(ref - t0))] if ref.size else np.inf
+                if abs(r - t0) > 0.25:
+                    continue
+                win = np.flatnonzero(np.abs(tf - t0) < 0.2)
+                es.append(1000 * (t0 - r))
+                ef.append(1000 * (tf[win[np.argmax(fw[win])]] - r))
+            es, ef = np.array(es), np.array(ef)
+            rows.append(f"| {f} | {side} | {es.mean():+.0f} | {ef.mean():+.0f} | {np.mean(es - ef):+.0f} ± {np.std(es - ef):.0f} |")
+    return "\n".join(rows)
 
 
 def honest_section(data: Path) -> str:
@@ -419,7 +501,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     data = Path(args.data)
     print(f"<!-- generated by: python3 benchmarks/fusion_validation.py  (gyro params: {GyroEventParams().to_json()}) -->\n")
-    for section in (marpino_section(data), honest_section(data), dorschky_section(data), opencap_section(data), force_plate_section(data),
+    for section in (marpino_section(data), toe_off_feature_section(data), honest_section(data), dorschky_section(data), opencap_section(data), force_plate_section(data),
                     synthetic_section(), marpino_ic_section(data), thigh_section(data), real_ranges_section(data)):
         print(section + "\n")
     return 0
