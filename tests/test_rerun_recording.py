@@ -191,7 +191,11 @@ def test_each_strides_model_overlay_and_residual(saved, sample):
         pct = 100.0 * (t - a) / (b - a)
         want = cycle_rates(fit.cycle, pct, names=(sig,), shift_s=fit.toe_off_shift_s)[sig]
         # t read back from integer ns of a ~1.7e9 s clock (float64 steps of 2.4e-7 s): rates agree to 0.01 deg/s
-        np.testing.assert_allclose(model[ok], want, atol=1e-2)
+        # plus what one such step moves the model where it is steep (≈ 6e4 deg/s² around heel strike)
+        step = 100.0 * 2.5e-7 / (b - a)
+        lo, hi = (cycle_rates(fit.cycle, pct + s, names=(sig,), shift_s=fit.toe_off_shift_s)[sig] for s in (-step, step))
+        slack = 1e-2 + np.abs(hi - lo)
+        assert np.all(np.abs(model[ok] - want) <= slack), float(np.max(np.abs(model[ok] - want) - slack))
         meas = np.interp(t, kin.time_s, kin.rate_deg_s)
         np.testing.assert_allclose(resid[ok], meas - model[ok], atol=1e-2)
         # the residual's stride mean on the fit's grid: its RMS is the fit's reported RMS (same strides)
