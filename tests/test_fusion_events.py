@@ -49,7 +49,7 @@ def test_strides_match_synthetic_truth(walk):
     summ = summarize(strides, "right")
     assert abs(summ.stride_s.mean - true_T.mean()) < 0.01
     assert abs(summ.cadence_steps_min.mean - 120 / true_T.mean()) < 1.5
-    # truth 61.5 %; the detector's stance is ≈ 80 ms (7 %) short on Winter-curve kinematics (HS late, TO early)
+    # truth 61.5 %; the detector's stance is ≈ 48 ms (4 %) short on Winter-curve kinematics (HS 35 ms late, TO 13 ms early)
     assert 50 < summ.stance_pct.mean < 65 and summ.stride_s.cv_pct < 5
 
 
