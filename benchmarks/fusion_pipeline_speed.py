@@ -8,7 +8,9 @@ with standing, tiled) into a temporary folder, then in a fresh process per repea
 timed: they are the import benchmark's business; numba's import included in them, the loading of its
 cached kernels not) times `ingest.open_recording` (decode),
 `fusion.recording.detect_events` (events + strides) and `ShankKalman().fit` (forward + RTS) of both
-shanks, and prints each part, the total, real-time factor and the process's peak RSS (VmHWM).
+shanks, and prints each part, the total, real-time factor and the process's peak RSS (VmHWM), and
+the peak of each stage alone (VmHWM reset through /proc/self/clear_refs before it, where Linux allows;
+what the stage holds at its end stays resident into the next one).
 """
 from __future__ import annotations
 
@@ -26,6 +28,15 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 
+def _reset_peak() -> bool:
+    """Reset this process's VmHWM to its current RSS (Linux ≥ 4.0: write 5 to clear_refs)."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+        return True
+    except OSError:
+        return False
+
+
 def child(path: str) -> dict:
     import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
     from fusion.recording import detect_events
@@ -34,19 +45,29 @@ def child(path: str) -> dict:
     from ingest_read import peak_rss_mb
 
     base = peak_rss_mb()
+    stage_peaks = {}
     c0, t0 = time.process_time(), time.perf_counter()
     rec = open_recording(path)
     t1 = time.perf_counter()
+    stage_peaks["decode"] = peak_rss_mb()
+    overall = stage_peaks["decode"]
+    resets = _reset_peak()
     ev = detect_events(rec)
     t2 = time.perf_counter()
+    stage_peaks["events"] = peak_rss_mb()
+    overall = max(overall, stage_peaks["events"])
+    _reset_peak()
     for imu in rec.imus:
         if imu.segment == "shank":
             ShankKalman().fit(imu, keep_filtered=False)
     t3, c3 = time.perf_counter(), time.process_time()
+    stage_peaks["filter"] = peak_rss_mb()
+    overall = max(overall, stage_peaks["filter"])
     n = sum(i.n_samples for i in rec.imus)
     return {"decode_s": t1 - t0, "events_s": t2 - t1, "filter_s": t3 - t2, "total_s": t3 - t0, "cpu_s": c3 - c0, "samples": n,
             "duration_s": float(rec.imus[0].time_s[-1] - rec.imus[0].time_s[0]), "events": len(ev.events),
-            "peak_rss_mb": peak_rss_mb(), "rss_after_imports_mb": base}
+            "peak_rss_mb": overall if resets else peak_rss_mb(), "rss_after_imports_mb": base,
+            "stage_peak_rss_mb": stage_peaks if resets else None}
 
 
 def main(argv=None) -> int:
@@ -75,6 +96,8 @@ def main(argv=None) -> int:
             print(f"run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
                   f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time (CPU {r['cpu_s']:.2f} s); {r['events']} events; "
                   f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
+            if r["stage_peak_rss_mb"]:
+                print("  peak RSS by stage: " + ", ".join(f"{k} {v:.0f} MB" for k, v in r["stage_peak_rss_mb"].items()))
     return 0
 
 
