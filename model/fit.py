@@ -29,6 +29,11 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
   ``weights.rates`` (and ``weights.thigh`` for a thigh: the model's thigh is the hip angle on a
   pelvis that does not move, so it is trusted less than the shanks);
 * times: (T̂ − T)/``time_sd_s`` for stride, stance (right) and swing (right), times ``weights.times``;
+  the measured swing runs from the *detected* toe-off, which lies δ before the model's t0 would
+  (``weights.times_at_shift``, default): the model's swing is compared with T_swing + δ and its stance
+  with T_stance − δ (the heel strike is taken as detected). Without it the toe-off detector's bias
+  (25–50 ms early, docs/validation.md) made the measured swing look 50–70 ms longer than the model's
+  on Dorschky P01 and the times term pulled against the rates;
 * periodic: the signed state residuals θ_s(t4) − θ_s(t0) / ``periodic_theta_sd_deg`` and
   θ̇_s(t4) − θ̇_s(t0) / ``periodic_dtheta_sd_deg_s`` (the components of E, Eq. 17; the SD ratio 10 is
   E's f = 0.1), times ``weights.periodic`` (2: 1° and 10 °/s per unit; the scan and the screened
@@ -59,6 +64,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numba import njit
 from scipy.optimize import least_squares
 
 from .anthropometry import Subject
@@ -173,6 +179,7 @@ class FitWeights:
     rates: float = 1.0
     thigh: float = 0.5
     times: float = 1.0
+    times_at_shift: bool = True  # swing / stance compared from the model's toe-off (δ), module docstring
     periodic: float = 2.0
     periodic_start: float | None = 1.0
     ic_prior: float = 0.5
@@ -322,6 +329,79 @@ def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool
     return out
 
 
+@njit(cache=True, inline="always")
+def _finite(v):  # pragma: no cover (compiled)
+    if math.isnan(v):
+        return 0.0
+    if math.isinf(v):
+        return 1.7976931348623157e308 if v > 0 else -1.7976931348623157e308
+    return v
+
+
+@njit(cache=True, inline="always")
+def _edge_angle(theta, i, a_, b_, e, Ti, vi, nsi, m, last, end_row, a_end, per, dt):  # pragma: no cover (compiled)
+    """Lane i's signal angle at time e (periodic extension for a valid lane), the interpolant's
+    slope there (0 where clamped) and e itself."""
+    wrap = math.floor(e / Ti) if vi else 0.0
+    e_in = e - wrap * Ti
+    j = int(math.floor(e_in / dt))
+    jmax = max(last - 1, 0)
+    j = 0 if j < 0 else (jmax if j > jmax else j)
+    t_j = j * dt
+    t_j1 = (j + 1) * dt if j + 1 <= nsi - 1 else Ti
+    span = max(t_j1 - t_j, 1e-12)
+    a_raw = (e_in - t_j) / span
+    a = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
+    j1 = min(j + 1, m)
+    A0 = theta[i, j, a_] - (theta[i, j, b_] if b_ >= 0 else 0.0)
+    if j1 == m or (end_row and j1 == nsi):
+        A1 = a_end if end_row else 0.0
+    else:
+        A1 = theta[i, j1, a_] - (theta[i, j1, b_] if b_ >= 0 else 0.0)
+    slope = (A1 - A0) / span if (a_raw >= 0.0 and a_raw < 1.0) else 0.0
+    return A0 * (1.0 - a) + A1 * a + wrap * per, slope, e
+
+
+@njit(cache=True)
+def _bin_means_kernel(theta, theta_end, ns, valid, T, shift, u_lo, u_hi, dt, ia, ib, with_slope):  # pragma: no cover (compiled)
+    """The bin means of `_Problem._bin_means` (n lanes, nsig signals, k bins): signal q's angle is
+    θ[ia[q]] − θ[ib[q]] (θ[ia[q]] when ib[q] < 0), sampled every dt from t0 (``theta`` (n, m, 6), NaN
+    after the ns filled rows); it is interpolated linearly between the samples, the cycle's end state
+    at t4 appended for a valid lane (``theta_end``) and extended periodically past it, θ(t + t4) =
+    θ(t) + θ(t4) − θ(0); an invalid lane holds its last sample. The bin of point p runs from
+    u_lo·T + δ to u_hi·T + δ (T the lane's cycle time, δ = ``shift``). The rates jump at impacts
+    (heel strike, knee lock) and a sampled rate changes discontinuously when a jump passes a sample
+    instant (which made the residuals and the Jacobian's forward differences jump); the sampled
+    angles are continuous in the variables, so these bin means are too. ``with_slope``: also d/dδ
+    (the interpolant's slope at each edge, 0 where the edge is clamped). NaN and inf are mapped to
+    0 and ±1.8e308 (as numpy.nan_to_num)."""
+    n, m = theta.shape[0], theta.shape[1]
+    nsig, k = ia.shape[0], u_lo.shape[0]
+    pred = np.zeros((n, nsig, k))
+    dpred = np.zeros((n, nsig, k))
+    for i in range(n):
+        nsi = ns[i]
+        vi = valid[i]
+        end_row = vi and nsi <= m  # the end state appended as row ns
+        last = nsi - 1 + (1 if end_row else 0)
+        if last < 1:
+            continue
+        Ti = T[i]
+        for q in range(nsig):
+            a_, b_ = ia[q], ib[q]
+            a0 = theta[i, 0, a_] - (theta[i, 0, b_] if b_ >= 0 else 0.0)
+            a_end = theta_end[i, a_] - (theta_end[i, b_] if b_ >= 0 else 0.0)
+            per = (a_end - (0.0 if math.isnan(a0) else a0)) if vi else 0.0
+            for p in range(k):
+                v0, s0, e0 = _edge_angle(theta, i, a_, b_, u_lo[p] * Ti + shift[i], Ti, vi, nsi, m, last, end_row, a_end, per, dt)
+                v1, s1, e1 = _edge_angle(theta, i, a_, b_, u_hi[p] * Ti + shift[i], Ti, vi, nsi, m, last, end_row, a_end, per, dt)
+                width = max(e1 - e0, 1e-9)
+                pred[i, q, p] = _finite((v1 - v0) / width)
+                if with_slope:
+                    dpred[i, q, p] = _finite((s1 - s0) / width)
+    return pred, dpred
+
+
 class _Problem:
     def __init__(self, subject, target, weights, names, base, rtol, threads, fit_shift=True):
         self.subject, self.target, self.w = subject, target, weights
@@ -364,12 +444,11 @@ class _Problem:
             self._params[key] = p
         return self._params[key]
 
-    def simulate(self, X: np.ndarray, threads="fit"):
-        """Residuals (n, m) of the rows of X (n, 6 + n_params) and the lane results per row."""
+    def simulate(self, X: np.ndarray, threads="fit", with_dshift: bool = False):
+        """Residuals (n, m) of the rows of X (n, 6 + n_params [+ δ]) and whether each walks; with
+        ``with_dshift`` (and δ fitted) also dR/dδ (n, m)."""
         from .engine import simulate_lanes
         X = np.atleast_2d(X)
-        R = np.empty((len(X), self.m))
-        valid = np.zeros(len(X), bool)
         keys = [tuple(np.round(x[6:6 + self.np_], 12)) for x in X]
         uniq = list(dict.fromkeys(keys))
         where = {k: q for q, k in enumerate(uniq)}
@@ -378,51 +457,28 @@ class _Problem:
                              sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s, rtol=self.rtol,
                              threads=self.threads if threads == "fit" else threads)
         self.evaluations += len(X)
-        R = self._residuals(res, X)
-        valid = res.valid
-        return R, valid
+        if with_dshift and self.shift:
+            R, D = self._residuals(res, X, with_dshift=True)
+            return R, res.valid, D
+        return self._residuals(res, X), res.valid
 
-    def _bin_means(self, res, X, sigs) -> np.ndarray:
+    def _bin_means(self, res, X, sigs, with_slope: bool = False):
         """(n, signals, k) the predicted rate averaged over each grid point's bin, as the difference
-        of the segment *angle* at the bin's ends over its width. The rates jump at impacts (heel
-        strike, knee lock) and a sampled rate changes discontinuously when a jump passes a sample
-        instant (which made the residuals, and the Jacobian's forward differences, jump); the
-        sampled angles are continuous in the variables, so this bin mean is too. The angle is
-        interpolated linearly between the 5 ms samples (and the cycle's end state at t4 for a valid
-        cycle, its periodic extension past t4: θ(t + t4) = θ(t) + θ(t4) − θ(0)); an invalid cycle
-        holds its last sample."""
-        n, k = len(X), len(self.target.pct)
-        dt = res.sample_dt_s
-        ns = res.n_samples.astype(np.int64)
-        valid = res.valid
-        A = np.stack([_signal(res.sample_theta_deg, s) for s in sigs], axis=-1)  # (n, m, nsig)
-        A_end = np.stack([_signal(res.theta_end_deg, s) for s in sigs], axis=-1)  # (n, nsig)
-        m = A.shape[1]
-        A = np.concatenate([A, np.zeros((n, 1, len(sigs)))], axis=1)
-        rows = np.arange(n)
-        iv = np.flatnonzero(valid & (ns <= m))
-        A[iv, ns[iv]] = A_end[iv]
-        last = ns - 1 + (valid & (ns <= m))  # index of the last point of each lane
-        T = np.where(valid, res.cycle_time_s, self.target.stride_s)
+        of the segment *angle* at the bin's ends over its width (`_bin_means_kernel`); with
+        ``with_slope`` also its derivative by δ."""
+        ia = np.array([_SIGNAL_COLS[s][0] for s in sigs], np.int64)
+        ib = np.array([-1 if _SIGNAL_COLS[s][1] is None else _SIGNAL_COLS[s][1] for s in sigs], np.int64)
+        T = np.where(res.valid, res.cycle_time_s, self.target.stride_s)
         T = np.where(np.isfinite(T) & (T > 0), T, self.target.stride_s)
-        u_lo, u_hi = self.bins
-        e = np.concatenate([u_lo, u_hi])[None, :] * T[:, None] + (X[:, -1:] if self.shift else 0.0)
-        wrap = np.where(valid[:, None], np.floor(e / T[:, None]), 0.0)
-        e_in = e - wrap * T[:, None]
-        j = np.clip(np.floor(e_in / dt).astype(np.int64), 0, np.maximum(last - 1, 0)[:, None])
-        t_j = j * dt
-        t_j1 = np.where(j + 1 <= (ns - 1)[:, None], (j + 1) * dt, T[:, None])
-        a = np.clip((e_in - t_j) / np.maximum(t_j1 - t_j, 1e-12), 0.0, 1.0)[..., None]
-        jr = rows[:, None]
-        Ae = A[jr, j] * (1.0 - a) + A[jr, np.minimum(j + 1, m)] * a
-        per = np.where(valid[:, None], A_end - np.nan_to_num(A[:, 0]), 0.0)  # θ(t4) − θ(0) per lane and signal
-        Ae = Ae + wrap[..., None] * per[:, None, :]
-        width = (e[:, k:] - e[:, :k])
-        pred = (Ae[:, k:] - Ae[:, :k]) / np.maximum(width, 1e-9)[..., None]  # (n, k, nsig)
-        pred[last < 1] = 0.0
-        return np.nan_to_num(np.moveaxis(pred, 2, 1))
+        shift = X[:, -1].astype(float) if self.shift else np.zeros(len(X))
+        pred, dpred = _bin_means_kernel(res.sample_theta_deg, res.theta_end_deg,
+                                        res.n_samples.astype(np.int64), res.valid, T, shift, self.bins[0], self.bins[1],
+                                        float(res.sample_dt_s), ia, ib, bool(with_slope))
+        return (pred, dpred) if with_slope else pred
 
-    def _residuals(self, res, X) -> np.ndarray:
+    def _residuals(self, res, X, with_dshift: bool = False):
+        """The residuals (n, m); with ``with_dshift`` also their derivative by δ (n, m), analytic
+        (δ only moves where the model's trajectory is read: no lane to simulate for it)."""
         tg, w = self.target, self.w
         n = len(X)
         out = np.zeros((n, self.m))
@@ -433,15 +489,28 @@ class _Problem:
         t_fail = np.maximum(0.0, (ns - 1) * dt)
         k = len(tg.pct)
         sigs = self.signals
-        pred = self._bin_means(res, X, sigs)
+        want = with_dshift and self.shift
+        pred = self._bin_means(res, X, sigs, with_slope=want)
+        if want:
+            pred, dpred = pred
+            D = np.zeros((n, self.m))
         for q, s in enumerate(sigs):
             out[:, o:o + k] = (pred[:, q] - tg.rates[s][0]) * self.inv_sd[s]
+            if want:
+                D[:, o:o + k] = dpred[:, q] * self.inv_sd[s]
             o += k
         pt = np.stack([res.cycle_time_s, res.stance_time_s, res.swing_time_s], axis=1)
         for j in range(3):  # an event not reached: its time as if it came at the failure
             pt[:, j] = np.where(np.isfinite(pt[:, j]), pt[:, j], t_fail)
-        dtime = (pt - self.times) / w.time_sd_s * w.times
+        meas = np.broadcast_to(self.times, pt.shape).copy()
+        if self.shift and w.times_at_shift:  # measured from the detected toe-off, i.e. δ after the model's t0 (module docstring)
+            d = X[:, -1]
+            meas[:, 1] = self.times[1] - d  # stance: detected heel strike → the model's next toe-off
+            meas[:, 2] = self.times[2] + d  # swing: the model's toe-off → the detected heel strike
+        dtime = (pt - meas) / w.time_sd_s * w.times
         out[:, o:o + 3] = np.where(np.isfinite(self.times), dtime, 0.0)
+        if want and w.times_at_shift:
+            D[:, o + 1:o + 3] = np.where(np.isfinite(self.times[1:]), np.array([1.0, -1.0]) / w.time_sd_s * w.times, 0.0)
         o += 3
         dth = (res.theta_end_deg - res.theta0_deg) / w.periodic_theta_sd_deg
         ddth = (res.dtheta_end_deg_s - res.dtheta0_deg_s) / w.periodic_dtheta_sd_deg_s
@@ -453,9 +522,11 @@ class _Problem:
         k = self.n - 6
         out[:, o:o + k] = (X[:, 6:] - np.r_[self.p0, [0.0] * (k - self.np_)]) / self.scale[6:] * w.param_prior
         o += k
+        if want:
+            D[:, o - 1] = w.param_prior / self.scale[-1]
         frac = np.clip(t_fail / T_meas, 0.0, 1.0)
         out[:, o] = np.where(res.valid, 0.0, np.sqrt(2.0 * self.penalty * (2.0 - frac)))
-        return out
+        return (out, D) if want else out
 
     def cost_terms(self, r: np.ndarray) -> dict:
         out, o = {}, 0
@@ -493,7 +564,7 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
-                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
+                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-4,
                        screen_iterations: int = 10, n_keep: int = 2,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
                        progress=None) -> FitResult:
@@ -566,18 +637,24 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     def fun(z):
         key = z.tobytes()
         if key not in cache:
-            r, v = prob.simulate(z * prob.scale)
-            cache[key] = (r[0], bool(v[0]))
+            out = prob.simulate(z * prob.scale, with_dshift=True)
+            cache[key] = (out[0][0], bool(out[1][0]), out[2][0] if prob.shift else None)
         return cache[key][0]
 
     def jac(z, h=FD_STEP):
+        """Forward differences on one batch of lanes, one per variable but δ, whose column is
+        analytic (`_Problem._residuals`)."""
         r0 = fun(z)
-        v0 = cache[z.tobytes()][1]
+        v0, d0 = cache[z.tobytes()][1:]
         n = prob.n
+        nf = n - 1 if prob.shift else n  # the variables that need a lane
         zlo, zhi = prob.lo / prob.scale, prob.hi / prob.scale
         step = np.where(z + h <= zhi, h, -h)
-        Z = z[None, :] + np.diag(step)
+        step[nf:] = 0.0
+        Z = z[None, :] + np.diag(step)[:nf]
         Rp, vp = prob.simulate(Z * prob.scale)
+        Rp = np.vstack([Rp, np.tile(r0, (n - nf, 1))])
+        vp = np.r_[vp, [v0] * (n - nf)]
         bad = vp != v0
         if bad.any():  # crossed a validity boundary: take the other side
             idx = np.flatnonzero(bad)
@@ -590,6 +667,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
                 Rp[ok] = np.where(vb[:, None] == v0, Rb, r0)
             Rp[idx[step[idx] == 0]] = r0
         J = ((Rp - r0[None, :]) / np.where(step == 0, 1.0, step)[:, None]).T
+        if prob.shift:
+            J[:, -1] = d0 * prob.scale[-1]
         return J
 
     def local(x0, budget, penalty=None):
