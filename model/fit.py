@@ -291,6 +291,7 @@ class FitResult:
 SAMPLE_DT_S = 0.005
 SHIFT_SD_S, SHIFT_BOUND_S = 0.04, 0.15  # prior SD and bound of the toe-off timing offset (s)
 STALL_GAIN = 5e-3  # a fit whose cost falls by less than this share over a whole (polish) budget has converged
+X_SCALE = "jac"  # least_squares x_scale
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
 
 
@@ -564,7 +565,7 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
-                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-4,
+                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
                        screen_iterations: int = 10, n_keep: int = 2,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
                        progress=None) -> FitResult:
@@ -684,7 +685,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
             try:
                 sol = least_squares(fun, zf, jac=jac, bounds=(prob.lo / prob.scale, prob.hi / prob.scale), method="trf",
-                                    x_scale=1.0, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
+                                    x_scale=X_SCALE, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
             except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the last point
                 status, message = -1, f"least_squares stopped: {exc}"
                 break
