@@ -58,6 +58,16 @@ def truth_draw(rng, subject):
             return ic, params, pv, cyc
 
 
+_LABEL = {"k_hip_swing_nm_per_deg": "k_hip,sw", "rest_hip_swing_deg": "rest_hip,sw", "k_knee_swing_nm_per_deg": "k_knee,sw",
+          "rest_knee_swing_deg": "rest_knee,sw", "push_off_nm_per_kg": "push-off", "push_off_knee_fraction": "push knee share",
+          "k_knee_ds_nm_per_deg": "k_knee,ds", "rest_knee_ds_deg": "rest_knee,ds", "k_hip_ds_nm_per_deg": "k_hip,ds",
+          "rest_hip_ds_deg": "rest_hip,ds", "k_knee_stance_nm_per_deg": "k_knee,st", "rest_knee_stance_deg": "rest_knee,st"}
+
+
+def _digits(name: str) -> int:
+    return 1 if name.startswith("rest") else (3 if "knee_swing" in name else 2)
+
+
 def self_consistency(n_seeds: int) -> tuple[str, dict]:
     subject = Subject("male", 1.70, 88.0)
     rows, stats = [], {"ic_err": [], "rms": [], "rms_left": [], "rms_bin": [], "cost_ratio": [], "sec": [], "nfev": [], "conv": [], "p_err": []}
@@ -88,19 +98,20 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
         stats["nfev"].append(res.evaluations)
         stats["conv"].append(res.converged)
         rows.append(f"| {seed} | {'yes' if res.converged else 'no'} | " + " | ".join(f"{e:+.1f}" for e in err)
-                    + f" | {perr['k_hip_swing_nm_per_deg']:+.2f} | {perr['rest_hip_swing_deg']:+.1f} | "
-                    f"{perr['k_knee_swing_nm_per_deg']:+.3f} | {perr['rest_knee_swing_deg']:+.1f} | {rms_truth:.1f} / {rms_left:.1f} | {rms_bin:.1f} | "
+                    + " | " + " | ".join(f"{perr[k]:+.{_digits(k)}f}" for k in DEFAULT_PARAMETERS)
+                    + f" | {rms_truth:.1f} / {rms_left:.1f} | {rms_bin:.1f} | "
                     f"{res.cost:.2f} / {c_truth:.2f} | "
                     f"{res.evaluations} | {res.seconds:.2f} |")
         print(rows[-1], file=sys.stderr)
     e = np.abs(np.array(stats["ic_err"]))
     pe = np.abs(np.array(stats["p_err"]))
-    head = ["| seed | converged | Δθ11 | Δθ21 | Δθ22 | Δθ̇11 | Δθ̇21 | Δθ̇22 | Δk_hip,sw | Δrest_hip,sw | Δk_knee,sw | Δrest_knee,sw "
-            "| shank RMS vs truth, right / left (°/s) | worse shank, bin means (°/s) | cost fit / truth | cycles | s |", "|" + "---|" * 17]
+    head = ["| seed | converged | Δθ11 | Δθ21 | Δθ22 | Δθ̇11 | Δθ̇21 | Δθ̇22 | " + " | ".join(f"Δ{_LABEL.get(k, k)}" for k in DEFAULT_PARAMETERS)
+            + " | shank RMS vs truth, right / left (°/s) | worse shank, bin means (°/s) | cost fit / truth | cycles | s |",
+            "|" + "---|" * (13 + len(DEFAULT_PARAMETERS))]
     summ = ["", f"Over {n_seeds} seeds: converged {sum(stats['conv'])}/{n_seeds}; |ΔIC| median "
             + ", ".join(f"{v:.1f}" for v in np.median(e, axis=0)) + "; 90th percentile "
             + ", ".join(f"{v:.1f}" for v in np.percentile(e, 90, axis=0))
-            + " (deg, deg/s); |Δparam| median " + ", ".join(f"{v:.3g}" for v in np.median(pe[:, :4], axis=0))
+            + " (deg, deg/s); |Δparam| median " + ", ".join(f"{_LABEL.get(k, k)} {v:.3g}" for k, v in zip(DEFAULT_PARAMETERS, np.median(pe, axis=0)))
             + f"; shank RMS vs the noise-free truth: right median {np.median(stats['rms']):.1f} °/s, 90th percentile "
             f"{np.percentile(stats['rms'], 90):.1f}, max {np.max(stats['rms']):.1f}; left median {np.median(stats['rms_left']):.1f}, "
             f"90th percentile {np.percentile(stats['rms_left'], 90):.1f}, max {np.max(stats['rms_left']):.1f}; "

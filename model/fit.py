@@ -168,8 +168,12 @@ LUMPED = {p.name: p for p in (
     LumpedParameter("swing_knee_brake_nm_per_deg", "Nm/deg", 0.0, 3.0, 0.5, "its stiffness k_b"),
     LumpedParameter("swing_knee_brake_nms_per_deg", "Nm·s/deg", 0.0, 0.2, 0.05, "its damping d_b"),
 )}
-DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "k_knee_swing_nm_per_deg",
-                      "rest_knee_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction")
+DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction",
+                      "k_knee_ds_nm_per_deg", "rest_knee_ds_deg", "k_hip_ds_nm_per_deg", "rest_hip_ds_deg")
+"""What `fit_to_measurement` fits by default (docs/validation.md 'Fit to recordings' compares the sets
+tried): the swing hip spring, the push-off and its knee share, and the double-stance knee and hip
+springs (which shape pre-swing, where the fixed set's trailing shank turned 60-80 °/s too fast). The
+swing knee spring is not among them: its default is k = 0 at its bound and the fits left it there."""
 
 
 @dataclass(frozen=True)
@@ -564,7 +568,7 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
 
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
-                       n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
+                       n_starts: int = 4, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
                        max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
                        screen_iterations: int = 10, n_keep: int = 2,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
