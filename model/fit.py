@@ -568,8 +568,8 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
 
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
-                       n_starts: int = 4, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
-                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
+                       n_starts: int = 4, n_scan_ic: int = 400, n_scan_param_sets: int = 2,
+                       max_iterations: int = 30, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
                        screen_iterations: int = 10, n_keep: int = 2,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
                        progress=None) -> FitResult:
