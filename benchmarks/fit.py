@@ -82,7 +82,7 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
         rms_bin = max(float(np.sqrt(np.mean((fb[s] - cb[s]) ** 2))) for s in ("right_shank", "left_shank"))
         from model.fit import _Problem
         prob = _Problem(subject, tg, w, DEFAULT_PARAMETERS, MuscleParams(), 1e-7, 1)
-        R, _v = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS], [0.0]][None])
+        R, _v = prob.simulate(prob.point(ic, [pv[n] for n in DEFAULT_PARAMETERS])[None])
         c_truth = 0.5 * float(R[0] @ R[0])
         stats["rms_bin"].append(rms_bin)
         stats["cost_ratio"].append(res.cost <= 1.5 * c_truth + 0.5)

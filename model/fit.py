@@ -70,6 +70,7 @@ from scipy.optimize import least_squares
 from .anthropometry import Subject
 from .cycle import GaitCycle, simulate_cycle
 from .errors import ModelInputError
+from . import params as _params_mod
 from .params import WALKING_IC_DEG, MuscleParams
 from .state import IC_NAMES, InitialConditions
 
@@ -82,6 +83,20 @@ _SIGNAL_COLS = {"right_shank": (3, 4), "left_shank": (0, 1), "right_thigh": (3, 
 IC_BOUNDS = (np.array([-10.0, -45.0, 0.0, -400.0, -200.0, -100.0]),
              np.array([45.0, 25.0, 80.0, 250.0, 500.0, 700.0]))
 IC_SCALE = np.array([5.0, 5.0, 5.0, 50.0, 50.0, 50.0])  # Table 1's steps: the optimizer's unit per IC
+# With the yielding stance knee (`MuscleParams.stance_knee_yield`, where the model has it) the front
+# (left) knee's θ12, θ̇12 at right toe-off are fitted too: fusion gives no estimate of them, so their
+# prior is a population one, N(`WALKING_KNEE_IC_DEG`, diag(KNEE_IC_PRIOR_SD²)).
+KNEE_IC_NAMES = ("theta12", "dtheta12")
+KNEE_IC_BOUNDS = (np.array([-5.0, -400.0]), np.array([45.0, 400.0]))
+KNEE_IC_SCALE = np.array([5.0, 50.0])
+KNEE_IC_PRIOR_SD = np.array([10.0, 100.0])
+KNEE_IC_PRIOR_MEAN = np.array(getattr(_params_mod, "WALKING_KNEE_IC_DEG", (0.0, 0.0)), float)
+_MODEL_HAS_KNEE_IC = "theta12" in getattr(InitialConditions, "__dataclass_fields__", {})
+
+
+def fits_knee_ic(params: MuscleParams) -> bool:
+    """Whether the fit has the front knee's θ12, θ̇12 among its variables (8 initial conditions)."""
+    return _MODEL_HAS_KNEE_IC and bool(getattr(params, "stance_knee_yield", False))
 
 
 @dataclass(frozen=True)
@@ -168,8 +183,20 @@ LUMPED = {p.name: p for p in (
     LumpedParameter("swing_knee_brake_nm_per_deg", "Nm/deg", 0.0, 3.0, 0.5, "its stiffness k_b"),
     LumpedParameter("swing_knee_brake_nms_per_deg", "Nm·s/deg", 0.0, 0.2, 0.05, "its damping d_b"),
 )}
+# The yielding stance knee's spring (`MuscleParams.stance_knee_*`, where the model has it): the
+# loading response's knee flexion (issue 10 names the stance-knee spring among the lumped parameters).
+if "stance_knee_stiffness_nm_per_deg" in getattr(MuscleParams, "__dataclass_fields__", {}):
+    _FIELDS["k_knee_stance_nm_per_deg"] = ("field", "stance_knee_stiffness_nm_per_deg")
+    _FIELDS["rest_knee_stance_deg"] = ("field", "stance_knee_rest_deg")
+    LUMPED["k_knee_stance_nm_per_deg"] = LumpedParameter(
+        "k_knee_stance_nm_per_deg", "Nm/deg", 0.5, 30.0, 3.0, "stance-knee spring (the yielding stance knee)")
+    LUMPED["rest_knee_stance_deg"] = LumpedParameter(
+        "rest_knee_stance_deg", "deg", -10.0, 40.0, 5.0, "its rest angle")
+    _STANCE_KNEE = ("k_knee_stance_nm_per_deg", "rest_knee_stance_deg")
+else:
+    _STANCE_KNEE = ()
 DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction",
-                      "k_knee_ds_nm_per_deg", "rest_knee_ds_deg", "k_hip_ds_nm_per_deg", "rest_hip_ds_deg")
+                      "k_knee_ds_nm_per_deg", "rest_knee_ds_deg", "k_hip_ds_nm_per_deg", "rest_hip_ds_deg") + _STANCE_KNEE
 """What `fit_to_measurement` fits by default (docs/validation.md 'Fit to recordings' compares the sets
 tried): the swing hip spring, the push-off and its knee share, and the double-stance knee and hip
 springs (which shape pre-swing, where the fixed set's trailing shank turned 60-80 °/s too fast). The
@@ -261,6 +288,12 @@ class FitResult:
     stage_evaluations: dict = field(default_factory=dict)
 
     @property
+    def ic_values(self) -> np.ndarray:
+        """The fitted initial conditions (deg, deg/s): `IC_NAMES`, then θ12, θ̇12 where fitted (len(ic_sd))."""
+        v = self.ic.as_array8() if len(self.ic_sd) == 8 else self.ic.as_array()
+        return np.asarray(v, float)
+
+    @property
     def rms_shank_deg_s(self) -> dict:
         return {s: self.rms_deg_s.get(f"{s}_shank") for s in ("right", "left") if f"{s}_shank" in self.rms_deg_s}
 
@@ -280,8 +313,8 @@ class FitResult:
                 "correlation": {k: num(v) for k, v in self.correlation.items()},
                 "evaluations": self.evaluations, "seconds": num(self.seconds, 3), "n_starts": self.n_starts,
                 "stage_seconds": dict(self.stage_seconds), "stage_evaluations": dict(self.stage_evaluations),
-                "ic": {n: num(v) for n, v in zip(IC_NAMES, self.ic.as_array())},
-                "ic_sd": {n: num(v) for n, v in zip(IC_NAMES, self.ic_sd)},
+                "ic": {n: num(v) for n, v in zip(IC_NAMES + KNEE_IC_NAMES, self.ic_values)},
+                "ic_sd": {n: num(v) for n, v in zip(IC_NAMES + KNEE_IC_NAMES, self.ic_sd)},
                 "params": {k: num(v, 6) for k, v in self.params.items()},
                 "params_sd": {k: num(v, 6) for k, v in self.params_sd.items()},
                 "toe_off_shift_s": num(self.toe_off_shift_s), "toe_off_shift_sd_s": num(self.toe_off_shift_sd_s),
@@ -421,15 +454,17 @@ class _Problem:
         self.np_ = len(self.lumped)
         self.shift = bool(fit_shift)
         sh = [SHIFT_BOUND_S] if self.shift else []
-        self.lo = np.r_[IC_BOUNDS[0], [p.lo for p in self.lumped], [-b for b in sh]]
-        self.hi = np.r_[IC_BOUNDS[1], [p.hi for p in self.lumped], sh]
-        self.scale = np.r_[IC_SCALE, self.p_sd, [SHIFT_SD_S] * len(sh)]
+        self.nic = 8 if fits_knee_ic(base) else 6  # the initial conditions: six, or eight with θ12, θ̇12
+        kn = self.nic - 6
+        self.lo = np.r_[IC_BOUNDS[0], KNEE_IC_BOUNDS[0][:kn], [p.lo for p in self.lumped], [-b for b in sh]]
+        self.hi = np.r_[IC_BOUNDS[1], KNEE_IC_BOUNDS[1][:kn], [p.hi for p in self.lumped], sh]
+        self.scale = np.r_[IC_SCALE, KNEE_IC_SCALE[:kn], self.p_sd, [SHIFT_SD_S] * len(sh)]
         cov = target.ic_cov + 1e-6 * np.eye(6)
         self.L = np.linalg.cholesky(cov)
-        self.n = 6 + self.np_ + (1 if self.shift else 0)
+        self.n = self.nic + self.np_ + (1 if self.shift else 0)
         n_pct = len(target.pct)
-        self.blocks = [(s, n_pct) for s in self.signals] + [("times", 3), ("periodic", 12), ("ic_prior", 6),
-                                                            ("param_prior", self.n - 6), ("invalid", 1)]
+        self.blocks = [(s, n_pct) for s in self.signals] + [("times", 3), ("periodic", 12), ("ic_prior", self.nic),
+                                                            ("param_prior", self.n - self.nic), ("invalid", 1)]
         self.m = sum(k for _, k in self.blocks)
         self.evaluations = 0
         self.penalty = 1e4
@@ -439,6 +474,14 @@ class _Problem:
         half = 0.5 * np.gradient(target.pct) / 100.0
         self.bins = (np.clip(target.pct / 100.0 - half, 0.0, 1.0), np.clip(target.pct / 100.0 + half, 0.0, 1.0))
         self._params: dict = {}
+
+    def point(self, ic, values, shift_s: float = 0.0) -> np.ndarray:
+        """The variable vector x of initial conditions ``ic`` (6, or 8 with θ12, θ̇12; six mean the
+        front knee straight, Eq. 12, where the fit has eight), lumped values and δ."""
+        ic = np.asarray(ic, float).ravel()
+        if self.nic == 8 and len(ic) == 6:
+            ic = np.r_[ic, 0.0, 0.0]
+        return np.r_[ic[:self.nic], np.asarray(values, float), [shift_s] if self.shift else []]
 
     def params_of(self, pvec) -> MuscleParams:
         key = tuple(np.round(np.asarray(pvec, float), 12))
@@ -450,14 +493,14 @@ class _Problem:
         return self._params[key]
 
     def simulate(self, X: np.ndarray, threads="fit", with_dshift: bool = False):
-        """Residuals (n, m) of the rows of X (n, 6 + n_params [+ δ]) and whether each walks; with
+        """Residuals (n, m) of the rows of X (n, nic + n_params [+ δ]) and whether each walks; with
         ``with_dshift`` (and δ fitted) also dR/dδ (n, m)."""
         from .engine import simulate_lanes
         X = np.atleast_2d(X)
-        keys = [tuple(np.round(x[6:6 + self.np_], 12)) for x in X]
+        keys = [tuple(np.round(x[self.nic:self.nic + self.np_], 12)) for x in X]
         uniq = list(dict.fromkeys(keys))
         where = {k: q for q, k in enumerate(uniq)}
-        res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :6],
+        res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :self.nic],
                              params=[self.params_of(np.array(k)) for k in uniq], params_index=[where[k] for k in keys],
                              sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s, rtol=self.rtol,
                              threads=self.threads if threads == "fit" else threads)
@@ -523,9 +566,11 @@ class _Problem:
         out[:, o:o + 12] = np.where(res.valid[:, None] & np.isfinite(per), per, 0.0)
         o += 12
         out[:, o:o + 6] = np.linalg.solve(self.L, (X[:, :6] - tg.ic_mean).T).T * w.ic_prior
-        o += 6
-        k = self.n - 6
-        out[:, o:o + k] = (X[:, 6:] - np.r_[self.p0, [0.0] * (k - self.np_)]) / self.scale[6:] * w.param_prior
+        if self.nic == 8:  # the front knee's population prior
+            out[:, o + 6:o + 8] = (X[:, 6:8] - KNEE_IC_PRIOR_MEAN) / KNEE_IC_PRIOR_SD * w.ic_prior
+        o += self.nic
+        k = self.n - self.nic
+        out[:, o:o + k] = (X[:, self.nic:] - np.r_[self.p0, [0.0] * (k - self.np_)]) / self.scale[self.nic:] * w.param_prior
         o += k
         if want:
             D[:, o - 1] = w.param_prior / self.scale[-1]
@@ -561,8 +606,13 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
     ics = np.clip(np.array(ics), IC_BOUNDS[0], IC_BOUNDS[1])
     psets = [prob.p0]
     for _ in range(n_param_sets - 1):
-        psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[6:6 + prob.np_], prob.hi[6:6 + prob.np_]))
-    extra = np.zeros((len(ics), prob.n - 6 - len(prob.p0)))
+        psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[prob.nic:prob.nic + prob.np_],
+                             prob.hi[prob.nic:prob.nic + prob.np_]))
+    if prob.nic == 8:  # the front knee: its prior mean for the structured starts, half-SD draws for the rest
+        knee = np.tile(KNEE_IC_PRIOR_MEAN, (len(ics), 1))
+        knee[8:] += 0.5 * KNEE_IC_PRIOR_SD * rng.standard_normal((len(ics) - 8, 2))
+        ics = np.hstack([ics, np.clip(knee, KNEE_IC_BOUNDS[0], KNEE_IC_BOUNDS[1])])
+    extra = np.zeros((len(ics), prob.n - prob.nic - len(prob.p0)))
     return np.vstack([np.hstack([ics, np.tile(p, (len(ics), 1)), extra]) for p in psets])
 
 
@@ -772,7 +822,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         for a in (1.0, 0.99, 0.95, 0.85, 0.6, 0.0) if run["valid"] else (1.0,):
             z = z_start + a * (run["z"] - z_start)
             x = z * prob.scale
-            c = simulate_cycle(subject, InitialConditions.from_array(x[:6]), params=prob.params_of(x[6:6 + prob.np_]))
+            c = simulate_cycle(subject, InitialConditions.from_array(x[:prob.nic]), params=prob.params_of(x[prob.nic:prob.nic + prob.np_]))
             checked += 1
             if c.valid or not run["valid"]:
                 cost_a = run["cost"] if a == 1.0 else 0.5 * float(fun(z) @ fun(z))
@@ -796,9 +846,9 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         sd = np.full(prob.n, np.nan)
     enter(None)
     xb = best["x"]
-    params = prob.params_of(xb[6:6 + prob.np_])
+    params = prob.params_of(xb[prob.nic:prob.nic + prob.np_])
     shift = float(xb[-1]) if prob.shift else 0.0
-    ic = InitialConditions.from_array(xb[:6])
+    ic = InitialConditions.from_array(xb[:prob.nic])
     pred = cycle_rates(cyc, target.pct, prob.signals, shift_s=shift)
     rms, corr, rng_ = {}, {}, {}
     for s in prob.signals:
@@ -818,8 +868,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     return FitResult(
         converged=bool(converged), reason=reason, cost=0.5 * float(r_best @ r_best), cost_terms=prob.cost_terms(r_best),
         rms_deg_s=rms, correlation=corr, range_deg_s=rng_, evaluations=prob.evaluations,
-        seconds=time.perf_counter() - t_start, ic=ic, ic_sd=sd[:6],
-        params={n: float(v) for n, v in zip(prob.names, xb[6:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[6:])},
+        seconds=time.perf_counter() - t_start, ic=ic, ic_sd=sd[:prob.nic],
+        params={n: float(v) for n, v in zip(prob.names, xb[prob.nic:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[prob.nic:])},
         toe_off_shift_s=shift, toe_off_shift_sd_s=float(sd[-1]) if prob.shift else 0.0,
         muscle_params=params, cycle=cyc, pct=target.pct.copy(), predicted=pred,
         measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error() if cyc.valid else math.nan,

@@ -64,7 +64,7 @@ def test_self_consistency(seed):
     assert abs(res.cycle.swing_time_s - res.toe_off_shift_s - truth.swing_time_s) < 0.010
     assert abs(res.cycle.cycle_time_s - truth.cycle_time_s) < 0.010
     prob = _Problem(SUBJECT, tg, w, DEFAULT_PARAMETERS, MuscleParams(), 1e-7, 1)
-    R, valid = prob.simulate(np.r_[ic, [pv[n] for n in DEFAULT_PARAMETERS], [0.0]][None])
+    R, valid = prob.simulate(prob.point(ic, [pv[n] for n in DEFAULT_PARAMETERS])[None])
     assert valid[0] and res.cost <= 1.5 * 0.5 * float(R[0] @ R[0]) + 0.5  # as good an explanation as the truth
     assert set(res.cost_terms) >= {"right_shank", "left_shank", "right_thigh", "left_thigh", "times", "periodic",
                                    "ic_prior", "param_prior", "invalid"}
