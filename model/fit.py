@@ -39,7 +39,12 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
   E's f = 0.1), times ``weights.periodic`` (2: 1° and 10 °/s per unit; the scan and the screened
   starts use ``weights.periodic_start`` = 1, a continuation: with the full weight from the start
   the fits end in more different local minima, on the Marpino walks up to 3× the best cost);
-* ic_prior: L⁻¹(x − μ) with Σ = LLᵀ (Mahalanobis), times ``weights.ic_prior``;
+* ic_prior: L⁻¹(x̂ − μ) with Σ = LLᵀ (Mahalanobis), times ``weights.ic_prior``, where x̂ is the
+  model's state [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] at the *detected* toe-off, its time δ (wrapped round
+  the cycle: with δ < 0 late in its closing double stance; ``weights.ic_prior_at_shift``, default),
+  since that is the instant fusion estimated (without it the prior held the fitted t0 state to an
+  estimate made up to 100 ms earlier, and was the largest term on Dorschky P01); x itself for an
+  invalid lane; the front knee's θ12, θ̇12 where fitted: their population prior (`KNEE_IC_PRIOR_SD`);
 * param_prior: (p − p̄)/SD_p (and δ/40 ms), times ``weights.param_prior``;
 * invalid: 0 for a valid gait; else a penalty above twice the start's cost that falls with the
   part of the stride simulated before the failure, so an invalid start is climbed out of and a
@@ -211,6 +216,7 @@ class FitWeights:
     thigh: float = 0.5
     times: float = 1.0
     times_at_shift: bool = True  # swing / stance compared from the model's toe-off (δ), module docstring
+    ic_prior_at_shift: bool = True  # fusion's IC estimate compared with the model's state at the detected toe-off
     periodic: float = 2.0
     periodic_start: float | None = 1.0
     ic_prior: float = 0.5
@@ -400,6 +406,42 @@ def _edge_angle(theta, i, a_, b_, e, Ti, vi, nsi, m, last, end_row, a_end, per, 
     return A0 * (1.0 - a) + A1 * a + wrap * per, slope, e
 
 
+_IC_COLS = np.array([0, 3, 4, 6, 9, 10])  # θ11, θ21, θ22, θ̇11, θ̇21, θ̇22 in [θ_s, θ̇_s] (Eq. 7-8 order)
+
+
+@njit(cache=True)
+def _state_at_kernel(theta, dtheta, theta_end, dtheta_end, ns, valid, T, e, dt):  # pragma: no cover (compiled)
+    """Each lane's state [θ_s, θ̇_s] (12) at its time e (wrapped into [0, T) for a valid lane, the
+    cycle's end state appended after its last sample), interpolated linearly between the samples,
+    and its slope by e (0 where clamped); NaN where the lane has fewer than two points."""
+    n, m = theta.shape[0], theta.shape[1]
+    out = np.full((n, 12), np.nan)
+    slope = np.zeros((n, 12))
+    for i in range(n):
+        nsi = ns[i]
+        end_row = valid[i] and nsi <= m
+        last = nsi - 1 + (1 if end_row else 0)
+        if last < 1:
+            continue
+        ei = e[i] - math.floor(e[i] / T[i]) * T[i] if valid[i] else e[i]
+        j = int(math.floor(ei / dt))
+        j = 0 if j < 0 else (last - 1 if j > last - 1 else j)
+        t_j1 = (j + 1) * dt if j + 1 <= nsi - 1 else T[i]
+        span = max(t_j1 - j * dt, 1e-12)
+        a_raw = (ei - j * dt) / span
+        a = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
+        inside = a_raw >= 0.0 and a_raw < 1.0
+        for c in range(12):
+            v0 = theta[i, j, c] if c < 6 else dtheta[i, j, c - 6]
+            if j + 1 <= nsi - 1:
+                v1 = theta[i, j + 1, c] if c < 6 else dtheta[i, j + 1, c - 6]
+            else:
+                v1 = theta_end[i, c] if c < 6 else dtheta_end[i, c - 6]
+            out[i, c] = v0 * (1.0 - a) + v1 * a
+            slope[i, c] = (v1 - v0) / span if inside else 0.0
+    return out, slope
+
+
 @njit(cache=True)
 def _bin_means_kernel(theta, theta_end, ns, valid, T, shift, u_lo, u_hi, dt, ia, ib, with_slope):  # pragma: no cover (compiled)
     """The bin means of `_Problem._bin_means` (n lanes, nsig signals, k bins): signal q's angle is
@@ -565,7 +607,19 @@ class _Problem:
         per = np.concatenate([dth, ddth], axis=1) * w.periodic
         out[:, o:o + 12] = np.where(res.valid[:, None] & np.isfinite(per), per, 0.0)
         o += 12
-        out[:, o:o + 6] = np.linalg.solve(self.L, (X[:, :6] - tg.ic_mean).T).T * w.ic_prior
+        if self.shift and w.ic_prior_at_shift:
+            # fusion estimated the state at the *detected* toe-off, the model's time δ (wrapped round)
+            S, dS = _state_at_kernel(res.sample_theta_deg, res.sample_dtheta_deg_s, res.theta_end_deg, res.dtheta_end_deg_s,
+                                     res.n_samples.astype(np.int64), res.valid, np.where(res.valid, res.cycle_time_s, 1.0),
+                                     X[:, -1].astype(float), float(dt))
+            ok = res.valid & np.all(np.isfinite(S[:, _IC_COLS]), axis=1)
+            ic_now = np.where(ok[:, None], S[:, _IC_COLS], X[:, :6])
+            Li = np.linalg.inv(self.L)
+            out[:, o:o + 6] = (ic_now - tg.ic_mean) @ Li.T * w.ic_prior
+            if want:
+                D[:, o:o + 6] = np.where(ok[:, None], dS[:, _IC_COLS], 0.0) @ Li.T * w.ic_prior
+        else:
+            out[:, o:o + 6] = np.linalg.solve(self.L, (X[:, :6] - tg.ic_mean).T).T * w.ic_prior
         if self.nic == 8:  # the front knee's population prior
             out[:, o + 6:o + 8] = (X[:, 6:8] - KNEE_IC_PRIOR_MEAN) / KNEE_IC_PRIOR_SD * w.ic_prior
         o += self.nic
