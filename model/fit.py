@@ -791,14 +791,19 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             cache.clear()
         zf, status, message, left = z0, -1, "no iteration", budget
         for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
+            # in coordinates u = z − z_start: least_squares' first trust radius is ‖u0‖ (1 when u0 = 0),
+            # not ‖z0‖ in the Jacobian's scaling (hundreds), whose first steps leapt into invalid gaits
+            # and spent half a screening budget on rejected steps
+            org = zf.copy()
             try:
-                sol = least_squares(fun, zf, jac=jac, bounds=(prob.lo / prob.scale, prob.hi / prob.scale), method="trf",
+                sol = least_squares(lambda u: fun(org + u), np.zeros_like(org), jac=lambda u: jac(org + u),
+                                    bounds=(prob.lo / prob.scale - org, prob.hi / prob.scale - org), method="trf",
                                     x_scale=X_SCALE, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
             except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the last point
                 status, message = -1, f"least_squares stopped: {exc}"
                 break
             gain = 0.5 * float(fun(zf) @ fun(zf)) - float(sol.cost)
-            zf, status, message, left = sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
+            zf, status, message, left = org + sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
             if left <= 0 or status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9):
                 break
         rf = fun(zf)
