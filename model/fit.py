@@ -8,10 +8,12 @@ present: θ̇_i1; forward rotation positive), the stride, stance and swing times
 prior N(μ, Σ) on the initial conditions (`fusion.initial_conditions`).
 
 Variables: x = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] (deg, deg/s; *not* boxed in by Table 1: the
-bounds are `IC_BOUNDS`, physiological limits) and the lumped parameters `LUMPED` named in
-``parameters`` (default `DEFAULT_PARAMETERS`: swing hip and knee stiffness and rest angle, push-off
-magnitude and its knee share, both sides alike), each with bounds and a population prior centred on
-the walking default set `MuscleParams()` (docs/equations.md §7), and (``fit_shift``) the toe-off
+bounds are `IC_BOUNDS`, physiological limits; with the yielding stance knee also the front knee's
+θ12, θ̇12) and the lumped parameters `LUMPED` named in ``parameters`` (default `DEFAULT_PARAMETERS`:
+swing hip stiffness and rest angle, push-off magnitude and its knee share, double-stance knee and
+hip stiffness and rest angle, and the stance-knee spring where the model has it; both sides alike),
+each with bounds and a population prior centred on the walking default set `MuscleParams()`
+(docs/equations.md §7), and (``fit_shift``) the toe-off
 timing offset δ = ``toe_off_shift_s``: the measured stride's 0 % (the detected right toe-off) is
 compared with the model at its time δ, i.e. the model's t0 lies −δ *after* the detected toe-off
 (δ < 0: the model leaves the ground later than the detector said; prior N(0, 40 ms), bounds
@@ -54,7 +56,10 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
 
 Jacobians by forward differences on the fast engine (`model.engine.simulate_lanes` with its sampled
 trajectory): every step of one Jacobian in one batched call (each lane with its own parameter set);
-a step that crosses into an invalid gait is taken backwards instead. Starts: the best
+a step that crosses into an invalid gait is taken backwards instead; δ's column is analytic (δ only
+moves where the trajectory is read). least_squares runs with ``x_scale='jac'`` (the times and
+periodicity directions are ~700× steeper than the rest; with unit scaling the trust region crept)
+in coordinates centred on each run's start (its first trust radius 1). Starts: the best
 valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
 default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets), each screened
 by a short local fit, the best two continued; then "hops" (the best point kicked and refitted: the
