@@ -4,6 +4,8 @@ benchmarks/fusion_validation.py; this module takes records and arrays only).
 * `marpino_event_errors`: shank-gyro events against foot-pressure events of the same foot.
 * `stride_mean_toe_off`: toe-off/heel strike on a stride-mean shank gyro (Dorschky) against the
   stride's GRF events.
+* `rise_frac_at_grf_toe_off`: where a force-plate toe-off sits on the rising flank of a stride-mean
+  shank rate (the calibration of `GyroEventParams.to_rise_frac`).
 * `angle_errors`: RMSE / bias / correlation between two joint-angle curves.
 """
 from __future__ import annotations
@@ -125,6 +127,21 @@ def stride_mean_events(gyro_deg_s: np.ndarray, stride_s: float, params: GyroEven
     return out
 
 
+def rise_frac_at_grf_toe_off(stride_pct: np.ndarray, shank_rate_deg_s: np.ndarray, grf_bw: np.ndarray,
+                             threshold_bw: float, stride_s: float) -> tuple[float, float]:
+    """On a periodic stride-mean curve (samples at `stride_pct`, % of the stride from heel strike):
+    the shank rate where the vertical GRF first falls below `threshold_bw` after 40 %, as a fraction
+    of the rate's pre-swing minimum (40–75 %), and the time (ms) from that minimum to the GRF toe-off.
+    Both curves are linearly interpolated onto 0.01 % steps."""
+    pct = np.asarray(stride_pct, dtype=float)
+    pf = np.linspace(0.0, 100.0, 10001)
+    period = lambda x: np.interp(pf, np.append(pct, 100.0), np.append(x, np.asarray(x)[0]))  # noqa: E731
+    rate, grf = period(shank_rate_deg_s), period(grf_bw)
+    i = int(np.argmin(np.where((pf > 40) & (pf < 75), rate, np.inf)))
+    j = int(np.flatnonzero((pf > 40) & (grf < threshold_bw))[0])
+    return float(rate[j] / rate[i]), float((pf[j] - pf[i]) / 100 * stride_s * 1000)
+
+
 def angle_errors(reference: np.ndarray, estimate: np.ndarray) -> dict[str, float]:
     """RMSE, mean bias (estimate − reference), RMSE after removing the bias, Pearson r."""
     ref = np.asarray(reference, dtype=float)
@@ -170,13 +187,36 @@ def toe_off_direct_agreement(recordings: dict, thighs: bool = True, params=None)
     return out
 
 
-MISS_CATEGORIES = ("standing", "weak_reference", "first_last_step", "turn", "other")
+MISS_CATEGORIES = ("standing", "weak_reference", "foot_contradicts", "first_last_step", "turn", "other")
 """Why a reference event has no detected event: ``standing`` (no step at all: the foot does not
 swing — weight shifts, rising from or sitting down on a chair), ``weak_reference`` (a reference
-channel that misses steps the shank made), ``first_last_step`` (before the side's first or after
-its last detected swing), ``turn`` (the shank turns about its long axis), ``other``. The first two
-are not walking events; the rest are walking events the detector missed."""
+channel that misses steps the shank made), ``foot_contradicts`` (the foot's own IMU, used by
+neither the detector nor the reference, says the insole edge is not the foot leaving or landing:
+see `FOOT_STILL_DEG_S`), ``first_last_step`` (before the side's first or after its last detected
+swing), ``turn`` (the shank turns about its long axis), ``other``. The first two are not walking
+events; the rest are walking events the detector missed, and *real* misses leave out
+``foot_contradicts`` too (`REFERENCE_CONTRADICTED`)."""
 NOT_WALKING = ("standing", "weak_reference")
+REFERENCE_CONTRADICTED = ("foot_contradicts",)
+
+FOOT_STILL_DEG_S = 50.0
+"""The foot IMU's witness (|foot gyro|, 15 Hz low-pass): a toe-off edge where the foot rotates
+slower than this throughout ±`FOOT_TOE_OFF_WINDOW_S` is no foot-off (at every matched Marpino
+toe-off edge the foot turns at ≥ 69 deg/s there, the push-off); a heel-strike edge preceded by
+≥ `FOOT_REST_BEFORE_HS_S` of such rest is no landing: the foot was down before (at every matched
+heel edge the foot had rested ≤ 0.17 s)."""
+FOOT_TOE_OFF_WINDOW_S = 0.05
+FOOT_REST_BEFORE_HS_S = 0.3
+
+
+def foot_contradicts(foot_t: np.ndarray, foot_rate_deg_s: np.ndarray, name: str, t_ref: float) -> bool:
+    """True where the foot IMU says the reference edge at `t_ref` is not the foot leaving
+    (toe-off) or landing (heel strike); see `FOOT_STILL_DEG_S`."""
+    if name == "toe_off":
+        w = np.abs(foot_t - t_ref) <= FOOT_TOE_OFF_WINDOW_S
+        return bool(w.any() and np.max(foot_rate_deg_s[w]) < FOOT_STILL_DEG_S)
+    w = (foot_t <= t_ref) & (foot_t > t_ref - FOOT_REST_BEFORE_HS_S)
+    return bool(w.sum() >= 2 and np.max(foot_rate_deg_s[w]) < FOOT_STILL_DEG_S)
 
 
 @dataclass
@@ -203,10 +243,19 @@ class HonestScore:
     steady_errors_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     n_steady_reference: int = 0
     weak_reference: bool = False
+    n_found_foot_contradicts: int = 0
+    """Found reference events the foot IMU would contradict (the witness rule's own false alarms)."""
+    n_false_foot_confirms: int = 0
+    """Valid detected events without a reference that the foot IMU does not contradict."""
 
     @property
     def n_walking_reference(self) -> int:
         return self.n_reference - sum(self.misses[c] for c in NOT_WALKING)
+
+    @property
+    def n_real_misses(self) -> int:
+        """Walking-event misses that no independent signal (the foot IMU) blames on the reference."""
+        return sum(v for c, v in self.misses.items() if c not in NOT_WALKING + REFERENCE_CONTRADICTED)
 
     @property
     def n_found(self) -> int:
@@ -251,6 +300,11 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
         fs = 1.0 / float(np.median(np.diff(t)))
         slow = lowpass(np.nan_to_num(imu.sagittal_gyro_rad_s) * DEG_PER_RAD, fs, 3.0)
         axial = np.nan_to_num(imu.long_sign * imu.gyro_rad_s[:, imu.long_axis] * DEG_PER_RAD)
+        foot = rec.imu(side, "foot")
+        if foot is not None:
+            foot_t = np.asarray(foot.time_s, dtype=float)
+            foot_w = lowpass(np.linalg.norm(np.nan_to_num(foot.gyro_rad_s), axis=1) * DEG_PER_RAD,
+                             1.0 / float(np.median(np.diff(foot_t))), 15.0)
         ms_all = ev.midswing_t_s
         ms_ok = ev.midswing_t_s[ev.midswing_valid]
         th, heel = rec.channels[f"{side}_heel_pressure"]
@@ -275,7 +329,7 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
             weak = in_walk.size < n_sw - 1
             dt_ = np.array([e.t_s for e in det])
             used = np.zeros(len(det), dtype=bool)
-            errors, flagged_err, steady_err, n_steady = [], [], [], 0
+            errors, flagged_err, steady_err, n_steady, n_fc = [], [], [], 0, 0
             flagged: dict[str, int] = {}
             misses = dict.fromkeys(MISS_CATEGORIES, 0)
             for r in ref:
@@ -288,6 +342,7 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
                 i = int(np.argmin(d)) if d.size else -1
                 if i >= 0 and d[i] <= tolerance_s:
                     used[i] = True
+                    n_fc += foot is not None and foot_contradicts(foot_t, foot_w, name, r)
                     e_ms = 1000 * (det[i].t_s - r)
                     if det[i].valid:
                         errors.append(e_ms)
@@ -302,6 +357,8 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
                     misses["standing"] += 1
                 elif weak:
                     misses["weak_reference"] += 1
+                elif foot is not None and foot_contradicts(foot_t, foot_w, name, r):
+                    misses["foot_contradicts"] += 1
                 elif not ms_all.size or r < ms_all[0] - 0.3 or r > ms_all[-1] + 0.3:
                     misses["first_last_step"] += 1
                 elif turning(r):
@@ -313,5 +370,8 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
                 fname, side, name, int(ref.size), np.array(errors), misses, n_valid,
                 0 if weak else sum(e.valid for e in unmatched), flagged=flagged, flagged_errors_ms=np.array(flagged_err),
                 n_detected=len(det), n_false_flagged=0 if weak else sum(not e.valid for e in unmatched),
-                steady_errors_ms=np.array(steady_err), n_steady_reference=int(n_steady), weak_reference=weak))
+                steady_errors_ms=np.array(steady_err), n_steady_reference=int(n_steady), weak_reference=weak,
+                n_found_foot_contradicts=int(n_fc),
+                n_false_foot_confirms=0 if weak or foot is None else sum(
+                    e.valid and not foot_contradicts(foot_t, foot_w, name, e.t_s) for e in unmatched)))
     return out
