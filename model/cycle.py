@@ -21,9 +21,12 @@ from scipy.integrate import solve_ivp
 from .anthropometry import Subject
 from .errors import ModelInputError
 from .initial import toe_off_state
-from .transitions import (ANKLE_FREE, ANKLE_LOCKED, GROUND_EPS_M, HEEL_DOWN_EPS_RAD, HEEL_RATE_EPS,  # noqa: F401
-                          KNEE_EPS, SK_FREE, SK_LOCKED, SK_OFF, heel_rocker_starts, stance_knee_mode,
-                          swing_ankle_start_mode, toe_stubs_at_toe_off, trailing_heel_comes_down)
+from .transitions import (ANKLE_FREE, ANKLE_HELD, ANKLE_LOCKED, EV_ANKLE, EV_DS_KNEE, EV_DS_REVERSE,  # noqa: F401
+                          EV_DS_UNLOCK, EV_FK_LOCK, EV_FK_UNLOCK, EV_FRONT_FLAT, EV_HEEL, EV_HEEL_DOWN, EV_HEEL_OFF,
+                          EV_PUSH_END, EV_SK_LOCK, EV_SK_UNLOCK, EV_SS_KNEE, EV_SS_REVERSE, EV_SS_UNLOCK, EV_TOE,
+                          EV_TOE_CLEAR, EV_UNLOAD, GROUND_EPS_M, HEEL_DOWN_EPS_RAD, HEEL_RATE_EPS, KNEE_EPS, MAX_EV,
+                          SK_FREE, SK_LOCKED, SK_OFF, ds_active_events, heel_rocker_starts, ss_active_events,
+                          stance_knee_mode, swing_ankle_start_mode, toe_stubs_at_toe_off, trailing_heel_comes_down)
 from .params import MuscleParams
 from .phases import DoubleStance, StanceSwing, foot_points, heel_strike
 from .state import InitialConditions
@@ -373,23 +376,23 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
             rec.append(t, y, sys, label, sys.hip_of)
             raise _Failure("toe_stub", f"the {SIDE_NAME[swing_side]} toe moved into the ground at toe-off")
         first = False
-        names, evs = [], []
-        names.append("heel"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[0] + GROUND_EPS_M, -1))
-        names.append("toe"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[1] + GROUND_EPS_M, -1))
-        names.append("reverse"); evs.append(_event(lambda t, y: sys.reverse_value(y), +1))
-        if not knee_locked:
-            names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
-        elif params.swing_knee_stop == "one_sided":
-            names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
-        if ankle_mode == "held":
-            names.append("toe_clear"); evs.append(_event(lambda t, y: sys.heel_toe_heights(y)[1] - params.toe_clearance_m, +1))
-        elif ankle_mode == "free":
-            direction = 1.0 if y[3] < ankle_target else -1.0
-            names.append("ankle"); evs.append(_event(lambda t, y: y[3] - ankle_target, direction))
-        if sk == SK_FREE:
-            names.append("sk_lock"); evs.append(_event(lambda t, y: y[8], -1))
-        elif sk == SK_LOCKED:
-            names.append("sk_unlock"); evs.append(_event(lambda t, y: sys.free_stance_knee_accel(y), +1))
+        # the active events (model.transitions' table, as the engine), each with its value here
+        values = {
+            EV_HEEL: ("heel", lambda t, y: sys.heel_toe_heights(y)[0] + GROUND_EPS_M),
+            EV_TOE: ("toe", lambda t, y: sys.heel_toe_heights(y)[1] + GROUND_EPS_M),
+            EV_SS_REVERSE: ("reverse", lambda t, y: sys.reverse_value(y)),
+            EV_SS_KNEE: ("knee", lambda t, y: y[2]),
+            EV_SS_UNLOCK: ("unlock", lambda t, y: sys.free_knee_accel(y)),
+            EV_TOE_CLEAR: ("toe_clear", lambda t, y: sys.heel_toe_heights(y)[1] - params.toe_clearance_m),
+            EV_ANKLE: ("ankle", lambda t, y: y[3] - ankle_target),
+            EV_SK_LOCK: ("sk_lock", lambda t, y: y[8]),
+            EV_SK_UNLOCK: ("sk_unlock", lambda t, y: sys.free_stance_knee_accel(y)),
+        }
+        mode_code = {"held": ANKLE_HELD, "free": ANKLE_FREE, "locked": ANKLE_LOCKED}[ankle_mode]
+        ev, evdir = _table()
+        n = ss_active_events(knee_locked, params.swing_knee_stop == "one_sided", mode_code, bool(y[3] < ankle_target),
+                             sk, ev, evdir)
+        names, evs = _active(values, n, ev, evdir)
         # DOP853 at rtol 1e-10 takes steps of tens of ms in swing; a toe that grazes the ground for a
         # few ms between two steps would pass unseen (a sign-change event), so swing steps are capped.
         sol = _integrate(sys, y, t, t_limit, evs, max_step=SWING_MAX_STEP_S)
@@ -432,6 +435,22 @@ def _run_stance_swing(body, params, equations, stance_side, ankle_xy, stance_kne
             y = y.copy(); y[3] = ankle_target; y[7] = 0.0
             ankle_mode = "locked"
             events_out.append(GaitEvent("ankle_lock", SIDE_NAME[swing_side], t))
+
+
+def _table():
+    """Buffers for the transition table's answer (event codes, directions)."""
+    return np.zeros(MAX_EV, np.int64), np.zeros(MAX_EV)
+
+
+def _active(values, n, ev, evdir):
+    """(names, solve_ivp events) of the transition table's n active events (codes ev, directions
+    evdir), each event's name and value function taken from ``values``."""
+    names, evs = [], []
+    for code, direction in zip(ev[:n], evdir[:n]):
+        name, fun = values[int(code)]
+        names.append(name)
+        evs.append(_event(fun, float(direction)))
+    return names, evs
 
 
 def _last_toe_off_s(events) -> float:
@@ -487,25 +506,21 @@ def _run_double_stance(body, params, front_side, front_pivot, rear_toe, front_kn
         y[7] = y[6] - y[5]  # pitch rate exactly 0 (the heel-strike impact leaves it at roundoff)
     while True:
         sys = chain(knee_locked, push_off, foot_flat, fk)
-        names, evs = [], []
-        if kappa > 0.0:
-            names.append("front_flat"); evs.append(_event(lambda t, y: sys.pitch_of(y), -1))
-        if foot_flat:
-            names.append("heel_off"); evs.append(_event(lambda t, y: sys.free_pitch_accel(y), -1))
-        else:
-            names.append("unload"); evs.append(_event(lambda t, y: sys.toe_force_y(y), -1))
-            if push_off and push_end is not None:
-                names.append("push_end"); evs.append(_event(lambda t, y: y[3] - push_end, -1))
-            names.append("heel_down"); evs.append(_event(lambda t, y: y[1] - y[2] + y[3] - HEEL_DOWN_EPS_RAD, +1))
-        names.append("reverse"); evs.append(_event(lambda t, y: sys.reverse_value(y), +1))
-        if knee_locked:
-            names.append("unlock"); evs.append(_event(lambda t, y: sys.free_knee_accel(y), +1))
-        else:
-            names.append("knee"); evs.append(_event(lambda t, y: y[2], -1))
-        if fk == SK_FREE:
-            names.append("fk_lock"); evs.append(_event(lambda t, y: y[8], -1))
-        elif fk == SK_LOCKED:
-            names.append("fk_unlock"); evs.append(_event(lambda t, y: sys.free_front_knee_accel(y), +1))
+        values = {
+            EV_FRONT_FLAT: ("front_flat", lambda t, y: sys.pitch_of(y)),
+            EV_HEEL_OFF: ("heel_off", lambda t, y: sys.free_pitch_accel(y)),
+            EV_UNLOAD: ("unload", lambda t, y: sys.toe_force_y(y)),
+            EV_PUSH_END: ("push_end", lambda t, y: y[3] - push_end),
+            EV_HEEL_DOWN: ("heel_down", lambda t, y: y[1] - y[2] + y[3] - HEEL_DOWN_EPS_RAD),
+            EV_DS_REVERSE: ("reverse", lambda t, y: sys.reverse_value(y)),
+            EV_DS_UNLOCK: ("unlock", lambda t, y: sys.free_knee_accel(y)),
+            EV_DS_KNEE: ("knee", lambda t, y: y[2]),
+            EV_FK_LOCK: ("fk_lock", lambda t, y: y[8]),
+            EV_FK_UNLOCK: ("fk_unlock", lambda t, y: sys.free_front_knee_accel(y)),
+        }
+        ev, evdir = _table()
+        n = ds_active_events(kappa > 0.0, foot_flat, push_off, push_end is not None, knee_locked, fk, ev, evdir)
+        names, evs = _active(values, n, ev, evdir)
         sol = _integrate(sys, y, t, t_limit, evs)
         hit = _first_event(sol, names)
         t_end = hit[1] if hit else float(sol.t[-1])

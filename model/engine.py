@@ -26,7 +26,11 @@ from numba import njit, prange
 from . import kernels as K
 from .anthropometry import Subject
 from .cycle import DEFAULT_F, REASONS, global_error
-from .transitions import GROUND_EPS_M, HEEL_RATE_EPS, KNEE_EPS
+from .transitions import (ANKLE_FREE, ANKLE_LOCKED, EV_DS_KNEE, EV_DS_REVERSE, EV_DS_UNLOCK,  # noqa: F401
+                          EV_FK_LOCK, EV_FK_UNLOCK, EV_FRONT_FLAT, EV_HEEL, EV_HEEL_DOWN, EV_HEEL_OFF, EV_PUSH_END,
+                          EV_SK_LOCK, EV_SK_UNLOCK, EV_SS_KNEE, EV_SS_REVERSE, EV_SS_UNLOCK, EV_TOE, EV_TOE_CLEAR,
+                          EV_UNLOAD, EV_ANKLE, GROUND_EPS_M, HEEL_RATE_EPS, KNEE_EPS, MAX_EV, ds_active_events,
+                          ss_active_events)
 from .errors import ModelInputError
 from .params import WALKING_IC_DEG, MuscleParams
 
@@ -48,11 +52,8 @@ NX = 17   # X_SK: the stance / front knee's mode (kernels.SK_*; not SK_OFF: y ca
 NS = K.NY_KNEE  # the integrator's stage stride: the largest state (10 with the yielding stance knee, else 8 used)
 PH_SS, PH_DS = 0, 1
 
-# -- events -------------------------------------------------------------------------------------
-EV_HEEL, EV_TOE, EV_SS_REVERSE, EV_SS_KNEE, EV_SS_UNLOCK, EV_TOE_CLEAR, EV_ANKLE, \
-    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE, EV_HEEL_OFF, EV_FRONT_FLAT, \
-    EV_SK_LOCK, EV_SK_UNLOCK, EV_FK_LOCK, EV_FK_UNLOCK = range(19)
-MAX_EV = 8
+# -- events: the codes and which are active in each phase and mode are model.transitions' table
+# (`ss_active_events`, `ds_active_events`), which model.cycle uses too.
 
 # -- per-lane outputs (columns of the float output matrix) ----------------------------------------
 O_T_HS_R, O_T_TO_L, O_T_HS_L, O_T_TO_R, O_STEP1, O_STEP2, O_HIP0, O_HIP_END = range(8)
@@ -131,30 +132,42 @@ def _events(b, c, p, x, ev, nev, y, g, w, fresh, only):
     event slot `only` alone (≥ 0). fresh: the last `_rhs` call was at this y (its double-stance
     q̈, λ in w are reused)."""
     if x[X_PHASE] == PH_SS:
-        heel_y, toe_y = K.swing_heel_toe_y(b, x[X_AX], x[X_AY], x[X_KNEE], y)
-        for k in range(nev):
-            if only >= 0 and k != only:
-                continue
-            e = ev[k]
-            if e == EV_HEEL:
-                g[k] = heel_y + GROUND_EPS_M
-            elif e == EV_TOE:
-                g[k] = toe_y + GROUND_EPS_M
-            elif e == EV_SS_REVERSE:
-                g[k] = K.ss_reverse_value(b, y)
-            elif e == EV_SS_KNEE:
-                g[k] = y[2]
-            elif e == EV_SS_UNLOCK:
-                g[k] = K.swing_accel_free_kernel(b, c, p, int(x[X_SIDE]), x[X_PAPER] != 0.0, y[1], y[2], y[5], 0.0, w)[1]
-            elif e == EV_TOE_CLEAR:
-                g[k] = toe_y - x[X_TOE_CLEAR]
-            elif e == EV_SK_LOCK:
-                g[k] = y[8]
-            elif e == EV_SK_UNLOCK:
-                g[k] = K.stance_free_accel_kernel(c, p, y[0], y[8], y[4], y[9], w)[1]
-            else:  # EV_ANKLE
-                g[k] = y[3] - p[K.P_ANKLE_TARGET]
+        _ss_events(b, c, p, x, ev, nev, y, g, w, only)
         return True
+    return _ds_events(b, c, p, x, ev, nev, y, g, w, fresh, only)
+
+
+@njit(cache=True)
+def _ss_events(b, c, p, x, ev, nev, y, g, w, only):
+    """The single-stance + swing event values (`_events`)."""
+    heel_y, toe_y = K.swing_heel_toe_y(b, x[X_AX], x[X_AY], x[X_KNEE], y)
+    for k in range(nev):
+        if only >= 0 and k != only:
+            continue
+        e = ev[k]
+        if e == EV_HEEL:
+            g[k] = heel_y + GROUND_EPS_M
+        elif e == EV_TOE:
+            g[k] = toe_y + GROUND_EPS_M
+        elif e == EV_SS_REVERSE:
+            g[k] = K.ss_reverse_value(b, y)
+        elif e == EV_SS_KNEE:
+            g[k] = y[2]
+        elif e == EV_SS_UNLOCK:
+            g[k] = K.swing_accel_free_kernel(b, c, p, int(x[X_SIDE]), x[X_PAPER] != 0.0, y[1], y[2], y[5], 0.0, w)[1]
+        elif e == EV_TOE_CLEAR:
+            g[k] = toe_y - x[X_TOE_CLEAR]
+        elif e == EV_SK_LOCK:
+            g[k] = y[8]
+        elif e == EV_SK_UNLOCK:
+            g[k] = K.stance_free_accel_kernel(c, p, y[0], y[8], y[4], y[9], w)[1]
+        else:  # EV_ANKLE
+            g[k] = y[3] - p[K.P_ANKLE_TARGET]
+
+
+@njit(cache=True)
+def _ds_events(b, c, p, x, ev, nev, y, g, w, fresh, only):
+    """The double-stance event values (`_events`); False if the chain is singular."""
     sk = int(x[X_SK])
     for k in range(nev):
         if only >= 0 and k != only:
@@ -249,6 +262,166 @@ def _sample_step(x, y, Q, h, t, t_hi, samp, sst, tmp):
 
 
 @njit(cache=True)
+def _initial_step(b, c, p, x, y, Kst, yn, n, rtol, atol, w):
+    """scipy's select_initial_step (order 4) from f0 = Kst[0:n]: (ok, h)."""
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + abs(y[i]) * rtol
+        d0 += (y[i] / sc) ** 2
+        d1 += (Kst[i] / sc) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    for i in range(n):
+        yn[i] = y[i] + h0 * Kst[i]
+    if not _rhs(b, c, p, x, yn, Kst, NS, w):
+        return False, 0.0
+    d2 = 0.0
+    for i in range(n):
+        sc = atol + abs(y[i]) * rtol
+        d2 += ((Kst[NS + i] - Kst[i]) / sc) ** 2
+    d2 = math.sqrt(d2 / n) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1 / 5)
+    return True, min(100 * h0, h1)
+
+
+@njit(cache=True)
+def _stages(b, c, p, x, y, Kst, ys, yn, n, h, w):
+    """The Dormand–Prince stages 2–7 of a step of size h from y (stage 1 in Kst[0:n]); yn the
+    5th-order solution. False if the double-stance system is singular."""
+    for s in range(1, 6):
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += _A[s, j] * Kst[j * NS + i]
+            ys[i] = y[i] + h * acc
+        if not _rhs(b, c, p, x, ys, Kst, s * NS, w):
+            return False
+    for i in range(n):
+        acc = 0.0
+        for j in range(6):
+            acc += _B[j] * Kst[j * NS + i]
+        yn[i] = y[i] + h * acc
+    return _rhs(b, c, p, x, yn, Kst, 6 * NS, w)
+
+
+@njit(cache=True)
+def _step(b, c, p, x, y, Kst, ys, yn, n, h, t, t_end, rtol, atol, w, counters, ds):
+    """One accepted step from (t, y), trying h and shrinking it by scipy's rule until the error
+    norm is < 1: (status, h, h_next); status 0 accepted (yn, Kst hold the new state and stages),
+    -1 singular system, -2 step size underflow."""
+    rejected = False
+    while True:
+        if h < 1e-14:
+            return -2, h, h
+        if t + h > t_end:
+            h = t_end - t
+        if not _stages(b, c, p, x, y, Kst, ys, yn, n, h, w):
+            return -1, h, h
+        counters[1] += 6
+        if ds:
+            counters[3] += 6
+        err = 0.0
+        for i in range(n):
+            acc = 0.0
+            for j in range(7):
+                acc += _E[j] * Kst[j * NS + i]
+            sc = atol + max(abs(y[i]), abs(yn[i])) * rtol
+            err += (h * acc / sc) ** 2
+        err = math.sqrt(err / n)
+        if err < 1.0:
+            if err == 0.0:
+                fac = MAX_FACTOR
+            else:
+                fac = min(MAX_FACTOR, SAFETY * err ** -0.2)
+            if rejected:
+                fac = min(1.0, fac)
+            return 0, h, h * fac
+        h *= max(MIN_FACTOR, SAFETY * err ** -0.2)
+        rejected = True
+
+
+@njit(cache=True, inline='always')
+def _count_step(counters, yn, ds):
+    """The work counters after an accepted step: steps (all, double stance), the swing shank's peak rate."""
+    counters[0] += 1
+    if ds:
+        counters[2] += 1
+    elif abs(yn[5] - yn[6]) > counters[4]:
+        counters[4] = abs(yn[5] - yn[6])
+
+
+@njit(cache=True, inline='always')
+def _toe_force_min(counters, ev, nev, g1):
+    """The smallest trailing-toe normal force at accepted double-stance steps (the unload event's value)."""
+    for k in range(nev):
+        if ev[k] == EV_UNLOAD and g1[k] < counters[5]:
+            counters[5] = g1[k]
+
+
+@njit(cache=True)
+def _illinois(b, c, p, x, ev, nev, y, Q, h, k, ga, gb, yr, gr, w):
+    """The crossing of event slot k inside the step, on s in [0, 1] of its dense output, by the
+    Illinois method (brentq's convention: a zero at an end is the root): (ok, s past the root)."""
+    sa, sb = 0.0, 1.0
+    side = 0
+    if ga == 0.0:
+        sb = 0.0
+    for _it in range(200):
+        if (sb - sa) * h <= 1e-12 or gb == 0.0 or ga == gb:
+            break
+        sm = sb - gb * (sb - sa) / (gb - ga)
+        if not (sa < sm < sb):
+            sm = 0.5 * (sa + sb)
+        _dense(y, Q, h, sm, yr)
+        if not _events(b, c, p, x, ev, nev, yr, gr, w, False, k):
+            return False, 0.0
+        gm = gr[k]
+        if gm == 0.0:
+            sa = sb = sm
+            break
+        if (gm > 0.0) == (gb > 0.0):
+            sb, gb = sm, gm
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            sa, ga = sm, gm
+            if side == 1:
+                gb *= 0.5
+            side = 1
+    return True, sb  # the end past the crossing, within 1e-12 s of the root
+
+
+@njit(cache=True)
+def _first_crossing(b, c, p, x, ev, evdir, nev, y, Kst, Q, g0, g1, yr, gr, n, h, t, w):
+    """The earliest event crossing in the accepted step (solve_ivp's find_active_events: up =
+    g ≤ 0 ≤ g_new, down = g ≥ 0 ≥ g_new, in its direction): (ok, slot or −1, its time, whether Q,
+    the dense output, was built)."""
+    first = -1
+    t_first = 0.0
+    have_q = False
+    for k in range(nev):
+        up = g0[k] <= 0.0 and g1[k] >= 0.0
+        down = g0[k] >= 0.0 and g1[k] <= 0.0
+        if (evdir[k] > 0 and up) or (evdir[k] < 0 and down):
+            if not have_q:
+                _dense_coeffs(Kst, Q, n)
+                have_q = True
+            ok, s_root = _illinois(b, c, p, x, ev, nev, y, Q, h, k, g0[k], g1[k], yr, gr, w)
+            if not ok:
+                return False, -1, 0.0, have_q
+            te = t + s_root * h
+            if first < 0 or te < t_first:
+                first, t_first = k, te
+    return True, first, t_first, have_q
+
+
+@njit(cache=True)
 def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf, w, counters, samp, sst):
     """Integrate the phase from (t, y) until the first active event or t_end.
 
@@ -257,19 +430,13 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
     size between phases. sst = [dt, next sample index, samples written] of the optional sampled
     trajectory (rows of samp; dt ≤ 0: off), filled on each accepted step's dense output."""
     n = y.shape[0]         # 8, or 10 with the yielding stance knee
-    Kst = buf[0:70]        # 7 stages × NS
-    yn = buf[70:70 + n]
-    ys = buf[80:80 + n]
-    Q = buf[90:130]
-    g0 = buf[130:138]
-    g1 = buf[138:146]
-    yr = buf[146:146 + n]
-    gr = buf[156:164]
-    f0 = Kst[0:n]
+    Kst, Q = buf[I_KST:I_KST + 7 * NS], buf[I_Q:I_Q + 4 * NS]
+    yn, ys, yr = buf[I_YN:I_YN + n], buf[I_YS:I_YS + n], buf[I_YR:I_YR + n]
+    g0, g1, gr = buf[I_G0:I_G0 + MAX_EV], buf[I_G1:I_G1 + MAX_EV], buf[I_GR:I_GR + MAX_EV]
     if not _rhs(b, c, p, x, y, Kst, 0, w):
         return -1, -1, t
-    counters[1] += 1
     ds = x[X_PHASE] == PH_DS
+    counters[1] += 1
     if ds:
         counters[3] += 1
     if not _events(b, c, p, x, ev, nev, y, g0, w, True, -1):
@@ -278,141 +445,28 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
     # lock), where a contact dip shorter than the old phase's step would be stepped over.
     h = min(hstate[0], FIRST_STEP_MAX_S)
     if h <= 0.0:
-        # scipy's select_initial_step (order 4)
-        d0 = 0.0
-        d1 = 0.0
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            d0 += (y[i] / sc) ** 2
-            d1 += (f0[i] / sc) ** 2
-        d0 = math.sqrt(d0 / n)
-        d1 = math.sqrt(d1 / n)
-        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-        for i in range(n):
-            yn[i] = y[i] + h0 * f0[i]
-        if not _rhs(b, c, p, x, yn, Kst, NS, w):
+        ok, h = _initial_step(b, c, p, x, y, Kst, yn, n, rtol, atol, w)
+        if not ok:
             return -1, -1, t
-        d2 = 0.0
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            d2 += ((Kst[NS + i] - f0[i]) / sc) ** 2
-        d2 = math.sqrt(d2 / n) / h0
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            h1 = max(1e-6, h0 * 1e-3)
-        else:
-            h1 = (0.01 / max(d1, d2)) ** (1 / 5)
-        h = min(100 * h0, h1)
     while t < t_end:
-        rejected = False
-        while True:
-            if h < 1e-14:
-                return -2, -1, t
-            if t + h > t_end:
-                h = t_end - t
-            # stages
-            for s in range(1, 6):
-                for i in range(n):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += _A[s, j] * Kst[j * NS + i]
-                    ys[i] = y[i] + h * acc
-                if not _rhs(b, c, p, x, ys, Kst, s * NS, w):
-                    return -1, -1, t
-            for i in range(n):
-                acc = 0.0
-                for j in range(6):
-                    acc += _B[j] * Kst[j * NS + i]
-                yn[i] = y[i] + h * acc
-            if not _rhs(b, c, p, x, yn, Kst, 6 * NS, w):
-                return -1, -1, t
-            counters[1] += 6
-            if ds:
-                counters[3] += 6
-            err = 0.0
-            for i in range(n):
-                acc = 0.0
-                for j in range(7):
-                    acc += _E[j] * Kst[j * NS + i]
-                sc = atol + max(abs(y[i]), abs(yn[i])) * rtol
-                err += (h * acc / sc) ** 2
-            err = math.sqrt(err / n)
-            if err < 1.0:
-                if err == 0.0:
-                    fac = MAX_FACTOR
-                else:
-                    fac = min(MAX_FACTOR, SAFETY * err ** -0.2)
-                if rejected:
-                    fac = min(1.0, fac)
-                h_next = h * fac
-                break
-            h *= max(MIN_FACTOR, SAFETY * err ** -0.2)
-            rejected = True
-        counters[0] += 1
-        if ds:
-            counters[2] += 1
-        else:
-            v = abs(yn[5] - yn[6])
-            if v > counters[4]:
-                counters[4] = v
+        st, h, h_next = _step(b, c, p, x, y, Kst, ys, yn, n, h, t, t_end, rtol, atol, w, counters, ds)
+        if st < 0:
+            return st, -1, t
+        _count_step(counters, yn, ds)
         t_new = t + h
         if not _events(b, c, p, x, ev, nev, yn, g1, w, True, -1):
             return -1, -1, t
         if ds:
-            for k in range(nev):
-                if ev[k] == EV_UNLOAD and g1[k] < counters[5]:
-                    counters[5] = g1[k]
-        # solve_ivp's find_active_events: up = g <= 0 <= g_new, down = g >= 0 >= g_new
-        first = -1
-        t_first = 0.0
-        have_q = False
-        for k in range(nev):
-            up = g0[k] <= 0.0 and g1[k] >= 0.0
-            down = g0[k] >= 0.0 and g1[k] <= 0.0
-            if (evdir[k] > 0 and up) or (evdir[k] < 0 and down):
-                if not have_q:
-                    _dense_coeffs(Kst, Q, n)
-                    have_q = True
-                # Illinois on s in [0, 1] (brentq's convention: a zero at an end is the root)
-                sa, sb = 0.0, 1.0
-                ga, gb = g0[k], g1[k]
-                side = 0
-                if ga == 0.0:
-                    sb = 0.0
-                for _it in range(200):
-                    if (sb - sa) * h <= 1e-12 or gb == 0.0 or ga == gb:
-                        break
-                    sm = sb - gb * (sb - sa) / (gb - ga)
-                    if not (sa < sm < sb):
-                        sm = 0.5 * (sa + sb)
-                    _dense(y, Q, h, sm, yr)
-                    if not _events(b, c, p, x, ev, nev, yr, gr, w, False, k):
-                        return -1, -1, t
-                    gm = gr[k]
-                    if gm == 0.0:
-                        sa = sb = sm
-                        break
-                    if (gm > 0.0) == (gb > 0.0):
-                        sb, gb = sm, gm
-                        if side == -1:
-                            ga *= 0.5
-                        side = -1
-                    else:
-                        sa, ga = sm, gm
-                        if side == 1:
-                            gb *= 0.5
-                        side = 1
-                s_root = sb  # the end past the crossing, within 1e-12 s of the root
-                te = t + s_root * h
-                if first < 0 or te < t_first:
-                    first, t_first = k, te
+            _toe_force_min(counters, ev, nev, g1)
+        ok, first, t_first, have_q = _first_crossing(b, c, p, x, ev, evdir, nev, y, Kst, Q, g0, g1, yr, gr, n, h, t, w)
+        if not ok:
+            return -1, -1, t
         if sst[0] > 0.0:
             if not have_q:
                 _dense_coeffs(Kst, Q, n)
-                have_q = True
             _sample_step(x, y, Q, h, t, t_first if first >= 0 else t_new, samp, sst, yr)
-        if first >= 0:
-            s_root = (t_first - t) / h if h > 0 else 0.0
-            _dense(y, Q, h, s_root, yr)
+        if first >= 0:   # y at the event, from the step's dense output
+            _dense(y, Q, h, (t_first - t) / h if h > 0 else 0.0, yr)
             for i in range(n):
                 y[i] = yr[i]
             if not ds and abs(y[5] - y[6]) > counters[4]:
@@ -434,6 +488,37 @@ def _integrate(b, c, p, x, ev, evdir, nev, y, t, t_end, hstate, rtol, atol, buf,
 # One gait cycle (the sequence of model.cycle.simulate_cycle)
 # ==============================================================================================
 
+# -- the cycle's work buffer (`_run_lanes` allocates BUF floats per block): one named layout,
+# checked for overlaps at import (`_check_layout`). Offsets of float slots:
+B_F0, B_YHS, B_HSO, B_TH, B_DTH, B_Y, B_X, B_HSTATE, B_PTS, B_DQF, B_YK, B_EVDIR, B_COUNTERS, B_SST, B_INTEG = (
+    170, 180, 190, 200, 206, 212, 222, 240, 244, 258, 264, 400, 410, 420, 500)
+B_INTEG_N = 164   # the integrator's part (INTEG_LAYOUT)
+BUF_LAYOUT = {  # name: (offset, length)
+    "f0": (B_F0, NS), "yhs": (B_YHS, NS), "hso": (B_HSO, 6), "theta0": (B_TH, 6), "dtheta0": (B_DTH, 6),
+    "y": (B_Y, NS), "x": (B_X, NX), "hstate": (B_HSTATE, 1), "pts": (B_PTS, 10), "dqf": (B_DQF, 5),
+    "yk": (B_YK, NS), "evdir": (B_EVDIR, MAX_EV), "counters": (B_COUNTERS, 6), "sst": (B_SST, 3),
+    "integrator": (B_INTEG, B_INTEG_N)}
+# ... and the integrator's own part (offsets inside "integrator")
+I_KST, I_YN, I_YS, I_Q, I_G0, I_G1, I_YR, I_GR = 0, 70, 80, 90, 130, 138, 146, 156
+INTEG_LAYOUT = {"stages": (I_KST, 7 * NS), "yn": (I_YN, NS), "ys": (I_YS, NS), "Q": (I_Q, 4 * NS),
+                "g0": (I_G0, MAX_EV), "g1": (I_G1, MAX_EV), "yr": (I_YR, NS), "gr": (I_GR, MAX_EV)}
+BUF = 700
+
+
+def _check_layout(layout: dict, size: int, what: str) -> None:
+    """No two slots of a work-buffer layout overlap, and all fit in `size` floats."""
+    spans = sorted((o, o + n, name) for name, (o, n) in layout.items())
+    for (a0, a1, na), (b0, b1, nb) in zip(spans, spans[1:]):
+        if b0 < a1:
+            raise AssertionError(f"{what}: {na} [{a0}, {a1}) overlaps {nb} [{b0}, {b1})")
+    if spans[0][0] < 0 or spans[-1][1] > size:
+        raise AssertionError(f"{what}: slots outside [0, {size})")
+
+
+_check_layout(BUF_LAYOUT, BUF, "engine work buffer")
+_check_layout(INTEG_LAYOUT, BUF_LAYOUT["integrator"][1], "integrator buffer")
+
+
 @njit(cache=True)
 def _stance_knee_start(c, p, y, w):
     """The stance knee's mode at the start of single stance (model.transitions.stance_knee_mode;
@@ -448,18 +533,6 @@ def _stance_knee_start(c, p, y, w):
 
 
 @njit(cache=True, inline='always')
-def _knee_events(sk, ev_lock, ev_unlock, ev, evdir, nev):
-    """Append the stance / front knee's event: its lock at the stop while free, its unlock while there."""
-    if sk == K.SK_FREE:
-        ev[nev], evdir[nev] = ev_lock, -1.0
-        nev += 1
-    elif sk == K.SK_LOCKED:
-        ev[nev], evdir[nev] = ev_unlock, 1.0
-        nev += 1
-    return nev
-
-
-@njit(cache=True, inline='always')
 def _set_ds_rates(y, dq, fk):
     """An impact's double-stance rates into y: q̇ (4), and θ̇_fk with the free front knee."""
     for i in range(4):
@@ -469,366 +542,354 @@ def _set_ds_rates(y, dq, fk):
 
 
 @njit(cache=True)
-def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp):
-    """Simulate one cycle; fills out[0:NO] (and samp's rows at t = k·dt_samp when dt_samp > 0) and
-    returns the reason code (0: valid)."""
-    for i in range(NO):
-        out[i] = math.nan
-    for i in range(O_NSTEPS, O_SHANK_PEAK + 1):
-        out[i] = 0.0
-    th, dth = buf[200:206], buf[206:212]
-    knee_dof = p[K.P_SK_ON] != 0.0 and not paper     # the yielding stance knee (model.cycle.yielding_knee)
+def _ss_context(x, p, paper, swing_side, stance_knee, ax, ay, knee_locked, ankle_mode, sk):
+    """The phase context x of single stance + swing."""
+    x[X_PHASE] = PH_SS
+    x[X_SK] = sk
+    x[X_SIDE] = swing_side
+    x[X_KNEE] = stance_knee
+    x[X_AX], x[X_AY] = ax, ay
+    x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
+    x[X_ANKLE_LOCKED] = 0.0 if ankle_mode == ANKLE_FREE else 1.0
+    x[X_PAPER] = 1.0 if paper else 0.0
+    x[X_TOE_CLEAR] = p[K.P_TOE_CLEARANCE]
+    x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
+
+
+@njit(cache=True)
+def _ss_effect(e, c, paper, y, yk, w, knee_locked, ankle_mode, sk, ankle_target):
+    """What a non-terminal single-stance event does (model.cycle._run_stance_swing): the swing knee's
+    lock impact / unlock, the stance knee's, the swing toe cleared, the swing ankle locked.
+    Returns (ok, knee_locked, ankle_mode, sk); ok False if the impact is singular."""
+    if e == EV_SS_KNEE:
+        if not K.swing_knee_impact_kernel(c, paper, y, yk, w):
+            return False, knee_locked, ankle_mode, sk
+        for i in range(8):
+            y[i] = yk[i]
+        y[2] = 0.0
+        knee_locked = True
+    elif e == EV_SS_UNLOCK:
+        knee_locked = False
+    elif e == EV_SK_LOCK:   # the stance knee at its extension stop (plastic impact)
+        K.stance_knee_lock_kernel(c, y, yk, w)
+        for i in range(y.shape[0]):
+            y[i] = yk[i]
+        sk = K.SK_LOCKED
+    elif e == EV_SK_UNLOCK:
+        sk = K.SK_FREE
+    elif e == EV_TOE_CLEAR:
+        ankle_mode = ANKLE_FREE
+    else:  # the swing ankle reaches its target and locks
+        y[3] = ankle_target
+        y[7] = 0.0
+        ankle_mode = ANKLE_LOCKED
+    return True, knee_locked, ankle_mode, sk
+
+
+@njit(cache=True)
+def _single_stance(b, c, p, paper, buf, w, ev, y, t, t_max, rtol, atol, samp, stance_knee, ax, ay, swing_side):
+    """Single stance + swing until the swing heel strikes (model.cycle._run_stance_swing): (code, t),
+    code 0 at a heel strike."""
+    x, evdir = buf[B_X:B_X + NX], buf[B_EVDIR:B_EVDIR + MAX_EV]
+    hstate, counters, sst = buf[B_HSTATE:B_HSTATE + 1], buf[B_COUNTERS:B_COUNTERS + 6], buf[B_SST:B_SST + 3]
+    ibuf, yk, pts = buf[B_INTEG:B_INTEG + B_INTEG_N], buf[B_YK:B_YK + NS], buf[B_PTS:B_PTS + 10]
+    knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
+    ankle_target = p[K.P_ANKLE_TARGET]
+    ankle_mode = K.swing_ankle_start_mode(y[3], y[7], ankle_target, p[K.P_ANKLE_EARLY] != 0.0)
+    if knee_locked:
+        y[2] = 0.0
+        y[6] = 0.0
+    sk = _stance_knee_start(c, p, y, w)
+    one_sided = p[K.P_KNEE_ONE_SIDED] != 0.0
+    first = True
+    while True:
+        _ss_context(x, p, paper, swing_side, stance_knee, ax, ay, knee_locked, ankle_mode, sk)
+        if first:
+            first = False
+            f0 = buf[B_F0:B_F0 + NS]
+            _rhs(b, c, p, x, y, f0, 0, w)
+            th_, tv_, ta_ = K.swing_toe_motion(b, ax, ay, stance_knee, y, f0)
+            if K.toe_stubs_at_toe_off(th_, tv_, ta_, GROUND_EPS_M):
+                return R_TOE_STUB, t
+        nev = ss_active_events(knee_locked, one_sided, ankle_mode, y[3] < ankle_target, sk, ev, evdir)
+        st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
+        if st < 0:
+            return (R_SINGULAR if st == -1 else R_NO_HS), t
+        if st == 0:
+            return R_NO_HS, t
+        e = ev[slot]
+        if e == EV_HEEL:
+            K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
+            shx, shy, stx, sty = K.foot_points_kernel(b, ax, ay, 0.0)
+            return (R_LANDED_BEHIND if pts[6] <= shx else 0), t
+        if e == EV_TOE:
+            return R_TOE_STUB, t
+        if e == EV_SS_REVERSE:
+            return R_STANCE_REVERSED, t
+        ok, knee_locked, ankle_mode, sk = _ss_effect(e, c, paper, y, yk, w, knee_locked, ankle_mode, sk, ankle_target)
+        if not ok:
+            return R_SINGULAR, t
+
+
+@njit(cache=True)
+def _heel_strike(b, c, p, buf, w, y, ax, ay, stance_knee, knee_dof):
+    """Heel strike (model.cycle.simulate_cycle): the whole body's plastic impact, the landing leg's
+    pivot (its heel on the rocker, else its ankle) and the state mapped into double stance (or, if
+    the trailing foot is released, the next single stance). y becomes the double-stance state [q, q̇]
+    (or the next stance's), with the front knee's [θ, 0] with the knee on (rigid in the impact).
+    Returns (contact or −1 singular, rocker, front pivot x, y, trailing toe x, y, κ, c_f, front knee)."""
+    pts, x = buf[B_PTS:B_PTS + 10], buf[B_X:B_X + NX]
+    K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
+    # the heel rocker (model.transitions): the front leg pivots about its heel until foot flat
+    pitch_hs = y[1] - y[2] + y[3]
+    rocker = K.heel_rocker_starts(p[K.P_ROCKER], pitch_hs)
+    kappa = p[K.P_ROCKER] if rocker else 0.0
+    cf = (pitch_hs - kappa * (y[1] - y[2] if knee_dof else y[1])) if rocker else 0.0   # ψ geared to the shank
+    fax, fay = (pts[6], pts[7]) if rocker else (pts[4], pts[5])
+    hx_, hy_, rtx, rty = K.foot_points_kernel(b, ax, ay, 0.0)
+    front_knee = y[2]
+    kn_hs = y[8] if knee_dof else stance_knee
+    q0, q1, q2, q3 = y[1], y[0], kn_hs, -(y[0] - kn_hs)
+    n = y.shape[0]
+    yhs, hso, f0 = buf[B_YHS:B_YHS + n], buf[B_HSO:B_HSO + 6], buf[B_F0:B_F0 + NS]
+    for i in range(n):
+        yhs[i] = y[i]
+    # the trailing foot's pre-impact load (the contact law, model.transitions)
+    _rhs(b, c, p, x, yhs, f0, 0, w)
+    load_impulse = K.stance_foot_load_kernel(b, ax, ay, stance_knee, yhs, f0) * p[K.P_HS_CONTACT_S]
+    contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, load_impulse, kappa, hso, w)
+    if contact < 0 or (contact == K.HS_RELEASED and rocker):
+        return contact, rocker, fax, fay, rtx, rty, kappa, cf, front_knee
+    y[0], y[1], y[2], y[3] = q0, q1, q2, q3
+    if knee_dof:   # the landing knee: rigid in the impact, at rest after it
+        y[8], y[9] = front_knee, 0.0
+    if contact == K.HS_RELEASED:   # the trailing leg leaves the ground at heel strike
+        y[4], y[5], y[6], y[7] = hso[0], hso[1], hso[2], -(hso[1] - hso[2])
+    else:
+        for i in range(4):
+            y[4 + i] = hso[i]
+    return contact, rocker, fax, fay, rtx, rty, kappa, cf, front_knee
+
+
+@njit(cache=True)
+def _ds_context(x, front_side, front_knee, fax, fay, rtx, rty, push_end, kappa, cf):
+    """The phase context x of double stance (its stops and modes are set as they change)."""
+    x[X_PHASE] = PH_DS
+    x[X_SIDE] = front_side
+    x[X_KNEE] = front_knee
+    x[X_AX], x[X_AY] = fax, fay
+    x[X_TX], x[X_TY] = rtx, rty
+    x[X_PUSH_END] = push_end
+    x[X_ROCKER_K], x[X_ROCKER_C] = kappa, cf
+
+
+@njit(cache=True)
+def _ds_start(b, c, p, buf, w, x, y, knee_dof, push_end):
+    """The start of double stance (model.cycle._run_double_stance): whether the trailing knee is at its
+    stop, the push-off on, the front knee's mode, whether the trailing heel stays down. Returns
+    (ok, knee_locked, push_off, fk, foot_flat); ok False if the chain is singular."""
+    knee_locked = False
+    x[X_PUSH] = 1.0
+    x[X_SK] = K.SK_OFF if not knee_dof else (K.SK_FREE if y[8] > KNEE_EPS or y[9] > 0.0 else K.SK_LOCKED)
+    if y[2] <= KNEE_EPS and y[6] <= 0.0:
+        if not _ds_solve(b, c, p, x, False, False, int(x[X_SK]), y, w):
+            return False, False, False, 0, False
+        knee_locked = w[K.W_DDQ + 2] <= 0.0
+    push_off = math.isnan(push_end) or y[3] > push_end
+    x[X_PUSH] = 1.0 if push_off else 0.0
+    fk = K.SK_OFF
+    if knee_dof:   # the front knee's mode (model.transitions.stance_knee_mode)
+        if not _ds_solve(b, c, p, x, knee_locked, False, K.SK_FREE, y, w):
+            return False, False, False, 0, False
+        fk = K.stance_knee_mode(True, y[8], y[9], w[K.W_DDK])
+        if fk == K.SK_LOCKED:
+            y[8], y[9] = 0.0, 0.0
+    x[X_SK] = fk
+    # the trailing foot starts flat: its heel stays down unless the toe-pivot chain lifts it
+    x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
+    x[X_FOOT_FLAT] = 0.0
+    f0 = buf[B_F0:B_F0 + NS]
+    if not _rhs(b, c, p, x, y, f0, 0, w):
+        return False, False, False, 0, False
+    foot_flat = K.trailing_heel_comes_down(f0[1] - f0[2] + f0[3], f0[5] - f0[6] + f0[7])
+    if foot_flat:
+        y[7] = y[6] - y[5]
+    return True, knee_locked, push_off, fk, foot_flat
+
+
+@njit(cache=True)
+def _foot_flat(b, c, x, y, dqf, w, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, fk):
+    """The front foot lands flat at the end of its heel rocker: the foot-slap impact, the front pivot
+    moved to the flat ankle (L6 ahead of the heel, L3 above it; into x), the rocker off. Returns 0,
+    R_SINGULAR or R_FRONT_REVERSED (the impact stopped the body)."""
+    if not K.ds_foot_slap_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, y, dqf, w, fk):
+        return R_SINGULAR
+    _set_ds_rates(y, dqf, fk)
+    x[X_AX], x[X_AY] = fax + b[K.B_L6], fay + b[K.B_L3]
+    x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
+    if K.ds_reverse_value(b, 0.0, 0.0, y) > -HEEL_RATE_EPS:
+        return R_FRONT_REVERSED
+    return 0
+
+
+@njit(cache=True)
+def _double_stance(b, c, p, buf, w, ev, y, t, t_max, rtol, atol, samp, front_side, front_knee, fax, fay, rtx, rty,
+                   kappa, cf, knee_dof):
+    """Double stance until the trailing toe-off (model.cycle._run_double_stance): (code, t, the
+    front ankle x, y); code 0 at toe-off."""
+    x, evdir = buf[B_X:B_X + NX], buf[B_EVDIR:B_EVDIR + MAX_EV]
+    hstate, counters, sst = buf[B_HSTATE:B_HSTATE + 1], buf[B_COUNTERS:B_COUNTERS + 6], buf[B_SST:B_SST + 3]
+    ibuf, dqf = buf[B_INTEG:B_INTEG + B_INTEG_N], buf[B_DQF:B_DQF + 5]
+    push_end = p[K.P_PUSH_END_RAD]
+    _ds_context(x, front_side, front_knee, fax, fay, rtx, rty, push_end, kappa, cf)
+    if K.ds_reverse_value(b, kappa, cf, y) > -HEEL_RATE_EPS:  # the heel strike stopped the body (model.cycle)
+        return R_FRONT_REVERSED, t, fax, fay
+    ok, knee_locked, push_off, fk, foot_flat = _ds_start(b, c, p, buf, w, x, y, knee_dof, push_end)
+    if not ok:
+        return R_SINGULAR, t, fax, fay
+    while True:
+        x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
+        x[X_PUSH] = 1.0 if push_off else 0.0
+        x[X_FOOT_FLAT] = 1.0 if foot_flat else 0.0
+        x[X_SK] = fk
+        nev = ds_active_events(kappa > 0.0, foot_flat, push_off, not math.isnan(push_end), knee_locked, fk, ev, evdir)
+        st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
+        if st < 0:
+            return (R_SINGULAR if st == -1 else R_NO_TO), t, fax, fay
+        if st == 0:
+            return R_NO_TO, t, fax, fay
+        e = ev[slot]
+        if e == EV_UNLOAD or e == EV_PUSH_END:
+            return (R_ROCKER if kappa > 0.0 else 0), t, fax, fay
+        if e == EV_HEEL_DOWN:
+            return R_HEEL_DOWN, t, fax, fay
+        if e == EV_DS_REVERSE:
+            return R_FRONT_REVERSED, t, fax, fay
+        if e == EV_FRONT_FLAT:  # the foot-slap impact; the front leg then pivots about its ankle
+            code = _foot_flat(b, c, x, y, dqf, w, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, fk)
+            fax, fay = x[X_AX], x[X_AY]
+            kappa, cf = 0.0, 0.0
+            if code != 0:
+                return code, t, fax, fay
+        elif e == EV_HEEL_OFF:
+            foot_flat = False
+        elif e == EV_DS_KNEE or e == EV_FK_LOCK:   # the trailing knee / the front knee at its stop
+            if e == EV_DS_KNEE:
+                y[2] = 0.0
+                knee_locked = True
+            else:
+                y[8] = 0.0
+            if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, y, dqf,
+                                      w, fk, e == EV_FK_LOCK):
+                return R_SINGULAR, t, fax, fay
+            _set_ds_rates(y, dqf, fk)
+            if e == EV_FK_LOCK:
+                fk = K.SK_LOCKED
+        elif e == EV_FK_UNLOCK:
+            fk = K.SK_FREE
+        else:   # EV_DS_UNLOCK
+            knee_locked = False
+
+
+@njit(cache=True)
+def _record_t4(b, out, y, kn, dkn, fax, fay, front_rate):
+    """θ_s, θ̇_s at the cycle's end t4 (double stance, left in front; or the released heel strike's
+    state, front_rate its front hip rate) and the hip, into out."""
+    out[O_TH_END + 0] = y[0]
+    out[O_TH_END + 1] = kn
+    out[O_TH_END + 2] = -(y[0] - kn)
+    out[O_TH_END + 3] = y[1]
+    out[O_TH_END + 4] = y[2]
+    out[O_TH_END + 5] = y[3]
+    out[O_DTH_END + 0] = front_rate
+    out[O_DTH_END + 1] = dkn
+    out[O_DTH_END + 2] = -(front_rate - dkn)
+    out[O_DTH_END + 3] = y[5]
+    out[O_DTH_END + 4] = y[6]
+    out[O_DTH_END + 5] = y[7]
+    hx, hy = K.ds_hip(b, kn, fax, fay, y[0])
+    out[O_HIP_END] = hx
+
+
+@njit(cache=True)
+def _cycle_start(b, p, paper, ic, out, buf, samp, dt_samp, knee_dof):
+    """Eq. 11's toe-off state into out and y (the stance knee's with the knee on), the sampled
+    trajectory's first row: the Eq. 11 status."""
+    th, dth = buf[B_TH:B_TH + 6], buf[B_DTH:B_DTH + 6]
     ny = K.NY_KNEE if knee_dof else 8
-    y = buf[212:212 + ny]
-    x = buf[222:222 + NX]
-    evdir = buf[400:400 + MAX_EV]
-    hstate = buf[240:241]
-    hstate[0] = 0.0
-    counters = buf[410:416]
-    for i in range(5):
-        counters[i] = 0.0
-    counters[5] = math.inf
-    pts = buf[244:254]
-    dq = buf[254:258]
-    dqf = buf[258:263]
-    yk = buf[264:274]
-    ibuf = buf[500:700]
-    sst = buf[420:423]
+    y, x, sst = buf[B_Y:B_Y + ny], buf[B_X:B_X + NX], buf[B_SST:B_SST + 3]
     sst[0], sst[1], sst[2] = dt_samp, 0.0, 0.0
     status = K.toe_off_kernel(b, paper, ic, th, dth)
     if status != K.EQ11_OK:
-        return R_EQ11
+        return status
     for i in range(6):
         out[O_TH0 + i] = th[i]
         out[O_DTH0 + i] = dth[i]
-    ax, ay = 0.0, b[K.B_L3]
-    stance_knee = th[1]   # 0 (Eq. 12) unless ic carries the front knee θ12 (ic[6:8])
     y[0], y[1], y[2], y[3] = th[0], th[3], th[4], th[5]
     y[4], y[5], y[6], y[7] = dth[0], dth[3], dth[4], 0.0  # swing ankle starts at rest (see cycle.py)
     if knee_dof:
-        y[8], y[9] = th[1], dth[1]    # the stance knee, straight at t0 (Eq. 12)
+        y[8], y[9] = th[1], dth[1]    # the stance knee, straight at t0 unless ic has θ12 (Eq. 12)
     if dt_samp > 0.0 and samp.shape[0] > 0:
         x[X_PHASE], x[X_SIDE], x[X_KNEE] = PH_SS, 2.0, th[1]
         _sample_store(x, y, samp[0])
         sst[1], sst[2] = 1.0, 1.0
-    hx0, hy0 = K.stance_hip(b, ax, ay, th[1], th[0])
+    hx0, hy0 = K.stance_hip(b, 0.0, b[K.B_L3], th[1], th[0])
     out[O_HIP0] = hx0
-    t = 0.0
-    stance_side = 1
-    one_sided = p[K.P_KNEE_ONE_SIDED] != 0.0
-    push_end = p[K.P_PUSH_END_RAD]
-    code = 0
+    return status
+
+
+@njit(cache=True)
+def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp):
+    """Simulate one cycle (the sequence of model.cycle.simulate_cycle); fills out[0:NO] (and samp's
+    rows at t = k·dt_samp when dt_samp > 0) and returns the reason code (0: valid)."""
+    for i in range(NO):
+        out[i] = math.nan
+    for i in range(O_NSTEPS, O_SHANK_PEAK + 1):
+        out[i] = 0.0
+    counters = buf[B_COUNTERS:B_COUNTERS + 6]
+    for i in range(5):
+        counters[i] = 0.0
+    counters[5] = math.inf
+    buf[B_HSTATE] = 0.0
+    knee_dof = p[K.P_SK_ON] != 0.0 and not paper     # the yielding stance knee (model.cycle.yielding_knee)
+    if _cycle_start(b, p, paper, ic, out, buf, samp, dt_samp, knee_dof) != K.EQ11_OK:
+        return R_EQ11
+    y = buf[B_Y:B_Y + (K.NY_KNEE if knee_dof else 8)]
+    ax, ay, stance_knee = 0.0, b[K.B_L3], buf[B_TH + 1]  # 0 (Eq. 12) unless ic carries the front knee θ12
+    t, stance_side, code = 0.0, 1, 0
     for half in range(2):
         swing_side = 3 - stance_side
-        # ---------------- single stance + swing ----------------
-        knee_locked = y[2] <= KNEE_EPS and y[6] <= 0.0
-        ankle_target = p[K.P_ANKLE_TARGET]
-        # 0 held, 1 free, 2 locked (model.transitions)
-        ankle_mode = K.swing_ankle_start_mode(y[3], y[7], ankle_target, p[K.P_ANKLE_EARLY] != 0.0)
-        if knee_locked:
-            y[2] = 0.0
-            y[6] = 0.0
-        sk = _stance_knee_start(c, p, y, w)
-        first = True
-        while True:
-            x[X_PHASE] = PH_SS
-            x[X_SK] = sk
-            x[X_SIDE] = swing_side
-            x[X_KNEE] = stance_knee
-            x[X_AX], x[X_AY] = ax, ay
-            x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
-            x[X_ANKLE_LOCKED] = 0.0 if ankle_mode == 1 else 1.0
-            x[X_PAPER] = 1.0 if paper else 0.0
-            x[X_TOE_CLEAR] = p[K.P_TOE_CLEARANCE]
-            x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
-            if first:
-                first = False
-                f0 = buf[170:180]
-                _rhs(b, c, p, x, y, f0, 0, w)
-                th_, tv_, ta_ = K.swing_toe_motion(b, ax, ay, stance_knee, y, f0)
-                if K.toe_stubs_at_toe_off(th_, tv_, ta_, GROUND_EPS_M):
-                    code = R_TOE_STUB
-                    break
-            nev = 0
-            ev[0], evdir[0] = EV_HEEL, -1.0
-            ev[1], evdir[1] = EV_TOE, -1.0
-            ev[2], evdir[2] = EV_SS_REVERSE, 1.0
-            nev = 3
-            if not knee_locked:
-                ev[nev], evdir[nev] = EV_SS_KNEE, -1.0
-                nev += 1
-            elif one_sided:
-                ev[nev], evdir[nev] = EV_SS_UNLOCK, 1.0
-                nev += 1
-            if ankle_mode == 0:
-                ev[nev], evdir[nev] = EV_TOE_CLEAR, 1.0
-                nev += 1
-            elif ankle_mode == 1:
-                ev[nev], evdir[nev] = EV_ANKLE, 1.0 if y[3] < ankle_target else -1.0
-                nev += 1
-            nev = _knee_events(sk, EV_SK_LOCK, EV_SK_UNLOCK, ev, evdir, nev)
-            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
-            if st < 0:
-                code = R_SINGULAR if st == -1 else R_NO_HS
-                break
-            if st == 0:
-                code = R_NO_HS
-                break
-            e = ev[slot]
-            if e == EV_HEEL:
-                K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
-                shx, shy, stx, sty = K.foot_points_kernel(b, ax, ay, 0.0)
-                if pts[6] <= shx:
-                    code = R_LANDED_BEHIND
-                break
-            if e == EV_TOE:
-                code = R_TOE_STUB
-                break
-            if e == EV_SS_REVERSE:
-                code = R_STANCE_REVERSED
-                break
-            if e == EV_SS_KNEE:
-                if not K.swing_knee_impact_kernel(c, paper, y, yk, w):
-                    code = R_SINGULAR
-                    break
-                for i in range(8):
-                    y[i] = yk[i]
-                y[2] = 0.0
-                knee_locked = True
-            elif e == EV_SS_UNLOCK:
-                knee_locked = False
-            elif e == EV_SK_LOCK:   # the stance knee at its extension stop (plastic impact)
-                K.stance_knee_lock_kernel(c, y, yk, w)
-                for i in range(ny):
-                    y[i] = yk[i]
-                sk = K.SK_LOCKED
-            elif e == EV_SK_UNLOCK:
-                sk = K.SK_FREE
-            elif e == EV_TOE_CLEAR:
-                ankle_mode = 1
-            else:  # ankle lock
-                y[3] = ankle_target
-                y[7] = 0.0
-                ankle_mode = 2
+        code, t = _single_stance(b, c, p, paper, buf, w, ev, y, t, t_max, rtol, atol, samp, stance_knee, ax, ay, swing_side)
         if code != 0:
             break
         if abs(y[5] - y[6]) > counters[4]:
             counters[4] = abs(y[5] - y[6])
-        if half == 0:
-            out[O_T_HS_R] = t
-            out[O_THIGH_HS_R] = y[5]
-            out[O_KNEE_HS_R] = y[2]
-        else:
-            out[O_T_HS_L] = t
-            out[O_THIGH_HS_L] = y[5]
-            out[O_KNEE_HS_L] = y[2]
-        # ---------------- heel strike ----------------
-        K.swing_points_kernel(b, ax, ay, stance_knee, y, pts)
-        # the heel rocker (model.transitions): the front leg pivots about its heel until foot flat
-        pitch_hs = y[1] - y[2] + y[3]
-        rocker = K.heel_rocker_starts(p[K.P_ROCKER], pitch_hs)
-        kappa = p[K.P_ROCKER] if rocker else 0.0
-        cf = (pitch_hs - kappa * (y[1] - y[2] if knee_dof else y[1])) if rocker else 0.0   # ψ geared to the shank
-        fax, fay = (pts[6], pts[7]) if rocker else (pts[4], pts[5])
-        hx_, hy_, rtx, rty = K.foot_points_kernel(b, ax, ay, 0.0)
+        out[O_T_HS_R if half == 0 else O_T_HS_L] = t
+        out[O_THIGH_HS_R if half == 0 else O_THIGH_HS_L] = y[5]
+        out[O_KNEE_HS_R if half == 0 else O_KNEE_HS_L] = y[2]
+        contact, rocker, fax, fay, rtx, rty, kappa, cf, front_knee = _heel_strike(b, c, p, buf, w, y, ax, ay, stance_knee,
+                                                                                   knee_dof)
         out[O_STEP1 + half] = (fax + b[K.B_L6] if rocker else fax) - ax
-        front_knee = y[2]
-        kn_hs = y[8] if knee_dof else stance_knee
-        q0, q1, q2, q3 = y[1], y[0], kn_hs, -(y[0] - kn_hs)
-        yhs = buf[180:180 + ny]
-        hso = buf[190:196]
-        for i in range(ny):
-            yhs[i] = y[i]
-        # the trailing foot's pre-impact load (the contact law, model.transitions)
-        f0 = buf[170:180]
-        _rhs(b, c, p, x, yhs, f0, 0, w)
-        load_impulse = K.stance_foot_load_kernel(b, ax, ay, stance_knee, yhs, f0) * p[K.P_HS_CONTACT_S]
-        contact = K.hs_impact_kernel(b, ax, ay, stance_knee, yhs, rtx, rty, load_impulse, kappa, hso, w)
-        if contact < 0:
-            code = R_SINGULAR
+        if contact < 0 or (contact == K.HS_RELEASED and rocker):
+            code = R_SINGULAR if contact < 0 else R_ROCKER
             break
-        if contact == K.HS_RELEASED and rocker:
-            code = R_ROCKER
-            break
-        y[0], y[1], y[2], y[3] = q0, q1, q2, q3
-        if knee_dof:   # the landing knee: rigid in the impact, at rest after it
-            y[8], y[9] = front_knee, 0.0
-        if contact == K.HS_RELEASED:
-            # the trailing leg leaves the ground at heel strike (model.cycle.simulate_cycle)
-            y[4], y[5], y[6], y[7] = hso[0], hso[1], hso[2], -(hso[1] - hso[2])
-            if half == 0:
-                out[O_T_TO_L] = t
-                out[O_TO_KNEE_L] = q2
-                out[O_TO_ANKLE_L] = q3
-            else:
-                out[O_T_TO_R] = t
-                out[O_TH_END + 0] = q0
-                out[O_TH_END + 1] = front_knee
-                out[O_TH_END + 2] = -(q0 - front_knee)
-                out[O_TH_END + 3] = q1
-                out[O_TH_END + 4] = q2
-                out[O_TH_END + 5] = q3
-                out[O_DTH_END + 0] = hso[0]
-                out[O_DTH_END + 1] = 0.0
-                out[O_DTH_END + 2] = -hso[0]
-                out[O_DTH_END + 3] = y[5]
-                out[O_DTH_END + 4] = y[6]
-                out[O_DTH_END + 5] = y[7]
-                hx, hy = K.ds_hip(b, front_knee, fax, fay, q0)
-                out[O_HIP_END] = hx
-            ax, ay, stance_knee, stance_side = fax, fay, front_knee, swing_side
-            continue
-        for i in range(4):
-            y[4 + i] = hso[i]
-        # ---------------- double stance ----------------
-        front_side = swing_side
-        x[X_PHASE] = PH_DS
-        x[X_SIDE] = front_side
-        x[X_KNEE] = front_knee
-        x[X_AX], x[X_AY] = fax, fay
-        x[X_TX], x[X_TY] = rtx, rty
-        x[X_PUSH_END] = push_end
-        x[X_ROCKER_K], x[X_ROCKER_C] = kappa, cf
-        if K.ds_reverse_value(b, kappa, cf, y) > -HEEL_RATE_EPS:  # the heel strike stopped the body (model.cycle)
-            code = R_FRONT_REVERSED
-            break
-        knee_locked = False
-        x[X_PUSH] = 1.0
-        x[X_SK] = K.SK_OFF if not knee_dof else (K.SK_FREE if y[8] > KNEE_EPS or y[9] > 0.0 else K.SK_LOCKED)
-        if y[2] <= KNEE_EPS and y[6] <= 0.0:
-            if not _ds_solve(b, c, p, x, False, False, int(x[X_SK]), y, w):
-                code = R_SINGULAR
+        if contact != K.HS_RELEASED:
+            code, t, fax, fay = _double_stance(b, c, p, buf, w, ev, y, t, t_max, rtol, atol, samp, swing_side, front_knee,
+                                               fax, fay, rtx, rty, kappa, cf, knee_dof)
+            if code != 0:
                 break
-            knee_locked = w[K.W_DDQ + 2] <= 0.0
-        push_off = math.isnan(push_end) or y[3] > push_end
-        x[X_PUSH] = 1.0 if push_off else 0.0
-        fk = K.SK_OFF
-        if knee_dof:   # the front knee's mode (model.transitions.stance_knee_mode)
-            if not _ds_solve(b, c, p, x, knee_locked, False, K.SK_FREE, y, w):
-                code = R_SINGULAR
-                break
-            fk = K.stance_knee_mode(True, y[8], y[9], w[K.W_DDK])
-            if fk == K.SK_LOCKED:
-                y[8], y[9] = 0.0, 0.0
-        x[X_SK] = fk
-        # the trailing foot starts flat: its heel stays down unless the toe-pivot chain lifts it
-        x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
-        x[X_PUSH] = 1.0 if push_off else 0.0
-        x[X_FOOT_FLAT] = 0.0
-        f0 = buf[170:180]
-        if not _rhs(b, c, p, x, y, f0, 0, w):
-            code = R_SINGULAR
-            break
-        foot_flat = K.trailing_heel_comes_down(f0[1] - f0[2] + f0[3], f0[5] - f0[6] + f0[7])
-        if foot_flat:
-            y[7] = y[6] - y[5]
-        while True:
-            x[X_KNEE_LOCKED] = 1.0 if knee_locked else 0.0
-            x[X_PUSH] = 1.0 if push_off else 0.0
-            x[X_FOOT_FLAT] = 1.0 if foot_flat else 0.0
-            x[X_SK] = fk
-            nev = 0
-            if kappa > 0.0:
-                ev[nev], evdir[nev] = EV_FRONT_FLAT, -1.0
-                nev += 1
-            if foot_flat:
-                ev[nev], evdir[nev] = EV_HEEL_OFF, -1.0
-                nev += 1
-            else:
-                ev[nev], evdir[nev] = EV_UNLOAD, -1.0
-                nev += 1
-                if push_off and not math.isnan(push_end):
-                    ev[nev], evdir[nev] = EV_PUSH_END, -1.0
-                    nev += 1
-                ev[nev], evdir[nev] = EV_HEEL_DOWN, 1.0
-                nev += 1
-            ev[nev], evdir[nev] = EV_DS_REVERSE, 1.0
-            nev += 1
-            if knee_locked:
-                ev[nev], evdir[nev] = EV_DS_UNLOCK, 1.0
-            else:
-                ev[nev], evdir[nev] = EV_DS_KNEE, -1.0
-            nev += 1
-            nev = _knee_events(fk, EV_FK_LOCK, EV_FK_UNLOCK, ev, evdir, nev)
-            st, slot, t = _integrate(b, c, p, x, ev, evdir, nev, y, t, t_max, hstate, rtol, atol, ibuf, w, counters, samp, sst)
-            if st < 0:
-                code = R_SINGULAR if st == -1 else R_NO_TO
-                break
-            if st == 0:
-                code = R_NO_TO
-                break
-            e = ev[slot]
-            if e == EV_UNLOAD or e == EV_PUSH_END:
-                if kappa > 0.0:
-                    code = R_ROCKER
-                break
-            if e == EV_FRONT_FLAT:  # the foot-slap impact; the front leg then pivots about its ankle
-                if not K.ds_foot_slap_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat,
-                                             y, dqf, w, fk):
-                    code = R_SINGULAR
-                    break
-                _set_ds_rates(y, dqf, fk)
-                fax, fay = fax + b[K.B_L6], fay + b[K.B_L3]
-                kappa, cf = 0.0, 0.0
-                x[X_AX], x[X_AY] = fax, fay
-                x[X_ROCKER_K], x[X_ROCKER_C] = 0.0, 0.0
-                if K.ds_reverse_value(b, 0.0, 0.0, y) > -HEEL_RATE_EPS:
-                    code = R_FRONT_REVERSED
-                    break
-                continue
-            if e == EV_HEEL_OFF:
-                foot_flat = False
-                continue
-            if e == EV_HEEL_DOWN:
-                code = R_HEEL_DOWN
-                break
-            if e == EV_DS_REVERSE:
-                code = R_FRONT_REVERSED
-                break
-            if e == EV_DS_KNEE or e == EV_FK_LOCK:   # the trailing knee / the front knee at its stop
-                if e == EV_DS_KNEE:
-                    y[2] = 0.0
-                    knee_locked = True
-                else:
-                    y[8] = 0.0
-                if not K.ds_impact_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, y, dqf,
-                                          w, fk, e == EV_FK_LOCK):
-                    code = R_SINGULAR
-                    break
-                _set_ds_rates(y, dqf, fk)
-                if e == EV_FK_LOCK:
-                    fk = K.SK_LOCKED
-            elif e == EV_FK_UNLOCK:
-                fk = K.SK_FREE
-            else:
-                knee_locked = False
-        if code != 0:
-            break
+        kn, dkn = (y[8], y[9]) if knee_dof and contact != K.HS_RELEASED else (front_knee, 0.0)
         if half == 0:
             out[O_T_TO_L] = t
             out[O_TO_KNEE_L] = y[2]
             out[O_TO_ANKLE_L] = y[3]
         else:
             out[O_T_TO_R] = t
-            # θ_s, θ̇_s at t4 (DS, left in front) and the hip
-            kn, dkn = (y[8], y[9]) if knee_dof else (front_knee, 0.0)
-            out[O_TH_END + 0] = y[0]
-            out[O_TH_END + 1] = kn
-            out[O_TH_END + 2] = -(y[0] - kn)
-            out[O_TH_END + 3] = y[1]
-            out[O_TH_END + 4] = y[2]
-            out[O_TH_END + 5] = y[3]
-            out[O_DTH_END + 0] = y[4]
-            out[O_DTH_END + 1] = dkn
-            out[O_DTH_END + 2] = -(y[4] - dkn)
-            out[O_DTH_END + 3] = y[5]
-            out[O_DTH_END + 4] = y[6]
-            out[O_DTH_END + 5] = y[7]
-            hx, hy = K.ds_hip(b, kn, fax, fay, y[0])
-            out[O_HIP_END] = hx
+            _record_t4(b, out, y, kn, dkn, fax, fay, y[4] if contact != K.HS_RELEASED else buf[B_HSO])
         # toe-off: the front leg becomes the stance leg; the swing ankle starts at rest
         ax, ay, stance_knee, stance_side = fax, fay, front_knee, swing_side
-        y[7] = 0.0
+        if contact != K.HS_RELEASED:
+            y[7] = 0.0
     out[O_NSTEPS] = counters[0]
     out[O_NRHS] = counters[1]
     out[O_NSTEPS_DS] = counters[2]
@@ -844,7 +905,7 @@ def _run_lanes(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, o
     n = IC.shape[0]
     nblocks = (n + block - 1) // block
     for kb in prange(nblocks):
-        buf = np.empty(700)
+        buf = np.empty(BUF)
         w = np.empty(K.WORK)
         ev = np.empty(MAX_EV, np.int64)
         lo = kb * block
@@ -852,7 +913,7 @@ def _run_lanes(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, o
         for i in range(lo, hi):
             j = body_index[i]
             codes[i] = _cycle(B[j], C[j], P[param_index[i]], paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev, S[i], dt_samp)
-            ns[i] = int(buf[422])
+            ns[i] = int(buf[B_SST + 2])
 
 
 # ==============================================================================================

@@ -134,3 +134,74 @@ def stance_knee_mode(on, th, dth, free_accel):
     if th <= KNEE_EPS and dth <= 0.0 and free_accel <= 0.0:
         return SK_LOCKED
     return SK_FREE
+
+
+# ----------------------------------------------------------------------------------------------
+# The transition table: which events are active in each phase and mode (both paths call these).
+# ----------------------------------------------------------------------------------------------
+# Event codes. Single stance + swing: the swing heel / toe reach the ground, the stance leg falls
+# back, the swing knee locks / unlocks (one-sided stop), the swing toe clears / the swing ankle
+# reaches its target, the stance knee locks / unlocks at its stop. Double stance: the trailing toe
+# unloads / the push-off is spent / the trailing heel comes down, the body stops, the trailing knee
+# unlocks / locks, heel-off, the front foot lands flat (heel rocker), the front knee locks / unlocks.
+EV_HEEL, EV_TOE, EV_SS_REVERSE, EV_SS_KNEE, EV_SS_UNLOCK, EV_TOE_CLEAR, EV_ANKLE, \
+    EV_UNLOAD, EV_PUSH_END, EV_HEEL_DOWN, EV_DS_REVERSE, EV_DS_UNLOCK, EV_DS_KNEE, EV_HEEL_OFF, EV_FRONT_FLAT, \
+    EV_SK_LOCK, EV_SK_UNLOCK, EV_FK_LOCK, EV_FK_UNLOCK = range(19)
+MAX_EV = 8   # the most events active at once
+
+
+@njit(cache=True, inline='always')
+def _add(ev, evdir, n, code, direction):
+    ev[n], evdir[n] = code, direction
+    return n + 1
+
+
+@njit(cache=True)
+def ss_active_events(knee_locked, one_sided, ankle_mode, ankle_below_target, sk, ev, evdir):
+    """The active events of single stance + swing, in order (an earlier one wins a tie), with their
+    directions (+1 rising, −1 falling through 0), into ev / evdir; returns how many. ankle_mode:
+    ANKLE_HELD, ANKLE_FREE (direction toward the target) or ANKLE_LOCKED; sk: the stance knee's mode."""
+    n = _add(ev, evdir, 0, EV_HEEL, -1.0)
+    n = _add(ev, evdir, n, EV_TOE, -1.0)
+    n = _add(ev, evdir, n, EV_SS_REVERSE, 1.0)
+    if not knee_locked:
+        n = _add(ev, evdir, n, EV_SS_KNEE, -1.0)
+    elif one_sided:
+        n = _add(ev, evdir, n, EV_SS_UNLOCK, 1.0)
+    if ankle_mode == ANKLE_HELD:
+        n = _add(ev, evdir, n, EV_TOE_CLEAR, 1.0)
+    elif ankle_mode == ANKLE_FREE:
+        n = _add(ev, evdir, n, EV_ANKLE, 1.0 if ankle_below_target else -1.0)
+    if sk == SK_FREE:
+        n = _add(ev, evdir, n, EV_SK_LOCK, -1.0)
+    elif sk == SK_LOCKED:
+        n = _add(ev, evdir, n, EV_SK_UNLOCK, 1.0)
+    return n
+
+
+@njit(cache=True)
+def ds_active_events(on_rocker, foot_flat, push_off, push_end_set, knee_locked, fk, ev, evdir):
+    """The active events of double stance, in order, as `ss_active_events`: the front foot's landing
+    while on its heel rocker; heel-off while the trailing foot is flat, else the toe unloading, the
+    push-off spent (if it has an end and is on) and the heel coming down; the body stopping; the
+    trailing knee's unlock (at its stop) or lock; the front knee's lock / unlock (mode fk)."""
+    n = 0
+    if on_rocker:
+        n = _add(ev, evdir, n, EV_FRONT_FLAT, -1.0)
+    if foot_flat:
+        n = _add(ev, evdir, n, EV_HEEL_OFF, -1.0)
+    else:
+        n = _add(ev, evdir, n, EV_UNLOAD, -1.0)
+        if push_off and push_end_set:
+            n = _add(ev, evdir, n, EV_PUSH_END, -1.0)
+        n = _add(ev, evdir, n, EV_HEEL_DOWN, 1.0)
+    n = _add(ev, evdir, n, EV_DS_REVERSE, 1.0)
+    if knee_locked:
+        n = _add(ev, evdir, n, EV_DS_UNLOCK, 1.0)
+    else:
+        n = _add(ev, evdir, n, EV_DS_KNEE, -1.0)
+    if fk == SK_FREE:
+        n = _add(ev, evdir, n, EV_FK_LOCK, -1.0)
+    elif fk == SK_LOCKED:
+        n = _add(ev, evdir, n, EV_FK_UNLOCK, 1.0)
+    return n
