@@ -1023,18 +1023,66 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     ``params`` may also be a sequence of MuscleParams with ``params_index`` (n,) naming each lane's.
     ``param_vectors`` (k, `kernels.NP`): the sets as `kernels.param_vector` rows instead of ``params``
     (which is then ignored; for callers that build many sets, e.g. the fit)."""
-    params = MuscleParams() if params is None else params
-    plist = list(params) if isinstance(params, (list, tuple)) else [params]
+    P = _param_rows(params, param_vectors)
+    if equations not in ("derived", "paper"):
+        raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
+    ic, male, st, ma = _lane_inputs(is_male, stature_m, mass_kg, ic_deg)
+    n = ic.shape[0]
+    if not (t_max_s > 0 and rtol > 0 and atol > 0):
+        raise ModelInputError("t_max_s, rtol, atol: expected positive numbers")
+    if sample_dt_s is not None and not (math.isfinite(sample_dt_s) and sample_dt_s > 0):
+        raise ModelInputError(f"sample_dt_s={sample_dt_s!r}: expected a positive number of seconds or None")
+    B, C, index = _lane_bodies(male, st, ma)
+    m = int(math.floor(t_max_s / sample_dt_s + 1e-9)) + 1 if sample_dt_s else 0
+    S = np.full((n, m, 12), np.nan)
+    ns = np.zeros(n, np.int64)
+    if params_index is None:
+        if len(P) != 1:
+            raise ModelInputError("params_index: expected (n,) indices into params when params is a sequence")
+        pidx = np.zeros(n, np.int64)
+    else:
+        pidx = np.asarray(params_index, dtype=np.int64).ravel()
+        if pidx.shape != (n,) or (n and (pidx.min() < 0 or pidx.max() >= len(P))):
+            raise ModelInputError(f"params_index: expected {n} indices in 0..{len(P) - 1}")
+    out = np.empty((n, NO))
+    codes = np.zeros(n, np.int64)
+    if n:
+        import numba
+        old = numba.get_num_threads()
+        if threads is not None:
+            numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        try:
+            block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
+            _run_lanes(B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
+                       float(rtol), float(atol), out, codes, block, S, float(sample_dt_s or 0.0), ns)
+        finally:
+            numba.set_num_threads(old)
+    samples = {}
+    if sample_dt_s:
+        np.degrees(S, out=S)
+        samples = dict(sample_dt_s=float(sample_dt_s), sample_t_s=np.arange(m) * float(sample_dt_s),
+                       sample_theta_deg=S[:, :, :6], sample_dtheta_deg_s=S[:, :, 6:], n_samples=ns)
+    return _lane_results(out, codes, samples)
+
+
+def _param_rows(params, param_vectors) -> np.ndarray:
+    """The kernels' parameter rows (k, NP): from `param_vectors`, else from MuscleParams (one or a sequence)."""
     if param_vectors is not None:
         pv = np.ascontiguousarray(np.atleast_2d(np.asarray(param_vectors, dtype=float)))
         if pv.ndim != 2 or pv.shape[1] != K.NP or not np.isfinite(np.delete(pv, K.P_PUSH_END_RAD, axis=1)).all():
             raise ModelInputError(f"param_vectors: expected a finite (k, {K.NP}) array of kernels.param_vector rows")
-        plist = [None] * len(pv)
-    for q in ([] if param_vectors is not None else plist):
+        return pv
+    params = MuscleParams() if params is None else params
+    plist = list(params) if isinstance(params, (list, tuple)) else [params]
+    for q in plist:
         if not isinstance(q, MuscleParams):
             raise ModelInputError(f"params: expected model.MuscleParams (or a sequence of them), got {type(q).__name__}")
-    if equations not in ("derived", "paper"):
-        raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
+    return np.stack([K.param_vector(q) for q in plist])
+
+
+def _lane_inputs(is_male, stature_m, mass_kg, ic_deg):
+    """Checked lane inputs: ic (n, 8) in deg (θ12, θ̇12 = 0 appended to six values: Eq. 12) and the
+    subjects broadcast to (n,)."""
     ic = np.asarray(ic_deg, dtype=float)
     if ic.ndim == 1:
         ic = ic[None, :]
@@ -1051,36 +1099,12 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
         ma = np.broadcast_to(np.asarray(mass_kg, dtype=float), (n,))
     except ValueError:
         raise ModelInputError(f"is_male, stature_m, mass_kg: expected scalars or arrays of length {n}") from None
-    if not (t_max_s > 0 and rtol > 0 and atol > 0):
-        raise ModelInputError("t_max_s, rtol, atol: expected positive numbers")
-    if sample_dt_s is not None and not (math.isfinite(sample_dt_s) and sample_dt_s > 0):
-        raise ModelInputError(f"sample_dt_s={sample_dt_s!r}: expected a positive number of seconds or None")
-    B, C, index = _lane_bodies(male, st, ma)
-    m = int(math.floor(t_max_s / sample_dt_s + 1e-9)) + 1 if sample_dt_s else 0
-    S = np.full((n, m, 12), np.nan)
-    ns = np.zeros(n, np.int64)
-    P = pv if param_vectors is not None else np.stack([K.param_vector(q) for q in plist])
-    if params_index is None:
-        if len(plist) != 1:
-            raise ModelInputError("params_index: expected (n,) indices into params when params is a sequence")
-        pidx = np.zeros(n, np.int64)
-    else:
-        pidx = np.asarray(params_index, dtype=np.int64).ravel()
-        if pidx.shape != (n,) or (n and (pidx.min() < 0 or pidx.max() >= len(plist))):
-            raise ModelInputError(f"params_index: expected {n} indices in 0..{len(plist) - 1}")
-    out = np.empty((n, NO))
-    codes = np.zeros(n, np.int64)
-    if n:
-        import numba
-        old = numba.get_num_threads()
-        if threads is not None:
-            numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-        try:
-            block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
-            _run_lanes(B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
-                       float(rtol), float(atol), out, codes, block, S, float(sample_dt_s or 0.0), ns)
-        finally:
-            numba.set_num_threads(old)
+    return ic, male, st, ma
+
+
+def _lane_results(out, codes, samples) -> LaneResults:
+    """`LaneResults` (deg, deg/s, s) from the lanes' output rows and reason codes."""
+    n = len(codes)
     deg = np.degrees
     valid = codes == 0
     th0, dth0 = deg(out[:, O_TH0:O_TH0 + 6]), deg(out[:, O_DTH0:O_DTH0 + 6])
@@ -1096,11 +1120,6 @@ def simulate_lanes(is_male, stature_m, mass_kg, ic_deg, params: MuscleParams | N
     ds_pct = 100.0 * ds_s / cycle_time[:, None]
     to_knee = deg(np.stack([out[:, O_TO_KNEE_L], out[:, O_TH_END + 4]], axis=1))
     to_ankle = deg(np.stack([out[:, O_TO_ANKLE_L], out[:, O_TH_END + 5]], axis=1))
-    samples = {}
-    if sample_dt_s:
-        np.degrees(S, out=S)
-        samples = dict(sample_dt_s=float(sample_dt_s), sample_t_s=np.arange(m) * float(sample_dt_s),
-                       sample_theta_deg=S[:, :, :6], sample_dtheta_deg_s=S[:, :, 6:], n_samples=ns)
     return LaneResults(
         **samples,
         double_stance_s=ds_s, double_stance_pct=ds_pct, contralateral_toe_off_pct=ds_pct.copy(),
