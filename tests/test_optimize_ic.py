@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from model import Subject, simulate_cycle
+from model import WALKING_IC_DEG, Subject, simulate_cycle
 from model.errors import ModelInputError
 from model.grid import ic_grid
 from model.optimize import optimize_initial_conditions
@@ -15,8 +15,11 @@ from pipeline.cli import main
 pytestmark = pytest.mark.slow  # the optimizer's refinement runs
 
 SUBJECT = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
-COARSE = {"theta11": [15, 17], "theta21": [-8], "theta22": [25, 27], "dtheta11": [-100], "dtheta21": [90],
-          "dtheta22": [125, 145]}
+# 8 points around the walking default (which follows the default set: the pre-rocker grid around
+# 16, -8, 25, -100, 90, 125-145 no longer walks with the yielding stance knee)
+_W = [round(float(v), 3) for v in WALKING_IC_DEG]
+COARSE = {"theta11": [_W[0] - 1, _W[0]], "theta21": [_W[1]], "theta22": [_W[2] - 1, _W[2]], "dtheta11": [_W[3]],
+          "dtheta21": [_W[4]], "dtheta22": [_W[5] - 10, _W[5]]}
 
 
 @pytest.fixture(scope="module")
