@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+from model import WALKING_IC, InitialConditions, Subject, simulate_cycle
 from pipeline.winter import compare_with_winter, plot_comparison
 
 REPO = Path(__file__).resolve().parents[1]
@@ -18,7 +18,7 @@ WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_c
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--ic", default=",".join(f"{v:g}" for v in WALKING_IC_DEG))
+    ap.add_argument("--ic", default=",".join(repr(float(v)) for v in WALKING_IC.as_array8()))  # with θ12, θ̇12
     ap.add_argument("--out", default=str(REPO / "docs" / "figures" / "cycle_vs_winter.png"))
     args = ap.parse_args()
     ic = InitialConditions.from_array([float(v) for v in args.ic.split(",")])

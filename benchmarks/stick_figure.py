@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle  # noqa: E402
+from model import WALKING_IC, InitialConditions, Subject, simulate_cycle  # noqa: E402
 from model.kinematics import leg_points  # noqa: E402
 from pipeline.style import side_color  # noqa: E402
 
@@ -22,7 +22,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--ic", default=",".join(f"{v:g}" for v in WALKING_IC_DEG))
+    ap.add_argument("--ic", default=",".join(repr(float(v)) for v in WALKING_IC.as_array8()))  # with θ12, θ̇12
     ap.add_argument("--out", default=str(REPO / "docs" / "figures" / "stick_figure.png"))
     args = ap.parse_args()
     subject = Subject("male", 1.70, 88.0)

@@ -25,7 +25,7 @@ import numpy as np
 
 from model import InitialConditions, MuscleParams, Subject, simulate_cycle
 from model.engine import simulate_lanes
-from model.params import WALKING_IC_DEG
+from model.params import WALKING_IC_DEG, WALKING_KNEE_IC_DEG
 
 SUBJECTS = ((True, 1.70, 88.0), (False, 1.62, 60.0))
 DT = 0.002
@@ -71,8 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--k", type=floats, default=floats("2,4,6,8,10,12,15,20"), help="stiffness (Nm/deg)")
     ap.add_argument("--rest", type=floats, default=floats("0,5,10,15,20,25,30"), help="rest angle (deg)")
     ap.add_argument("--d", type=floats, default=floats("0,0.05,0.1,0.2,0.3"), help="damping (Nm s/deg)")
-    ap.add_argument("--t12", type=floats, default=floats("0"), help="front knee at t0 (deg)")
-    ap.add_argument("--dt12", type=floats, default=floats("0"), help="its rate (deg/s)")
+    ap.add_argument("--t12", type=floats, default=[WALKING_KNEE_IC_DEG[0]], help="front knee at t0 (deg)")
+    ap.add_argument("--dt12", type=floats, default=[WALKING_KNEE_IC_DEG[1]], help="its rate (deg/s)")
     ap.add_argument("--top", type=int, default=15)
     a = ap.parse_args(argv)
     base = MuscleParams()

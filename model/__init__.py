@@ -10,12 +10,12 @@ _numba_cache.configure()  # a writable compile cache, or none, before any numba 
 # Loaded on first use (PEP 562), so that `import model.errors` or `model.state` does not pay for
 # scipy.integrate and numba (the CLI's --help, inspect and convert need neither).
 _EXPORTS = {"Body": "anthropometry", "Subject": "anthropometry", "GaitCycle": "cycle", "GaitEvent": "cycle",
-            "simulate_cycle": "cycle", "ModelInputError": "errors", "MuscleParams": "params", "WALKING_IC_DEG": "params",
+            "simulate_cycle": "cycle", "ModelInputError": "errors", "MuscleParams": "params", "WALKING_IC_DEG": "params", "WALKING_IC": "params",
             "IC_NAMES": "state", "STATE_NAMES": "state", "InitialConditions": "state",
             "find_periodic_gait": "periodic", "PeriodicGait": "periodic"}
 
 __all__ = ["Body", "Subject", "GaitCycle", "GaitEvent", "simulate_cycle", "ModelInputError", "MuscleParams",
-           "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG", "find_periodic_gait", "PeriodicGait"]
+           "IC_NAMES", "STATE_NAMES", "InitialConditions", "WALKING_IC_DEG", "WALKING_IC", "find_periodic_gait", "PeriodicGait"]
 
 # Eq. 17 (one definition), many cycles at once (the batch and the compiled engine) and §2.8's optimiser.
 _MORE = {"global_error": "cycle", "DEFAULT_F": "cycle", "simulate_batch": "batch", "BatchResult": "batch",

@@ -100,8 +100,9 @@ def _check(sex, stature_m, mass_kg, ic_deg, params, equations, f):
         ic = ic.reshape(1, -1)
     if sex.ndim != 1 or st.shape != (n,) or ma.shape != (n,):
         raise ModelInputError(f"sex, stature_m, mass_kg: expected equal-length 1-D arrays, got {sex.shape}, {st.shape}, {ma.shape}")
-    if ic.shape != (n, 6):
-        raise ModelInputError(f"ic_deg: expected shape ({n}, 6) in the order {IC_NAMES}, got {ic.shape}")
+    if ic.shape not in ((n, 6), (n, 8)):
+        raise ModelInputError(f"ic_deg: expected shape ({n}, 6) in the order {IC_NAMES} (or ({n}, 8) with θ12, θ̇12), "
+                              f"got {ic.shape}")
     if not np.isfinite(ic).all():
         raise ModelInputError("ic_deg: expected finite deg, deg/s")
     if not (np.isfinite(st).all() and (st > 0).all()):
@@ -121,7 +122,8 @@ def _check(sex, stature_m, mass_kg, ic_deg, params, equations, f):
 def simulate_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = None, equations: str = "derived",
                    engine: str = "auto", f: float = DEFAULT_F, threads: int | None = None) -> BatchResult:
     """Simulate n gait cycles: sex (n,) 'male'/'female' (or M/F, or bool True = male), stature_m
-    (n,), mass_kg (n,) (scalars broadcast), ic_deg (n, 6) in `IC_NAMES` order (deg, deg/s).
+    (n,), mass_kg (n,) (scalars broadcast), ic_deg (n, 6) in `IC_NAMES` order (deg, deg/s), or (n, 8)
+    with the front knee θ12, θ̇12 (`model.state.KNEE_IC_NAMES`) appended.
 
     threads: the fast engine's worker threads (default all cores); the reference engine is serial."""
     sex, st, ma, ic, params = _check(sex, stature_m, mass_kg, ic_deg, params, equations, f)

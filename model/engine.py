@@ -32,7 +32,7 @@ from .transitions import (ANKLE_FREE, ANKLE_LOCKED, EV_DS_KNEE, EV_DS_REVERSE, E
                           EV_UNLOAD, EV_ANKLE, GROUND_EPS_M, HEEL_RATE_EPS, KNEE_EPS, MAX_EV, ds_active_events,
                           ss_active_events)
 from .errors import ModelInputError
-from .params import WALKING_IC_DEG, MuscleParams
+from .params import WALKING_IC, MuscleParams
 
 # reason codes: 0 = valid; i > 0 = REASON_CODES[i], a key of model.cycle.REASONS
 REASON_CODES: tuple = (None,) + tuple(REASONS)
@@ -1138,4 +1138,4 @@ def _lane_results(out, codes, samples) -> LaneResults:
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the engine on one lane."""
-    simulate_lanes(np.array([True]), 1.70, 88.0, np.array([WALKING_IC_DEG]))
+    simulate_lanes(np.array([True]), 1.70, 88.0, np.array([WALKING_IC.as_array8()]))

@@ -204,3 +204,13 @@ WALKING_IC_DEG = (18.0, -10.0, 44.0, -100.0, 100.0, 170.0)
 # With the yielding stance knee: the front (left) knee θ12 (deg), θ̇12 (deg/s) at right toe-off of the
 # walking cycle (`InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG)`; Eq. 12's straight knee is 0, 0).
 WALKING_KNEE_IC_DEG = (0.0, 0.0)
+
+
+def _walking_ic():
+    from .state import InitialConditions
+    return InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG)
+
+
+# The walking default cycle's initial conditions, all eight (the six of WALKING_IC_DEG and the
+# front knee's θ12, θ̇12): what every caller that simulates "the default cycle" uses.
+WALKING_IC = _walking_ic()

@@ -366,12 +366,12 @@ def warm_model(progress: bool = True) -> None:
     with compile_notice("batch", quiet=not progress):
         import numpy as np
 
-        from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+        from model import WALKING_IC, Subject, simulate_cycle
         from model.batch import simulate_batch
 
         subject = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
-        simulate_cycle(subject, InitialConditions.from_array(WALKING_IC_DEG))  # the readable path
-        ic = np.tile(np.asarray(WALKING_IC_DEG, dtype=float), (2, 1))
+        simulate_cycle(subject, WALKING_IC)  # the readable path
+        ic = np.tile(WALKING_IC.as_array8(), (2, 1))
         simulate_batch(np.full(2, "male"), np.full(2, 1.70), np.full(2, 88.0), ic)  # the fast engine (the fit)
 
 

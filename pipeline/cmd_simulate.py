@@ -28,7 +28,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help=COMMANDS["simulate"],
                        description="Predict one PPCLMP gait cycle (right toe-off to right toe-off).")
     add_subject_options(p, defaults={"sex": "male", "stature_m": 1.70, "mass_kg": 88.0})
-    p.add_argument("--ic", type=_ic, default=_ic(",".join(f"{v:g}" for v in WALKING_IC_DEG + WALKING_KNEE_IC_DEG)),
+    p.add_argument("--ic", type=_ic, default=_ic(",".join(repr(float(v)) for v in WALKING_IC_DEG + WALKING_KNEE_IC_DEG)),
                    help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s, optionally followed by the front "
                         "knee θ12,θ̇12 (the yielding stance knee; default: model.WALKING_IC_DEG and "
                         "model.params.WALKING_KNEE_IC_DEG)")

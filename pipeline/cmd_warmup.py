@@ -21,13 +21,13 @@ def run(args) -> int:
     with compile_notice("warmup", quiet=args.quiet):
         import numpy as np
 
-        from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+        from model import WALKING_IC, Subject, simulate_cycle
         from model._numba_cache import STATE
         from model.batch import simulate_batch
 
         subject = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
-        simulate_cycle(subject, InitialConditions.from_array(WALKING_IC_DEG))  # the reference path (simulate, run)
-        ic = np.tile(np.asarray(WALKING_IC_DEG, dtype=float), (4, 1))
+        simulate_cycle(subject, WALKING_IC)  # the reference path (simulate, run)
+        ic = np.tile(WALKING_IC.as_array8(), (4, 1))
         ic[1:, 3] += np.array([-10.0, 0.0, 10.0])
         simulate_batch(np.full(4, "male"), np.full(4, 1.70), np.full(4, 88.0), ic)  # the fast engine (run, optimize)
         from fusion._kalman_scan import forward_scan, rts_scan  # the shank/thigh filter of `run` (fusion)

@@ -41,9 +41,9 @@ def shared_data() -> Path:
 def cycle():
     """The default walking cycle (male, 1.70 m, 88 kg, `WALKING_IC_DEG`) on the reference path,
     simulated once per session for the model, kinematics and walking tests."""
-    from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+    from model import WALKING_IC, Subject, simulate_cycle
 
-    return simulate_cycle(Subject("male", 1.70, 88.0), InitialConditions(*WALKING_IC_DEG))
+    return simulate_cycle(Subject("male", 1.70, 88.0), WALKING_IC)
 
 
 @pytest.fixture(scope="module")

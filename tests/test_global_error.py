@@ -34,11 +34,11 @@ def test_every_caller_defaults_to_the_same_f():
 
 
 def test_cycle_and_batch_agree_with_the_hand_sum(cycle):
-    from model import WALKING_IC_DEG, simulate_batch
+    from model import WALKING_IC, simulate_batch
     assert cycle.valid
     hand = (math.sqrt(math.fsum(x * x for x in cycle.error_theta))
             + 0.3 * math.sqrt(math.fsum(x * x for x in cycle.error_dtheta)))
     assert cycle.global_error(0.3) == pytest.approx(hand, rel=1e-12)
     assert cycle.summary(f=0.3)["global_error"] == pytest.approx(hand, abs=1e-5)
-    b = simulate_batch("male", 1.70, 88.0, np.array([WALKING_IC_DEG]), engine="reference", f=0.3)
+    b = simulate_batch("male", 1.70, 88.0, np.array([WALKING_IC.as_array8()]), engine="reference", f=0.3)
     assert b.E[0] == pytest.approx(hand, rel=1e-9)

@@ -9,7 +9,7 @@ import pytest
 from model import WALKING_IC_DEG, InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
 
 SUBJECT = Subject("male", 1.70, 88.0)
-WALKING_IC = InitialConditions(*WALKING_IC_DEG)  # inside Table 1's valid ranges
+from model import WALKING_IC  # noqa: E402  (all eight: the six inside Table 1's valid ranges, the front knee)
 
 
 def test_default_set_walks_inside_the_papers_ranges(cycle):
@@ -58,7 +58,9 @@ def test_state_continuity_across_transitions(cycle):
 
 def test_initial_state_follows_eqs_12_to_16(cycle):
     th0 = cycle.theta[0]
-    assert th0[0] == pytest.approx(WALKING_IC_DEG[0]) and th0[1] == 0 and th0[2] == pytest.approx(-WALKING_IC_DEG[0])
+    t12 = WALKING_IC.theta12
+    assert th0[0] == pytest.approx(WALKING_IC_DEG[0]) and th0[1] == pytest.approx(t12)
+    assert th0[2] == pytest.approx(-(WALKING_IC_DEG[0] - t12))
     assert th0[3] == pytest.approx(WALKING_IC_DEG[1]) and th0[4] == pytest.approx(WALKING_IC_DEG[2])
 
 

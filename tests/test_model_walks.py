@@ -9,7 +9,7 @@ import pytest
 
 from model.engine import simulate_lanes
 
-from model.params import WALKING_IC_DEG
+from model.params import WALKING_IC, WALKING_IC_DEG
 
 TABLE1_RANGES = ((5, 30), (-10, -5), (25, 45), (-200, -100), (75, 175), (125, 275))
 WINTER_SHANK_PEAK_DEG_S = 371  # benchmarks/fit_swing_to_winter.py, Winter's natural cadence (1.1 s cycle)
@@ -82,7 +82,7 @@ def test_default_cycle_has_a_physiological_double_stance(cycle):
 
 @pytest.mark.slow  # compiles the engine
 def test_engine_reports_the_same_measures(cycle):
-    r = simulate_lanes(True, 1.70, 88.0, np.array([WALKING_IC_DEG]))
+    r = simulate_lanes(True, 1.70, 88.0, np.array([WALKING_IC.as_array8()]))
     assert r.valid[0]
     assert r.swing_shank_peak_deg_s[0] == pytest.approx(cycle.swing_shank_peak_deg_s, rel=0.01)
     np.testing.assert_allclose(r.thigh_rate_at_hs_deg_s[0], cycle.thigh_rate_at_hs_deg_s, atol=0.5)

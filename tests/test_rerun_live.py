@@ -214,7 +214,7 @@ def test_bad_live_options_are_one_line_exit_2(capsys):
 
 
 def test_simulate_rerun_holds_the_cycle_it_prints(tmp_path, capsys):
-    from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+    from model import WALKING_IC, Subject, simulate_cycle
     from model.kinematics import leg_points
     from pipeline.cli import main
 
@@ -222,7 +222,7 @@ def test_simulate_rerun_holds_the_cycle_it_prints(tmp_path, capsys):
     assert main(["simulate", "--json", "--rerun", str(out)]) == 0
     summary = json.loads(capsys.readouterr().out)
     subject = Subject("male", 1.70, 88.0)
-    cyc = simulate_cycle(subject, InitialConditions(*WALKING_IC_DEG))
+    cyc = simulate_cycle(subject, WALKING_IC)
     rrd = _read(out)
     keep = np.r_[True, np.diff(cyc.t) > 0]
     for side, off in (("left", 0), ("right", 3)):

@@ -293,7 +293,7 @@ def test_engine_agrees_with_the_readable_path_with_the_knee_on():
 def test_default_cycle_stance_knee_yields_like_winter():
     """Issue 9: the stance knee peaks at 10-25° at 10-20 % of the cycle (Winter: 15-20° at ~15 %);
     the right stance (heel strike t1 to toe-off t4) lies inside the cycle."""
-    cyc = simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG))
+    cyc = simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG))   # model.WALKING_IC
     assert cyc.valid
     T = cyc.cycle_time_s
     hs = [e.t_s for e in cyc.events if e.name == "heel_strike" and e.side == "right"][0]
