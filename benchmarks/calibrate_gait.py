@@ -1,52 +1,79 @@
-"""Calibrate push-off, the double-stance springs, the swing springs and the terminal-swing knee brake
-jointly, so that the default cycle has a physiological double stance (issue 9, docs/equations.md §7).
+"""Calibrate the default lumped parameters against Winter on the PERIODIC cycle (issue 9,
+docs/equations.md §7, docs/validation.md "Periodic gait").
 
-The default cycle (male 1.70 m 88 kg, `model.WALKING_IC_DEG`, what `ppclmp simulate` runs) and the
-same initial conditions for a 1.62 m 60 kg female are simulated on the fast engine; a (1, 24)
-evolution strategy minimises a sum of hinge penalties, each zero inside its target range:
+The unknowns are the six initial conditions of the default cycle (male 1.70 m 88 kg; θ11, θ21,
+θ22 in deg, their rates × f = 0.1) and up to all of `KEYS` (the push-off, the double-stance and
+swing springs, the damping, the swing-ankle target, the heel rocker's κ, the terminal-swing knee
+brake), each in its own scale (`SCALE`). One damped Gauss–Newton / Levenberg–Marquardt solve
+(`model.periodic.gauss_newton_shooting`, batched finite-difference Jacobians on the fast engine)
+minimises the sum of squares of
 
-* each double stance 9–13 % of the cycle (issue 9: 8–15 %; Winter ≈ 10–12 %), which here is also
-  the other foot's toe-off after heel strike (issue 9: 8–14 %);
-* trailing knee 33–42° and ankle −18° to −7° at each toe-off (issue 9: 30–45°, −5° to −20°;
-  Winter 38.7°, −13°); these targets weigh 5× the others;
-* right toe-off 58–66 % of the cycle after right heel strike (Winter ≈ 60 %); each swing
-  0.36–0.48 s and the cycle 0.95–1.25 s (Winter: 0.46 s of 1.14 s);
-* trailing-toe normal force ≥ 50 N at the engine's accepted double-stance steps;
-* swing shank peak ≤ 420 °/s, knee < 10° at heel strike, the swing thigh still moving forward at
-  heel strike, step length 0.45–0.74 m and speed 0.9–1.12 m/s (inside the paper's ranges), and E (Eq. 17)
-  weakly (the periodic solver needs a gait near closing);
-* from the engine's sampled trajectory: the right leg's RMS against Winter (hip ≤ 5°, knee and
-  ankle ≤ 8°; weighted 1/6 per degree), the swing knee peak 55–70°, and the swing shank's rate 25 ms before heel strike
-  under 0.45 of its swing peak (the terminal-swing brake).
+* **periodicity** (weight `W_PERIODIC` = 30): all twelve components of Eqs. 9–10, θ_s(t4) − θ_s(t0)
+  in deg and f·(θ̇_s(t4) − θ̇_s(t0)): the objective is evaluated on (a point within ~0.01° of) the
+  stride map's fixed point, not on an open cycle; the answer is then polished onto the exact fixed
+  point by `model.find_periodic_gait` and every reported number is the readable path's;
+* **Winter** (../shared/data/winter_normative, 2 % grid, cycle re-based to right heel strike): the
+  right hip, knee and ankle errors / (√50 · target), targets 5°, 8°, 8° (issue 9), so that this
+  block's sum of squares is Σ (RMS_j / target_j)²;
+* **issue 9's targets** as hinge rows, zero inside a range a little inside the issue's (weight
+  `W_TARGET` = 3 per unit): each double stance 9–13.5 % (8–15; it is also the other foot's toe-off,
+  8–14), trailing knee 32–44° (30–45; Winter 38.7°) and ankle −18…−6° (−5…−20; Winter −13°) at
+  each toe-off (tighter ranges, e.g. 35–42° and −16…−8°, cost the Winter RMS several degrees), trailing-toe force ≥ 50 N (≥ 0), swing knee peak 56–69°
+  (55–70), swing shank rate 25 ms before heel strike ≤ 0.4 of its swing peak (< 0.5), speed
+  0.95–1.45 m/s (0.9–1.5; the default cycle 0.95–1.34, inside Table 2's 0.83–1.36), swing knee < 10° at heel strike,
+  the swing shank's peak rate ≤ 430 °/s and the swing thigh's |rate| at heel strike ≤ 120 °/s
+  (tests/test_model_walks.py: < 1.25 × Winter's 371 °/s, < 150 °/s), the swing toe's lowest height after its first
+  rise ≥ 0.5 cm (healthy walking: 1–2 cm; a smaller margin lets the optimum graze the floor, where
+  the engine and the readable path can disagree on a toe stub); and, weight 1, Winter's timing: right
+  toe-off 58–64 % of the cycle, the cycle 0.95–1.25 s;
+* **a prior** (weight 0.05 per unit of `SCALE`) toward the starting set, so that directions the
+  objective does not see stay where they were;
+* a parameter outside `BOUNDS` is clipped and costs 10 per unit of `SCALE` outside.
 
-Then the readable path (`simulate_cycle`) reports every number of the best set, including Winter's
-RMS, the swing knee peak and the swing shank rate 25 ms before heel strike against its swing peak
-(the terminal-swing brake's target: under one half; Dorschky stride: one third).
+    python benchmarks/calibrate_gait.py [--keys all|K1,K2,..] [--iterations 40] [--start RUN.json]
+                                        [--out RUN.json] [--seconds 220]
 
-    python benchmarks/calibrate_gait.py [--seconds 240] [--seed 9] [--explore 0] [--start RUN.json]
+Prints the starting and final objective by block, then the readable path's numbers of the
+polished periodic cycle (`benchmarks/periodic.py` reports the other cases); --out writes
+{"params", "ic", "objective", "periodic_cycle"} for `benchmarks/periodic.py --params`.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from model import WALKING_IC_DEG, InitialConditions, MuscleParams, Subject, simulate_cycle
-from model.engine import simulate_lanes
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+from model import WALKING_IC_DEG, MuscleParams, Subject  # noqa: E402
+from model.engine import simulate_lanes  # noqa: E402
+from model.periodic import (DEFAULT_F, DEFAULT_SPEED_FREE, DEP_IDX, FREE_IDX, FREE_PARAMETERS,  # noqa: E402
+                            SPEED_SCALE_M_S, gauss_newton_shooting, with_free_values)
 
 BOUNDS = {
     "r32": (0.5, 2.5), "knee_frac": (0.0, 1.0), "push_end": (-20.0, -5.0),
-    "k12": (0.0, 4.0), "r12": (-20.0, 30.0), "k22": (0.0, 2.0), "r22": (0.0, 80.0),
-    "k13": (1.0, 5.0), "r13": (5.0, 40.0), "c1": (0.0, 0.12), "k23": (0.0, 0.6), "r23": (0.0, 80.0), "c2": (0.0, 0.05),
-    "brake_deg": (0.0, 35.0), "brake_k": (0.0, 3.0), "brake_d": (0.0, 0.15),
+    "k12": (0.0, 6.0), "r12": (-30.0, 30.0), "k22": (0.0, 4.0), "r22": (0.0, 80.0),
+    "k13": (0.5, 6.0), "r13": (5.0, 45.0), "c1": (0.0, 0.3), "k23": (0.0, 0.6), "r23": (0.0, 80.0), "c2": (0.0, 0.1),
+    "ankle_target": (-5.0, 25.0), "rocker": (1.0, 20.0),
+    "brake_deg": (0.0, 45.0), "brake_k": (0.0, 3.0), "brake_d": (0.0, 0.15),
 }
-SUBJECTS = ((True, 1.70, 88.0, 1.0), (False, 1.62, 60.0, 0.5))  # male (the default cycle), female; weights
-WINTER = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
+# one unit of the solver's u per parameter (about what moves the gait by a degree or so)
+SCALE = {"r32": 0.05, "knee_frac": 0.05, "push_end": 1.0, "k12": 0.2, "r12": 1.0, "k22": 0.1, "r22": 1.0,
+         "k13": 0.2, "r13": 1.0, "c1": 0.01, "k23": 0.05, "r23": 2.0, "c2": 0.005, "ankle_target": 1.0,
+         "rocker": 0.5, "brake_deg": 1.0, "brake_k": 0.1, "brake_d": 0.01}
+KEYS = tuple(BOUNDS)
+SUBJECT = Subject("male", 1.70, 88.0)
+WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
+RMS_TARGET_DEG = np.array([5.0, 8.0, 8.0])
+W_PERIODIC, W_TARGET, W_PRIOR, W_BOUND = 30.0, 3.0, 0.05, 10.0
+SAMPLE_DT_S = 0.002
+RTOL = 1e-9
 
 
 def values_of(p: MuscleParams) -> dict:
@@ -54,11 +81,14 @@ def values_of(p: MuscleParams) -> dict:
     return {"r32": p.push_off_nm_per_kg["2"], "knee_frac": p.push_off_knee_fraction, "push_end": p.push_off_end_deg,
             "k12": k["212"], "r12": r["212"], "k22": k["222"], "r22": r["222"],
             "k13": k["213"], "r13": r["213"], "c1": d["21"], "k23": k["223"], "r23": r["223"], "c2": d["22"],
+            "ankle_target": p.swing_ankle_target_deg, "rocker": p.heel_rocker_ratio,
             "brake_deg": p.swing_knee_brake_deg, "brake_k": p.swing_knee_brake_nm_per_deg,
             "brake_d": p.swing_knee_brake_nms_per_deg}
 
 
 def params_from(v: dict) -> MuscleParams:
+    """MuscleParams from a dict of `KEYS` values (missing keys: today's defaults)."""
+    v = {**values_of(MuscleParams()), **v}
     p = MuscleParams()
     for side in (1, 2):
         p = (p.with_stiffness(side, 1, 2, v["k12"], v["r12"]).with_stiffness(side, 2, 2, v["k22"], v["r22"])
@@ -66,12 +96,9 @@ def params_from(v: dict) -> MuscleParams:
     damping = {**p.damping_nms_per_deg, "11": v["c1"], "21": v["c1"], "12": v["c2"], "22": v["c2"]}
     return dataclasses.replace(
         p, damping_nms_per_deg=damping, push_off_nm_per_kg={"1": v["r32"], "2": v["r32"]},
-        push_off_knee_fraction=v["knee_frac"], push_off_end_deg=v["push_end"], swing_knee_brake_deg=v["brake_deg"],
+        push_off_knee_fraction=v["knee_frac"], push_off_end_deg=v["push_end"], swing_ankle_target_deg=v["ankle_target"],
+        heel_rocker_ratio=v["rocker"], swing_knee_brake_deg=v["brake_deg"],
         swing_knee_brake_nm_per_deg=v["brake_k"], swing_knee_brake_nms_per_deg=v["brake_d"])
-
-
-def hinge(x, lo, hi, scale):
-    return float(np.sum(np.maximum(lo - x, 0) + np.maximum(x - hi, 0)) / scale)
 
 
 def _winter():
@@ -83,13 +110,16 @@ def _winter():
 
 
 WINTER_PCT, WINTER_DEG = _winter() if WINTER.exists() else (None, None)
-SAMPLE_DT_S = 0.005
 
 
-def _trajectory_measures(r, k):
-    """Winter RMS (right hip, knee, ankle; cycle re-based to right heel strike), the swing knee
-    peak and the right swing shank's rate 25 ms before heel strike over its peak, from the engine's
-    sampled trajectory of lane k."""
+def hinge(x, lo, hi, unit):
+    return (max(lo - x, 0.0) + max(x - hi, 0.0)) / unit if np.isfinite(x) else 10.0
+
+
+def trajectory_measures(r, k, body=None):
+    """From the engine's sampled trajectory of lane k: the right leg's angles on Winter's grid
+    (50, 3) (cycle re-based to right heel strike), the swing knee peak (both swings), and the right
+    swing shank's |rate| 25 ms before heel strike over its swing peak."""
     n = int(r.n_samples[k])
     t = r.sample_t_s[:n]
     th, dth = r.sample_theta_deg[k, :n], r.sample_dtheta_deg_s[k, :n]
@@ -99,110 +129,280 @@ def _trajectory_measures(r, k):
     knee_peak = max(th[right_swing, 4].max(), th[left_swing, 1].max() if left_swing.any() else 0.0)
     shank = dth[right_swing, 3] - dth[right_swing, 4]
     ratio = abs(np.interp(t_hs - 0.025, t[right_swing], shank)) / np.abs(shank).max()
-    rms = np.full(3, np.nan)
-    if WINTER_PCT is not None:
-        ph = ((t - t_hs) % T) / T * 100.0
-        o = np.argsort(ph)
-        pred = np.column_stack([np.interp(WINTER_PCT, ph[o], th[o, 3 + j], period=100.0) for j in range(3)])
-        rms = np.sqrt(np.mean((pred - WINTER_DEG) ** 2, axis=0))
-    return rms, knee_peak, ratio
+    ph = ((t - t_hs) % T) / T * 100.0
+    o = np.argsort(ph)
+    pred = np.column_stack([np.interp(WINTER_PCT, ph[o], th[o, 3 + j], period=100.0) for j in range(3)])
+    return pred, knee_peak, ratio, toe_clearance_m(th[right_swing], body or SUBJECT.body)
 
 
-def penalties(cands: list) -> np.ndarray:
-    """The penalty of each candidate parameter set (one engine call for all candidates × subjects)."""
-    plist = [params_from(v) for v in cands]
-    male = np.tile([s[0] for s in SUBJECTS], len(cands))
-    st = np.tile([s[1] for s in SUBJECTS], len(cands))
-    ma = np.tile([s[2] for s in SUBJECTS], len(cands))
-    idx = np.repeat(np.arange(len(cands)), len(SUBJECTS))
-    r = simulate_lanes(male, st, ma, np.tile(WALKING_IC_DEG, (len(idx), 1)), plist, params_index=idx,
-                       t_max_s=2.5, sample_dt_s=SAMPLE_DT_S)
-    total = np.zeros(len(cands))
-    for k in range(len(idx)):
-        weight = SUBJECTS[k % len(SUBJECTS)][3]
-        if not r.valid[k]:
-            reached = np.isfinite([r.t_hs_right[k], r.t_to_left[k], r.t_hs_left[k]]).sum()
-            total[idx[k]] += weight * (300.0 - 50.0 * reached)
-            continue
+def toe_clearance_m(th_deg, b) -> float:
+    """The right swing toe's lowest height (m) after its first local maximum, the left (stance) foot
+    flat with its ankle L3 above the floor and its knee straight (the single stance of the sampled
+    right swing; the same geometry as `model.kernels.swing_heel_toe_y`)."""
+    a = np.radians(th_deg)
+    psi = a[:, 3] - a[:, 4] + a[:, 5]
+    h = (b.L3 + b.L2 * np.cos(a[:, 0] - a[:, 1]) + b.L1 * np.cos(a[:, 0]) - b.L1 * np.cos(a[:, 3])
+         - b.L2 * np.cos(a[:, 3] - a[:, 4]) + (b.L4 + b.L5) * np.sin(psi) - b.L3 * np.cos(psi))
+    peak = np.flatnonzero((h[1:-1] >= h[2:]) & (h[1:-1] > 0.002))
+    return float(h[peak[0] + 1:].min()) if peak.size else float(h[-1])
+
+
+# The cases solved together. Each has its own six initial conditions (and, with a target speed,
+# its own `model.periodic.DEFAULT_SPEED_FREE` values), so that every case the issue asks to close
+# stays on its fixed point while the shared parameters move. Winter's curves and the timing rows
+# weigh on the default cycle only; the targets weigh `target_weight` on each case.
+CASES = (
+    {"name": "male", "subject": Subject("male", 1.70, 88.0), "speed": None, "winter": True, "target_weight": 1.0,
+     "speed_range": (0.95, 1.34)},  # the default cycle inside Table 2's 0.83–1.36 m/s (tests/test_model_walks.py)
+    {"name": "female", "subject": Subject("female", 1.62, 60.0), "speed": None, "winter": False, "target_weight": 0.3},
+    {"name": "speed1.0", "subject": Subject("male", 1.70, 88.0), "speed": 1.0, "winter": False, "target_weight": 0.3},
+    {"name": "speed1.3", "subject": Subject("male", 1.70, 88.0), "speed": 1.3, "winter": False, "target_weight": 0.3},
+)
+
+
+class Objective:
+    """The batched residual of the calibration, u = [per case: θ11, θ21, θ22, f·θ̇11, f·θ̇21, f·θ̇22
+    (deg, f·deg/s) and, with a target speed, its DEFAULT_SPEED_FREE values / their scale; then the
+    shared parameters (p − p0)/SCALE]. Lanes whose inputs were simulated before are taken from a
+    cache (a Jacobian column of one case's initial conditions re-simulates only that case)."""
+
+    def __init__(self, keys, start_values: dict, cases=CASES):
+        self.keys = tuple(keys)
+        self.cases = tuple(cases)
+        self.p0 = np.array([float(start_values[k]) for k in self.keys])
+        self.scale = np.array([SCALE[k] for k in self.keys])
+        self.lo = np.array([BOUNDS[k][0] for k in self.keys])
+        self.hi = np.array([BOUNDS[k][1] for k in self.keys])
+        self.start_values = dict(start_values)
+        self.blocks: dict[str, slice] = {}
+        self.free = tuple(DEFAULT_SPEED_FREE)
+        self.fscale = np.array([FREE_PARAMETERS[n][2] for n in self.free])
+        self.flo = np.array([FREE_PARAMETERS[n][3][0] for n in self.free])
+        self.fhi = np.array([FREE_PARAMETERS[n][3][1] for n in self.free])
+        self.sizes = [6 + (len(self.free) if c["speed"] else 0) for c in self.cases]
+        self._cache: dict = {}
+
+    def to_u(self, case_starts: list, values: dict | None = None) -> np.ndarray:
+        """case_starts: per case (ic6, free values or None)."""
+        parts = []
+        for c, (ic, fv) in zip(self.cases, case_starts):
+            ic = np.asarray(ic, float)
+            parts += [ic[:3], DEFAULT_F * ic[3:6]]
+            if c["speed"]:
+                parts.append(np.asarray(fv, float) / self.fscale)
+        p = self.p0 if values is None else np.array([float(values[k]) for k in self.keys])
+        parts.append((p - self.p0) / self.scale)
+        return np.concatenate(parts)
+
+    def from_u(self, u):
+        """([(ic6, free values or None) per case], shared p)."""
+        u = np.asarray(u, float)
+        out, o = [], 0
+        for c, n in zip(self.cases, self.sizes):
+            ic = np.concatenate([u[o:o + 3], u[o + 3:o + 6] / DEFAULT_F])
+            fv = u[o + 6:o + n] * self.fscale if c["speed"] else None
+            out.append((ic, fv))
+            o += n
+        return out, self.p0 + u[o:] * self.scale
+
+    def values(self, p) -> dict:
+        return {**self.start_values, **{k: float(v) for k, v in zip(self.keys, np.clip(p, self.lo, self.hi))}}
+
+    def case_rows(self, c, r, k, fv) -> np.ndarray:
+        """The rows of one case from lane k of the engine's results r (see the module docstring)."""
+        out, names = [], []
+
+        def add(name, vals):
+            vals = np.atleast_1d(np.asarray(vals, float))
+            out.append(vals)
+            names.append((name, vals.size))
+
+        f = DEFAULT_F
+        d_th = r.theta_end_deg[k] - r.theta0_deg[k]
+        d_dth = r.dtheta_end_deg_s[k] - r.dtheta0_deg_s[k]
+        idx = list(FREE_IDX) + list(DEP_IDX)
+        per = np.concatenate([d_th[idx], f * d_dth[idx]])
+        if c["speed"]:
+            per = np.append(per, (r.speed_m_s[k] - c["speed"]) / SPEED_SCALE_M_S)
+            fc = np.clip(fv, self.flo, self.fhi)
+            add("bounds", W_BOUND * (fv - fc) / self.fscale)
+        add("periodic", W_PERIODIC * per)
+        pred, knee_peak, ratio, clearance = trajectory_measures(r, k, c["subject"].body)
+        if c["winter"]:
+            add("winter", ((pred - WINTER_DEG) / (math.sqrt(len(WINTER_PCT)) * RMS_TARGET_DEG)).T.ravel())
+            add("timing", [hinge(100 * r.stance_time_s[k] / r.cycle_time_s[k], 58.0, 64.0, 2.0),
+                           hinge(r.cycle_time_s[k], 0.95, 1.25, 0.05)])
         ds = r.double_stance_pct[k]
-        # the issue's hard targets, weighted 5x
-        pen = 5 * hinge(ds, 9.0, 13.0, 1.0) + 0.05 * float(np.sum(np.abs(ds - 11.5)))
-        pen += 5 * (hinge(r.toe_off_knee_deg[k], 33.0, 42.0, 2.0) + hinge(r.toe_off_ankle_deg[k], -18.0, -7.0, 2.0))
-        pen += hinge(100 * r.stance_time_s[k] / r.cycle_time_s[k], 58.0, 66.0, 2.0)
-        swings = np.array([r.t_hs_right[k], r.t_hs_left[k] - r.t_to_left[k]])
-        pen += hinge(swings, 0.36, 0.48, 0.02) + hinge(r.cycle_time_s[k], 0.95, 1.25, 0.03)
-        f = r.toe_force_min_n[k]
-        pen += hinge(f if np.isfinite(f) else 0.0, 50.0, np.inf, 50.0)
-        pen += hinge(r.swing_shank_peak_deg_s[k], 0.0, 420.0, 20.0) + hinge(r.knee_at_hs_deg[k], -1.0, 10.0, 2.0)
-        pen += hinge(r.speed_m_s[k], 0.9, 1.12, 0.02) + 0.02 * float(r.global_error()[k])
-        pen += 2 * hinge(r.step_length_m[k], 0.45, 0.74, 0.02) + hinge(r.thigh_rate_at_hs_deg_s[k], 0.0, np.inf, 10.0)
-        rms, knee_peak, ratio = _trajectory_measures(r, k)
-        pen += hinge(rms, -np.inf, np.array([5.0, 8.0, 8.0]), 6.0) + hinge(knee_peak, 55.0, 70.0, 3.0)
-        pen += hinge(ratio, 0.0, 0.45, 0.05)
-        total[idx[k]] += weight * pen
-    return total
+        tgt = [hinge(ds[0], 9.0, 13.5, 1.0), hinge(ds[1], 9.0, 13.5, 1.0)]
+        tgt += [hinge(v, 32.0, 44.0, 2.0) for v in np.atleast_1d(r.toe_off_knee_deg[k])]
+        tgt += [hinge(v, -18.0, -6.0, 2.0) for v in np.atleast_1d(r.toe_off_ankle_deg[k])]
+        fmin = r.toe_force_min_n[k]
+        tgt += [hinge(fmin if np.isfinite(fmin) else 0.0, 50.0, np.inf, 50.0)]
+        tgt += [hinge(knee_peak, 56.0, 69.0, 2.0), hinge(ratio, 0.0, 0.4, 0.05), hinge(r.speed_m_s[k], *c.get("speed_range", (0.95, 1.45)), 0.02)]
+        tgt += [hinge(float(np.max(r.knee_at_hs_deg[k])), -1.0, 10.0, 2.0), hinge(r.swing_shank_peak_deg_s[k], 0.0, 430.0, 20.0),
+                hinge(float(np.max(np.abs(r.thigh_rate_at_hs_deg_s[k]))), 0.0, 120.0, 10.0)]
+        add("targets", c["target_weight"] * W_TARGET * np.array(tgt))
+        add("clearance", W_TARGET * hinge(clearance, 0.005, np.inf, 0.0025))
+        return out, names
+
+    def __call__(self, U):
+        U = np.atleast_2d(np.asarray(U, float))
+        decoded = [self.from_u(u) for u in U]
+        todo = {}  # cache key -> (case index, ic, params, free values)
+        keys = []
+        for starts, p in decoded:
+            pc = tuple(np.round(np.clip(p, self.lo, self.hi), 12))
+            row = []
+            for ci, (c, (ic, fv)) in enumerate(zip(self.cases, starts)):
+                key = (ci, tuple(np.round(ic, 12)), pc, None if fv is None else tuple(np.round(fv, 12)))
+                row.append(key)
+                if key not in self._cache and key not in todo and np.isfinite(ic).all():
+                    params = params_from(self.values(p))
+                    if fv is not None:
+                        params = with_free_values(params, self.free, np.clip(fv, self.flo, self.fhi))
+                    todo[key] = (ci, ic, params, fv)
+            keys.append(row)
+        if todo:
+            items = list(todo.items())
+            c_sub = [self.cases[v[0]]["subject"] for _, v in items]
+            r = simulate_lanes(np.array([s.sex == "male" for s in c_sub]), np.array([s.stature_m for s in c_sub]),
+                               np.array([s.mass_kg for s in c_sub]), np.array([v[1] for _, v in items]),
+                               [v[2] for _, v in items], params_index=np.arange(len(items)), t_max_s=3.0, rtol=RTOL,
+                               atol=1e-11, sample_dt_s=SAMPLE_DT_S)
+            for k, (key, (ci, ic, params, fv)) in enumerate(items):
+                self._cache[key] = self.case_rows(self.cases[ci], r, k, fv) if r.valid[k] else None
+        if len(self._cache) > 20000:
+            self._cache.clear()
+        R, ok = [], np.zeros(len(U), bool)
+        for i, ((starts, p), row) in enumerate(zip(decoded, keys)):
+            parts = [self._cache.get(key) for key in row]
+            if any(x is None for x in parts):
+                R.append(None)
+                continue
+            pc = np.clip(p, self.lo, self.hi)
+            vals, names = [], []
+            for out, nm in parts:
+                vals += out
+                names += nm
+            vals += [W_PRIOR * (pc - self.p0) / self.scale, W_BOUND * (p - pc) / self.scale]
+            names += [("prior", len(p)), ("bounds", len(p))]
+            R.append(np.concatenate(vals))
+            ok[i] = True
+            if not self.blocks:
+                o = 0
+                for name, size in names:
+                    self.blocks.setdefault(name, []).append(slice(o, o + size))
+                    o += size
+        m = next((x.size for x in R if x is not None), 1)
+        return np.array([x if x is not None else np.full(m, np.nan) for x in R]), ok
+
+    def report(self, rvec) -> dict:
+        return {name: round(float(sum(np.sum(rvec[s] ** 2) for s in sl)), 4) for name, sl in self.blocks.items()}
 
 
-def penalty(params_values: dict) -> float:
-    return float(penalties([params_values])[0])
-
-
-def readable_report(params: MuscleParams) -> dict:
-    """Every number of the default cycle on the reference path, and Winter's RMS."""
-    cyc = simulate_cycle(Subject("male", 1.70, 88.0), InitialConditions.from_array(np.array(WALKING_IC_DEG)), params)
-    s = cyc.summary()
-    out = {k: s.get(k) for k in ("valid", "reason", "speed_m_s", "cycle_time_s", "double_stance_pct",
-                                 "contralateral_toe_off_pct", "toe_off_pct", "toe_off_knee_deg", "toe_off_ankle_deg",
-                                 "toe_force_min_n", "swing_shank_peak_deg_s", "swing_knee_peak_deg",
-                                 "terminal_swing_shank_ratio", "global_error")}
-    if cyc.valid and WINTER.exists():
-        from pipeline.winter import compare_with_winter  # benchmarks may use the pipeline
-        cmp = compare_with_winter(cyc, WINTER)
-        out["winter_rms_deg"] = {k: round(float(v), 2) for k, v in cmp.rms_deg.items()}
+def periodic_report(params: MuscleParams, case: dict, seed_ic, free_values=None) -> dict:
+    """Polish one case onto its exact fixed point (`model.find_periodic_gait` from this seed) and
+    report it on the readable path (Winter, landmarks)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from model import find_periodic_gait
+    from periodic import landmarks
+    from pipeline.winter import compare_with_winter
+    if case["speed"] and free_values is not None:
+        params = with_free_values(params, DEFAULT_SPEED_FREE, free_values)
+    res = find_periodic_gait(case["subject"], params=params, seed_ic=seed_ic, target_speed_m_s=case["speed"])
+    out = {"converged": res.converged, "reason": res.reason, "E": res.E,
+           "ic": None if res.ic is None else [round(float(v), 6) for v in res.ic.as_array()],
+           "free": {k: round(v, 6) for k, v in res.free.items()},
+           "floquet_max": float(np.max(np.abs(res.floquet_multipliers))) if res.floquet_multipliers.size else None}
+    c = res.cycle
+    if c is not None and c.valid:
+        s = c.summary()
+        out.update({k: s.get(k) for k in ("speed_m_s", "cycle_time_s", "step_length_m", "double_stance_pct",
+                                          "contralateral_toe_off_pct", "toe_off_pct", "toe_off_knee_deg",
+                                          "toe_off_ankle_deg", "toe_force_min_n", "swing_knee_peak_deg",
+                                          "terminal_swing_shank_ratio")})
+        if WINTER.exists():
+            out["winter_rms_deg"] = {k: round(float(v), 2) for k, v in compare_with_winter(c, WINTER).rms_deg.items()}
+            out["landmarks"] = {k: round(float(v), 3) for k, v in landmarks(c).items()}
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=240.0)
-    ap.add_argument("--seed", type=int, default=9)
+    ap.add_argument("--keys", default="all", help="comma-separated names of KEYS to calibrate (default: all)")
     ap.add_argument("--start", default=None, metavar="JSON",
-                    help="start from the params of an earlier run's JSON output (default: the current default set)")
-    ap.add_argument("--explore", type=int, default=0, help="first evaluate this many uniform random sets")
+                    help="start from an earlier run's --out (its params and each case's fixed point)")
+    ap.add_argument("--cases", default=",".join(c["name"] for c in CASES))
+    ap.add_argument("--iterations", type=int, default=40)
+    ap.add_argument("--seconds", type=float, default=220.0, help="stop the solve after about this long")
+    ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    rng = np.random.default_rng(args.seed)
-    keys = list(BOUNDS)
-    lo, hi = np.array([BOUNDS[k][0] for k in keys]), np.array([BOUNDS[k][1] for k in keys])
-    start = values_of(MuscleParams()) if args.start is None else json.load(open(args.start))["params"]
-    x = np.clip(np.array([float(start[k]) for k in keys]), lo, hi)
-    best = penalty(dict(zip(keys, x)))
-    print(f"start penalty {best:.3f}", file=sys.stderr)
-    for _ in range(args.explore // 256):  # global: uniform draws inside the bounds
-        cands = lo + (hi - lo) * rng.random((256, len(keys)))
-        scores = penalties([dict(zip(keys, c)) for c in cands])
-        i = int(np.argmin(scores))
-        if scores[i] < best:
-            x, best = cands[i], float(scores[i])
-        print(f"\rexplore: best penalty {best:.4f}", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
-    sigma = 0.05 * (hi - lo)
-    t0, it = time.time(), 0
-    while time.time() - t0 < args.seconds and best > 0.0:
-        it += 1
-        cands = [np.clip(x + sigma * rng.standard_normal(len(x)), lo, hi) for _ in range(32)]
-        scores = penalties([dict(zip(keys, c)) for c in cands])
-        i = int(np.argmin(scores))
-        if scores[i] < best:
-            x, best, sigma = cands[i], float(scores[i]), sigma * 1.15
-        else:
-            sigma = sigma * 0.92
-        sigma = np.clip(sigma, 0.002 * (hi - lo), 0.2 * (hi - lo))
-        print(f"\r{time.time() - t0:5.0f} s  iteration {it}: penalty {best:.4f}", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
-    values = {k: round(float(v), 4) for k, v in zip(keys, x)}
+    if WINTER_PCT is None:
+        raise SystemExit(f"calibrate_gait: Winter's curves not found at {WINTER}")
+    keys = KEYS if args.keys == "all" else tuple(k for k in args.keys.split(",") if k)
+    for k in keys:
+        if k not in BOUNDS:
+            raise SystemExit(f"--keys: unknown name {k!r}; expected some of {', '.join(KEYS)}")
+    names = [n for n in args.cases.split(",") if n]
+    cases = [c for c in CASES if c["name"] in names]
+    if not cases or cases[0]["name"] != "male":
+        raise SystemExit(f"--cases: expected 'male' first, then some of {', '.join(c['name'] for c in CASES)}")
+    start = values_of(MuscleParams())
+    found = {}
+    if args.start:
+        run = json.load(open(args.start))
+        start.update(run["params"])
+        found = {k: v for k, v in run.get("cases", {}).items() if v.get("ic")}
+    starts = []
+    for c in cases:
+        if c["name"] not in found:  # the start's own fixed point
+            from model import find_periodic_gait
+            print(f"fixed point of {c['name']} for the start ...", file=sys.stderr)
+            res = find_periodic_gait(c["subject"], params=params_from(start), target_speed_m_s=c["speed"])
+            if not res.converged:
+                raise SystemExit(f"calibrate_gait: the starting set has no periodic gait for {c['name']}: {res.reason}")
+            found[c["name"]] = {"ic": res.ic.as_array().tolist(), "free": res.free}
+        fr = found[c["name"]].get("free") or {}
+        starts.append((found[c["name"]]["ic"], [fr[n] for n in DEFAULT_SPEED_FREE] if c["speed"] else None))
+    obj = Objective(keys, start, cases)
+    u0 = obj.to_u(starts)
+    R0, ok0 = obj(u0[None, :])
+    if not ok0[0]:
+        raise SystemExit("calibrate_gait: the start is not a valid gait in every case")
+    print(f"start objective {np.sum(R0[0] ** 2):.4f} by block {obj.report(R0[0])}", file=sys.stderr)
+    t0 = time.time()
+    h = np.full(u0.size, 1e-3)
+
+    def cb(info):
+        print(f"  {time.time() - t0:5.0f} s iteration {info['iteration']}: objective {info['residual_norm'] ** 2:.4f} "
+              f"(step {info['step']}, {info['valid_trials']}/{info['trials']} valid)", file=sys.stderr, flush=True)
+
+    u, done, reason, radius = u0, 0, "no iteration", 3.0
+    while done < args.iterations and time.time() - t0 < args.seconds:  # chunks of 8, so that --seconds holds
+        res = gauss_newton_shooting(obj, u, h=h, tol=0.0, max_iterations=min(8, args.iterations - done), radius=radius,
+                                    callback=cb)
+        u, reason = res.u, res.reason
+        radius = res.history[-1]["radius"] if res.history else radius
+        done += max(res.iterations, 1)
+        if reason.startswith("stalled") or reason.startswith("no valid"):
+            break
+    R1, _ = obj(u[None, :])
+    print(f"final objective {np.sum(R1[0] ** 2):.4f} by block {obj.report(R1[0])} ({reason})", file=sys.stderr)
+    ends, p = obj.from_u(u)
+    values = {k: round(float(v), 4) for k, v in obj.values(p).items()}
     params = params_from(values)
-    print(json.dumps({"penalty": round(penalty(values), 4), "params": values, "default_cycle": readable_report(params)},
-                     indent=1))
+    reports = {}
+    for c, (ic, fv) in zip(cases, ends):
+        print(f"polishing {c['name']} on the readable path ...", file=sys.stderr)
+        reports[c["name"]] = periodic_report(params, c, ic, fv)
+    out = {"objective": {"start": obj.report(R0[0]), "final": obj.report(R1[0]), "reason": reason},
+           "params": values, "ic": reports["male"].get("ic"),
+           "cases": {n: {"ic": r.get("ic"), "free": r.get("free")} for n, r in reports.items()},
+           "periodic_cycle": reports}
+    text = json.dumps(out, indent=1, default=float)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
 
 
 if __name__ == "__main__":

@@ -69,6 +69,68 @@ def landmarks(cycle) -> dict:
             "shank_ratio": abs(before) / swing_peak if swing_peak else math.nan}
 
 
+# Winter's phases of the gait cycle (% from right heel strike), for the error breakdown.
+PHASE_BANDS = ((0, 12, "loading response"), (12, 50, "mid/terminal stance"), (50, 62, "pre-swing"),
+               (62, 75, "initial swing"), (75, 87, "mid swing"), (87, 100, "terminal swing"))
+
+
+def phase_breakdown(cmp) -> dict:
+    """Where each joint's RMS against Winter comes from: per joint its mean offset and the RMS
+    left after removing it (shape), and per phase of `PHASE_BANDS` the mean error, the RMS and the
+    share of the joint's sum of squared errors."""
+    out = {}
+    for j, name in enumerate(("hip", "knee", "ankle")):
+        e = cmp.predicted_deg[:, j] - cmp.winter_deg[:, j]
+        rows = []
+        for a, b, band in PHASE_BANDS:
+            m = (cmp.pct >= a) & (cmp.pct < b)
+            rows.append({"phase": band, "pct": (a, b), "mean_deg": float(e[m].mean()),
+                         "rms_deg": float(np.sqrt(np.mean(e[m] ** 2))), "share": float(np.sum(e[m] ** 2) / np.sum(e ** 2))})
+        out[name] = {"rms_deg": float(np.sqrt(np.mean(e ** 2))), "offset_deg": float(e.mean()), "shape_deg": float(e.std()),
+                     "phases": rows}
+    return out
+
+
+def print_breakdown(cmp) -> None:
+    for name, d in phase_breakdown(cmp).items():
+        print(f"    {name}: RMS {d['rms_deg']:.1f} = offset {d['offset_deg']:+.1f} and shape {d['shape_deg']:.1f} deg; "
+              + "; ".join(f"{r['phase']} {r['mean_deg']:+.0f}/{r['rms_deg']:.0f} ({100 * r['share']:.0f} %)"
+                          for r in d["phases"]))
+
+
+def sensitivity(subject, params, seed_ic) -> None:
+    """Winter RMS per joint on the periodic cycle when each calibrated parameter (and each initial
+    condition, the cycle then not periodic) moves by one unit of benchmarks/calibrate_gait.py's
+    SCALE, re-solving the fixed point from `seed_ic` (deg per unit)."""
+    from calibrate_gait import KEYS, SCALE, params_from, values_of
+    from model import InitialConditions, simulate_cycle
+    base = compare_with_winter(find_periodic_gait(subject, params=params, seed_ic=seed_ic).cycle, WINTER).rms_deg
+    v0 = values_of(params)
+    print("  d(RMS hip, knee, ankle) on the periodic cycle per unit of SCALE (unit in brackets):")
+    for k in KEYS:
+        v = dict(v0)
+        v[k] = v[k] + SCALE[k]
+        res = find_periodic_gait(subject, params=params_from(v), seed_ic=seed_ic)
+        if not res.converged:
+            print(f"    {k} [{SCALE[k]:g}]: no fixed point ({res.reason[:60]})")
+            continue
+        rms = compare_with_winter(res.cycle, WINTER).rms_deg
+        print(f"    {k} [{SCALE[k]:g}]: " + ", ".join(f"{rms[j] - base[j]:+.2f}" for j in ("hip", "knee", "ankle"))
+              + f"; speed {res.cycle.speed_m_s:.3f} m/s")
+    print("  ... per +1 deg (or +10 deg/s) of an initial condition, one open cycle (not periodic):")
+    x0 = seed_ic.as_array()
+    for i, name in enumerate(("theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22")):
+        x = x0.copy()
+        x[i] += 1.0 if i < 3 else 10.0
+        cyc = simulate_cycle(subject, InitialConditions.from_array(x), params)
+        if not cyc.valid:
+            print(f"    {name}: invalid ({cyc.reason})")
+            continue
+        rms = compare_with_winter(cyc, WINTER).rms_deg
+        print(f"    {name}: " + ", ".join(f"{rms[j] - base[j]:+.2f}" for j in ("hip", "knee", "ankle"))
+              + f"; E {cyc.global_error(0.1):.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", default=",".join(CASES))
@@ -78,6 +140,9 @@ def main() -> None:
     ap.add_argument("--override", default="", help="MuscleParams scalar fields, e.g. heel_strike_contact_s=0.01,swing_ankle_early_return=1")
     ap.add_argument("--figure", default=str(REPO / "docs" / "figures" / "periodic_vs_winter.png"))
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--breakdown", action="store_true", help="per case: Winter's error by phase, offset and shape")
+    ap.add_argument("--sensitivity", action="store_true",
+                    help="male case: the Winter RMS per unit of each calibrated parameter and initial condition")
     args = ap.parse_args()
     free_all = None if args.free is None else tuple(n for n in args.free.split(",") if n)
     params = None
@@ -134,6 +199,10 @@ def main() -> None:
                   f"swing knee peak {lm['swing_knee_peak_deg']:.1f} deg; shank 25 ms before HS "
                   f"{lm['shank_rate_25ms_before_hs_deg_s']:.0f} of peak {lm['shank_swing_peak_deg_s']:.0f} deg/s "
                   f"(ratio {lm['shank_ratio']:.2f})")
+            if args.breakdown:
+                print_breakdown(cmp)
+            if name == "male" and args.sensitivity:
+                sensitivity(subject, res.params, res.ic)
             if name == "male" and args.figure:
                 plot_comparison(cmp, args.figure, title=f"periodic PPCLMP gait ({args.params} set"
                                 + (f", free {', '.join(f'{k} {v:.2f}' for k, v in res.free.items())}" if res.free else "")

@@ -68,17 +68,17 @@ class MuscleParams:
     rest_deg: dict = field(default_factory=dict)
     assist_nm_per_deg: dict = field(default_factory=dict)
     damping_nms_per_deg: dict = field(default_factory=dict)
-    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 1.55, "2": 1.55})
-    push_off_knee_fraction: float = 0.15
-    push_off_end_deg: float | None = -7.0
+    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 1.6899, "2": 1.6899})
+    push_off_knee_fraction: float = 0.2238
+    push_off_end_deg: float | None = -5.8467
     swing_knee_stop: str = "lock"
     swing_ankle_hz: float = 3.0
     swing_ankle_damping: float = 0.7
-    swing_ankle_target_deg: float = 18.0
+    swing_ankle_target_deg: float = 9.0622
     toe_clearance_m: float = 0.01
     heel_strike_contact_s: float = 0.01
     swing_ankle_early_return: bool = True
-    heel_rocker_ratio: float = 6.0
+    heel_rocker_ratio: float = 7.4488
     swing_knee_brake_deg: float | None = None
     swing_knee_brake_nm_per_deg: float | None = None
     swing_knee_brake_nms_per_deg: float | None = None
@@ -178,16 +178,20 @@ class MuscleParams:
 
 
 # The default ("walking") set, docs/equations.md §7: the push-off, double-stance springs, swing
-# springs and damping calibrated jointly by `benchmarks/calibrate_gait.py` so that the default cycle
-# has a physiological double stance (issue 9: each 8–15 % of the cycle, trailing knee 30–45° and
-# ankle −5° to −20° at toe-off); the swing knee carries no spring (k = 0), only damping.
-DEFAULT_STIFFNESS = _symmetric({(1, 2): 3.9, (2, 2): 1.6, (1, 3): 2.5, (2, 3): 0.0})
-DEFAULT_REST = _symmetric({(1, 2): -12.3, (2, 2): 18.7, (1, 3): 30.7, (2, 3): 0.0})
-# The terminal-swing knee brake (deg, Nm/deg, Nm·s/deg): available, off in the calibrated set
-# (benchmarks/calibrate_gait.py chose it off: the knee lock and the damping already slow the shank).
+# springs, damping, swing-ankle target and heel-rocker ratio calibrated jointly by
+# `benchmarks/calibrate_gait.py` against Winter's curves on the PERIODIC cycle (the fixed point of
+# the stride map, `WALKING_IC_DEG`), keeping issue 9's targets (each double stance 8–15 % of the
+# cycle, trailing knee 30–45° and ankle −5° to −20° at toe-off, ...) and the periodic gaits of the
+# 1.62 m 60 kg female and of 1.0 and 1.3 m/s; the swing knee carries no spring (k = 0), only damping.
+DEFAULT_STIFFNESS = _symmetric({(1, 2): 0.9207, (2, 2): 2.1566, (1, 3): 3.6438, (2, 3): 0.0})
+DEFAULT_REST = _symmetric({(1, 2): -12.2669, (2, 2): 24.3205, (1, 3): 28.3408, (2, 3): 0.0})
+# The terminal-swing knee brake (deg, Nm/deg, Nm·s/deg): available, off in the calibrated set (the
+# knee lock and the damping already slow the shank: 25 ms before heel strike at 0.12 of its swing
+# peak; benchmarks/calibrate_gait.py starts from the brake off, where its k and d have no effect).
 DEFAULT_KNEE_BRAKE = (0.0, 0.0, 0.0)
 # Viscous joint damping (§3.2's viscoelasticity), Nm·s/deg per "ij".
-DEFAULT_DAMPING = {"11": 0.12, "21": 0.12, "12": 0.044, "22": 0.044}
-# A walking cycle of the default set, inside Table 1's valid ranges: θ11, θ21, θ22 (deg),
-# θ̇11, θ̇21, θ̇22 (deg/s) at right toe-off (docs/validation.md).
-WALKING_IC_DEG = (18.0, -10.0, 44.0, -100.0, 100.0, 170.0)
+DEFAULT_DAMPING = {"11": 0.2626, "21": 0.2626, "12": 0.0355, "22": 0.0355}
+# The default set's periodic gait for the male 1.70 m 88 kg (`model.find_periodic_gait`; E ≈ 1e-10):
+# θ11, θ21, θ22 (deg), θ̇11, θ̇21, θ̇22 (deg/s) at right toe-off (docs/validation.md "Periodic
+# gait"). Inside Table 1's grid; θ21 lies outside Table 1's narrower "Valid Range" column (−10…−5°).
+WALKING_IC_DEG = (17.464063, -13.133516, 44.093454, -100.939234, 155.691030, 189.679297)

@@ -39,17 +39,19 @@ def _lanes():
     groups = []  # (name, params, equations, male, stature, mass, ic)
     groups.append(("random", MuscleParams(), "derived", *_random(rng, 200)))
     # Valid lanes and one lane per reason from Table 1's grid, picked by the engine, judged by the reference.
-    picked = []
+    picked, covered = [], set()
     for male, st, ma in [(True, 1.70, 88.0), (False, 1.51, 51.0), (True, 1.88, 125.0), (False, 1.70, 88.0)]:
         sub = TABLE1[rng.choice(len(TABLE1), 3000, replace=False)]
         r = simulate_lanes(male, st, ma, sub)
         valid = np.flatnonzero(r.valid)[:6]
         picked += [(male, st, ma, sub[k]) for k in valid]
-        if male and st == 1.70:
-            for name in REQUIRED:
-                k = np.flatnonzero(r.reason == REASON_CODES.index(name))
-                if len(k):
-                    picked.append((male, st, ma, sub[k[0]]))
+        # one lane per reason, from the first subject that has it (front_reversed is rare: 2 of the
+        # 19,440 grid points for the 1.70 m male with s5's defaults, 34 for the 1.88 m 125 kg male)
+        for name in REQUIRED:
+            k = np.flatnonzero(r.reason == REASON_CODES.index(name))
+            if len(k) and name not in covered:
+                covered.add(name)
+                picked.append((male, st, ma, sub[k[0]]))
     m, s, w, ic = (np.array(v) for v in zip(*picked))
     groups.append(("table1", MuscleParams(), "derived", m, s, w, ic))
     groups.append(("paper params", MuscleParams.paper(), "derived", *_random(rng, 24)))

@@ -9,21 +9,22 @@ import pytest
 from model import WALKING_IC_DEG, InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
 
 SUBJECT = Subject("male", 1.70, 88.0)
-WALKING_IC = InitialConditions(*WALKING_IC_DEG)  # inside Table 1's valid ranges
+WALKING_IC = InitialConditions(*WALKING_IC_DEG)  # the default set's periodic gait, inside Table 1's grid
 
 
 def test_default_set_walks_inside_the_papers_ranges(cycle):
     assert cycle.valid, cycle.detail
     # Speed inside Table 2's range (0.83–1.36 m/s), swing and stance inside Table 3's. The step is
     # longer than Table 3's largest (0.76 m): with a finite double stance the calibrated default set
-    # steps 0.90 m (docs/equations.md §7, a known shortfall; measured ankle to ankle with the feet
+    # steps 0.86 m (docs/equations.md §7, a known shortfall; measured ankle to ankle with the feet
     # flat, the heel rocker's stance ankle L6 ahead of the heel contact), so the bound here is 0.92 m.
     assert 0.83 <= cycle.speed_m_s <= 1.36
     assert 0.35 <= cycle.step_length_m <= 0.92
     assert 0.10 <= cycle.swing_time_s <= 0.56
     assert 0.21 <= cycle.stance_time_s <= 1.1
-    # Snapshot of the default set with the heel rocker (docs/equations.md §7): cycle 1.472 s, 1.22 m/s.
-    assert cycle.speed_m_s == pytest.approx(1.22, abs=0.01)
+    # Snapshot of the default set, calibrated on its periodic cycle (docs/validation.md "Periodic gait"):
+    # cycle 1.352 s, 1.266 m/s (`ppclmp simulate --json`, checked by hand).
+    assert cycle.speed_m_s == pytest.approx(1.266, abs=0.01)
     assert cycle.cycle_time_s == pytest.approx(cycle.swing_time_s + cycle.stance_time_s, abs=1e-12)
 
 
@@ -85,8 +86,8 @@ def test_printed_model_does_not_walk():
     ((5, -10, 45, -100, 25, 75), "eq11_no_solution"),
     ((5, -5, 20, -100, 25, 75), "toe_stub"),
     ((20, -5, 25, -100, 225, 75), "landed_behind"),
-    ((5, -5, 20, -100, 225, 75), "stance_reversed"),
-    ((5, -5, 20, -150, 275, 75), "front_reversed"),
+    ((20, -5, 25, -200, 175, 75), "stance_reversed"),
+    ((25, -23, 19, -245, 308, 38), "front_reversed"),  # off Table 1's grid: none of its 19,440 reverses the front leg now
 ])
 def test_invalid_gaits_are_results(ic, reason):
     # without the heel rocker (heel_rocker_ratio 0), so that each reason of the base model is reached;

@@ -11,13 +11,26 @@ from model.engine import simulate_lanes
 
 from model.params import WALKING_IC_DEG
 
-TABLE1_RANGES = ((5, 30), (-10, -5), (25, 45), (-200, -100), (75, 175), (125, 275))
+TABLE1_RANGES = ((5, 30), (-10, -5), (25, 45), (-200, -100), (75, 175), (125, 275))  # Table 1's "Valid Range" column
+TABLE1_GRID = ((5, 30), (-30, -5), (20, 45), (-200, -100), (25, 275), (75, 275))  # Table 1's grid (model.grid)
 WINTER_SHANK_PEAK_DEG_S = 371  # benchmarks/fit_swing_to_winter.py, Winter's natural cadence (1.1 s cycle)
 
 
-def test_walking_ic_is_inside_table1s_valid_ranges():
-    for v, (lo, hi) in zip(WALKING_IC_DEG, TABLE1_RANGES):
+def test_walking_ic_is_inside_table1s_grid():
+    """WALKING_IC_DEG is the default set's periodic fixed point (calibrated against Winter, s5):
+    inside Table 1's grid; its θ21 (−13.1°) lies outside the narrower "Valid Range" column
+    (−10…−5°), the other five inside it."""
+    for v, (lo, hi) in zip(WALKING_IC_DEG, TABLE1_GRID):
         assert lo <= v <= hi
+    inside = [lo <= v <= hi for v, (lo, hi) in zip(WALKING_IC_DEG, TABLE1_RANGES)]
+    assert sum(inside) >= 5, inside
+
+
+def test_walking_ic_is_periodic(cycle):
+    """The default cycle closes on itself (Eqs. 9–10): the readable path's E (Eq. 17) from
+    WALKING_IC_DEG, which were found on the fast engine by model.find_periodic_gait."""
+    assert cycle.global_error(0.1) < 0.05
+    assert np.max(np.abs(cycle.theta[-1] - cycle.theta[0])) < 0.01
 
 
 def test_walks_inside_the_papers_gait_ranges(cycle):

@@ -188,6 +188,9 @@ CASES = {
 }
 _SOLVED: dict = {}
 PRE_ROCKER_WALKING_IC = (16.0, -8.0, 25.0, -100.0, 90.0, 145.0)
+# WALKING_IC_DEG from gait ad91da5 until s5's calibration made it the default set's fixed point: the
+# default starts of find_periodic_gait end with WALKING_IC_DEG, which the "gait"/"ds" cases relied on.
+GAIT_WALKING_IC = (18.0, -10.0, 44.0, -100.0, 100.0, 170.0)
 
 
 def _case(name):
@@ -200,9 +203,11 @@ def _solve(name):
         subject, pset, free, speed = _case(name)
         params = {"gait": gait_params, "ds": ds_params, "default": MuscleParams}[pset]()
         res = find_periodic_gait(subject, params=params, free=free, target_speed_m_s=speed)
-        if not res.converged and pset != "default":
-            # the last start these cases had: WALKING_IC_DEG of the set before the heel rocker
-            alt = find_periodic_gait(subject, params=params, free=free, target_speed_m_s=speed, seed_ic=PRE_ROCKER_WALKING_IC)
+        for seed in ((GAIT_WALKING_IC, PRE_ROCKER_WALKING_IC) if pset != "default" else ()):
+            if res.converged:
+                break
+            # the last starts these cases had: WALKING_IC_DEG of the sets before s5's calibration and before the rocker
+            alt = find_periodic_gait(subject, params=params, free=free, target_speed_m_s=speed, seed_ic=seed)
             res = alt if alt.converged else res
         _SOLVED[name] = res
     return _SOLVED[name]
