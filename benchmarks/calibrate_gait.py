@@ -1,41 +1,48 @@
 """Calibrate the default lumped parameters against Winter on the PERIODIC cycle (issue 9,
 docs/equations.md §7, docs/validation.md "Periodic gait").
 
-The unknowns are the six initial conditions of the default cycle (male 1.70 m 88 kg; θ11, θ21,
-θ22 in deg, their rates × f = 0.1) and up to all of `KEYS` (the push-off, the double-stance and
-swing springs, the damping, the swing-ankle target, the heel rocker's κ, the terminal-swing knee
-brake), each in its own scale (`SCALE`). One damped Gauss–Newton / Levenberg–Marquardt solve
-(`model.periodic.gauss_newton_shooting`, batched finite-difference Jacobians on the fast engine)
-minimises the sum of squares of
+The unknowns are up to all of `KEYS` (the push-off, the double-stance and swing springs, the
+damping, the swing-ankle target, the heel rocker's κ, the terminal-swing knee brake), each in its
+own scale (`SCALE`), shared by every case of `CASES` (the default cycle: male 1.70 m 88 kg; the
+1.62 m 60 kg female; the male at 1.0 and 1.3 m/s), **and** each case's own six initial conditions
+(θ11, θ21, θ22 in deg, their rates × f = 0.1) and, with a target speed, its own
+`model.periodic.DEFAULT_SPEED_FREE` values: every case the issue asks to close stays on its fixed
+point while the shared parameters move. One damped Gauss–Newton / Levenberg–Marquardt solve
+(`model.periodic.gauss_newton_shooting`, batched central-difference Jacobians on the fast engine
+at rtol 1e-9; lanes already simulated are cached) minimises the sum of squares of
 
-* **periodicity** (weight `W_PERIODIC` = 30): all twelve components of Eqs. 9–10, θ_s(t4) − θ_s(t0)
-  in deg and f·(θ̇_s(t4) − θ̇_s(t0)): the objective is evaluated on (a point within ~0.01° of) the
-  stride map's fixed point, not on an open cycle; the answer is then polished onto the exact fixed
-  point by `model.find_periodic_gait` and every reported number is the readable path's;
-* **Winter** (../shared/data/winter_normative, 2 % grid, cycle re-based to right heel strike): the
-  right hip, knee and ankle errors / (√50 · target), targets 5°, 8°, 8° (issue 9), so that this
-  block's sum of squares is Σ (RMS_j / target_j)²;
-* **issue 9's targets** as hinge rows, zero inside a range a little inside the issue's (weight
-  `W_TARGET` = 3 per unit): each double stance 9–13.5 % (8–15; it is also the other foot's toe-off,
-  8–14), trailing knee 32–44° (30–45; Winter 38.7°) and ankle −18…−6° (−5…−20; Winter −13°) at
-  each toe-off (tighter ranges, e.g. 35–42° and −16…−8°, cost the Winter RMS several degrees), trailing-toe force ≥ 50 N (≥ 0), swing knee peak 56–69°
-  (55–70), swing shank rate 25 ms before heel strike ≤ 0.4 of its swing peak (< 0.5), speed
-  0.95–1.45 m/s (0.9–1.5; the default cycle 0.95–1.34, inside Table 2's 0.83–1.36), swing knee < 10° at heel strike,
-  the swing shank's peak rate ≤ 430 °/s and the swing thigh's |rate| at heel strike ≤ 120 °/s
-  (tests/test_model_walks.py: < 1.25 × Winter's 371 °/s, < 150 °/s), the swing toe's lowest height after its first
-  rise ≥ 0.5 cm (healthy walking: 1–2 cm; a smaller margin lets the optimum graze the floor, where
-  the engine and the readable path can disagree on a toe stub); and, weight 1, Winter's timing: right
+* **periodicity** (weight `W_PERIODIC` = 30), per case: all twelve components of Eqs. 9–10,
+  θ_s(t4) − θ_s(t0) in deg and f·(θ̇_s(t4) − θ̇_s(t0)), and (v − v*)/1 cm/s with a target speed: the
+  objective is evaluated within ~0.01° of the stride map's fixed point, not on an open cycle; each
+  answer is then polished onto its exact fixed point by `model.find_periodic_gait` and every
+  reported number is the readable path's;
+* **Winter** (../shared/data/winter_normative, 2 % grid from right heel strike), the default cycle
+  only: the right hip, knee and ankle errors / (√50 · target), targets 5°, 8°, 8° (issue 9), so that
+  this block's sum of squares is Σ (RMS_j / target_j)²; and, weight 1, Winter's timing: right
   toe-off 58–64 % of the cycle, the cycle 0.95–1.25 s;
+* **issue 9's targets** as hinge rows, zero inside ranges a little inside the issue's (weight
+  `W_TARGET` = 3 per unit on the default cycle, × 0.3 on the other cases): each double stance
+  9–13.5 % (8–15; it is also the other foot's toe-off, 8–14), trailing knee 32–44° (30–45) and
+  ankle −18…−6° (−5…−20) at each toe-off (tighter ranges, e.g. 35–42° and −16…−8°, cost several
+  degrees of Winter RMS), trailing-toe force ≥ 50 N (≥ 0), swing knee peak 56–69° (55–70), swing
+  shank rate 25 ms before heel strike ≤ 0.4 of its swing peak (< 0.5), speed 0.95–1.45 m/s
+  (0.9–1.5; the default cycle 0.95–1.34, inside Table 2's 0.83–1.36), swing knee < 10° at heel
+  strike, swing shank peak ≤ 430 °/s and swing thigh |rate| at heel strike ≤ 120 °/s
+  (tests/test_model_walks.py: < 1.25 × Winter's 371 °/s, < 150 °/s);
+* **clearance** (weight 3, every case): the swing toe's lowest height after its first rise ≥ 5 mm
+  (healthy walking: 1–2 cm; with less the optimum grazes the floor, where the engine and the
+  readable path can disagree on a toe stub);
 * **a prior** (weight 0.05 per unit of `SCALE`) toward the starting set, so that directions the
-  objective does not see stay where they were;
-* a parameter outside `BOUNDS` is clipped and costs 10 per unit of `SCALE` outside.
+  objective does not see stay where they were; a parameter outside `BOUNDS` is clipped and costs
+  10 per unit of `SCALE` outside.
 
-    python benchmarks/calibrate_gait.py [--keys all|K1,K2,..] [--iterations 40] [--start RUN.json]
-                                        [--out RUN.json] [--seconds 220]
+    python benchmarks/calibrate_gait.py [--keys all|K1,K2,..] [--cases male,female,speed1.0,speed1.3]
+                                        [--iterations 40] [--seconds 220] [--start RUN.json] [--out RUN.json]
 
-Prints the starting and final objective by block, then the readable path's numbers of the
-polished periodic cycle (`benchmarks/periodic.py` reports the other cases); --out writes
-{"params", "ic", "objective", "periodic_cycle"} for `benchmarks/periodic.py --params`.
+Without --start it starts from `MuscleParams()` and finds each case's fixed point first. Prints the
+objective by block (start, final), then each case's polished periodic cycle; --out writes
+{"objective", "params", "ic" (the male fixed point: WALKING_IC_DEG), "cases", "periodic_cycle"},
+which --start and `benchmarks/periodic.py --params` read.
 """
 from __future__ import annotations
 
@@ -238,8 +245,10 @@ class Objective:
         tgt += [hinge(v, -18.0, -6.0, 2.0) for v in np.atleast_1d(r.toe_off_ankle_deg[k])]
         fmin = r.toe_force_min_n[k]
         tgt += [hinge(fmin if np.isfinite(fmin) else 0.0, 50.0, np.inf, 50.0)]
-        tgt += [hinge(knee_peak, 56.0, 69.0, 2.0), hinge(ratio, 0.0, 0.4, 0.05), hinge(r.speed_m_s[k], *c.get("speed_range", (0.95, 1.45)), 0.02)]
-        tgt += [hinge(float(np.max(r.knee_at_hs_deg[k])), -1.0, 10.0, 2.0), hinge(r.swing_shank_peak_deg_s[k], 0.0, 430.0, 20.0),
+        tgt += [hinge(knee_peak, 56.0, 69.0, 2.0), hinge(ratio, 0.0, 0.4, 0.05),
+                hinge(r.speed_m_s[k], *c.get("speed_range", (0.95, 1.45)), 0.02)]
+        tgt += [hinge(float(np.max(r.knee_at_hs_deg[k])), -1.0, 10.0, 2.0),
+                hinge(r.swing_shank_peak_deg_s[k], 0.0, 430.0, 20.0),
                 hinge(float(np.max(np.abs(r.thigh_rate_at_hs_deg_s[k]))), 0.0, 120.0, 10.0)]
         add("targets", c["target_weight"] * W_TARGET * np.array(tgt))
         add("clearance", W_TARGET * hinge(clearance, 0.005, np.inf, 0.0025))

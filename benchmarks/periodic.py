@@ -3,6 +3,7 @@ periodic cycle's right-leg angles against Winter (docs/validation.md, "Periodic 
 
     python benchmarks/periodic.py [--cases male,female,speed1.0,speed1.3] [--free NAMES]
                                   [--params default|RUN.json] [--figure docs/figures/periodic_vs_winter.png]
+                                  [--breakdown] [--sensitivity]
 
 --free replaces the free parameters of the cases without a target speed (default: each case's
 own, see CASES); the speed cases free `model.periodic.DEFAULT_SPEED_FREE`. --params RUN.json
@@ -13,6 +14,10 @@ max |ε_θ|, max |ε_θ̇| and E (Eq. 17), the Floquet multipliers' moduli, the 
 repeated from the answer (largest angle deviation per stride), then against Winter
 (../shared/data/winter_normative): hip / knee / ankle RMS, the stance knee's peak and its timing,
 the swing knee's peak, and the swing shank's rate 25 ms before heel strike against its swing peak.
+--breakdown: per case, each joint's error against Winter split into offset and shape and by
+Winter's phases (`PHASE_BANDS`); --sensitivity: for the male case, the Winter RMS change on the
+re-solved periodic cycle per unit (calibrate_gait.SCALE) of each calibrated parameter, and per
++1° / +10 °/s of each initial condition on one open cycle.
 """
 from __future__ import annotations
 
@@ -85,9 +90,10 @@ def phase_breakdown(cmp) -> dict:
         for a, b, band in PHASE_BANDS:
             m = (cmp.pct >= a) & (cmp.pct < b)
             rows.append({"phase": band, "pct": (a, b), "mean_deg": float(e[m].mean()),
-                         "rms_deg": float(np.sqrt(np.mean(e[m] ** 2))), "share": float(np.sum(e[m] ** 2) / np.sum(e ** 2))})
-        out[name] = {"rms_deg": float(np.sqrt(np.mean(e ** 2))), "offset_deg": float(e.mean()), "shape_deg": float(e.std()),
-                     "phases": rows}
+                         "rms_deg": float(np.sqrt(np.mean(e[m] ** 2))),
+                         "share": float(np.sum(e[m] ** 2) / np.sum(e ** 2))})
+        out[name] = {"rms_deg": float(np.sqrt(np.mean(e ** 2))), "offset_deg": float(e.mean()),
+                     "shape_deg": float(e.std()), "phases": rows}
     return out
 
 
