@@ -28,8 +28,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help=COMMANDS["simulate"],
                        description="Predict one PPCLMP gait cycle (right toe-off to right toe-off).")
     add_subject_options(p, defaults={"sex": "male", "stature_m": 1.70, "mass_kg": 88.0})
-    p.add_argument("--ic", type=_ic, default=_ic(",".join(f"{v:g}" for v in WALKING_IC_DEG)),
-                   help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s (default: model.WALKING_IC_DEG, 18,-10,44,-100,100,170)")
+    p.add_argument("--ic", type=_ic, default=_ic(",".join(repr(float(v)) for v in WALKING_IC_DEG)),
+                   help="θ11,θ21,θ22,θ̇11,θ̇21,θ̇22 at right toe-off, deg and deg/s (default: model.WALKING_IC_DEG, the default set's periodic gait)")
     p.add_argument("--equations", choices=["derived", "paper"], default="derived",
                    help="phase equations: derived from first principles (default) or as printed")
     p.add_argument("--params", choices=["default", "paper"], default="default",
