@@ -74,6 +74,12 @@ BOUNDS = {
 SCALE = {"r32": 0.05, "knee_frac": 0.05, "push_end": 1.0, "k12": 0.2, "r12": 1.0, "k22": 0.1, "r22": 1.0,
          "k13": 0.2, "r13": 1.0, "c1": 0.01, "k23": 0.05, "r23": 2.0, "c2": 0.005, "ankle_target": 1.0,
          "rocker": 0.5, "brake_deg": 1.0, "brake_k": 0.1, "brake_d": 0.01}
+# The yielding stance knee (MuscleParams.stance_knee_*, where this checkout has it): its spring,
+# rest angle and damping join the calibration, and each case gets the front knee's θ12, θ̇12 at t0.
+HAS_STANCE_KNEE = hasattr(MuscleParams(), "stance_knee_stiffness_nm_per_deg")
+if HAS_STANCE_KNEE:
+    BOUNDS.update({"sk_k": (0.0, 40.0), "sk_rest": (-10.0, 60.0), "sk_d": (0.0, 0.3)})
+    SCALE.update({"sk_k": 0.5, "sk_rest": 1.0, "sk_d": 0.005})
 KEYS = tuple(BOUNDS)
 SUBJECT = Subject("male", 1.70, 88.0)
 WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
@@ -90,7 +96,9 @@ def values_of(p: MuscleParams) -> dict:
             "k13": k["213"], "r13": r["213"], "c1": d["21"], "k23": k["223"], "r23": r["223"], "c2": d["22"],
             "ankle_target": p.swing_ankle_target_deg, "rocker": p.heel_rocker_ratio,
             "brake_deg": p.swing_knee_brake_deg, "brake_k": p.swing_knee_brake_nm_per_deg,
-            "brake_d": p.swing_knee_brake_nms_per_deg}
+            "brake_d": p.swing_knee_brake_nms_per_deg,
+            **({"sk_k": p.stance_knee_stiffness_nm_per_deg, "sk_rest": p.stance_knee_rest_deg,
+                "sk_d": p.stance_knee_damping_nms_per_deg} if HAS_STANCE_KNEE else {})}
 
 
 def params_from(v: dict) -> MuscleParams:
@@ -105,7 +113,9 @@ def params_from(v: dict) -> MuscleParams:
         p, damping_nms_per_deg=damping, push_off_nm_per_kg={"1": v["r32"], "2": v["r32"]},
         push_off_knee_fraction=v["knee_frac"], push_off_end_deg=v["push_end"], swing_ankle_target_deg=v["ankle_target"],
         heel_rocker_ratio=v["rocker"], swing_knee_brake_deg=v["brake_deg"],
-        swing_knee_brake_nm_per_deg=v["brake_k"], swing_knee_brake_nms_per_deg=v["brake_d"])
+        swing_knee_brake_nm_per_deg=v["brake_k"], swing_knee_brake_nms_per_deg=v["brake_d"],
+        **({"stance_knee_stiffness_nm_per_deg": v["sk_k"], "stance_knee_rest_deg": v["sk_rest"],
+            "stance_knee_damping_nms_per_deg": v["sk_d"]} if HAS_STANCE_KNEE else {}))
 
 
 def _winter():
@@ -126,7 +136,8 @@ def hinge(x, lo, hi, unit):
 def trajectory_measures(r, k, body=None):
     """From the engine's sampled trajectory of lane k: the right leg's angles on Winter's grid
     (50, 3) (cycle re-based to right heel strike), the swing knee peak (both swings), and the right
-    swing shank's |rate| 25 ms before heel strike over its swing peak."""
+    swing shank's |rate| 25 ms before heel strike over its swing peak, the swing toe's clearance,
+    and the right stance knee's peak (deg) and its % of the cycle (0–30 % after heel strike)."""
     n = int(r.n_samples[k])
     t = r.sample_t_s[:n]
     th, dth = r.sample_theta_deg[k, :n], r.sample_dtheta_deg_s[k, :n]
@@ -139,7 +150,9 @@ def trajectory_measures(r, k, body=None):
     ph = ((t - t_hs) % T) / T * 100.0
     o = np.argsort(ph)
     pred = np.column_stack([np.interp(WINTER_PCT, ph[o], th[o, 3 + j], period=100.0) for j in range(3)])
-    return pred, knee_peak, ratio, toe_clearance_m(th[right_swing], body or SUBJECT.body)
+    stance = ph <= 30.0
+    i = int(np.argmax(np.where(stance, th[:, 4], -np.inf)))
+    return pred, knee_peak, ratio, toe_clearance_m(th[right_swing], body or SUBJECT.body), (th[i, 4], ph[i])
 
 
 def toe_clearance_m(th_deg, b) -> float:
@@ -186,7 +199,8 @@ class Objective:
         self.fscale = np.array([FREE_PARAMETERS[n][2] for n in self.free])
         self.flo = np.array([FREE_PARAMETERS[n][3][0] for n in self.free])
         self.fhi = np.array([FREE_PARAMETERS[n][3][1] for n in self.free])
-        self.sizes = [6 + (len(self.free) if c["speed"] else 0) for c in self.cases]
+        self.n_ic = 8 if HAS_STANCE_KNEE and params_from(self.start_values).stance_knee_yield else 6
+        self.sizes = [self.n_ic + (len(self.free) if c["speed"] else 0) for c in self.cases]
         self._cache: dict = {}
 
     def to_u(self, case_starts: list, values: dict | None = None) -> np.ndarray:
@@ -195,6 +209,8 @@ class Objective:
         for c, (ic, fv) in zip(self.cases, case_starts):
             ic = np.asarray(ic, float)
             parts += [ic[:3], DEFAULT_F * ic[3:6]]
+            if self.n_ic == 8:  # θ12, f·θ̇12 (0, 0 from a six-value start: Eq. 12's straight knee)
+                parts.append(np.array([ic[6], DEFAULT_F * ic[7]]) if ic.size == 8 else np.zeros(2))
             if c["speed"]:
                 parts.append(np.asarray(fv, float) / self.fscale)
         p = self.p0 if values is None else np.array([float(values[k]) for k in self.keys])
@@ -206,8 +222,9 @@ class Objective:
         u = np.asarray(u, float)
         out, o = [], 0
         for c, n in zip(self.cases, self.sizes):
-            ic = np.concatenate([u[o:o + 3], u[o + 3:o + 6] / DEFAULT_F])
-            fv = u[o + 6:o + n] * self.fscale if c["speed"] else None
+            ic = np.concatenate([u[o:o + 3], u[o + 3:o + 6] / DEFAULT_F]
+                                + ([[u[o + 6], u[o + 7] / DEFAULT_F]] if self.n_ic == 8 else []))
+            fv = u[o + self.n_ic:o + n] * self.fscale if c["speed"] else None
             out.append((ic, fv))
             o += n
         return out, self.p0 + u[o:] * self.scale
@@ -234,7 +251,7 @@ class Objective:
             fc = np.clip(fv, self.flo, self.fhi)
             add("bounds", W_BOUND * (fv - fc) / self.fscale)
         add("periodic", W_PERIODIC * per)
-        pred, knee_peak, ratio, clearance = trajectory_measures(r, k, c["subject"].body)
+        pred, knee_peak, ratio, clearance, (sk_peak, sk_pct) = trajectory_measures(r, k, c["subject"].body)
         if c["winter"]:
             add("winter", ((pred - WINTER_DEG) / (math.sqrt(len(WINTER_PCT)) * RMS_TARGET_DEG)).T.ravel())
             add("timing", [hinge(100 * r.stance_time_s[k] / r.cycle_time_s[k], 58.0, 64.0, 2.0),
@@ -250,6 +267,8 @@ class Objective:
         tgt += [hinge(float(np.max(r.knee_at_hs_deg[k])), -1.0, 10.0, 2.0),
                 hinge(r.swing_shank_peak_deg_s[k], 0.0, 430.0, 20.0),
                 hinge(float(np.max(np.abs(r.thigh_rate_at_hs_deg_s[k]))), 0.0, 120.0, 10.0)]
+        if self.n_ic == 8 and c["winter"]:  # issue 9: stance knee peak 10–25° at 10–20 % of the cycle
+            tgt += [hinge(sk_peak, 12.0, 23.0, 2.0), hinge(sk_pct, 11.0, 19.0, 2.0)]
         add("targets", c["target_weight"] * W_TARGET * np.array(tgt))
         add("clearance", W_TARGET * hinge(clearance, 0.005, np.inf, 0.0025))
         return out, names
@@ -309,6 +328,11 @@ class Objective:
         return {name: round(float(sum(np.sum(rvec[s] ** 2) for s in sl)), 4) for name, sl in self.blocks.items()}
 
 
+def _ic_values(ic) -> np.ndarray:
+    """The six initial conditions, or eight with the front knee's θ12, θ̇12 where this checkout has them."""
+    return getattr(ic, "as_array8", ic.as_array)()
+
+
 def periodic_report(params: MuscleParams, case: dict, seed_ic, free_values=None) -> dict:
     """Polish one case onto its exact fixed point (`model.find_periodic_gait` from this seed) and
     report it on the readable path (Winter, landmarks)."""
@@ -320,7 +344,7 @@ def periodic_report(params: MuscleParams, case: dict, seed_ic, free_values=None)
         params = with_free_values(params, DEFAULT_SPEED_FREE, free_values)
     res = find_periodic_gait(case["subject"], params=params, seed_ic=seed_ic, target_speed_m_s=case["speed"])
     out = {"converged": res.converged, "reason": res.reason, "E": res.E,
-           "ic": None if res.ic is None else [round(float(v), 6) for v in res.ic.as_array()],
+           "ic": None if res.ic is None else [round(float(v), 6) for v in _ic_values(res.ic)],
            "free": {k: round(v, 6) for k, v in res.free.items()},
            "floquet_max": float(np.max(np.abs(res.floquet_multipliers))) if res.floquet_multipliers.size else None}
     c = res.cycle
@@ -370,7 +394,7 @@ def main() -> None:
             res = find_periodic_gait(c["subject"], params=params_from(start), target_speed_m_s=c["speed"])
             if not res.converged:
                 raise SystemExit(f"calibrate_gait: the starting set has no periodic gait for {c['name']}: {res.reason}")
-            found[c["name"]] = {"ic": res.ic.as_array().tolist(), "free": res.free}
+            found[c["name"]] = {"ic": _ic_values(res.ic).tolist(), "free": res.free}
         fr = found[c["name"]].get("free") or {}
         starts.append((found[c["name"]]["ic"], [fr[n] for n in DEFAULT_SPEED_FREE] if c["speed"] else None))
     obj = Objective(keys, start, cases)
