@@ -397,6 +397,8 @@ def main() -> None:
             found[c["name"]] = {"ic": _ic_values(res.ic).tolist(), "free": res.free}
         fr = found[c["name"]].get("free") or {}
         starts.append((found[c["name"]]["ic"], [fr[n] for n in DEFAULT_SPEED_FREE] if c["speed"] else None))
+    if args.out:  # the start and its fixed points, for a --start of a rerun
+        Path(args.out + ".start.json").write_text(json.dumps({"params": start, "cases": found}, indent=1, default=float))
     obj = Objective(keys, start, cases)
     u0 = obj.to_u(starts)
     R0, ok0 = obj(u0[None, :])
