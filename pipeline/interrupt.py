@@ -2,10 +2,12 @@
 into place) and raises KeyboardInterrupt after it, so an interrupt leaves all outputs or none."""
 from __future__ import annotations
 
+import _thread
 import contextlib
 import signal
 import sys
 import threading
+import time
 
 
 @contextlib.contextmanager
@@ -38,6 +40,11 @@ def caused_by_interrupt(exc: BaseException | None) -> bool:
     return False
 
 
+def _interrupt_main_soon(delay_s: float = 0.02) -> None:
+    time.sleep(delay_s)
+    _thread.interrupt_main()
+
+
 def hold_unraisable_interrupts() -> None:
     """A Ctrl-C inside a callback Python cannot raise from (importlib's weakref callbacks) would be
     printed as 'Exception ignored in ...' with a traceback and then lost; deliver it to the main
@@ -48,9 +55,13 @@ def hold_unraisable_interrupts() -> None:
 
     def hook(unraisable):
         if isinstance(unraisable.exc_value, KeyboardInterrupt):
-            import _thread
-
-            _thread.interrupt_main()
+            if threading.current_thread() is threading.main_thread():
+                # Tripped here, the signal would be handled at the hook's next bytecode and raised
+                # inside the hook itself ("Exception ignored in sys.unraisablehook"); trip it from
+                # a helper thread once the hook has returned to the interrupted code.
+                threading.Thread(target=_interrupt_main_soon, daemon=True).start()
+            else:
+                _thread.interrupt_main()
             return
         default(unraisable)
 

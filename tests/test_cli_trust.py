@@ -383,3 +383,33 @@ def test_an_interrupt_python_cannot_raise_reaches_the_main_thread():
                 pass
     finally:
         _sys.unraisablehook = old
+
+
+_WEAKREF_CHILD = r"""
+import time, weakref
+from pipeline.interrupt import hold_unraisable_interrupts
+hold_unraisable_interrupts()
+class A: pass
+def callback(ref):
+    raise KeyboardInterrupt  # as a Ctrl-C landing inside importlib's weakref callback
+a = A()
+r = weakref.ref(a, callback)
+try:
+    del a  # the callback runs from C: its exception goes to sys.unraisablehook
+    t = time.monotonic()
+    while time.monotonic() - t < 5.0:
+        pass
+    print("lost")
+except KeyboardInterrupt:
+    print("caught")
+"""
+
+
+def test_an_interrupt_inside_a_c_called_callback_is_raised_after_it_not_inside_the_hook():
+    """Called from C (a weakref callback), the hook must not raise the re-delivered Ctrl-C inside
+    itself (Python would print 'Exception ignored in sys.unraisablehook' and lose it): the main
+    thread gets it in the interrupted code, once."""
+    p = subprocess.run([sys.executable, "-c", _WEAKREF_CHILD], cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                       capture_output=True, text=True, timeout=60)
+    assert p.stdout.strip() == "caught", (p.stdout, p.stderr)
+    assert "Exception ignored" not in p.stderr and "Traceback" not in p.stderr, p.stderr
