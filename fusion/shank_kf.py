@@ -421,3 +421,195 @@ def _sym(flat6: np.ndarray) -> np.ndarray:
     """(n, 6) upper-triangle entries [00, 01, 02, 11, 12, 22] → (n, 3, 3)."""
     idx = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
     return flat6[:, idx]
+
+
+# ---------------------------------------------------------------- chunked (bounded-memory) smoother
+CHUNK_SAMPLES = 32768
+"""Samples per block of `ShankKalman.fit_windows` (≈ 4 MB of pass arrays, whatever the log's length)."""
+
+WINDOW_S = 0.25
+"""Half-width (s) of the smoothed kinematics `fit_windows` keeps around each requested time: the
+toe-off estimator reads them at t0 and at t0 ± 2.65 × 40 ms (7-point Gauss–Hermite)."""
+
+
+@dataclass
+class WindowedKinematics:
+    """The smoothed kinematics of `ShankKinematics`, kept only on the samples ``rows`` (windows
+    around the requested times) of the full grid ``time_s``; `at` is `ShankKinematics.at` on them
+    (the same numbers) and raises outside the windows."""
+
+    side: str
+    topic: str
+    time_s: np.ndarray
+    rows: np.ndarray
+    angle_deg: np.ndarray
+    rate_deg_s: np.ndarray
+    bias_deg_s: np.ndarray
+    covariance_deg: np.ndarray
+    mounting_offset_deg: float
+    calibrated_from_standing: bool
+    n_stride_updates: int
+    smoothed: bool = True
+    params: ShankKalmanParams = field(default_factory=ShankKalmanParams)
+
+    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """[angle, rate] (deg, deg/s) and their 2×2 covariance, linearly interpolated at `t_s`."""
+        if not (self.time_s[0] <= t_s <= self.time_s[-1]):
+            raise FusionError(f"shank {self.side} ({self.topic}): t={t_s:.3f} s outside the recording "
+                              f"[{self.time_s[0]:.3f}, {self.time_s[-1]:.3f}] s")
+        k = int(np.clip(np.searchsorted(self.time_s, t_s) - 1, 0, self.time_s.size - 2))
+        j = int(np.searchsorted(self.rows, k))
+        if j + 1 >= self.rows.size or self.rows[j] != k or self.rows[j + 1] != k + 1:
+            raise FusionError(f"shank {self.side} ({self.topic}): t={t_s:.3f} s is outside the windows kept by fit_windows")
+        w = (t_s - self.time_s[k]) / (self.time_s[k + 1] - self.time_s[k])
+        mean = np.array([(1 - w) * self.angle_deg[j] + w * self.angle_deg[j + 1],
+                         (1 - w) * self.rate_deg_s[j] + w * self.rate_deg_s[j + 1]])
+        cov = (1 - w) * self.covariance_deg[j, :2, :2] + w * self.covariance_deg[j + 1, :2, :2]
+        return mean, cov
+
+
+def _window_rows(time_s: np.ndarray, times_s, half_s: float) -> np.ndarray:
+    """Sorted sample indices within ±`half_s` of any of `times_s` (plus one on each side)."""
+    n = time_s.size
+    t = np.asarray(times_s, dtype=float).ravel()
+    t = t[np.isfinite(t)]
+    if t.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo = np.clip(np.searchsorted(time_s, t - half_s) - 1, 0, n - 1)
+    hi = np.clip(np.searchsorted(time_s, t + half_s) + 1, 0, n - 1)
+    mark = np.zeros(n + 1, dtype=np.int32)
+    np.add.at(mark, lo, 1)
+    np.add.at(mark, hi + 1, -1)
+    return np.flatnonzero(np.cumsum(mark[:n]) > 0)
+
+
+class _ChunkedPass:
+    """One forward pass + RTS smoother of `ShankKalman` over blocks of `chunk` samples, in bounded
+    memory and with the same numbers as the whole-array passes (`fusion._kalman_scan`):
+
+    * forward: each block is `forward_scan` started from the previous block's last posterior,
+      given as a leading sample with no measurement (so the kernel predicts from it exactly as
+      the whole-array pass does); only each block's last posterior is kept (a checkpoint);
+    * backward: from the last block to the first, the block's forward pass is recomputed from its
+      checkpoint and `rts_scan` runs over it with the next block's first smoothed state (and its
+      prior covariance) appended as the last row — the recursion the whole-array smoother runs.
+
+    `visit(a, xs, ps)` receives each smoothed block [a, a + len) (blocks arrive last first)."""
+
+    def __init__(self, kal: "ShankKalman", prep: dict, chunk: int):
+        self.kal, self.prep, self.chunk = kal, prep, max(2, int(chunk))
+        m = kal.matrices(prep["dt"])
+        self.q = (float(m["Q"][0, 0]), float(m["Q"][0, 1]), float(m["Q"][1, 1]), float(m["Q"][2, 2]))
+        self.rg, self.ra = float(m["R_gyro"][0, 0]), float(m["R_acc"][0, 0])
+        P0 = np.asarray(prep["P0"], dtype=float)
+        self.p0 = np.array([P0[0, 0], P0[0, 1], P0[0, 2], P0[1, 1], P0[1, 2], P0[2, 2]])
+        self.x0 = np.asarray(prep["x0"], dtype=float)
+
+    def _block(self, a: int, b: int, x_prev, p_prev):
+        """Forward pass over [a, b); from (x0, P0) at a = 0, else from the posterior at a - 1."""
+        from ._kalman_scan import forward_scan
+
+        prep, lead = self.prep, 0 if a == 0 else 1
+        g = np.empty(b - a + lead)
+        z = np.empty(b - a + lead)
+        r_in = prep["r_acc"][a:b]
+        r = np.empty(b - a + lead)
+        g[lead:], z[lead:] = prep["gyro"][a:b], prep["z_acc"][a:b]
+        r[lead:] = np.where(np.isfinite(r_in), r_in, self.ra)
+        if lead:
+            g[0] = z[0] = np.nan
+            r[0] = self.ra
+        x0, p0 = (self.x0, self.p0) if a == 0 else (x_prev, p_prev)
+        n = g.size
+        xs, ps, pp = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6))
+        forward_scan(g, z, r, float(self.prep["dt"]), *self.q, self.rg, np.array(x0, dtype=float), np.array(p0, dtype=float), xs, ps, pp)
+        return xs[lead:], ps[lead:], pp[lead:]
+
+    def run(self, visit) -> None:
+        from ._kalman_scan import rts_scan
+
+        n, c, dt = self.prep["gyro"].size, self.chunk, float(self.prep["dt"])
+        edges = list(range(0, n, c)) + [n]
+        ckpt = [None]  # posterior (x, p6) at the last sample of each block
+        for a, b in zip(edges[:-2], edges[1:-1]):
+            xs, ps, _ = self._block(a, b, *(ckpt[-1] or (None, None)))
+            ckpt.append((xs[-1].copy(), ps[-1].copy()))
+        nxt = None  # (smoothed x, smoothed p6, prior p6) at the first sample of the block after
+        for i in range(len(edges) - 2, -1, -1):
+            a, b = edges[i], edges[i + 1]
+            xs, ps, pp = self._block(a, b, *(ckpt[i] or (None, None)))
+            if nxt is not None:
+                xs, ps, pp = (np.vstack([xs, nxt[0]]), np.vstack([ps, nxt[1]]), np.vstack([pp, nxt[2]]))
+            else:
+                xs, ps, pp = xs.copy(), ps.copy(), pp.copy()
+            rts_scan(xs, ps, pp, dt)
+            m = b - a
+            nxt = (xs[0].copy(), ps[0].copy(), pp[0].copy())
+            visit(a, xs[:m], ps[:m])
+
+
+def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float, chunk: int) -> WindowedKinematics:
+    """`ShankKalman.fit_windows` (see there)."""
+    prep = kal.prepare(imu)
+    n = prep["gyro"].size
+    strides = kal.steady_strides(prep) if kal.params.stride_gravity_updates else []
+    n_upd = 0
+    if strides:
+        # first pass: the smoothed angle (8 bytes a sample), then the stride sums of
+        # `_add_stride_gravity` from the same running sum, block by block in sample order
+        ang = np.empty(n)
+
+        def keep_angle(a, xs, ps):
+            ang[a:a + xs.shape[0]] = xs[:, 0]
+
+        _ChunkedPass(kal, prep, chunk).run(keep_angle)
+        need = np.unique(np.array([i for s in strides for i in s], dtype=np.int64))
+        rot = np.empty(need.size, dtype=complex)
+        carry, j = 0.0 + 0.0j, 0
+        force, offset = prep["force"], prep["offset"]
+        for a in range(0, n, chunk):  # rot[i] = Σ_{k<i} (as concatenate([[0], cumsum(...)]))
+            b = min(n, a + chunk)
+            part = np.nan_to_num(force[a:b] * np.exp(-1j * (ang[a:b] + offset)))
+            cs = np.cumsum(np.concatenate([[carry], part]))  # cs[k] = rot[a + k]
+            while j < need.size and need[j] <= b:
+                if need[j] >= a:
+                    rot[j] = cs[need[j] - a]
+                j += 1
+            carry = cs[-1]
+        at = {int(i): rot[k] for k, i in enumerate(need.tolist())}
+        var = (kal.params.stride_gravity_noise_deg * RAD_PER_DEG) ** 2
+        for a, b in strides:
+            e = -float(np.angle(at[b] - at[a]))
+            mid = (a + b) // 2
+            if np.isfinite(prep["z_acc"][mid]):
+                continue
+            prep["z_acc"][mid] = ang[mid] - e
+            prep["r_acc"][mid] = var
+            prep["stride_updates"][mid] = True
+        n_upd = int(prep["stride_updates"].sum())
+        del ang
+    rows = _window_rows(prep["time_s"], times_s, window_s)
+    out_x, out_p = np.empty((rows.size, 3)), np.empty((rows.size, 6))
+
+    def keep_rows(a, xs, ps):
+        lo, hi = np.searchsorted(rows, [a, a + xs.shape[0]])
+        out_x[lo:hi] = xs[rows[lo:hi] - a]
+        out_p[lo:hi] = ps[rows[lo:hi] - a]
+
+    _ChunkedPass(kal, prep, chunk).run(keep_rows)
+    out_p *= DEG_PER_RAD**2
+    return WindowedKinematics(side=imu.side, topic=imu.topic, time_s=prep["time_s"], rows=rows, angle_deg=out_x[:, 0] * DEG_PER_RAD,
+                              rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=_sym(out_p),
+                              mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
+                              n_stride_updates=n_upd, params=kal.params)
+
+
+def _fit_windows_method(self, imu: ImuRecording, times_s, window_s: float = WINDOW_S, chunk: int = CHUNK_SAMPLES) -> WindowedKinematics:
+    """`fit(imu).result_` (smoothed, stride-gravity pass included) kept only within ±`window_s`
+    of each of `times_s`, computed in blocks of `chunk` samples (`_ChunkedPass`): the pass arrays
+    of a long log (≈ 120 bytes a sample) shrink to one block, the result to the windows. The same
+    recursions in the same order as `fit`, so the same numbers (tests/test_fusion_stream.py)."""
+    return _fit_windows(self, imu, times_s, window_s, chunk)
+
+
+ShankKalman.fit_windows = _fit_windows_method
