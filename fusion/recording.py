@@ -86,12 +86,16 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
                            walking_direction=walking_direction)
 
 
-def segment_kinematics(rec: Recording, keypoints: bool = True) -> dict:
+def segment_kinematics(rec: Recording, keypoints: bool = True, at_times=None) -> dict:
     """Shank and thigh kinematics of `rec`, keyed as `ToeOffEstimator.estimate` takes them:
     ``right``, ``left`` (shanks), ``right_thigh``, ``left_thigh``. IMUs: `ShankKalman` (the same
     filter for a thigh: its angle is the segment's inclination from the standing posture, for a
     thigh the model's hip angle θ_i1). A recording without shank IMUs but with keypoints (and
-    `keypoints`): `keypoint_segment_kinematics` of the track."""
+    `keypoints`): `keypoint_segment_kinematics` of the track.
+
+    `at_times` (s): the IMU kinematics are needed only near these times (e.g. the toe-offs):
+    `ShankKalman.fit_windows` (bounded memory, the same numbers within the windows) instead of
+    the whole per-sample result."""
     from .shank_kf import ShankKalman
 
     out = {}
@@ -99,7 +103,8 @@ def segment_kinematics(rec: Recording, keypoints: bool = True) -> dict:
         for segment, key in (("shank", side), ("thigh", f"{side}_thigh")):
             imu = rec.imu(side, segment)
             if imu is not None:
-                out[key] = ShankKalman().fit(imu, keep_filtered=False).result_
+                out[key] = ShankKalman().fit(imu, keep_filtered=False).result_ if at_times is None else \
+                    ShankKalman().fit_windows(imu, at_times)
     if keypoints and not any(k in out for k in ("right", "left")) and rec.keypoints is not None:
         out = keypoint_segment_kinematics(rec.keypoints)
     return out
@@ -175,7 +180,7 @@ def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialC
     right = rec.imu("right", "shank")
     if right is not None:
         to = GyroEventDetector().detect(right).events_.toe_offs
-        imu_est = ToeOffEstimator(prior=prior).estimate(to, **segment_kinematics(rec))
+        imu_est = ToeOffEstimator(prior=prior).estimate(to, **segment_kinematics(rec, at_times=to))
     kp_list: list[ToeOffEstimate] = []
     kp_mean = None
     if rec.keypoints is not None:

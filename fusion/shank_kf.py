@@ -159,6 +159,10 @@ class ShankKinematics:
         return mean, cov
 
 
+_PREP_BLOCK = 65536
+"""Samples per block of `ShankKalman.prepare`'s per-sample gates."""
+
+
 def sensor_axes(imu: ImuRecording) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors (sensor frame) of the shank's long axis (pointing up) and anterior axis."""
     if imu.ml_axis == imu.long_axis or imu.ml_axis not in (0, 1, 2) or imu.long_axis not in (0, 1, 2):
@@ -237,18 +241,30 @@ class ShankKalman:
             raise FusionError(f"{name}: time_s is not uniform (step {dts.min():.6g}…{dts.max():.6g} s); "
                               "expected ingest's resampled uniform grid")
         u, a = sensor_axes(imu)
+        del dts
         w_sag = imu.sagittal_gyro_rad_s.astype(float)
-        incl = np.arctan2(acc @ a, acc @ u)
-        acc_dev = np.abs(np.linalg.norm(acc, axis=1) - p.gravity_m_s2)
-        gyro_norm = np.linalg.norm(gyro, axis=1)
-        alpha = np.abs(_angular_accel(w_sag, dt))
-        ok = np.isfinite(incl)
-        static = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < p.static_gyro_deg_s * RAD_PER_DEG) & \
-            (alpha < p.static_angular_accel_deg_s2 * RAD_PER_DEG)
-        stance = np.zeros_like(static)
-        if p.stance_updates:
-            stance = ok & ~static & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * RAD_PER_DEG) & \
-                (alpha < p.stance_angular_accel_deg_s2 * RAD_PER_DEG)
+        alpha = _angular_accel(w_sag, dt)
+        n = t.size
+        # per-sample gates, block by block (elementwise: the same numbers as whole-array
+        # expressions, without their (n, 3) temporaries on a long log)
+        incl, static, stance = np.empty(n), np.empty(n, dtype=bool), np.zeros(n, dtype=bool)
+        force, axial = np.empty(n, dtype=complex), np.empty(n)
+        g_tol, a_tol = p.static_gyro_deg_s * RAD_PER_DEG, p.static_angular_accel_deg_s2 * RAD_PER_DEG
+        for s0 in range(0, n, _PREP_BLOCK):
+            sl = slice(s0, min(n, s0 + _PREP_BLOCK))
+            ac, gy, al = acc[sl], gyro[sl], np.abs(alpha[sl])
+            fa, fu = ac @ a, ac @ u
+            incl[sl] = np.arctan2(fa, fu)
+            acc_dev = np.abs(np.linalg.norm(ac, axis=1) - p.gravity_m_s2)
+            gyro_norm = np.linalg.norm(gy, axis=1)
+            ok = np.isfinite(incl[sl])
+            static[sl] = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < g_tol) & (al < a_tol)
+            if p.stance_updates:
+                stance[sl] = ok & ~static[sl] & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * RAD_PER_DEG) & \
+                    (al < p.stance_angular_accel_deg_s2 * RAD_PER_DEG)
+            force[sl] = fu + 1j * fa
+            axial[sl] = gy @ u
+        del alpha
         offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * RAD_PER_DEG, False
         if p.neutral_from_standing:
             min_len = int(round(p.standing_min_s / dt))
@@ -259,15 +275,23 @@ class ShankKalman:
                     bias0 = float(np.nanmean(w_sag[start:stop]))
                     calibrated = True
                     break
-        z_acc = np.where(static | stance, incl - offset, np.nan)
-        r_acc = np.where(static, p.acc_angle_noise_deg * RAD_PER_DEG, np.where(stance, p.stance_acc_angle_noise_deg * RAD_PER_DEG, np.nan)) ** 2
         first = np.flatnonzero(np.isfinite(incl))
         angle0 = float(incl[first[0]] - offset) if first.size else 0.0
+        del first
+        used = static | stance
+        z_acc = incl  # in place: incl - offset where an update is used, else NaN
+        z_acc -= offset
+        z_acc[~used] = np.nan
+        del used
+        r_static, r_stance = (np.array([p.acc_angle_noise_deg, p.stance_acc_angle_noise_deg]) * RAD_PER_DEG) ** 2
+        r_acc = np.full(n, np.nan)
+        r_acc[stance] = r_stance
+        r_acc[static] = r_static
         rate0 = float(w_sag[0] - bias0) if np.isfinite(w_sag[0]) else 0.0
         x0 = np.array([angle0, rate0, bias0])
         P0 = np.diag([(p.initial_angle_sd_deg * RAD_PER_DEG) ** 2, (p.initial_rate_sd_deg_s * RAD_PER_DEG) ** 2, bias0_sd**2])
         return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "r_acc": r_acc, "static": static, "stance": stance,
-                "force": (acc @ u) + 1j * (acc @ a), "stride_updates": np.zeros(t.size, dtype=bool), "axial": gyro @ u,
+                "force": force, "stride_updates": np.zeros(t.size, dtype=bool), "axial": axial,
                 "x0": x0, "P0": P0,
                 "offset": offset, "calibrated": calibrated}
 

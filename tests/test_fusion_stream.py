@@ -1,0 +1,105 @@
+"""Bounded-memory filter (issue 12): `ShankKalman.fit_windows` — checkpointed forward passes and
+the RTS smoother block by block — gives the numbers of the whole-array `ShankKalman.fit`, and so the
+same per-stride toe-off initial conditions, on the samples and on a synthetic 20-minute log."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fusion.shank_kf as skf
+from fusion.events import GyroEventDetector
+from fusion.initial_conditions import _GH_NODES, ToeOffEstimator
+from fusion.recording import estimate_initial_conditions, segment_kinematics
+from fusion.shank_kf import ShankKalman, ShankKalmanParams
+from ingest import open_recording
+from ingest.records import ImuRecording, Recording
+from ingest.synthetic import synthesize_walk
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_data"
+
+
+def _long_recording(minutes: float, rate_hz: float = 200.0) -> Recording:
+    """The synthetic 20-stride walk with standing, tiled to `minutes` (benchmarks/ingest_read.py's log)."""
+    w = synthesize_walk(n_strides=20, rate_hz=rate_hz, seed=0, standing_s=1.0)
+    n = int(minutes * 60 * rate_hz)
+    imus = []
+    for imu in w.recording.imus:
+        reps = int(np.ceil(n / imu.n_samples))
+        imus.append(ImuRecording(imu.topic, imu.side, imu.segment, np.arange(n) / rate_hz, np.tile(imu.gyro_rad_s, (reps, 1))[:n],
+                                 np.tile(imu.acc_m_s2, (reps, 1))[:n], ml_axis=imu.ml_axis, ml_sign=imu.ml_sign,
+                                 long_axis=imu.long_axis, long_sign=imu.long_sign, frame_id=imu.frame_id))
+    return Recording(path="synthetic-long", imus=imus, subject=w.recording.subject)
+
+
+def _query_times(imu) -> np.ndarray:
+    """Toe-offs and the Gauss–Hermite points around them that `ToeOffEstimator.measure` reads."""
+    to = GyroEventDetector().detect(imu).events_.toe_offs
+    sd = ToeOffEstimator().params.toe_off_time_sd_ms / 1000.0
+    return np.concatenate([to] + [to + sd * x for x in _GH_NODES])
+
+
+@pytest.mark.parametrize("stance_updates", [False, True])
+def test_prepare_in_blocks_is_the_whole_array_computation(monkeypatch, stance_updates):
+    imu = synthesize_walk(n_strides=8, rate_hz=200, seed=2, standing_s=1.5).recording.imu("right", "shank")
+    kal = ShankKalman(ShankKalmanParams(stance_updates=stance_updates))
+    whole = kal.prepare(imu)
+    monkeypatch.setattr(skf, "_PREP_BLOCK", 333)
+    blocks = kal.prepare(imu)
+    assert whole.keys() == blocks.keys()
+    for k, v in whole.items():
+        np.testing.assert_array_equal(np.asarray(blocks[k]), np.asarray(v), err_msg=k)
+    assert whole["static"].sum() > 100  # the standing periods pass the quasi-static gate
+
+
+@pytest.mark.parametrize("chunk", [777, 4096, skf.CHUNK_SAMPLES])
+def test_fit_windows_equals_fit_at_every_queried_time(chunk):
+    rec = synthesize_walk(n_strides=30, rate_hz=200, seed=1, standing_s=1.0).recording
+    for imu in rec.imus:
+        ref = ShankKalman().fit(imu, keep_filtered=False).result_
+        ts = _query_times(imu)
+        win = ShankKalman().fit_windows(imu, ts, chunk=chunk)
+        assert win.n_stride_updates > 20  # the stride-gravity pass ran (the part with a global sum)
+        for t in ts:
+            m_ref, c_ref = ref.at(t)
+            m, c = win.at(t)
+            np.testing.assert_allclose(m, m_ref, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(c, c_ref, rtol=0, atol=1e-9)
+        with pytest.raises(Exception, match="outside the windows"):
+            win.at(float(imu.time_s[0] + 0.5 * (ts.min() - imu.time_s[0])) if ts.min() - imu.time_s[0] > 1 else -1.0)
+
+
+def _per_stride(rec, windows: bool):
+    right = rec.imu("right", "shank")
+    to = GyroEventDetector().detect(right).events_.toe_offs
+    kins = segment_kinematics(rec, at_times=to if windows else None)
+    est = ToeOffEstimator().estimate(to, **kins)
+    return np.array([e.mean for e in est.per_stride_]), np.array([e.covariance for e in est.per_stride_]), est.estimate_.mean
+
+
+def test_same_toe_off_initial_conditions_on_a_20_minute_log():
+    rec = _long_recording(20.0)
+    m_ref, c_ref, e_ref = _per_stride(rec, windows=False)
+    m, c, e = _per_stride(rec, windows=True)
+    assert m_ref.shape[0] > 900  # ~1 toe-off a second over 20 minutes (standing every 20 strides)
+    np.testing.assert_allclose(m, m_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(c, c_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(e, e_ref, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["synthetic_walk_ros2.mcap", "dorschky_p01_walk.mcap"])
+def test_same_toe_off_initial_conditions_on_the_samples(name):
+    path = SAMPLES / name
+    if not path.exists():
+        pytest.skip(f"{path} is not in this checkout")
+    rec = open_recording(path)
+    if rec.imu("right", "shank") is None:
+        pytest.skip(f"{name} has no right shank IMU")
+    m_ref, c_ref, e_ref = _per_stride(rec, windows=False)
+    m, c, e = _per_stride(rec, windows=True)
+    assert m_ref.shape[0] >= 1
+    np.testing.assert_allclose(m, m_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(c, c_ref, rtol=0, atol=1e-9)
+    best = estimate_initial_conditions(rec).best
+    np.testing.assert_allclose(best.mean, e_ref, rtol=0, atol=1e-9)  # the recording path uses the windows
