@@ -1,7 +1,7 @@
 """Wall time and peak memory of a long two-shank log through decode, events and filtering
 (issue 12: a 20-minute 200 Hz two-shank recording in ≤ 4 s warm; a 60-minute one under 150 MB peak).
 
-    python3 benchmarks/fusion_pipeline_speed.py [--minutes 20] [--rate-hz 200] [--repeat 2]
+    python3 benchmarks/fusion_pipeline_speed.py [--minutes 20] [--rate-hz 200] [--repeat 2] [--log FILE]
 
 Writes a two-shank ROS 2 IMU MCAP (`benchmarks/ingest_read.py`'s log: a synthetic 20-stride walk
 with standing, tiled) into a temporary folder, then in a fresh process per repeat (imports not
@@ -11,6 +11,13 @@ cached kernels not) times `ingest.open_recording` (decode),
 shanks, and prints each part, the total, real-time factor and the process's peak RSS (VmHWM), and
 the peak of each stage alone (VmHWM reset through /proc/self/clear_refs before it, where Linux allows;
 what the stage holds at its end stays resident into the next one).
+
+Two filter paths side by side, each repeat in its own process: ``whole`` (`ShankKalman.fit`: the
+per-sample smoothed kinematics of the whole log, what `ppclmp run` uses for its plots) and
+``windows`` (`ShankKalman.fit_windows` at the right toe-offs: blocks of 32768 samples, only the
+windows around the toe-offs kept, what `fusion.recording.estimate_initial_conditions` uses; the
+same numbers there). Then ``events-cli``: the peak of a whole `ppclmp events LOG -o FILE` process
+(it imports neither numba nor the model).
 """
 from __future__ import annotations
 
@@ -37,7 +44,19 @@ def _reset_peak() -> bool:
         return False
 
 
-def child(path: str) -> dict:
+def events_cli(path: str) -> dict:
+    from ingest_read import peak_rss_mb
+
+    from pipeline.cli import main
+
+    out = Path(tempfile.mkdtemp()) / "events.txt"
+    t0, c0 = time.perf_counter(), time.process_time()
+    rc = main(["events", path, "-o", str(out)])
+    return {"rc": rc, "total_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "peak_rss_mb": peak_rss_mb(),
+            "lines": len(out.read_text().splitlines())}
+
+
+def child(path: str, mode: str = "whole") -> dict:
     import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
     from fusion.recording import detect_events
     from fusion.shank_kf import ShankKalman
@@ -57,9 +76,13 @@ def child(path: str) -> dict:
     stage_peaks["events"] = peak_rss_mb()
     overall = max(overall, stage_peaks["events"])
     _reset_peak()
+    right_to = [e.t_s for e in ev.events if e.valid and e.side == "right" and e.name == "toe_off"]
     for imu in rec.imus:
         if imu.segment == "shank":
-            ShankKalman().fit(imu, keep_filtered=False)
+            if mode == "windows":
+                ShankKalman().fit_windows(imu, right_to)
+            else:
+                ShankKalman().fit(imu, keep_filtered=False)
     t3, c3 = time.perf_counter(), time.process_time()
     stage_peaks["filter"] = peak_rss_mb()
     overall = max(overall, stage_peaks["filter"])
@@ -75,30 +98,53 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--rate-hz", type=float, default=200.0)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--log", help="use this two-shank MCAP instead of writing one (e.g. a log kept from an earlier run)")
+    ap.add_argument("--modes", default="whole,windows,events-cli", help="comma-separated: whole, windows, events-cli")
     ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--mode", default="whole", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child)))
+        print(json.dumps(events_cli(args.child) if args.mode == "events-cli" else child(args.child, args.mode)))
         return 0
     from ingest_read import make_log
 
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "long.mcap"
+        path = Path(args.log) if args.log else Path(tmp) / "long.mcap"
         t = time.perf_counter()
-        make_log(path, args.minutes, args.rate_hz)
+        if not args.log:
+            make_log(path, args.minutes, args.rate_hz)
         print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs",
               file=sys.stderr)
         print(f"log: {args.minutes:g} min, 2 shanks at {args.rate_hz:g} Hz, {path.stat().st_size / 1e6:.1f} MB (written in "
               f"{time.perf_counter() - t:.1f} s)", file=sys.stderr)
-        for i in range(args.repeat):
-            out = subprocess.run([sys.executable, __file__, "--child", str(path)], check=True, capture_output=True, text=True).stdout
-            r = json.loads(out.strip().splitlines()[-1])
-            print(f"run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
-                  f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time (CPU {r['cpu_s']:.2f} s); {r['events']} events; "
-                  f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
-            if r["stage_peak_rss_mb"]:
-                print("  peak RSS by stage: " + ", ".join(f"{k} {v:.0f} MB" for k, v in r["stage_peak_rss_mb"].items()))
+        rows = []
+        for mode in args.modes.split(","):
+            for i in range(args.repeat):
+                out = subprocess.run([sys.executable, __file__, "--child", str(path), "--mode", mode], check=True, capture_output=True,
+                                     text=True).stdout
+                r = json.loads(out.strip().splitlines()[-1])
+                rows.append((mode, r))
+                _print_run(mode, i, r)
+        print("\n| path | total s | x real time | peak RSS MB | after imports MB | decode / events / filter peak MB |")
+        print("|---|---|---|---|---|---|")
+        for mode, r in rows:
+            st = r.get("stage_peak_rss_mb") or {}
+            rt = f"{r['duration_s'] / r['total_s']:.0f}" if "duration_s" in r else "–"
+            print(f"| {mode} | {r['total_s']:.2f} | {rt} | {r['peak_rss_mb']:.0f} | {r.get('rss_after_imports_mb', float('nan')):.0f} | "
+                  + (" / ".join(f"{st[k]:.0f}" for k in ("decode", "events", "filter")) if st else "–") + " |")
     return 0
+
+
+def _print_run(mode: str, i: int, r: dict) -> None:
+    if mode == "events-cli":
+        print(f"{mode} run {i + 1}: ppclmp events {r['total_s']:.2f} s (CPU {r['cpu_s']:.2f} s, exit {r['rc']}), {r['lines']} lines; "
+              f"peak RSS {r['peak_rss_mb']:.0f} MB (imports included)")
+        return
+    print(f"{mode} run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
+          f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time (CPU {r['cpu_s']:.2f} s); {r['events']} events; "
+          f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
+    if r["stage_peak_rss_mb"]:
+        print("  peak RSS by stage: " + ", ".join(f"{k} {v:.0f} MB" for k, v in r["stage_peak_rss_mb"].items()))
 
 
 if __name__ == "__main__":

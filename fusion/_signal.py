@@ -88,9 +88,11 @@ def filtfilt_biquad(b, a, x: np.ndarray, padlen: int) -> np.ndarray:
         ext = np.concatenate([2 * x[0] - x[padlen:0:-1], x, 2 * x[-1] - x[-2:-(padlen + 2):-1]])
     else:
         ext = x
+    m = ext.size
     y = biquad(b, a, ext, zi * ext[0])
+    del ext  # before the backward pass allocates its own (a long log: 8 bytes a sample)
     y = biquad(b, a, y[::-1], zi * y[-1])[::-1]
-    return y[padlen:ext.size - padlen] if padlen > 0 else y
+    return y[padlen:m - padlen] if padlen > 0 else y
 
 
 def find_peaks(x: np.ndarray, height: float | None = None, distance: float | None = None) -> np.ndarray:

@@ -47,8 +47,10 @@ def estimate_rate_hz(t: np.ndarray) -> float:
     if dt.size == 0:
         return float("nan")
     r0 = 1.0 / np.median(dt)
+    del dt  # a long log: polyfit's own arrays are ~70 bytes a sample, free what is not needed first
     steps = np.maximum(np.round(np.diff(t) * r0), 0)  # periods per step: 1, or more across a gap
     k = np.concatenate(([0.0], np.cumsum(steps)))
+    del steps
     if t.size >= 3 and np.ptp(k) > 0:
         slope = np.polyfit(k, t - t[0], 1)[0]
         if slope > 0 and abs(slope * r0 - 1) < 0.25:
