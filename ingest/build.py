@@ -10,6 +10,12 @@ from .sensors import ACC_UNITS, GYRO_UNITS, SensorSpec, detect_long_axis, detect
 from .timebase import IMPOSSIBLE_ACC_M_S2, IMPOSSIBLE_GYRO_DEG_S, regularize
 
 
+def _in_si(x, factor: float, owned: bool) -> np.ndarray:
+    """x (n, 3) × factor as a new array; an owned float64 array with factor 1 as it is (x × 1 is x)."""
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    return x if owned and factor == 1.0 and x.flags.c_contiguous else x * factor
+
+
 def build_imu(
     *,
     path: str,
@@ -28,8 +34,11 @@ def build_imu(
     side: str | None = None,
     segment: str | None = None,
     channel_label: str | None = None,
+    owned: bool = False,
 ) -> ImuRecording:
-    """`gyro`/`acc` are (n, 3) in `gyro_units`/`acc_units`; `spec` the sensor-map entry (or None)."""
+    """`gyro`/`acc` are (n, 3) in `gyro_units`/`acc_units`; `spec` the sensor-map entry (or None).
+    `owned`: the caller hands over `gyro` and `acc` (float64 arrays of their own), so that in SI
+    already they become the record's arrays without a copy (a long log: 48 bytes a sample)."""
     label = f"{path}: channel {channel_label or topic}"
     spec = spec or SensorSpec()
     gyro_units = spec.gyro_units or gyro_units
@@ -43,8 +52,8 @@ def build_imu(
             f"left nor right); expected a sensor map entry, e.g. --sensor-map '{{\"{topic}\": {{\"side\": \"left\"}}}}'"
         )
     segment = spec.segment or segment or infer_segment(topic, frame_id) or "shank"
-    gyro = np.asarray(gyro, dtype=float).reshape(-1, 3) * GYRO_UNITS[gyro_units]
-    acc = np.asarray(acc, dtype=float).reshape(-1, 3) * ACC_UNITS[acc_units]
+    gyro = _in_si(gyro, GYRO_UNITS[gyro_units], owned)
+    acc = _in_si(acc, ACC_UNITS[acc_units], owned)
     sat = None
     if saturation:
         sat = {"gyro": saturation.get("gyro", 0.0) * GYRO_UNITS[gyro_units], "acc": saturation.get("acc", 0.0) * ACC_UNITS[acc_units]}

@@ -396,9 +396,11 @@ def _merged_spec(smap, stored_map, names) -> SensorSpec:
     return merged
 
 
-def _sensor(label: str, s: _Samples, rec: Recording, key, a: np.ndarray, chosen: str, shared: bool, specs, rate_hz) -> ImuRecording:
-    """One sensor's ImuRecording from its sample rows `a`: units, saturation, the deg/s check and
+def _sensor(label: str, s: _Samples, rec: Recording, key, raw: list, chosen: str, shared: bool, specs, rate_hz) -> ImuRecording:
+    """One sensor's ImuRecording from its sample rows ``raw[0]`` (an (n, 8) array; the list is
+    emptied, so the rows are freed once they are copied): units, saturation, the deg/s check and
     the log-time latency (recorded in ``rec.metadata``)."""
+    a = raw[0]
     topic, frame = key
     dec = next(d for k, d in s.decoders.items() if k[0] == topic)
     merged = _merged_spec(*specs, (frame, topic) if shared else (topic, frame))
@@ -411,20 +413,30 @@ def _sensor(label: str, s: _Samples, rec: Recording, key, a: np.ndarray, chosen:
                 sat[q] = float(fs)
             except ValueError:
                 s.warnings.append(f"{label}: channel {topic}: {q}_full_scale {fs!r} is not a number; ignored")
-    imu = build_imu(path=label, topic=topic, frame_id=frame or None, time_s=a[:, 0] if chosen == "log" else a[:, 1] * 1e-9,
-                    channel_label=f"{topic} (frame_id {frame})" if shared else None, gyro=a[:, 2:5], acc=a[:, 5:8],
-                    gyro_units=dec.gyro_units or "rad/s", acc_units=dec.acc_units or "m/s2", spec=merged, time_source=chosen,
-                    rate_hz=rate_hz, units_source=units_source, saturation=sat or None)
-    if (merged.gyro_units is None and dec.gyro_units is None) and guess_gyro_units(a[:, 2:5]) == "deg/s":
-        imu.warnings.append(f"{label}: channel {topic}: gyro values up to {np.nanmax(np.abs(a[:, 2:5])):.0f} look like deg/s, "
-                            f"but rad/s is {'the ROS convention' if dec.kind == 'ros2' else 'assumed (no units declared)'}; "
-                            f"declare gyro_units in the sensor map if so")
+    latency = None
     if s.base_stamp is not None and np.isfinite(a[:, 1]).any():
         # log time minus sensor stamp: transport/logging latency (reported, never applied)
         lat = (a[:, 0] - a[:, 1] * 1e-9) + (s.base_log - s.base_stamp) * 1e-9
         lat = lat[np.isfinite(lat)]
-        rec.metadata[f"latency_ms.{imu.topic}" + (f"[{frame}]" if shared else "")] = (
-            f"log time - header stamp: median {np.median(lat) * 1e3:.3f} ms, min {lat.min() * 1e3:.3f}, max {lat.max() * 1e3:.3f}")
+        latency = f"log time - header stamp: median {np.median(lat) * 1e3:.3f} ms, min {lat.min() * 1e3:.3f}, max {lat.max() * 1e3:.3f}"
+        del lat
+    # the columns as arrays of their own, so that the message buffer (64 bytes a message) is freed
+    # before the grid is built (a long log: the other sensors' buffers are still held)
+    time_s = np.array(a[:, 0]) if chosen == "log" else a[:, 1] * 1e-9
+    gyro, acc = np.array(a[:, 2:5]), np.array(a[:, 5:8])
+    del a
+    raw.clear()
+    imu = build_imu(path=label, topic=topic, frame_id=frame or None, time_s=time_s,
+                    channel_label=f"{topic} (frame_id {frame})" if shared else None, gyro=gyro, acc=acc,
+                    gyro_units=dec.gyro_units or "rad/s", acc_units=dec.acc_units or "m/s2", spec=merged, time_source=chosen,
+                    rate_hz=rate_hz, units_source=units_source, saturation=sat or None, owned=True)
+    del time_s, acc
+    if (merged.gyro_units is None and dec.gyro_units is None) and guess_gyro_units(gyro) == "deg/s":
+        imu.warnings.append(f"{label}: channel {topic}: gyro values up to {np.nanmax(np.abs(gyro)):.0f} look like deg/s, "
+                            f"but rad/s is {'the ROS convention' if dec.kind == 'ros2' else 'assumed (no units declared)'}; "
+                            f"declare gyro_units in the sensor map if so")
+    if latency is not None:
+        rec.metadata[f"latency_ms.{imu.topic}" + (f"[{frame}]" if shared else "")] = latency
     return imu
 
 
@@ -483,12 +495,12 @@ def read_mcap(
     for key in list(nonempty):
         buf = nonempty.pop(key)
         s.bufs.pop(key, None)
-        a = np.frombuffer(buf, dtype=float).reshape(-1, 8)
-        imu = _sensor(label, s, rec, key, a, chosen, n_frames[key[0]] > 1, specs, rate_hz)
+        raw = [np.frombuffer(buf, dtype=float).reshape(-1, 8)]
+        del buf  # held by raw[0] alone: `_sensor` frees it once the columns are copied
+        imu = _sensor(label, s, rec, key, raw, chosen, n_frames[key[0]] > 1, specs, rate_hz)
         imu.time_s = imu.time_s + start_ns * 1e-9  # onto the log clock (regularized above on relative time, exactly)
         rec.imus.append(imu)
         rec.warnings.extend(imu.warnings)
-        del a, buf  # free this sensor's raw buffer before the next one is converted
     rec.warnings = s.warnings + s.damage + rec.warnings + s.problems
     rec.damage = s.damage
     subj = {k.split(".", 1)[1]: v for k, v in md_flat.items() if k.startswith(METADATA_NAME + ".")}
