@@ -125,12 +125,12 @@ def main(argv=None) -> int:
                 r = json.loads(out.strip().splitlines()[-1])
                 rows.append((mode, r))
                 _print_run(mode, i, r)
-        print("\n| path | total s | x real time | peak RSS MB | after imports MB | decode / events / filter peak MB |")
-        print("|---|---|---|---|---|---|")
+        print("\n| path | total s | CPU s | x real time | peak RSS MB | after imports MB | decode / events / filter peak MB |")
+        print("|---|---|---|---|---|---|---|")
         for mode, r in rows:
             st = r.get("stage_peak_rss_mb") or {}
             rt = f"{r['duration_s'] / r['total_s']:.0f}" if "duration_s" in r else "–"
-            print(f"| {mode} | {r['total_s']:.2f} | {rt} | {r['peak_rss_mb']:.0f} | {r.get('rss_after_imports_mb', float('nan')):.0f} | "
+            print(f"| {mode} | {r['total_s']:.2f} | {r['cpu_s']:.2f} | {rt} | {r['peak_rss_mb']:.0f} | {r.get('rss_after_imports_mb', float('nan')):.0f} | "
                   + (" / ".join(f"{st[k]:.0f}" for k in ("decode", "events", "filter")) if st else "–") + " |")
     return 0
 
