@@ -103,3 +103,18 @@ def test_same_toe_off_initial_conditions_on_the_samples(name):
     np.testing.assert_allclose(c, c_ref, rtol=0, atol=1e-9)
     best = estimate_initial_conditions(rec).best
     np.testing.assert_allclose(best.mean, e_ref, rtol=0, atol=1e-9)  # the recording path uses the windows
+
+
+def test_fit_windows_with_a_gyro_gap_and_odd_blocks():
+    """Blocks of 2 samples, one sample short of the log and a last block of one sample; a gyro gap
+    (non-finite samples skip their update) inside a block boundary: still the whole pass's numbers."""
+    imu = synthesize_walk(n_strides=12, rate_hz=200, seed=4, standing_s=1.0).recording.imu("left", "shank")
+    imu.gyro_rad_s[500:520] = np.nan
+    ref = ShankKalman().fit(imu, keep_filtered=False).result_
+    to = GyroEventDetector().detect(imu).events_.toe_offs
+    n = imu.n_samples
+    for chunk in (2, 3, n - 1, (n - 1) // 2, 510):
+        win = ShankKalman().fit_windows(imu, to, chunk=chunk)
+        for t in to:
+            np.testing.assert_array_equal(win.at(t)[0], ref.at(t)[0])
+            np.testing.assert_array_equal(win.at(t)[1], ref.at(t)[1])
