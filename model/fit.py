@@ -8,10 +8,12 @@ present: θ̇_i1; forward rotation positive), the stride, stance and swing times
 prior N(μ, Σ) on the initial conditions (`fusion.initial_conditions`).
 
 Variables: x = [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] (deg, deg/s; *not* boxed in by Table 1: the
-bounds are `IC_BOUNDS`, physiological limits) and the lumped parameters `LUMPED` named in
-``parameters`` (default `DEFAULT_PARAMETERS`: swing hip and knee stiffness and rest angle, push-off
-magnitude and its knee share, both sides alike), each with bounds and a population prior centred on
-the walking default set `MuscleParams()` (docs/equations.md §7), and (``fit_shift``) the toe-off
+bounds are `IC_BOUNDS`, physiological limits; with the yielding stance knee also the front knee's
+θ12, θ̇12) and the lumped parameters `LUMPED` named in ``parameters`` (default `DEFAULT_PARAMETERS`:
+swing hip stiffness and rest angle, push-off magnitude and its knee share, double-stance knee and
+hip stiffness and rest angle, and the stance-knee spring where the model has it; both sides alike),
+each with bounds and a population prior centred on the walking default set `MuscleParams()`
+(docs/equations.md §7), and (``fit_shift``) the toe-off
 timing offset δ = ``toe_off_shift_s``: the measured stride's 0 % (the detected right toe-off) is
 compared with the model at its time δ, i.e. the model's t0 lies −δ *after* the detected toe-off
 (δ < 0: the model leaves the ground later than the detector said; prior N(0, 40 ms), bounds
@@ -29,12 +31,22 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
   ``weights.rates`` (and ``weights.thigh`` for a thigh: the model's thigh is the hip angle on a
   pelvis that does not move, so it is trusted less than the shanks);
 * times: (T̂ − T)/``time_sd_s`` for stride, stance (right) and swing (right), times ``weights.times``;
+  the measured swing runs from the *detected* toe-off, which lies δ before the model's t0 would
+  (``weights.times_at_shift``, default): the model's swing is compared with T_swing + δ and its stance
+  with T_stance − δ (the heel strike is taken as detected). Without it the toe-off detector's bias
+  (25–50 ms early, docs/validation.md) made the measured swing look 50–70 ms longer than the model's
+  on Dorschky P01 and the times term pulled against the rates;
 * periodic: the signed state residuals θ_s(t4) − θ_s(t0) / ``periodic_theta_sd_deg`` and
   θ̇_s(t4) − θ̇_s(t0) / ``periodic_dtheta_sd_deg_s`` (the components of E, Eq. 17; the SD ratio 10 is
   E's f = 0.1), times ``weights.periodic`` (2: 1° and 10 °/s per unit; the scan and the screened
   starts use ``weights.periodic_start`` = 1, a continuation: with the full weight from the start
   the fits end in more different local minima, on the Marpino walks up to 3× the best cost);
-* ic_prior: L⁻¹(x − μ) with Σ = LLᵀ (Mahalanobis), times ``weights.ic_prior``;
+* ic_prior: L⁻¹(x̂ − μ) with Σ = LLᵀ (Mahalanobis), times ``weights.ic_prior``, where x̂ is the
+  model's state [θ11, θ21, θ22, θ̇11, θ̇21, θ̇22] at the *detected* toe-off, its time δ (wrapped round
+  the cycle: with δ < 0 late in its closing double stance; ``weights.ic_prior_at_shift``, default),
+  since that is the instant fusion estimated (without it the prior held the fitted t0 state to an
+  estimate made up to 100 ms earlier, and was the largest term on Dorschky P01); x itself for an
+  invalid lane; the front knee's θ12, θ̇12 where fitted: their population prior (`KNEE_IC_PRIOR_SD`);
 * param_prior: (p − p̄)/SD_p (and δ/40 ms), times ``weights.param_prior``;
 * invalid: 0 for a valid gait; else a penalty above twice the start's cost that falls with the
   part of the stride simulated before the failure, so an invalid start is climbed out of and a
@@ -44,7 +56,10 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
 
 Jacobians by forward differences on the fast engine (`model.engine.simulate_lanes` with its sampled
 trajectory): every step of one Jacobian in one batched call (each lane with its own parameter set);
-a step that crosses into an invalid gait is taken backwards instead. Starts: the best
+a step that crosses into an invalid gait is taken backwards instead; δ's column is analytic (δ only
+moves where the trajectory is read). least_squares runs with ``x_scale='jac'`` (the times and
+periodicity directions are ~700× steeper than the rest; with unit scaling the trust region crept)
+in coordinates centred on each run's start (its first trust radius 1). Starts: the best
 valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
 default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets), each screened
 by a short local fit, the best two continued; then "hops" (the best point kicked and refitted: the
@@ -59,11 +74,13 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numba import njit
 from scipy.optimize import least_squares
 
 from .anthropometry import Subject
 from .cycle import GaitCycle, simulate_cycle
 from .errors import ModelInputError
+from . import params as _params_mod
 from .params import WALKING_IC_DEG, MuscleParams
 from .state import IC_NAMES, InitialConditions
 
@@ -76,6 +93,20 @@ _SIGNAL_COLS = {"right_shank": (3, 4), "left_shank": (0, 1), "right_thigh": (3, 
 IC_BOUNDS = (np.array([-10.0, -45.0, 0.0, -400.0, -200.0, -100.0]),
              np.array([45.0, 25.0, 80.0, 250.0, 500.0, 700.0]))
 IC_SCALE = np.array([5.0, 5.0, 5.0, 50.0, 50.0, 50.0])  # Table 1's steps: the optimizer's unit per IC
+# With the yielding stance knee (`MuscleParams.stance_knee_yield`, where the model has it) the front
+# (left) knee's θ12, θ̇12 at right toe-off are fitted too: fusion gives no estimate of them, so their
+# prior is a population one, N(`WALKING_KNEE_IC_DEG`, diag(KNEE_IC_PRIOR_SD²)).
+KNEE_IC_NAMES = ("theta12", "dtheta12")
+KNEE_IC_BOUNDS = (np.array([-5.0, -400.0]), np.array([45.0, 400.0]))
+KNEE_IC_SCALE = np.array([5.0, 50.0])
+KNEE_IC_PRIOR_SD = np.array([10.0, 100.0])
+KNEE_IC_PRIOR_MEAN = np.array(getattr(_params_mod, "WALKING_KNEE_IC_DEG", (0.0, 0.0)), float)
+_MODEL_HAS_KNEE_IC = "theta12" in getattr(InitialConditions, "__dataclass_fields__", {})
+
+
+def fits_knee_ic(params: MuscleParams) -> bool:
+    """Whether the fit has the front knee's θ12, θ̇12 among its variables (8 initial conditions)."""
+    return _MODEL_HAS_KNEE_IC and bool(getattr(params, "stance_knee_yield", False))
 
 
 @dataclass(frozen=True)
@@ -162,8 +193,24 @@ LUMPED = {p.name: p for p in (
     LumpedParameter("swing_knee_brake_nm_per_deg", "Nm/deg", 0.0, 3.0, 0.5, "its stiffness k_b"),
     LumpedParameter("swing_knee_brake_nms_per_deg", "Nm·s/deg", 0.0, 0.2, 0.05, "its damping d_b"),
 )}
-DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "k_knee_swing_nm_per_deg",
-                      "rest_knee_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction")
+# The yielding stance knee's spring (`MuscleParams.stance_knee_*`, where the model has it): the
+# loading response's knee flexion (issue 10 names the stance-knee spring among the lumped parameters).
+if "stance_knee_stiffness_nm_per_deg" in getattr(MuscleParams, "__dataclass_fields__", {}):
+    _FIELDS["k_knee_stance_nm_per_deg"] = ("field", "stance_knee_stiffness_nm_per_deg")
+    _FIELDS["rest_knee_stance_deg"] = ("field", "stance_knee_rest_deg")
+    LUMPED["k_knee_stance_nm_per_deg"] = LumpedParameter(
+        "k_knee_stance_nm_per_deg", "Nm/deg", 0.5, 30.0, 3.0, "stance-knee spring (the yielding stance knee)")
+    LUMPED["rest_knee_stance_deg"] = LumpedParameter(
+        "rest_knee_stance_deg", "deg", -10.0, 40.0, 5.0, "its rest angle")
+    _STANCE_KNEE = ("k_knee_stance_nm_per_deg", "rest_knee_stance_deg")
+else:
+    _STANCE_KNEE = ()
+DEFAULT_PARAMETERS = ("k_hip_swing_nm_per_deg", "rest_hip_swing_deg", "push_off_nm_per_kg", "push_off_knee_fraction",
+                      "k_knee_ds_nm_per_deg", "rest_knee_ds_deg", "k_hip_ds_nm_per_deg", "rest_hip_ds_deg") + _STANCE_KNEE
+"""What `fit_to_measurement` fits by default (docs/validation.md 'Fit to recordings' compares the sets
+tried): the swing hip spring, the push-off and its knee share, and the double-stance knee and hip
+springs (which shape pre-swing, where the fixed set's trailing shank turned 60-80 °/s too fast). The
+swing knee spring is not among them: its default is k = 0 at its bound and the fits left it there."""
 
 
 @dataclass(frozen=True)
@@ -173,6 +220,8 @@ class FitWeights:
     rates: float = 1.0
     thigh: float = 0.5
     times: float = 1.0
+    times_at_shift: bool = True  # swing / stance compared from the model's toe-off (δ), module docstring
+    ic_prior_at_shift: bool = True  # fusion's IC estimate compared with the model's state at the detected toe-off
     periodic: float = 2.0
     periodic_start: float | None = 1.0
     ic_prior: float = 0.5
@@ -250,6 +299,12 @@ class FitResult:
     stage_evaluations: dict = field(default_factory=dict)
 
     @property
+    def ic_values(self) -> np.ndarray:
+        """The fitted initial conditions (deg, deg/s): `IC_NAMES`, then θ12, θ̇12 where fitted (len(ic_sd))."""
+        v = self.ic.as_array8() if len(self.ic_sd) == 8 else self.ic.as_array()
+        return np.asarray(v, float)
+
+    @property
     def rms_shank_deg_s(self) -> dict:
         return {s: self.rms_deg_s.get(f"{s}_shank") for s in ("right", "left") if f"{s}_shank" in self.rms_deg_s}
 
@@ -269,8 +324,8 @@ class FitResult:
                 "correlation": {k: num(v) for k, v in self.correlation.items()},
                 "evaluations": self.evaluations, "seconds": num(self.seconds, 3), "n_starts": self.n_starts,
                 "stage_seconds": dict(self.stage_seconds), "stage_evaluations": dict(self.stage_evaluations),
-                "ic": {n: num(v) for n, v in zip(IC_NAMES, self.ic.as_array())},
-                "ic_sd": {n: num(v) for n, v in zip(IC_NAMES, self.ic_sd)},
+                "ic": {n: num(v) for n, v in zip(IC_NAMES + KNEE_IC_NAMES, self.ic_values)},
+                "ic_sd": {n: num(v) for n, v in zip(IC_NAMES + KNEE_IC_NAMES, self.ic_sd)},
                 "params": {k: num(v, 6) for k, v in self.params.items()},
                 "params_sd": {k: num(v, 6) for k, v in self.params_sd.items()},
                 "toe_off_shift_s": num(self.toe_off_shift_s), "toe_off_shift_sd_s": num(self.toe_off_shift_sd_s),
@@ -284,6 +339,7 @@ class FitResult:
 SAMPLE_DT_S = 0.005
 SHIFT_SD_S, SHIFT_BOUND_S = 0.04, 0.15  # prior SD and bound of the toe-off timing offset (s)
 STALL_GAIN = 5e-3  # a fit whose cost falls by less than this share over a whole (polish) budget has converged
+X_SCALE = "jac"  # least_squares x_scale
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
 
 
@@ -322,6 +378,115 @@ def cycle_rates(cycle: GaitCycle, pct: np.ndarray, names=SIGNALS, bin_mean: bool
     return out
 
 
+@njit(cache=True, inline="always")
+def _finite(v):  # pragma: no cover (compiled)
+    if math.isnan(v):
+        return 0.0
+    if math.isinf(v):
+        return 1.7976931348623157e308 if v > 0 else -1.7976931348623157e308
+    return v
+
+
+@njit(cache=True, inline="always")
+def _edge_angle(theta, i, a_, b_, e, Ti, vi, nsi, m, last, end_row, a_end, per, dt):  # pragma: no cover (compiled)
+    """Lane i's signal angle at time e (periodic extension for a valid lane), the interpolant's
+    slope there (0 where clamped) and e itself."""
+    wrap = math.floor(e / Ti) if vi else 0.0
+    e_in = e - wrap * Ti
+    j = int(math.floor(e_in / dt))
+    jmax = max(last - 1, 0)
+    j = 0 if j < 0 else (jmax if j > jmax else j)
+    t_j = j * dt
+    t_j1 = (j + 1) * dt if j + 1 <= nsi - 1 else Ti
+    span = max(t_j1 - t_j, 1e-12)
+    a_raw = (e_in - t_j) / span
+    a = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
+    j1 = min(j + 1, m)
+    A0 = theta[i, j, a_] - (theta[i, j, b_] if b_ >= 0 else 0.0)
+    if j1 == m or (end_row and j1 == nsi):
+        A1 = a_end if end_row else 0.0
+    else:
+        A1 = theta[i, j1, a_] - (theta[i, j1, b_] if b_ >= 0 else 0.0)
+    slope = (A1 - A0) / span if (a_raw >= 0.0 and a_raw < 1.0) else 0.0
+    return A0 * (1.0 - a) + A1 * a + wrap * per, slope, e
+
+
+_IC_COLS = np.array([0, 3, 4, 6, 9, 10])  # θ11, θ21, θ22, θ̇11, θ̇21, θ̇22 in [θ_s, θ̇_s] (Eq. 7-8 order)
+
+
+@njit(cache=True)
+def _state_at_kernel(theta, dtheta, theta_end, dtheta_end, ns, valid, T, e, dt):  # pragma: no cover (compiled)
+    """Each lane's state [θ_s, θ̇_s] (12) at its time e (wrapped into [0, T) for a valid lane, the
+    cycle's end state appended after its last sample), interpolated linearly between the samples,
+    and its slope by e (0 where clamped); NaN where the lane has fewer than two points."""
+    n, m = theta.shape[0], theta.shape[1]
+    out = np.full((n, 12), np.nan)
+    slope = np.zeros((n, 12))
+    for i in range(n):
+        nsi = ns[i]
+        end_row = valid[i] and nsi <= m
+        last = nsi - 1 + (1 if end_row else 0)
+        if last < 1:
+            continue
+        ei = e[i] - math.floor(e[i] / T[i]) * T[i] if valid[i] else e[i]
+        j = int(math.floor(ei / dt))
+        j = 0 if j < 0 else (last - 1 if j > last - 1 else j)
+        t_j1 = (j + 1) * dt if j + 1 <= nsi - 1 else T[i]
+        span = max(t_j1 - j * dt, 1e-12)
+        a_raw = (ei - j * dt) / span
+        a = 0.0 if a_raw < 0.0 else (1.0 if a_raw > 1.0 else a_raw)
+        inside = a_raw >= 0.0 and a_raw < 1.0
+        for c in range(12):
+            v0 = theta[i, j, c] if c < 6 else dtheta[i, j, c - 6]
+            if j + 1 <= nsi - 1:
+                v1 = theta[i, j + 1, c] if c < 6 else dtheta[i, j + 1, c - 6]
+            else:
+                v1 = theta_end[i, c] if c < 6 else dtheta_end[i, c - 6]
+            out[i, c] = v0 * (1.0 - a) + v1 * a
+            slope[i, c] = (v1 - v0) / span if inside else 0.0
+    return out, slope
+
+
+@njit(cache=True)
+def _bin_means_kernel(theta, theta_end, ns, valid, T, shift, u_lo, u_hi, dt, ia, ib, with_slope):  # pragma: no cover (compiled)
+    """The bin means of `_Problem._bin_means` (n lanes, nsig signals, k bins): signal q's angle is
+    θ[ia[q]] − θ[ib[q]] (θ[ia[q]] when ib[q] < 0), sampled every dt from t0 (``theta`` (n, m, 6), NaN
+    after the ns filled rows); it is interpolated linearly between the samples, the cycle's end state
+    at t4 appended for a valid lane (``theta_end``) and extended periodically past it, θ(t + t4) =
+    θ(t) + θ(t4) − θ(0); an invalid lane holds its last sample. The bin of point p runs from
+    u_lo·T + δ to u_hi·T + δ (T the lane's cycle time, δ = ``shift``). The rates jump at impacts
+    (heel strike, knee lock) and a sampled rate changes discontinuously when a jump passes a sample
+    instant (which made the residuals and the Jacobian's forward differences jump); the sampled
+    angles are continuous in the variables, so these bin means are too. ``with_slope``: also d/dδ
+    (the interpolant's slope at each edge, 0 where the edge is clamped). NaN and inf are mapped to
+    0 and ±1.8e308 (as numpy.nan_to_num)."""
+    n, m = theta.shape[0], theta.shape[1]
+    nsig, k = ia.shape[0], u_lo.shape[0]
+    pred = np.zeros((n, nsig, k))
+    dpred = np.zeros((n, nsig, k))
+    for i in range(n):
+        nsi = ns[i]
+        vi = valid[i]
+        end_row = vi and nsi <= m  # the end state appended as row ns
+        last = nsi - 1 + (1 if end_row else 0)
+        if last < 1:
+            continue
+        Ti = T[i]
+        for q in range(nsig):
+            a_, b_ = ia[q], ib[q]
+            a0 = theta[i, 0, a_] - (theta[i, 0, b_] if b_ >= 0 else 0.0)
+            a_end = theta_end[i, a_] - (theta_end[i, b_] if b_ >= 0 else 0.0)
+            per = (a_end - (0.0 if math.isnan(a0) else a0)) if vi else 0.0
+            for p in range(k):
+                v0, s0, e0 = _edge_angle(theta, i, a_, b_, u_lo[p] * Ti + shift[i], Ti, vi, nsi, m, last, end_row, a_end, per, dt)
+                v1, s1, e1 = _edge_angle(theta, i, a_, b_, u_hi[p] * Ti + shift[i], Ti, vi, nsi, m, last, end_row, a_end, per, dt)
+                width = max(e1 - e0, 1e-9)
+                pred[i, q, p] = _finite((v1 - v0) / width)
+                if with_slope:
+                    dpred[i, q, p] = _finite((s1 - s0) / width)
+    return pred, dpred
+
+
 class _Problem:
     def __init__(self, subject, target, weights, names, base, rtol, threads, fit_shift=True):
         self.subject, self.target, self.w = subject, target, weights
@@ -336,15 +501,17 @@ class _Problem:
         self.np_ = len(self.lumped)
         self.shift = bool(fit_shift)
         sh = [SHIFT_BOUND_S] if self.shift else []
-        self.lo = np.r_[IC_BOUNDS[0], [p.lo for p in self.lumped], [-b for b in sh]]
-        self.hi = np.r_[IC_BOUNDS[1], [p.hi for p in self.lumped], sh]
-        self.scale = np.r_[IC_SCALE, self.p_sd, [SHIFT_SD_S] * len(sh)]
+        self.nic = 8 if fits_knee_ic(base) else 6  # the initial conditions: six, or eight with θ12, θ̇12
+        kn = self.nic - 6
+        self.lo = np.r_[IC_BOUNDS[0], KNEE_IC_BOUNDS[0][:kn], [p.lo for p in self.lumped], [-b for b in sh]]
+        self.hi = np.r_[IC_BOUNDS[1], KNEE_IC_BOUNDS[1][:kn], [p.hi for p in self.lumped], sh]
+        self.scale = np.r_[IC_SCALE, KNEE_IC_SCALE[:kn], self.p_sd, [SHIFT_SD_S] * len(sh)]
         cov = target.ic_cov + 1e-6 * np.eye(6)
         self.L = np.linalg.cholesky(cov)
-        self.n = 6 + self.np_ + (1 if self.shift else 0)
+        self.n = self.nic + self.np_ + (1 if self.shift else 0)
         n_pct = len(target.pct)
-        self.blocks = [(s, n_pct) for s in self.signals] + [("times", 3), ("periodic", 12), ("ic_prior", 6),
-                                                            ("param_prior", self.n - 6), ("invalid", 1)]
+        self.blocks = [(s, n_pct) for s in self.signals] + [("times", 3), ("periodic", 12), ("ic_prior", self.nic),
+                                                            ("param_prior", self.n - self.nic), ("invalid", 1)]
         self.m = sum(k for _, k in self.blocks)
         self.evaluations = 0
         self.penalty = 1e4
@@ -355,6 +522,14 @@ class _Problem:
         self.bins = (np.clip(target.pct / 100.0 - half, 0.0, 1.0), np.clip(target.pct / 100.0 + half, 0.0, 1.0))
         self._params: dict = {}
 
+    def point(self, ic, values, shift_s: float = 0.0) -> np.ndarray:
+        """The variable vector x of initial conditions ``ic`` (6, or 8 with θ12, θ̇12; six mean the
+        front knee straight, Eq. 12, where the fit has eight), lumped values and δ."""
+        ic = np.asarray(ic, float).ravel()
+        if self.nic == 8 and len(ic) == 6:
+            ic = np.r_[ic, 0.0, 0.0]
+        return np.r_[ic[:self.nic], np.asarray(values, float), [shift_s] if self.shift else []]
+
     def params_of(self, pvec) -> MuscleParams:
         key = tuple(np.round(np.asarray(pvec, float), 12))
         if key not in self._params:
@@ -364,65 +539,41 @@ class _Problem:
             self._params[key] = p
         return self._params[key]
 
-    def simulate(self, X: np.ndarray, threads="fit"):
-        """Residuals (n, m) of the rows of X (n, 6 + n_params) and the lane results per row."""
+    def simulate(self, X: np.ndarray, threads="fit", with_dshift: bool = False):
+        """Residuals (n, m) of the rows of X (n, nic + n_params [+ δ]) and whether each walks; with
+        ``with_dshift`` (and δ fitted) also dR/dδ (n, m)."""
         from .engine import simulate_lanes
         X = np.atleast_2d(X)
-        R = np.empty((len(X), self.m))
-        valid = np.zeros(len(X), bool)
-        keys = [tuple(np.round(x[6:6 + self.np_], 12)) for x in X]
+        keys = [tuple(np.round(x[self.nic:self.nic + self.np_], 12)) for x in X]
         uniq = list(dict.fromkeys(keys))
         where = {k: q for q, k in enumerate(uniq)}
-        res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :6],
+        res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :self.nic],
                              params=[self.params_of(np.array(k)) for k in uniq], params_index=[where[k] for k in keys],
                              sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s, rtol=self.rtol,
                              threads=self.threads if threads == "fit" else threads)
         self.evaluations += len(X)
-        R = self._residuals(res, X)
-        valid = res.valid
-        return R, valid
+        if with_dshift and self.shift:
+            R, D = self._residuals(res, X, with_dshift=True)
+            return R, res.valid, D
+        return self._residuals(res, X), res.valid
 
-    def _bin_means(self, res, X, sigs) -> np.ndarray:
+    def _bin_means(self, res, X, sigs, with_slope: bool = False):
         """(n, signals, k) the predicted rate averaged over each grid point's bin, as the difference
-        of the segment *angle* at the bin's ends over its width. The rates jump at impacts (heel
-        strike, knee lock) and a sampled rate changes discontinuously when a jump passes a sample
-        instant (which made the residuals, and the Jacobian's forward differences, jump); the
-        sampled angles are continuous in the variables, so this bin mean is too. The angle is
-        interpolated linearly between the 5 ms samples (and the cycle's end state at t4 for a valid
-        cycle, its periodic extension past t4: θ(t + t4) = θ(t) + θ(t4) − θ(0)); an invalid cycle
-        holds its last sample."""
-        n, k = len(X), len(self.target.pct)
-        dt = res.sample_dt_s
-        ns = res.n_samples.astype(np.int64)
-        valid = res.valid
-        A = np.stack([_signal(res.sample_theta_deg, s) for s in sigs], axis=-1)  # (n, m, nsig)
-        A_end = np.stack([_signal(res.theta_end_deg, s) for s in sigs], axis=-1)  # (n, nsig)
-        m = A.shape[1]
-        A = np.concatenate([A, np.zeros((n, 1, len(sigs)))], axis=1)
-        rows = np.arange(n)
-        iv = np.flatnonzero(valid & (ns <= m))
-        A[iv, ns[iv]] = A_end[iv]
-        last = ns - 1 + (valid & (ns <= m))  # index of the last point of each lane
-        T = np.where(valid, res.cycle_time_s, self.target.stride_s)
+        of the segment *angle* at the bin's ends over its width (`_bin_means_kernel`); with
+        ``with_slope`` also its derivative by δ."""
+        ia = np.array([_SIGNAL_COLS[s][0] for s in sigs], np.int64)
+        ib = np.array([-1 if _SIGNAL_COLS[s][1] is None else _SIGNAL_COLS[s][1] for s in sigs], np.int64)
+        T = np.where(res.valid, res.cycle_time_s, self.target.stride_s)
         T = np.where(np.isfinite(T) & (T > 0), T, self.target.stride_s)
-        u_lo, u_hi = self.bins
-        e = np.concatenate([u_lo, u_hi])[None, :] * T[:, None] + (X[:, -1:] if self.shift else 0.0)
-        wrap = np.where(valid[:, None], np.floor(e / T[:, None]), 0.0)
-        e_in = e - wrap * T[:, None]
-        j = np.clip(np.floor(e_in / dt).astype(np.int64), 0, np.maximum(last - 1, 0)[:, None])
-        t_j = j * dt
-        t_j1 = np.where(j + 1 <= (ns - 1)[:, None], (j + 1) * dt, T[:, None])
-        a = np.clip((e_in - t_j) / np.maximum(t_j1 - t_j, 1e-12), 0.0, 1.0)[..., None]
-        jr = rows[:, None]
-        Ae = A[jr, j] * (1.0 - a) + A[jr, np.minimum(j + 1, m)] * a
-        per = np.where(valid[:, None], A_end - np.nan_to_num(A[:, 0]), 0.0)  # θ(t4) − θ(0) per lane and signal
-        Ae = Ae + wrap[..., None] * per[:, None, :]
-        width = (e[:, k:] - e[:, :k])
-        pred = (Ae[:, k:] - Ae[:, :k]) / np.maximum(width, 1e-9)[..., None]  # (n, k, nsig)
-        pred[last < 1] = 0.0
-        return np.nan_to_num(np.moveaxis(pred, 2, 1))
+        shift = X[:, -1].astype(float) if self.shift else np.zeros(len(X))
+        pred, dpred = _bin_means_kernel(res.sample_theta_deg, res.theta_end_deg,
+                                        res.n_samples.astype(np.int64), res.valid, T, shift, self.bins[0], self.bins[1],
+                                        float(res.sample_dt_s), ia, ib, bool(with_slope))
+        return (pred, dpred) if with_slope else pred
 
-    def _residuals(self, res, X) -> np.ndarray:
+    def _residuals(self, res, X, with_dshift: bool = False):
+        """The residuals (n, m); with ``with_dshift`` also their derivative by δ (n, m), analytic
+        (δ only moves where the model's trajectory is read: no lane to simulate for it)."""
         tg, w = self.target, self.w
         n = len(X)
         out = np.zeros((n, self.m))
@@ -433,29 +584,58 @@ class _Problem:
         t_fail = np.maximum(0.0, (ns - 1) * dt)
         k = len(tg.pct)
         sigs = self.signals
-        pred = self._bin_means(res, X, sigs)
+        want = with_dshift and self.shift
+        pred = self._bin_means(res, X, sigs, with_slope=want)
+        if want:
+            pred, dpred = pred
+            D = np.zeros((n, self.m))
         for q, s in enumerate(sigs):
             out[:, o:o + k] = (pred[:, q] - tg.rates[s][0]) * self.inv_sd[s]
+            if want:
+                D[:, o:o + k] = dpred[:, q] * self.inv_sd[s]
             o += k
         pt = np.stack([res.cycle_time_s, res.stance_time_s, res.swing_time_s], axis=1)
         for j in range(3):  # an event not reached: its time as if it came at the failure
             pt[:, j] = np.where(np.isfinite(pt[:, j]), pt[:, j], t_fail)
-        dtime = (pt - self.times) / w.time_sd_s * w.times
+        meas = np.broadcast_to(self.times, pt.shape).copy()
+        if self.shift and w.times_at_shift:  # measured from the detected toe-off, i.e. δ after the model's t0 (module docstring)
+            d = X[:, -1]
+            meas[:, 1] = self.times[1] - d  # stance: detected heel strike → the model's next toe-off
+            meas[:, 2] = self.times[2] + d  # swing: the model's toe-off → the detected heel strike
+        dtime = (pt - meas) / w.time_sd_s * w.times
         out[:, o:o + 3] = np.where(np.isfinite(self.times), dtime, 0.0)
+        if want and w.times_at_shift:
+            D[:, o + 1:o + 3] = np.where(np.isfinite(self.times[1:]), np.array([1.0, -1.0]) / w.time_sd_s * w.times, 0.0)
         o += 3
         dth = (res.theta_end_deg - res.theta0_deg) / w.periodic_theta_sd_deg
         ddth = (res.dtheta_end_deg_s - res.dtheta0_deg_s) / w.periodic_dtheta_sd_deg_s
         per = np.concatenate([dth, ddth], axis=1) * w.periodic
         out[:, o:o + 12] = np.where(res.valid[:, None] & np.isfinite(per), per, 0.0)
         o += 12
-        out[:, o:o + 6] = np.linalg.solve(self.L, (X[:, :6] - tg.ic_mean).T).T * w.ic_prior
-        o += 6
-        k = self.n - 6
-        out[:, o:o + k] = (X[:, 6:] - np.r_[self.p0, [0.0] * (k - self.np_)]) / self.scale[6:] * w.param_prior
+        if self.shift and w.ic_prior_at_shift:
+            # fusion estimated the state at the *detected* toe-off, the model's time δ (wrapped round)
+            S, dS = _state_at_kernel(res.sample_theta_deg, res.sample_dtheta_deg_s, res.theta_end_deg, res.dtheta_end_deg_s,
+                                     res.n_samples.astype(np.int64), res.valid, np.where(res.valid, res.cycle_time_s, 1.0),
+                                     X[:, -1].astype(float), float(dt))
+            ok = res.valid & np.all(np.isfinite(S[:, _IC_COLS]), axis=1)
+            ic_now = np.where(ok[:, None], S[:, _IC_COLS], X[:, :6])
+            Li = np.linalg.inv(self.L)
+            out[:, o:o + 6] = (ic_now - tg.ic_mean) @ Li.T * w.ic_prior
+            if want:
+                D[:, o:o + 6] = np.where(ok[:, None], dS[:, _IC_COLS], 0.0) @ Li.T * w.ic_prior
+        else:
+            out[:, o:o + 6] = np.linalg.solve(self.L, (X[:, :6] - tg.ic_mean).T).T * w.ic_prior
+        if self.nic == 8:  # the front knee's population prior
+            out[:, o + 6:o + 8] = (X[:, 6:8] - KNEE_IC_PRIOR_MEAN) / KNEE_IC_PRIOR_SD * w.ic_prior
+        o += self.nic
+        k = self.n - self.nic
+        out[:, o:o + k] = (X[:, self.nic:] - np.r_[self.p0, [0.0] * (k - self.np_)]) / self.scale[self.nic:] * w.param_prior
         o += k
+        if want:
+            D[:, o - 1] = w.param_prior / self.scale[-1]
         frac = np.clip(t_fail / T_meas, 0.0, 1.0)
         out[:, o] = np.where(res.valid, 0.0, np.sqrt(2.0 * self.penalty * (2.0 - frac)))
-        return out
+        return (out, D) if want else out
 
     def cost_terms(self, r: np.ndarray) -> dict:
         out, o = {}, 0
@@ -485,15 +665,20 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
     ics = np.clip(np.array(ics), IC_BOUNDS[0], IC_BOUNDS[1])
     psets = [prob.p0]
     for _ in range(n_param_sets - 1):
-        psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[6:6 + prob.np_], prob.hi[6:6 + prob.np_]))
-    extra = np.zeros((len(ics), prob.n - 6 - len(prob.p0)))
+        psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[prob.nic:prob.nic + prob.np_],
+                             prob.hi[prob.nic:prob.nic + prob.np_]))
+    if prob.nic == 8:  # the front knee: its prior mean for the structured starts, half-SD draws for the rest
+        knee = np.tile(KNEE_IC_PRIOR_MEAN, (len(ics), 1))
+        knee[8:] += 0.5 * KNEE_IC_PRIOR_SD * rng.standard_normal((len(ics) - 8, 2))
+        ics = np.hstack([ics, np.clip(knee, KNEE_IC_BOUNDS[0], KNEE_IC_BOUNDS[1])])
+    extra = np.zeros((len(ics), prob.n - prob.nic - len(prob.p0)))
     return np.vstack([np.hstack([ics, np.tile(p, (len(ics), 1)), extra]) for p in psets])
 
 
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
-                       n_starts: int = 6, n_scan_ic: int = 400, n_scan_param_sets: int = 3,
-                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
+                       n_starts: int = 4, n_scan_ic: int = 400, n_scan_param_sets: int = 2,
+                       max_iterations: int = 30, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
                        screen_iterations: int = 10, n_keep: int = 2,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
                        progress=None) -> FitResult:
@@ -566,18 +751,24 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     def fun(z):
         key = z.tobytes()
         if key not in cache:
-            r, v = prob.simulate(z * prob.scale)
-            cache[key] = (r[0], bool(v[0]))
+            out = prob.simulate(z * prob.scale, with_dshift=True)
+            cache[key] = (out[0][0], bool(out[1][0]), out[2][0] if prob.shift else None)
         return cache[key][0]
 
     def jac(z, h=FD_STEP):
+        """Forward differences on one batch of lanes, one per variable but δ, whose column is
+        analytic (`_Problem._residuals`)."""
         r0 = fun(z)
-        v0 = cache[z.tobytes()][1]
+        v0, d0 = cache[z.tobytes()][1:]
         n = prob.n
+        nf = n - 1 if prob.shift else n  # the variables that need a lane
         zlo, zhi = prob.lo / prob.scale, prob.hi / prob.scale
         step = np.where(z + h <= zhi, h, -h)
-        Z = z[None, :] + np.diag(step)
+        step[nf:] = 0.0
+        Z = z[None, :] + np.diag(step)[:nf]
         Rp, vp = prob.simulate(Z * prob.scale)
+        Rp = np.vstack([Rp, np.tile(r0, (n - nf, 1))])
+        vp = np.r_[vp, [v0] * (n - nf)]
         bad = vp != v0
         if bad.any():  # crossed a validity boundary: take the other side
             idx = np.flatnonzero(bad)
@@ -590,6 +781,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
                 Rp[ok] = np.where(vb[:, None] == v0, Rb, r0)
             Rp[idx[step[idx] == 0]] = r0
         J = ((Rp - r0[None, :]) / np.where(step == 0, 1.0, step)[:, None]).T
+        if prob.shift:
+            J[:, -1] = d0 * prob.scale[-1]
         return J
 
     def local(x0, budget, penalty=None):
@@ -603,14 +796,19 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
             cache.clear()
         zf, status, message, left = z0, -1, "no iteration", budget
         for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
+            # in coordinates u = z − z_start: least_squares' first trust radius is ‖u0‖ (1 when u0 = 0),
+            # not ‖z0‖ in the Jacobian's scaling (hundreds), whose first steps leapt into invalid gaits
+            # and spent half a screening budget on rejected steps
+            org = zf.copy()
             try:
-                sol = least_squares(fun, zf, jac=jac, bounds=(prob.lo / prob.scale, prob.hi / prob.scale), method="trf",
-                                    x_scale=1.0, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
+                sol = least_squares(lambda u: fun(org + u), np.zeros_like(org), jac=lambda u: jac(org + u),
+                                    bounds=(prob.lo / prob.scale - org, prob.hi / prob.scale - org), method="trf",
+                                    x_scale=X_SCALE, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
             except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the last point
                 status, message = -1, f"least_squares stopped: {exc}"
                 break
             gain = 0.5 * float(fun(zf) @ fun(zf)) - float(sol.cost)
-            zf, status, message, left = sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
+            zf, status, message, left = org + sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
             if left <= 0 or status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9):
                 break
         rf = fun(zf)
@@ -688,7 +886,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         for a in (1.0, 0.99, 0.95, 0.85, 0.6, 0.0) if run["valid"] else (1.0,):
             z = z_start + a * (run["z"] - z_start)
             x = z * prob.scale
-            c = simulate_cycle(subject, InitialConditions.from_array(x[:6]), params=prob.params_of(x[6:6 + prob.np_]))
+            c = simulate_cycle(subject, InitialConditions.from_array(x[:prob.nic]), params=prob.params_of(x[prob.nic:prob.nic + prob.np_]))
             checked += 1
             if c.valid or not run["valid"]:
                 cost_a = run["cost"] if a == 1.0 else 0.5 * float(fun(z) @ fun(z))
@@ -712,9 +910,9 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
         sd = np.full(prob.n, np.nan)
     enter(None)
     xb = best["x"]
-    params = prob.params_of(xb[6:6 + prob.np_])
+    params = prob.params_of(xb[prob.nic:prob.nic + prob.np_])
     shift = float(xb[-1]) if prob.shift else 0.0
-    ic = InitialConditions.from_array(xb[:6])
+    ic = InitialConditions.from_array(xb[:prob.nic])
     pred = cycle_rates(cyc, target.pct, prob.signals, shift_s=shift)
     rms, corr, rng_ = {}, {}, {}
     for s in prob.signals:
@@ -734,8 +932,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     return FitResult(
         converged=bool(converged), reason=reason, cost=0.5 * float(r_best @ r_best), cost_terms=prob.cost_terms(r_best),
         rms_deg_s=rms, correlation=corr, range_deg_s=rng_, evaluations=prob.evaluations,
-        seconds=time.perf_counter() - t_start, ic=ic, ic_sd=sd[:6],
-        params={n: float(v) for n, v in zip(prob.names, xb[6:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[6:])},
+        seconds=time.perf_counter() - t_start, ic=ic, ic_sd=sd[:prob.nic],
+        params={n: float(v) for n, v in zip(prob.names, xb[prob.nic:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[prob.nic:])},
         toe_off_shift_s=shift, toe_off_shift_sd_s=float(sd[-1]) if prob.shift else 0.0,
         muscle_params=params, cycle=cyc, pct=target.pct.copy(), predicted=pred,
         measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error() if cyc.valid else math.nan,

@@ -90,10 +90,12 @@ def test_printed_model_does_not_walk():
     ((25, -23, 19, -245, 308, 38), "front_reversed"),  # off Table 1's grid: none of its 19,440 reverses the front leg now
 ])
 def test_invalid_gaits_are_results(ic, reason):
-    # without the heel rocker (heel_rocker_ratio 0), so that each reason of the base model is reached;
-    # with it, the two released-foot cases below end on the landing heel (heel_rocker_unfinished)
+    # without the heel rocker (heel_rocker_ratio 0) and with the paper's locked stance knee, so that
+    # each reason of the base model is reached; with the rocker, the two released-foot cases below end
+    # on the landing heel (heel_rocker_unfinished)
     import dataclasses
-    c = simulate_cycle(SUBJECT, InitialConditions(*ic), dataclasses.replace(MuscleParams(), heel_rocker_ratio=0.0))
+    c = simulate_cycle(SUBJECT, InitialConditions(*ic),
+                       dataclasses.replace(MuscleParams(), heel_rocker_ratio=0.0, stance_knee_yield=False))
     assert not c.valid and c.reason == reason and c.detail
     assert np.all(np.isnan(c.error_theta)) and math.isnan(c.speed_m_s)
     if reason in ("stance_reversed", "front_reversed"):
