@@ -1,6 +1,8 @@
 """Figure and RMS of one predicted cycle's right hip, knee and ankle beside Winter's normative curves.
 
-    python benchmarks/model_vs_winter.py [--ic 18,-10,44,-100,100,170] [--out docs/figures/cycle_vs_winter.png]
+    python benchmarks/model_vs_winter.py [--ic θ11,θ21,θ22,θ̇11,θ̇21,θ̇22[,θ12,θ̇12]] [--out docs/figures/cycle_vs_winter.png]
+
+Default --ic: `WALKING_IC_DEG` and `WALKING_KNEE_IC_DEG` (the default set's periodic gait).
 """
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+from model.params import WALKING_KNEE_IC_DEG
 from pipeline.winter import compare_with_winter, plot_comparison
 
 REPO = Path(__file__).resolve().parents[1]
@@ -18,7 +21,7 @@ WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_c
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--ic", default=",".join(f"{v:g}" for v in WALKING_IC_DEG))
+    ap.add_argument("--ic", default=",".join(repr(float(v)) for v in WALKING_IC_DEG + WALKING_KNEE_IC_DEG))
     ap.add_argument("--out", default=str(REPO / "docs" / "figures" / "cycle_vs_winter.png"))
     args = ap.parse_args()
     ic = InitialConditions.from_array([float(v) for v in args.ic.split(",")])
@@ -26,7 +29,8 @@ def main() -> None:
     if not cyc.valid:
         raise SystemExit(f"invalid cycle: {cyc.reason}: {cyc.detail}")
     cmp = compare_with_winter(cyc, WINTER)
-    plot_comparison(cmp, args.out, title=f"PPCLMP (default set), male 1.70 m 88 kg, IC {args.ic}")
+    ic_text = ",".join(f"{v:.4g}" for v in map(float, args.ic.split(",")))
+    plot_comparison(cmp, args.out, title=f"PPCLMP (default set), male 1.70 m 88 kg, IC {ic_text}")
     thigh = cyc.thigh_rate_at_hs_deg_s
     print(f"speed {cyc.speed_m_s:.3f} m/s  step {cyc.step_length_m:.3f} m (right {cyc.step_lengths_m[0]:.3f}, "
           f"left {cyc.step_lengths_m[1]:.3f})  swing {cyc.swing_time_s:.3f} s  stance {cyc.stance_time_s:.3f} s  "

@@ -124,7 +124,7 @@ def sensitivity(subject, params, seed_ic) -> None:
         print(f"    {k} [{SCALE[k]:g}]: " + ", ".join(f"{rms[j] - base[j]:+.2f}" for j in ("hip", "knee", "ankle"))
               + f"; speed {res.cycle.speed_m_s:.3f} m/s")
     print("  ... per +1 deg (or +10 deg/s) of an initial condition, one open cycle (not periodic):")
-    x0 = seed_ic.as_array()
+    x0 = getattr(seed_ic, "as_array8", seed_ic.as_array)()
     for i, name in enumerate(("theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22")):
         x = x0.copy()
         x[i] += 1.0 if i < 3 else 10.0

@@ -68,24 +68,24 @@ class MuscleParams:
     rest_deg: dict = field(default_factory=dict)
     assist_nm_per_deg: dict = field(default_factory=dict)
     damping_nms_per_deg: dict = field(default_factory=dict)
-    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 1.6899, "2": 1.6899})
-    push_off_knee_fraction: float = 0.2238
-    push_off_end_deg: float | None = -5.8467
+    push_off_nm_per_kg: dict = field(default_factory=lambda: {"1": 1.7381, "2": 1.7381})
+    push_off_knee_fraction: float = 0.1745
+    push_off_end_deg: float | None = -5.4721
     swing_knee_stop: str = "lock"
     swing_ankle_hz: float = 3.0
     swing_ankle_damping: float = 0.7
-    swing_ankle_target_deg: float = 9.0622
+    swing_ankle_target_deg: float = 10.2739
     toe_clearance_m: float = 0.01
     heel_strike_contact_s: float = 0.01
     swing_ankle_early_return: bool = True
-    heel_rocker_ratio: float = 7.4488
+    heel_rocker_ratio: float = 7.4529
     swing_knee_brake_deg: float | None = None
     swing_knee_brake_nm_per_deg: float | None = None
     swing_knee_brake_nms_per_deg: float | None = None
     stance_knee_yield: bool = True
-    stance_knee_stiffness_nm_per_deg: float = 15.0
-    stance_knee_rest_deg: float = 6.0
-    stance_knee_damping_nms_per_deg: float = 0.02
+    stance_knee_stiffness_nm_per_deg: float = 14.527
+    stance_knee_rest_deg: float = 7.1138
+    stance_knee_damping_nms_per_deg: float = 0.0232
 
     def __post_init__(self) -> None:
         default_set = not self.stiffness_nm_per_deg
@@ -193,18 +193,18 @@ class MuscleParams:
 # the stride map, `WALKING_IC_DEG`), keeping issue 9's targets (each double stance 8–15 % of the
 # cycle, trailing knee 30–45° and ankle −5° to −20° at toe-off, ...) and the periodic gaits of the
 # 1.62 m 60 kg female and of 1.0 and 1.3 m/s; the swing knee carries no spring (k = 0), only damping.
-DEFAULT_STIFFNESS = _symmetric({(1, 2): 0.9207, (2, 2): 2.1566, (1, 3): 3.6438, (2, 3): 0.0})
-DEFAULT_REST = _symmetric({(1, 2): -12.2669, (2, 2): 24.3205, (1, 3): 28.3408, (2, 3): 0.0})
+DEFAULT_STIFFNESS = _symmetric({(1, 2): 1.0001, (2, 2): 1.9719, (1, 3): 3.4436, (2, 3): 0.0})
+DEFAULT_REST = _symmetric({(1, 2): -12.202, (2, 2): 25.3201, (1, 3): 28.8225, (2, 3): 0.0})
 # The terminal-swing knee brake (deg, Nm/deg, Nm·s/deg): available, off in the calibrated set (the
 # knee lock and the damping already slow the shank: 25 ms before heel strike at 0.12 of its swing
 # peak; benchmarks/calibrate_gait.py starts from the brake off, where its k and d have no effect).
 DEFAULT_KNEE_BRAKE = (0.0, 0.0, 0.0)
 # Viscous joint damping (§3.2's viscoelasticity), Nm·s/deg per "ij".
-DEFAULT_DAMPING = {"11": 0.2626, "21": 0.2626, "12": 0.0355, "22": 0.0355}
+DEFAULT_DAMPING = {"11": 0.2633, "21": 0.2633, "12": 0.0354, "22": 0.0354}
 # The default set's periodic gait for the male 1.70 m 88 kg (`model.find_periodic_gait`; E ≈ 1e-10):
 # θ11, θ21, θ22 (deg), θ̇11, θ̇21, θ̇22 (deg/s) at right toe-off (docs/validation.md "Periodic
 # gait"). Inside Table 1's grid; θ21 lies outside Table 1's narrower "Valid Range" column (−10…−5°).
-WALKING_IC_DEG = (17.464063, -13.133516, 44.093454, -100.939234, 155.691030, 189.679297)
+WALKING_IC_DEG = (19.189846, -12.697684, 44.246102, -59.935953, 146.141431, 186.272516)
 # With the yielding stance knee: the front (left) knee θ12 (deg), θ̇12 (deg/s) at right toe-off of the
 # walking cycle (`InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG)`; Eq. 12's straight knee is 0, 0).
-WALKING_KNEE_IC_DEG = (0.0, 0.0)
+WALKING_KNEE_IC_DEG = (5.019074, 84.209508)

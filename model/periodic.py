@@ -647,11 +647,12 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
         say(f"  -> {'converged' if res.converged else 'not converged'}: {res.reason}")
         start_log.append({"seed_ic": list(map(float, seed)), "converged": res.converged, "reason": res.reason,
                           "residual_max": float(np.max(np.abs(res.r))), "evaluations": res.evaluations})
-        if best is None or np.linalg.norm(res.r) < np.linalg.norm(best[0].r):
-            best = (res, seed)
+        norm = np.linalg.norm(res.r) if np.all(np.isfinite(res.r)) else np.inf  # an invalid start's r is NaN
+        if best is None or norm < best[2]:
+            best = (res, seed, norm)
         if res.converged:
             break
-    res, seed = best
+    res, seed, _ = best
     u, cycle, n_polish = _polish(smap, res.u, res.jacobian, polish_steps if res.converged else 0)
     evaluations += n_polish
     if n_polish > 1:

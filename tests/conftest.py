@@ -39,11 +39,13 @@ def shared_data() -> Path:
 
 @pytest.fixture(scope="session")
 def cycle():
-    """The default walking cycle (male, 1.70 m, 88 kg, `WALKING_IC_DEG`) on the reference path,
-    simulated once per session for the model, kinematics and walking tests."""
+    """The default walking cycle (male, 1.70 m, 88 kg, `WALKING_IC_DEG` and the front knee's
+    `WALKING_KNEE_IC_DEG`: the default set's periodic gait) on the reference path, simulated once
+    per session for the model, kinematics and walking tests."""
     from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
+    from model.params import WALKING_KNEE_IC_DEG
 
-    return simulate_cycle(Subject("male", 1.70, 88.0), InitialConditions(*WALKING_IC_DEG))
+    return simulate_cycle(Subject("male", 1.70, 88.0), InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG))
 
 
 @pytest.fixture(scope="module")

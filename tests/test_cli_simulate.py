@@ -7,11 +7,12 @@ import json
 import pytest
 
 from model import WALKING_IC_DEG
+from model.params import WALKING_KNEE_IC_DEG
 from pipeline.cli import main
 
 # the walking default (a cycle of the default set; the pre-rocker 16,-8,25,-100,90,145 no longer walks
 # with the yielding stance knee)
-WALK = ",".join(repr(float(v)) for v in WALKING_IC_DEG)
+WALK = ",".join(repr(float(v)) for v in WALKING_IC_DEG + WALKING_KNEE_IC_DEG)  # the default periodic gait
 
 
 def test_simulate_json_has_the_documented_keys(capsys):

@@ -13,7 +13,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from model import InitialConditions, MuscleParams, Subject, simulate_cycle
-from model.params import WALKING_IC_DEG
+from model.params import WALKING_IC_DEG, WALKING_KNEE_IC_DEG
+
+WALKING = (*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG)  # the default set's periodic gait (with the front knee)
 from model.phases import DoubleStance
 
 from test_model_mechanics import _chain_ke
@@ -109,7 +111,7 @@ def _heel_of(cyc, mask, col):
 
 
 def test_stance_sole_on_the_floor_after_foot_flat():
-    cyc = simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG), ROCKER)
+    cyc = simulate_cycle(SUBJECT, InitialConditions(*WALKING), ROCKER)
     assert cyc.valid, cyc.detail
     names = [(e.name, e.side) for e in cyc.events]
     assert ("foot_flat", "right") in names and ("foot_flat", "left") in names
@@ -133,7 +135,7 @@ def test_without_the_rocker_the_later_stance_foot_floats():
     """The earlier law (the foot set flat about its ankle at heel contact), kept for `paper()` and
     heel_rocker_ratio = 0: the right stance stands on an ankle above L3 (the toe-up landing)."""
     p = dataclasses.replace(MuscleParams(), heel_rocker_ratio=0.0)
-    cyc = simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG), p)
+    cyc = simulate_cycle(SUBJECT, InitialConditions(*WALKING), p)
     assert cyc.valid
     right_ss = np.array([p_ == "right single stance / left swing" for p_ in cyc.phase])
     assert _stance_ankle_y(cyc, right_ss, 3).min() > BODY.L3 + 0.005
@@ -144,7 +146,7 @@ def test_without_the_rocker_the_later_stance_foot_floats():
 def test_engine_agrees_with_the_readable_path_on_the_rocker():
     from model.engine import simulate_lanes
     sets = [ROCKER, dataclasses.replace(MuscleParams(), heel_rocker_ratio=4.0, swing_ankle_target_deg=14.0)]
-    ics = np.array([WALKING_IC_DEG, (14.0, -10.0, 30.0, -90.0, 100.0, 160.0), (18.0, -6.0, 22.0, -110.0, 80.0, 130.0)])
+    ics = np.array([WALKING, (14.0, -10.0, 30.0, -90.0, 100.0, 160.0, 0.0, 0.0), (18.0, -6.0, 22.0, -110.0, 80.0, 130.0, 0.0, 0.0)])
     for params in sets:
         lanes = simulate_lanes(True, 1.70, 88.0, ics, params)
         for k, ic in enumerate(ics):

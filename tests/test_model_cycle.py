@@ -23,8 +23,8 @@ def test_default_set_walks_inside_the_papers_ranges(cycle):
     assert 0.10 <= cycle.swing_time_s <= 0.56
     assert 0.21 <= cycle.stance_time_s <= 1.1
     # Snapshot of the default set, calibrated on its periodic cycle (docs/validation.md "Periodic gait"):
-    # cycle 1.352 s, 1.266 m/s (`ppclmp simulate --json`, checked by hand).
-    assert cycle.speed_m_s == pytest.approx(1.266, abs=0.01)
+    # cycle 1.376 s, 1.257 m/s with the yielding stance knee (`ppclmp simulate --json`, checked by hand).
+    assert cycle.speed_m_s == pytest.approx(1.257, abs=0.01)
     assert cycle.cycle_time_s == pytest.approx(cycle.swing_time_s + cycle.stance_time_s, abs=1e-12)
 
 
@@ -57,8 +57,13 @@ def test_state_continuity_across_transitions(cycle):
 
 
 def test_initial_state_follows_eqs_12_to_16(cycle):
+    """Eqs. 12–16; the default cycle's front knee starts at WALKING_KNEE_IC_DEG (the yielding stance
+    knee; Eq. 12's θ12 = 0 is the locked knee's), the foot flat: θ13 = −(θ11 − θ12)."""
+    from model.params import WALKING_KNEE_IC_DEG
     th0 = cycle.theta[0]
-    assert th0[0] == pytest.approx(WALKING_IC_DEG[0]) and th0[1] == 0 and th0[2] == pytest.approx(-WALKING_IC_DEG[0])
+    k = WALKING_KNEE_IC_DEG[0]
+    assert th0[0] == pytest.approx(WALKING_IC_DEG[0]) and th0[1] == pytest.approx(k)
+    assert th0[2] == pytest.approx(-(WALKING_IC_DEG[0] - k))
     assert th0[3] == pytest.approx(WALKING_IC_DEG[1]) and th0[4] == pytest.approx(WALKING_IC_DEG[2])
 
 
@@ -86,7 +91,7 @@ def test_printed_model_does_not_walk():
     ((5, -10, 45, -100, 25, 75), "eq11_no_solution"),
     ((5, -5, 20, -100, 25, 75), "toe_stub"),
     ((20, -5, 25, -100, 225, 75), "landed_behind"),
-    ((20, -5, 25, -200, 175, 75), "stance_reversed"),
+    ((30, -5, 40, -200, 125, 75), "stance_reversed"),
     ((25, -23, 19, -245, 308, 38), "front_reversed"),  # off Table 1's grid: none of its 19,440 reverses the front leg now
 ])
 def test_invalid_gaits_are_results(ic, reason):

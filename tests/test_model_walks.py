@@ -9,7 +9,7 @@ import pytest
 
 from model.engine import simulate_lanes
 
-from model.params import WALKING_IC_DEG
+from model.params import WALKING_IC_DEG, WALKING_KNEE_IC_DEG
 
 TABLE1_RANGES = ((5, 30), (-10, -5), (25, 45), (-200, -100), (75, 175), (125, 275))  # Table 1's "Valid Range" column
 TABLE1_GRID = ((5, 30), (-30, -5), (20, 45), (-200, -100), (25, 275), (75, 275))  # Table 1's grid (model.grid)
@@ -17,12 +17,16 @@ WINTER_SHANK_PEAK_DEG_S = 371  # benchmarks/fit_swing_to_winter.py, Winter's nat
 
 
 def test_walking_ic_is_inside_table1s_grid():
-    """WALKING_IC_DEG is the default set's periodic fixed point (calibrated against Winter, s5):
-    inside Table 1's grid; its θ21 (−13.1°) lies outside the narrower "Valid Range" column
-    (−10…−5°), the other five inside it."""
-    for v, (lo, hi) in zip(WALKING_IC_DEG, TABLE1_GRID):
+    """WALKING_IC_DEG with WALKING_KNEE_IC_DEG is the default set's periodic fixed point
+    (calibrated against Winter, s5). Table 1's θ11, θ̇11 are those of a straight front leg, i.e. of
+    its shank: with the yielding knee the shank's θ11 − θ12, θ̇11 − θ̇12 stand in for them. Inside
+    Table 1's grid; θ21 (−12.7°) lies outside the narrower "Valid Range" column (−10…−5°)."""
+    x = np.array(WALKING_IC_DEG)
+    x[0] -= WALKING_KNEE_IC_DEG[0]
+    x[3] -= WALKING_KNEE_IC_DEG[1]
+    for v, (lo, hi) in zip(x, TABLE1_GRID):
         assert lo <= v <= hi
-    inside = [lo <= v <= hi for v, (lo, hi) in zip(WALKING_IC_DEG, TABLE1_RANGES)]
+    inside = [lo <= v <= hi for v, (lo, hi) in zip(x, TABLE1_RANGES)]
     assert sum(inside) >= 5, inside
 
 
@@ -95,7 +99,7 @@ def test_default_cycle_has_a_physiological_double_stance(cycle):
 
 @pytest.mark.slow  # compiles the engine
 def test_engine_reports_the_same_measures(cycle):
-    r = simulate_lanes(True, 1.70, 88.0, np.array([WALKING_IC_DEG]))
+    r = simulate_lanes(True, 1.70, 88.0, np.array([WALKING_IC_DEG + WALKING_KNEE_IC_DEG]))
     assert r.valid[0]
     assert r.swing_shank_peak_deg_s[0] == pytest.approx(cycle.swing_shank_peak_deg_s, rel=0.01)
     np.testing.assert_allclose(r.thigh_rate_at_hs_deg_s[0], cycle.thigh_rate_at_hs_deg_s, atol=0.5)

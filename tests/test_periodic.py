@@ -288,7 +288,9 @@ def _cli(*args):
 @pytest.mark.slow
 def test_cli_json_keys_and_csv(tmp_path):
     out = tmp_path / "periodic.csv"
-    p = _cli("--sex", "male", "--stature-m", "1.70", "--mass-kg", "88", "--seed-ic", "18,-10,44,-100,100,170",
+    from model import WALKING_IC_DEG
+    seed = ",".join(repr(float(v)) for v in WALKING_IC_DEG)  # the default set's own (its knee: WALKING_KNEE_IC_DEG)
+    p = _cli("--sex", "male", "--stature-m", "1.70", "--mass-kg", "88", "--seed-ic", seed,
              "--max-iterations", "2", "--json", "--quiet", "--out", str(out))
     assert p.returncode in (0, 1), p.stderr
     assert p.stderr == ""  # --quiet

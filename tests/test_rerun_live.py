@@ -216,13 +216,14 @@ def test_bad_live_options_are_one_line_exit_2(capsys):
 def test_simulate_rerun_holds_the_cycle_it_prints(tmp_path, capsys):
     from model import WALKING_IC_DEG, InitialConditions, Subject, simulate_cycle
     from model.kinematics import leg_points
+    from model.params import WALKING_KNEE_IC_DEG
     from pipeline.cli import main
 
     out = tmp_path / "cycle.rrd"
     assert main(["simulate", "--json", "--rerun", str(out)]) == 0
     summary = json.loads(capsys.readouterr().out)
     subject = Subject("male", 1.70, 88.0)
-    cyc = simulate_cycle(subject, InitialConditions(*WALKING_IC_DEG))
+    cyc = simulate_cycle(subject, InitialConditions(*WALKING_IC_DEG, *WALKING_KNEE_IC_DEG))
     rrd = _read(out)
     keep = np.r_[True, np.diff(cyc.t) > 0]
     for side, off in (("left", 0), ("right", 3)):

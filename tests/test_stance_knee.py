@@ -250,7 +250,7 @@ def test_paper_set_has_the_locked_knee():
 
 def test_switched_off_reproduces_the_locked_knee_cycle():
     """The a6e8b54 default cycle (docs/equations.md §7 before the yielding knee), to the printed digits."""
-    cyc = simulate_cycle(SUBJECT, InitialConditions(*WALKING_IC_DEG), LOCKED_KNEE_SET)
+    cyc = simulate_cycle(SUBJECT, InitialConditions(18.0, -10.0, 44.0, -100.0, 100.0, 170.0), LOCKED_KNEE_SET)  # a6e8b54's
     s = cyc.summary()
     assert cyc.valid
     assert s["double_stance_pct"] == pytest.approx([13.3887, 13.871567], abs=2e-6)
