@@ -216,6 +216,7 @@ def test_bad_live_options_are_one_line_exit_2(capsys):
 def test_simulate_rerun_holds_the_cycle_it_prints(tmp_path, capsys):
     from model import WALKING_IC, Subject, simulate_cycle
     from model.kinematics import leg_points
+    from model.params import WALKING_KNEE_IC_DEG
     from pipeline.cli import main
 
     out = tmp_path / "cycle.rrd"
