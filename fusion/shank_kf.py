@@ -372,6 +372,15 @@ class ShankKalman:
         self.static_mask_ = prep["static"]
         return self
 
+    def fit_windows(self, imu: ImuRecording, times_s, window_s: float | None = None, chunk: int | None = None) -> "WindowedKinematics":
+        """`fit(imu).result_` (smoothed, stride-gravity pass included) kept only within ±`window_s`
+        (default `WINDOW_S`) of each of `times_s`, computed in blocks of `chunk` samples (default
+        `CHUNK_SAMPLES`; `_ChunkedPass`): the pass arrays of a long log (≈ 120 bytes a sample) shrink
+        to one block, the result to the windows. The same recursions in the same order as `fit`, so
+        the same numbers (tests/test_fusion_stream.py)."""
+        return _fit_windows(self, imu, times_s, WINDOW_S if window_s is None else window_s,
+                            CHUNK_SAMPLES if chunk is None else chunk)
+
     def steady_strides(self, prep: dict) -> list[tuple[int, int]]:
         """[start, stop) sample ranges of the steady strides (see ``stride_gravity_updates``)."""
         from ._signal import find_peaks
@@ -626,14 +635,3 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
                               rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=_sym(out_p),
                               mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
                               n_stride_updates=n_upd, params=kal.params)
-
-
-def _fit_windows_method(self, imu: ImuRecording, times_s, window_s: float = WINDOW_S, chunk: int = CHUNK_SAMPLES) -> WindowedKinematics:
-    """`fit(imu).result_` (smoothed, stride-gravity pass included) kept only within ±`window_s`
-    of each of `times_s`, computed in blocks of `chunk` samples (`_ChunkedPass`): the pass arrays
-    of a long log (≈ 120 bytes a sample) shrink to one block, the result to the windows. The same
-    recursions in the same order as `fit`, so the same numbers (tests/test_fusion_stream.py)."""
-    return _fit_windows(self, imu, times_s, window_s, chunk)
-
-
-ShankKalman.fit_windows = _fit_windows_method
