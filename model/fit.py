@@ -521,6 +521,7 @@ class _Problem:
         half = 0.5 * np.gradient(target.pct) / 100.0
         self.bins = (np.clip(target.pct / 100.0 - half, 0.0, 1.0), np.clip(target.pct / 100.0 + half, 0.0, 1.0))
         self._params: dict = {}
+        self._pv = None  # (v0, J) of `_param_vectors`, False where not used
 
     def point(self, ic, values, shift_s: float = 0.0) -> np.ndarray:
         """The variable vector x of initial conditions ``ic`` (6, or 8 with θ12, θ̇12; six mean the
@@ -529,6 +530,46 @@ class _Problem:
         if self.nic == 8 and len(ic) == 6:
             ic = np.r_[ic, 0.0, 0.0]
         return np.r_[ic[:self.nic], np.asarray(values, float), [shift_s] if self.shift else []]
+
+    def _param_vectors(self, values: np.ndarray):
+        """The engine's parameter rows (`kernels.param_vector`) of the lumped ``values`` (k, n_params),
+        as v0 + (p − p0)·J with J probed once from `MuscleParams` (every lumped parameter enters the
+        kernels' vector affinely: stiffness ×180/π, angles in radians, the push-off per kg); None
+        where the engine takes no ``param_vectors`` or a probe is not affine (then `params_of`)."""
+        if self._pv is None:
+            self._pv = self._probe_param_vectors()
+        if self._pv is False:
+            return None
+        v0, J = self._pv
+        return v0[None, :] + (values - self.p0[None, :]) @ J.T
+
+    def _probe_param_vectors(self):
+        import inspect
+
+        from . import kernels as K
+        from .engine import simulate_lanes
+        if "param_vectors" not in inspect.signature(simulate_lanes).parameters or not self.np_:
+            return False
+        v0 = K.param_vector(self.base)
+        nan0 = np.isnan(v0)
+        J = np.zeros((len(v0), self.np_))
+        for i, lp in enumerate(self.lumped):
+            h = 0.5 * lp.prior_sd if self.p0[i] + lp.prior_sd <= lp.hi else -0.5 * lp.prior_sd
+            v1 = K.param_vector(_with_values(self.base, [lp], [self.p0[i] + h]))
+            v2 = K.param_vector(_with_values(self.base, [lp], [self.p0[i] + 2 * h]))
+            if not (np.array_equal(np.isnan(v1), nan0) and np.array_equal(np.isnan(v2), nan0)):
+                return False
+            d1 = np.where(nan0, 0.0, v1 - v0) / h
+            d2 = np.where(nan0, 0.0, v2 - v0) / (2 * h)
+            if not np.allclose(d1, d2, rtol=1e-9, atol=1e-9):
+                return False
+            J[:, i] = d1
+        # all at once (no cross terms)
+        q = self.p0 + 0.3 * self.p_sd * np.where(self.p0 + self.p_sd <= self.hi[self.nic:self.nic + self.np_], 1.0, -1.0)
+        vq = K.param_vector(_with_values(self.base, self.lumped, q))
+        if not np.allclose(np.where(nan0, 0.0, vq - v0), J @ (q - self.p0), rtol=1e-9, atol=1e-9):
+            return False
+        return v0, J
 
     def params_of(self, pvec) -> MuscleParams:
         key = tuple(np.round(np.asarray(pvec, float), 12))
@@ -547,10 +588,12 @@ class _Problem:
         keys = [tuple(np.round(x[self.nic:self.nic + self.np_], 12)) for x in X]
         uniq = list(dict.fromkeys(keys))
         where = {k: q for q, k in enumerate(uniq)}
+        sets = self._param_vectors(np.array(uniq, float).reshape(len(uniq), self.np_))
+        kw = {"param_vectors": sets} if sets is not None else {"params": [self.params_of(np.array(k)) for k in uniq]}
         res = simulate_lanes(self.subject.sex == "male", self.subject.stature_m, self.subject.mass_kg, X[:, :self.nic],
-                             params=[self.params_of(np.array(k)) for k in uniq], params_index=[where[k] for k in keys],
-                             sample_dt_s=SAMPLE_DT_S, t_max_s=1.6 * self.target.stride_s, rtol=self.rtol,
-                             threads=self.threads if threads == "fit" else threads)
+                             params_index=[where[k] for k in keys], sample_dt_s=SAMPLE_DT_S,
+                             t_max_s=1.6 * self.target.stride_s, rtol=self.rtol,
+                             threads=self.threads if threads == "fit" else threads, **kw)
         self.evaluations += len(X)
         if with_dshift and self.shift:
             R, D = self._residuals(res, X, with_dshift=True)
