@@ -710,10 +710,9 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
     for _ in range(n_param_sets - 1):
         psets.append(np.clip(prob.p0 + rng.standard_normal(len(prob.p0)) * prob.p_sd, prob.lo[prob.nic:prob.nic + prob.np_],
                              prob.hi[prob.nic:prob.nic + prob.np_]))
-    if prob.nic == 8:  # the front knee: its prior mean for the structured starts, half-SD draws for the rest
-        knee = np.tile(KNEE_IC_PRIOR_MEAN, (len(ics), 1))
-        knee[8:] += 0.5 * KNEE_IC_PRIOR_SD * rng.standard_normal((len(ics) - 8, 2))
-        ics = np.hstack([ics, np.clip(knee, KNEE_IC_BOUNDS[0], KNEE_IC_BOUNDS[1])])
+    if prob.nic == 8:  # the front knee at its prior mean (random knee states made the scan's best lanes
+        # odd walkers whose local fits stalled at 20-50x the cost: the local fits move it)
+        ics = np.hstack([ics, np.tile(np.clip(KNEE_IC_PRIOR_MEAN, KNEE_IC_BOUNDS[0], KNEE_IC_BOUNDS[1]), (len(ics), 1))])
     extra = np.zeros((len(ics), prob.n - prob.nic - len(prob.p0)))
     return np.vstack([np.hstack([ics, np.tile(p, (len(ics), 1)), extra]) for p in psets])
 
