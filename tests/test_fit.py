@@ -22,7 +22,7 @@ import pytest
 
 from model import WALKING_IC_DEG, InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
 from model.fit import (DEFAULT_PARAMETERS, LUMPED, FitTarget, FitWeights, _Problem, cycle_rates, fit_to_measurement,
-                       synthetic_target)
+                       fits_knee_ic, synthetic_target)
 
 pytestmark = pytest.mark.slow  # the optimizer and end-to-end runs (compiles the engine)
 
@@ -112,7 +112,9 @@ def test_run_json_carries_the_fit(run_json):
                         "seconds", "ic", "ic_sd", "params", "params_sd", "cycle", "E", "toe_off_shift_s"}
     assert set(fit["rms_shank_deg_s"]) == {"right", "left"} and set(fit["correlation_shank"]) == {"right", "left"}
     assert set(fit["signals"]) == {"right_shank", "left_shank", "right_thigh", "left_thigh"}  # thigh IMUs used
-    assert set(fit["ic"]) == {"theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22"}
+    knee = {"theta12", "dtheta12"} if fits_knee_ic(MuscleParams()) else set()  # the yielding stance knee's front knee
+    assert set(fit["ic"]) == {"theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22"} | knee
+    assert set(fit["ic_sd"]) == set(fit["ic"])
     assert set(fit["params"]) == set(DEFAULT_PARAMETERS)
     assert set(fit["cycle"]) >= {"valid", "speed_m_s", "cycle_time_s", "events", "global_error"}  # `simulate --json`
     assert "refined" not in out
