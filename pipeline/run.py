@@ -226,7 +226,8 @@ def format_text(res: RunResult) -> str:
         r = fit.cycle.summary()
         lines.append(f"model fitted to {', '.join(s.replace('_', ' ') for s in fit.measured)} "
                      f"({'converged' if fit.converged else 'NOT converged'}: {fit.reason}; {fit.evaluations} cycles, {fit.seconds:.1f} s):")
-        lines.append("  ic " + ", ".join(f"{n} {v:.1f} ± {sd:.1f}" for n, v, sd in zip(IC_NAMES, fit.ic.as_array(), fit.ic_sd)))
+        names = IC_NAMES + ("theta12", "dtheta12")  # the front knee's, where the fit has them (len(ic_sd) == 8)
+        lines.append("  ic " + ", ".join(f"{n} {v:.1f} ± {sd:.1f}" for n, v, sd in zip(names, fit.ic_values, fit.ic_sd)))
         lines.append("  params " + ", ".join(f"{n} {v:.3g} ± {fit.params_sd[n]:.2g}" for n, v in fit.params.items()))
         lines.append(f"  the model's t0 {-1e3 * fit.toe_off_shift_s:+.0f} ± {1e3 * fit.toe_off_shift_sd_s:.0f} ms after the detected right toe-off")
         if r["valid"]:
