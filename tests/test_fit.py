@@ -55,9 +55,9 @@ def test_self_consistency(seed):
     fitted = cycle_rates(res.cycle, tg.pct, bin_mean=True, shift_s=res.toe_off_shift_s)  # bin means: what the fit compares
     for s in ("right_shank", "left_shank"):
         rms = np.sqrt(np.mean((fitted[s] - clean[s]) ** 2))
-        assert rms < 15.0, (s, rms)  # 20/20 seeds in benchmarks/fit.py (median 7.9; 17/20 below 12)
+        assert rms < 15.0, (s, rms)  # benchmarks/fit.py, 20 seeds: 15/20 (straight stance knee: 20/20)
         assert res.correlation[s] > 0.97  # seed 1: left 0.978 at a cost below the truth's (1.23 vs 1.81)
-    assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < [6.0, 5.0, 8.0])  # 20/20 seeds: max 5.1, 4.1, 7.6
+    assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < [6.0, 5.0, 8.0])  # 20/20 seeds: max 4.6, 3.6, 6.7
     assert abs(res.toe_off_shift_s) < 0.02  # the truth has none
     # the events on the measured clock (the model's t0 lies −δ after the measured toe-off, which is
     # how the fit compares the swing and stance times too): heel strike and the cycle's end
@@ -202,19 +202,20 @@ def _missed(reason):
     pytest.param("stride", lambda m: abs(m["stride_s"] / 1.214 - 1) <= 0.05, id="stride-within-5%"),
     pytest.param("E", lambda m: m["E"] <= 5.0, id="E<=5"),
     pytest.param("knee_r", lambda m: m["knee_r"] >= 0.95, id="knee-r>=0.95",
-                 marks=_missed("measured r 0.911 (docs/validation.md): the stance knee stays straight (mocap 20-25°) and the "
+                 marks=_missed("measured r 0.912 (docs/validation.md): the stance knee stays straight (mocap 20-25°) and the "
                                "model's swing is ~60 ms short, so its toe-off, and the knee's rise, come ~85 ms after the detected one")),
     pytest.param("hip_r", lambda m: m["hip_r"] >= 0.95, id="hip-r>=0.95"),
     pytest.param("rms_right", lambda m: m["rms_pct_right"] <= 8.0, id="right-shank-rms<=8%",
-                 marks=_missed("measured 12.4 % of range (docs/validation.md): the model's right swing peaks "
-                               "early and its terminal swing is not braked like the measured one")),
+                 marks=_missed("measured 9.2 % of range (docs/validation.md): 45 % of the squared error is the loading "
+                               "response (the stance knee stays straight: the shank stops after heel strike), the swing "
+                               "peaks early and is not braked like the measured one")),
     pytest.param("r_right", lambda m: m["r_right"] >= 0.97, id="right-shank-r>=0.97",
-                 marks=_missed("measured r 0.923 (docs/validation.md)")),
+                 marks=_missed("measured r 0.955 (docs/validation.md)")),
     pytest.param("r_left", lambda m: m["r_left"] >= 0.97, id="left-shank-r>=0.97",
-                 marks=_missed("measured r 0.949 (docs/validation.md)")),
+                 marks=_missed("measured r 0.947 (docs/validation.md)")),
     pytest.param("knee_rmse", lambda m: m["knee_rmse_deg"] <= 8.0, id="knee-rmse<=8deg",
-                 marks=_missed("measured 18.1° (docs/validation.md), a −17° mean offset: the model's stance knee "
-                               "stays straight where the mocap knee flexes to 20-25°")),
+                 marks=_missed("measured 18.3° (docs/validation.md), a −16° mean offset: the fitted stance knee "
+                               "stays straight (k 15 Nm/deg, rest 0.2°) where the mocap knee flexes to 20-25°")),
 ])
 def test_dorschky_issue_targets(dorschky_metrics, name, ok):
     assert ok(dorschky_metrics), (name, dorschky_metrics)
