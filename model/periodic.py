@@ -543,10 +543,10 @@ def _seeds(smap: StrideMap, params: MuscleParams, k: int, f: float) -> list[np.n
     ok = lanes.valid & np.isfinite(E)
     order = np.flatnonzero(ok)[np.argsort(E[ok], kind="stable")]
     seeds = [grid[i] for i in order[:k]]
-    seeds.append(np.array(WALKING_IC_DEG, float))
-    if smap.knee:   # the front knee starts at the walking default's (model.params.WALKING_KNEE_IC_DEG)
-        seeds = [np.concatenate([s, WALKING_KNEE_IC_DEG]) for s in seeds]
-    return seeds
+    if smap.knee:   # the walking default (the male fixed point, its own front knee) first, then the grid's
+        # lanes, which ran with the front knee straight (Eq. 12)
+        return [np.concatenate([WALKING_IC_DEG, WALKING_KNEE_IC_DEG])] + [np.concatenate([s, [0.0, 0.0]]) for s in seeds]
+    return seeds + [np.array(WALKING_IC_DEG, float)]
 
 
 def _reference_rows(smap: StrideMap, u) -> tuple[np.ndarray | None, GaitCycle]:
