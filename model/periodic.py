@@ -543,10 +543,10 @@ def _seeds(smap: StrideMap, params: MuscleParams, k: int, f: float) -> list[np.n
     ok = lanes.valid & np.isfinite(E)
     order = np.flatnonzero(ok)[np.argsort(E[ok], kind="stable")]
     seeds = [grid[i] for i in order[:k]]
-    seeds.append(np.array(WALKING_IC_DEG, float))
-    if smap.knee:   # the front knee starts at the walking default's (model.params.WALKING_KNEE_IC_DEG)
-        seeds = [np.concatenate([s, WALKING_KNEE_IC_DEG]) for s in seeds]
-    return seeds
+    if smap.knee:   # the walking default (the male fixed point, its own front knee) first, then the grid's
+        # lanes, which ran with the front knee straight (Eq. 12)
+        return [np.concatenate([WALKING_IC_DEG, WALKING_KNEE_IC_DEG])] + [np.concatenate([s, [0.0, 0.0]]) for s in seeds]
+    return seeds + [np.array(WALKING_IC_DEG, float)]
 
 
 def _reference_rows(smap: StrideMap, u) -> tuple[np.ndarray | None, GaitCycle]:
@@ -647,11 +647,12 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
         say(f"  -> {'converged' if res.converged else 'not converged'}: {res.reason}")
         start_log.append({"seed_ic": list(map(float, seed)), "converged": res.converged, "reason": res.reason,
                           "residual_max": float(np.max(np.abs(res.r))), "evaluations": res.evaluations})
-        if best is None or np.linalg.norm(res.r) < np.linalg.norm(best[0].r):
-            best = (res, seed)
+        norm = np.linalg.norm(res.r) if np.all(np.isfinite(res.r)) else np.inf  # an invalid start's r is NaN
+        if best is None or norm < best[2]:
+            best = (res, seed, norm)
         if res.converged:
             break
-    res, seed = best
+    res, seed, _ = best
     u, cycle, n_polish = _polish(smap, res.u, res.jacobian, polish_steps if res.converged else 0)
     evaluations += n_polish
     if n_polish > 1:
