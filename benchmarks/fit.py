@@ -33,7 +33,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from model import WALKING_IC_DEG, InitialConditions, MuscleParams, Subject, simulate_cycle  # noqa: E402
-from model.fit import (DEFAULT_PARAMETERS, LUMPED, FitWeights, cycle_rates, fit_to_measurement,  # noqa: E402
+from model.params import WALKING_KNEE_IC_DEG  # noqa: E402
+from model.fit import (DEFAULT_PARAMETERS, LUMPED, FitWeights, cycle_rates, fit_to_measurement, fits_knee_ic,  # noqa: E402
                        synthetic_target)
 
 SHARED = REPO.parent / "shared" / "data"
@@ -41,13 +42,17 @@ DORSCHKY_CSV = SHARED / "biomac_imu2d_dorschky" / "P01_normwalking.csv"
 DORSCHKY_MCAP = REPO / "sample_data" / "dorschky_p01_walk.mcap"
 DORSCHKY_STRIDE_S, DORSCHKY_SPEED = 1.214, 1.292
 IC_TRUTH_SD = np.array([2.0, 2.0, 2.0, 15.0, 15.0, 15.0])
+KNEE_TRUTH_SD = np.array([1.0, 10.0])  # θ12 (deg), θ̇12 (deg/s) about WALKING_KNEE_IC_DEG
 
 
 def truth_draw(rng, subject):
     """Known initial conditions and parameters near the walking default that give a valid cycle."""
     base = MuscleParams()
     while True:
-        ic = np.array(WALKING_IC_DEG) + IC_TRUTH_SD * rng.standard_normal(6)
+        # the default's periodic gait with its front-knee θ12, θ̇12 where the fit has them (knee
+        # straight, the six values alone stub a toe with the jointly calibrated yielding knee)
+        walk = np.r_[WALKING_IC_DEG, WALKING_KNEE_IC_DEG] if fits_knee_ic(base) else np.array(WALKING_IC_DEG)
+        ic = walk + np.r_[IC_TRUTH_SD, KNEE_TRUTH_SD][:walk.size] * rng.standard_normal(walk.size)
         params, pv = base, {}
         for name in DEFAULT_PARAMETERS:
             lp = LUMPED[name]
@@ -89,7 +94,7 @@ def self_consistency(n_seeds: int) -> tuple[str, dict]:
         rms_truth = float(np.sqrt(np.mean((res.predicted.get("right_shank", np.nan) - clean["right_shank"]) ** 2)))
         rms_left = float(np.sqrt(np.mean((res.predicted.get("left_shank", np.nan) - clean["left_shank"]) ** 2)))
         stats["rms_left"].append(rms_left)
-        err = res.ic.as_array() - ic
+        err = res.ic.as_array() - ic[:6]  # the six of Eqs. 15-16 (the knee's are not tabled)
         perr = {k: res.params[k] - pv[k] for k in pv}
         stats["ic_err"].append(err)
         stats["p_err"].append([perr[k] for k in DEFAULT_PARAMETERS])

@@ -26,7 +26,7 @@ from .batch import DEFAULT_F, BatchResult, resolve_engine, simulate_batch
 from .cycle import GaitCycle, simulate_cycle
 from .errors import ModelInputError
 from .grid import paper_ic_grid
-from .params import MuscleParams
+from .params import WALKING_KNEE_IC_DEG, MuscleParams
 from .state import IC_NAMES, InitialConditions
 
 METHODS = ("Nelder-Mead", "Powell")
@@ -81,10 +81,14 @@ class OptimizationResult:
 def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = None, grid: np.ndarray | None = None,
                                 f: float = DEFAULT_F, k: int = 3, method: str = "Nelder-Mead", equations: str = "derived",
                                 engine: str = "auto", max_evaluations: int = 300, scale=None, batch=None,
-                                refine: bool = True) -> OptimizationResult:
+                                refine: bool = True, knee_ic_deg=None) -> OptimizationResult:
     """Minimise E (Eq. 17) over the initial conditions for one subject (see the module docstring).
 
     grid: (n, 6) initial conditions in `IC_NAMES` order (default Table 1's); k: refinement starts;
+    knee_ic_deg: the front knee's (θ12 deg, θ̇12 deg/s) at t0, held fixed for every candidate (Table 1
+    has no range for it; default: straight, Eq. 12, with the paper's locked stance knee, and the
+    walking default's `WALKING_KNEE_IC_DEG` with the yielding stance knee, whose straight-knee
+    starts stub a toe);
     max_evaluations: objective evaluations per start; scale: per-coordinate step used to normalise
     the search (default the grid's spacing, else Table 1's steps); batch: optional callable
     ``batch(ic_deg) -> BatchResult`` replacing the in-process `simulate_batch` (e.g. a process pool).
@@ -103,14 +107,22 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
     if grid.ndim != 2 or grid.shape[1] != 6 or len(grid) == 0:
         raise ModelInputError(f"grid: expected an (n, 6) array of {IC_NAMES}, got shape {grid.shape}")
     n = len(grid)
+    knee = _front_knee_ic(params, equations, knee_ic_deg)
+
+    def full(x6):  # the six searched values, and the held front knee where the model has one
+        x6 = np.atleast_2d(np.asarray(x6, dtype=float))
+        return x6 if knee is None else np.hstack([x6, np.tile(knee, (len(x6), 1))])
+
+    def ic_of(x6) -> InitialConditions:
+        return InitialConditions.from_array(full(x6)[0])
 
     # 1. Enumeration.
     if batch is None:
         res: BatchResult = simulate_batch(np.full(n, subject.sex, dtype=object), np.full(n, subject.stature_m),
-                                          np.full(n, subject.mass_kg), grid, params=params, equations=equations,
+                                          np.full(n, subject.mass_kg), full(grid), params=params, equations=equations,
                                           engine=engine, f=f)
     else:
-        res = batch(grid)
+        res = batch(full(grid))
     E = np.asarray(res.E, dtype=float)
     ok = np.asarray(res.valid, bool) & np.isfinite(E)
     n_valid = int(ok.sum())
@@ -120,7 +132,7 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
                                   nan6, nan6, None, None, math.nan, n, 0, 0, f, method)
     order = np.flatnonzero(ok)[np.argsort(E[ok], kind="stable")]
     best_grid = int(order[0])
-    grid_best_ic = InitialConditions.from_array(grid[best_grid])
+    grid_best_ic = ic_of(grid[best_grid])
     grid_best_E = float(E[best_grid])
 
     if scale is None:
@@ -134,7 +146,7 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
     def energy(x) -> float:
         key = tuple(np.round(x, 9))
         if key not in cache:
-            r = simulate_batch(*one, np.asarray(x, float)[None, :], params=params, equations=equations,
+            r = simulate_batch(*one, full(x), params=params, equations=equations,
                                engine=refine_engine, f=f)
             e = float(r.E[0]) if r.valid[0] else math.nan
             cache[key] = e if np.isfinite(e) else penalty
@@ -146,7 +158,7 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
     for idx in order[:k]:
         x0 = grid[idx].copy()
         e0 = energy(x0)
-        entry = {"start_ic": InitialConditions.from_array(x0), "start_E": e0, "end_ic": InitialConditions.from_array(x0),
+        entry = {"start_ic": ic_of(x0), "start_E": e0, "end_ic": ic_of(x0),
                  "end_E": e0, "nfev": 0, "grid_E": float(E[idx])}
         if refine:
             before = len(cache)
@@ -164,20 +176,32 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
             e1 = energy(x1)
             if e1 > e0:  # cannot happen for Nelder–Mead (start in the simplex); keep the start for Powell's sake
                 x1, e1 = x0, e0
-            entry.update(end_ic=InitialConditions.from_array(x1), end_E=e1, nfev=len(cache) - before)
+            entry.update(end_ic=ic_of(x1), end_E=e1, nfev=len(cache) - before)
         starts.append(entry)
         if best_e is None or entry["end_E"] < best_e:
             best_x, best_e = entry["end_ic"].as_array(), entry["end_E"]
 
-    cyc = simulate_cycle(subject, InitialConditions.from_array(best_x), params=params, equations=equations)
+    cyc = simulate_cycle(subject, ic_of(best_x), params=params, equations=equations)
     if not cyc.valid:  # the penalty keeps the optimum valid; guard anyway
         cyc = simulate_cycle(subject, grid_best_ic, params=params, equations=equations)
         best_x = grid_best_ic.as_array()
     msg = (f"grid best E {grid_best_E:.4g} of {n_valid} valid / {n}; refined from {len(starts)} start(s) "
            f"by {method} to E {cyc.global_error(f):.4g}" if refine else f"grid best E {grid_best_E:.4g} (no refinement)")
-    return OptimizationResult(True, msg, InitialConditions.from_array(best_x), cyc.global_error(f), cyc.error_theta,
+    return OptimizationResult(True, msg, ic_of(best_x), cyc.global_error(f), cyc.error_theta,
                               cyc.error_dtheta, cyc, grid_best_ic, grid_best_E, n, n_valid, len(cache), f, method, starts,
                               search_E=float(best_e), engine=refine_engine)
+
+
+def _front_knee_ic(params: MuscleParams, equations: str, knee_ic_deg) -> np.ndarray | None:
+    """The held (θ12, θ̇12), or None where the stance knee is locked (the six ICs of Eqs. 15-16)."""
+    if not (params.stance_knee_yield and equations != "paper"):
+        if knee_ic_deg is not None and np.any(np.asarray(knee_ic_deg, dtype=float) != 0.0):
+            raise ModelInputError("knee_ic_deg: the front knee is straight at t0 (Eq. 12) with the locked stance knee")
+        return None
+    knee = np.asarray(WALKING_KNEE_IC_DEG if knee_ic_deg is None else knee_ic_deg, dtype=float)
+    if knee.shape != (2,) or not np.all(np.isfinite(knee)):
+        raise ModelInputError(f"knee_ic_deg: expected finite (θ12 deg, θ̇12 deg/s), got {knee_ic_deg!r}")
+    return knee
 
 
 def _spacing(values: np.ndarray, default: float) -> float:

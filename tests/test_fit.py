@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from model import WALKING_IC_DEG, InitialConditions, ModelInputError, MuscleParams, Subject, simulate_cycle
+from model.params import WALKING_KNEE_IC_DEG
 from model.fit import (DEFAULT_PARAMETERS, LUMPED, FitTarget, FitWeights, _Problem, cycle_rates, fit_to_measurement,
                        fits_knee_ic, synthetic_target)
 
@@ -34,7 +35,11 @@ def _truth(seed):
     rng = np.random.default_rng(1000 + seed)
     base = MuscleParams()
     while True:
-        ic = np.array(WALKING_IC_DEG) + np.array([2.0, 2.0, 2.0, 15.0, 15.0, 15.0]) * rng.standard_normal(6)
+        # the default set's periodic gait, with the front knee's θ12, θ̇12 where the fit has them (the
+        # six values alone, knee straight, stub a toe with the jointly calibrated yielding knee)
+        walk = np.r_[WALKING_IC_DEG, WALKING_KNEE_IC_DEG] if fits_knee_ic(base) else np.array(WALKING_IC_DEG)
+        sd = np.array([2.0, 2.0, 2.0, 15.0, 15.0, 15.0, 1.0, 10.0])[:walk.size]
+        ic = walk + sd * rng.standard_normal(walk.size)
         params, pv = base, {}
         for name in DEFAULT_PARAMETERS:
             lp = LUMPED[name]
@@ -74,7 +79,7 @@ def test_self_consistency(seed):
 
 
 def test_a_target_far_from_any_gait_is_a_result_not_an_exception():
-    tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG, rng=np.random.default_rng(0), n_strides=3)
+    tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG + WALKING_KNEE_IC_DEG, rng=np.random.default_rng(0), n_strides=3)
     tg.rates = {k: (-3.0 * m, s) for k, (m, s) in tg.rates.items()}  # walking backwards
     tg.ic_mean = np.array([-5.0, 20.0, 5.0, 150.0, -150.0, -50.0])
     res = fit_to_measurement(SUBJECT, tg, n_starts=1, n_scan_ic=40, n_scan_param_sets=1, max_iterations=10)
@@ -85,7 +90,7 @@ def test_a_target_far_from_any_gait_is_a_result_not_an_exception():
 
 
 def test_bad_targets_are_clear_errors():
-    tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG, rng=np.random.default_rng(0), n_strides=2)
+    tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG + WALKING_KNEE_IC_DEG, rng=np.random.default_rng(0), n_strides=2)
     with pytest.raises(ModelInputError, match="parameters"):
         fit_to_measurement(SUBJECT, tg, parameters=("k_nope",))
     bad = FitTarget(pct=tg.pct, rates={"right_knee": tg.rates["right_shank"]}, stride_s=1.1, stance_s=0.7, swing_s=0.4,

@@ -16,10 +16,11 @@ pytestmark = pytest.mark.slow  # the optimizer's refinement runs
 
 SUBJECT = Subject(sex="male", stature_m=1.70, mass_kg=88.0)
 # 8 points around the walking default (which follows the default set: the pre-rocker grid around
-# 16, -8, 25, -100, 90, 125-145 no longer walks with the yielding stance knee)
+# 16, -8, 25, -100, 90, 125-145 no longer walks with the yielding stance knee), none of them the
+# default itself: it is the periodic fixed point, which no refinement could improve on
 _W = [round(float(v), 3) for v in WALKING_IC_DEG]
-COARSE = {"theta11": [_W[0] - 1, _W[0]], "theta21": [_W[1]], "theta22": [_W[2] - 1, _W[2]], "dtheta11": [_W[3]],
-          "dtheta21": [_W[4]], "dtheta22": [_W[5] - 10, _W[5]]}
+COARSE = {"theta11": [_W[0] - 1, _W[0] + 1], "theta21": [_W[1]], "theta22": [_W[2] - 1, _W[2] + 1],
+          "dtheta11": [_W[3]], "dtheta21": [_W[4]], "dtheta22": [_W[5] - 10, _W[5] + 10]}
 
 
 @pytest.fixture(scope="module")
