@@ -27,7 +27,7 @@ from .cycle import GaitCycle, simulate_cycle
 from .errors import ModelInputError
 from .grid import paper_ic_grid
 from .params import WALKING_KNEE_IC_DEG, MuscleParams
-from .state import IC_NAMES, InitialConditions
+from .state import IC_NAMES, KNEE_IC_NAMES, InitialConditions
 
 METHODS = ("Nelder-Mead", "Powell")
 DEFAULT_SCALE = np.array([5.0, 5.0, 5.0, 50.0, 50.0, 50.0])  # Table 1's steps (deg, deg/s)
@@ -64,8 +64,11 @@ class OptimizationResult:
         def num(x):
             return None if x is None or not np.isfinite(x) else round(float(x), 6)
 
-        def ic(x):
-            return None if x is None else {n: num(v) for n, v in zip(IC_NAMES, x.as_array())}
+        def ic(x):  # the six of Eqs. 15-16, and the held front knee's θ12, θ̇12 where it is not straight
+            if x is None:
+                return None
+            names = IC_NAMES + KNEE_IC_NAMES if (x.theta12 or x.dtheta12) else IC_NAMES
+            return {n: num(getattr(x, n)) for n in names}
         return {"success": self.success, "message": self.message, "f": self.f, "method": self.method,
                 "engine": self.engine, "search_E": num(self.search_E),
                 "ic": ic(self.ic), "E": num(self.E),

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from model import WALKING_IC_DEG, Subject, simulate_cycle
+from model.params import WALKING_KNEE_IC_DEG
 from model.errors import ModelInputError
 from model.grid import ic_grid
 from model.optimize import optimize_initial_conditions
@@ -44,7 +45,9 @@ def test_refinement_beats_the_grid(result):
     np.testing.assert_allclose(result.error_theta, cyc.error_theta)
     np.testing.assert_allclose(result.error_dtheta, cyc.error_dtheta)
     s = result.summary()
-    assert set(s["ic"]) == {"theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22"}
+    # the six of Eqs. 15-16, and the front knee held at the walking default's (the yielding stance knee)
+    assert set(s["ic"]) == {"theta11", "theta21", "theta22", "dtheta11", "dtheta21", "dtheta22", "theta12", "dtheta12"}
+    assert (s["ic"]["theta12"], s["ic"]["dtheta12"]) == pytest.approx(WALKING_KNEE_IC_DEG, abs=1e-6)
     json.dumps(s)
 
 
