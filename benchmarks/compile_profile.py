@@ -120,7 +120,8 @@ def _runtime() -> int:
 
 def analyse(data: dict) -> tuple[dict, dict]:
     """Per function: self CPU split by category, specialisations; totals per category."""
-    rows = defaultdict(lambda: {"typing": 0.0, "llvm": 0.0, "parfor": 0.0, "other": 0.0, "sigs": set(), "wall": 0.0})
+    rows = defaultdict(lambda: {"typing": 0.0, "llvm": 0.0, "parfor": 0.0, "other": 0.0, "sigs": set(), "wall": 0.0,
+                                "passes": defaultdict(float)})
     comp, passes = [], []  # stacks
     by_pass = defaultdict(float)
     llvm = 0
@@ -141,7 +142,9 @@ def analyse(data: dict) -> tuple[dict, dict]:
                 cat = "parfor"
             rows[fn][cat] += dt
             rows[fn]["wall"] += dw
-            by_pass[("llvm:" if llvm else "") + (passes[-1]["pass"] if passes else "(outside passes)")] += dt
+            pname = ("llvm:" if llvm else "") + (passes[-1]["pass"] if passes else "(outside passes)")
+            by_pass[pname] += dt
+            rows[fn]["passes"][pname] += dt
         last_cpu, last_wall = cpu, wall
         if kind == "numba:compile":
             if start:
@@ -170,6 +173,7 @@ def main() -> int:
     ap.add_argument("--top", type=int, default=40, help="rows to print (by self CPU)")
     ap.add_argument("--cache", default=None, help="NUMBA_CACHE_DIR (default: a new empty folder)")
     ap.add_argument("--json", default=None, help="also write the per-function table here")
+    ap.add_argument("--passes", type=int, default=0, help="also print each of the top rows' N costliest compiler passes")
     ap.add_argument("--runtime", action="store_true",
                     help="instead: the engine's CPU time on Table 1's grid for one subject (1 thread, best of 3; warm cache)")
     ap.add_argument("--child", nargs=2, metavar=("OUT", "ARGV"), help=argparse.SUPPRESS)
@@ -216,11 +220,17 @@ def main() -> int:
         info = disp.get(k, {})
         opts = ",".join(x for x in (("parallel" if info.get("parallel") else ""), ("fastmath" if info.get("fastmath") else ""),
                                     (f"inline={info['inline']}" if info.get("inline") not in (None, "never") else "")) if x)
+        top_passes = sorted(r["passes"].items(), key=lambda kv: -kv[1])
         table.append({"function": k, "specialisations": len(r["sigs"]), "signatures": sorted(r["sigs"]), "options": opts,
-                      "self_cpu_s": s, **{c: r[c] for c in ("typing", "llvm", "parfor", "other")}})
+                      "self_cpu_s": s, **{c: r[c] for c in ("typing", "llvm", "parfor", "other")},
+                      "passes": dict(top_passes)})
         if len(table) <= a.top:
             print(f"| `{k}` | {len(r['sigs'])} | {opts or '-'} | {s:.2f} | {r['typing']:.2f} | {r['llvm']:.2f} | "
                   f"{r['parfor']:.2f} | {r['other']:.2f} |")
+    if a.passes:
+        print(f"\nthe top rows' {a.passes} costliest passes (CPU-s):")
+        for t in table[:a.top]:
+            print(f"  {t['function']}: " + ", ".join(f"{n} {v:.2f}" for n, v in list(t["passes"].items())[:a.passes]))
     print("\ncompile CPU by compiler pass (llvm: inside the LLVM lock), top 12:")
     for name, v in list(totals["by_pass"].items())[:12]:
         print(f"  {v:7.2f}  {name}")

@@ -32,7 +32,7 @@ from .transitions import (EV_ANKLE, EV_DS_KNEE, EV_DS_REVERSE, EV_DS_UNLOCK, EV_
                           X_HO, X_HO_S0, X_ROCKER_K, X_SIDE, X_SK, X_TX, X_TY, ds_active_events, ds_effect, ds_start,
                           heel_off_armed, heel_strike_effect, ss_active_events, ss_effect, ss_start, toe_off_effect)
 from .params import MuscleParams
-from .phases import DoubleStance, StanceSwing, foot_points
+from .phases import DoubleStance, StanceSwing, _body_arrays, foot_points
 from .state import InitialConditions
 
 SIDE_NAME = {1: "left", 2: "right"}
@@ -340,8 +340,7 @@ class _Arrays:
     effects (`model.transitions`) take, as the engine passes them."""
 
     def __init__(self, body, params):
-        self.b = K.body_vector(body)
-        self.c = K.chain_pack(self.b)
+        self.b, self.c = _body_arrays(body)  # read-only, as the engine's: each kernel compiled once for both paths
         self.p = K.param_vector(params)
         self.w = np.empty(K.WORK)
 

@@ -655,20 +655,44 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
     return code
 
 
+@njit(cache=True)
+def _lane_block(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, lo, hi, S, dt_samp, ns):
+    """Lanes lo..hi-1, one after the other, with one set of scratch arrays."""
+    buf = np.empty(BUF)
+    w = np.empty(K.WORK)
+    ev = np.empty(MAX_EV, np.int64)
+    for i in range(lo, hi):
+        j = body_index[i]
+        codes[i] = _cycle(B[j], C[j], P[param_index[i]], paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev, S[i], dt_samp)
+        ns[i] = int(buf[B_SST + 2])
+
+
 @njit(cache=True, parallel=True)
 def _run_lanes(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, block, S, dt_samp, ns):
+    """The blocks of `block` lanes on numba's worker threads (`prange`)."""
     n = IC.shape[0]
     nblocks = (n + block - 1) // block
     for kb in prange(nblocks):
-        buf = np.empty(BUF)
-        w = np.empty(K.WORK)
-        ev = np.empty(MAX_EV, np.int64)
         lo = kb * block
-        hi = min(n, lo + block)
-        for i in range(lo, hi):
-            j = body_index[i]
-            codes[i] = _cycle(B[j], C[j], P[param_index[i]], paper, IC[i], t_max, rtol, atol, out[i], buf, w, ev, S[i], dt_samp)
-            ns[i] = int(buf[B_SST + 2])
+        _lane_block(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, lo, min(n, lo + block),
+                    S, dt_samp, ns)
+
+
+@njit(cache=True)
+def _run_lanes_serial(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, block, S, dt_samp, ns):
+    """`_run_lanes` in the calling thread: the same blocks in order, the same numbers (each lane is
+    independent). Compiling a ``parallel=True`` function costs ≈ 8 CPU-s more (its parfor passes,
+    and LLVM once more over the whole engine in the gufunc), which a small batch does not win back."""
+    n = IC.shape[0]
+    for lo in range(0, n, block):
+        _lane_block(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, lo, min(n, lo + block),
+                    S, dt_samp, ns)
+
+
+# Batches smaller than this run in the calling thread (`_run_lanes_serial`): ≈ 0.5 ms CPU a lane,
+# so a thread pool saves at most ≈ 0.5 s of wall time here against ≈ 8 CPU-s to compile the parallel
+# engine once (a cold `ppclmp run`: the fit's batches are 1-800 lanes).
+PARALLEL_MIN_LANES = 2048
 
 
 # ==============================================================================================
@@ -736,16 +760,20 @@ def simulate_lanes(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None 
     out = np.empty((n, NO))
     codes = np.zeros(n, np.int64)
     if n:
-        import numba
-        old = numba.get_num_threads()
-        if threads is not None:
-            numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-        try:
-            block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
-            _run_lanes(B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
-                       float(rtol), float(atol), out, codes, block, S, float(sample_dt_s or 0.0), ns)
-        finally:
-            numba.set_num_threads(old)
+        args = (B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
+                float(rtol), float(atol), out, codes)
+        if n < PARALLEL_MIN_LANES or (threads is not None and int(threads) <= 1):
+            _run_lanes_serial(*args, max(1, min(256, n // 4 or 1)), S, float(sample_dt_s or 0.0), ns)
+        else:
+            import numba
+            old = numba.get_num_threads()
+            if threads is not None:
+                numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+            try:
+                block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
+                _run_lanes(*args, block, S, float(sample_dt_s or 0.0), ns)
+            finally:
+                numba.set_num_threads(old)
     samples = {}
     if sample_dt_s:
         np.degrees(S, out=S)

@@ -29,7 +29,8 @@ def run(args) -> int:
         simulate_cycle(subject, WALKING_IC)  # the reference path (simulate, run)
         ic = np.tile(WALKING_IC.as_array8(), (4, 1))
         ic[1:, 3] += np.array([-10.0, 0.0, 10.0])
-        simulate_batch(np.full(4, "male"), np.full(4, 1.70), np.full(4, 88.0), ic)  # the fast engine (run, optimize)
+        simulate_batch(np.full(4, "male"), np.full(4, 1.70), np.full(4, 88.0), ic)  # the fast engine (run's fit)
+        _parallel_engine(ic)  # its thread-parallel form (optimize, sweep: big batches)
         _fit_kernels(ic)  # the fit's read-outs of the sampled trajectories (run)
         from fusion._kalman_scan import forward_scan, rts_scan  # the shank/thigh filter of `run` (fusion)
 
@@ -42,6 +43,19 @@ def run(args) -> int:
     if not args.quiet:
         print(f"ppclmp warmup: model compiled or loaded in {time.perf_counter() - t0:.1f} s; cached in {where}", file=sys.stderr)
     return 0
+
+
+def _parallel_engine(ic) -> None:
+    """Compile `model.engine._run_lanes` (parallel=True), which `simulate_lanes` uses for batches of
+    `engine.PARALLEL_MIN_LANES` lanes or more only, on the 4 lanes here."""
+    from model import engine
+
+    old = engine.PARALLEL_MIN_LANES
+    engine.PARALLEL_MIN_LANES = 1
+    try:
+        engine.simulate_lanes(True, 1.70, 88.0, ic, threads=2)
+    finally:
+        engine.PARALLEL_MIN_LANES = old
 
 
 def _fit_kernels(ic) -> None:

@@ -71,3 +71,57 @@ def test_warmup_compiles_the_fit_kernels_too(capsys):
 
     assert main(["warmup", "--quiet"]) == 0
     assert len(_bin_means_kernel.signatures) == 1 and len(_state_at_kernel.signatures) == 1
+
+
+def test_both_paths_pass_read_only_body_arrays():
+    """The readable path's effects (`model.cycle._Arrays`), its phase systems (`phases._body_arrays`)
+    and the engine (`engine._lane_bodies`) pass the body and chain vectors read-only: numba types a
+    read-only array apart from a writable one, so a writable pair anywhere compiled every kernel it
+    reaches a second time (≈ 50 CPU-s of a cold `ppclmp run`, benchmarks/compile_profile.py)."""
+    from model import MuscleParams, Subject, cycle, engine, phases
+
+    body = Subject("male", 1.70, 88.0).body
+    arr = cycle._Arrays(body, MuscleParams())
+    b, c = phases._body_arrays(body)
+    B, C, _ = engine._lane_bodies(np.array([True]), np.array([1.70]), np.array([88.0]))
+    for a in (arr.b, arr.c, b, c, B, C, B[0], C[0]):
+        assert not a.flags.writeable
+    assert np.array_equal(arr.b, B[0]) and np.array_equal(arr.c, C[0])
+
+
+def test_one_specialisation_per_model_kernel_after_both_paths():
+    """`simulate_cycle` (the readable path) and the engine's sampled lanes (the fit's call) together
+    give every model kernel one type specialisation (a second one is a second compile)."""
+    from numba.core.dispatcher import Dispatcher
+
+    from model import WALKING_IC, Subject, engine, kernels, simulate_cycle, transitions
+
+    simulate_cycle(Subject("female", 1.62, 61.0), WALKING_IC)
+    engine.simulate_lanes(True, 1.70, 88.0, np.tile(WALKING_IC.as_array8(), (3, 1)), sample_dt_s=0.01)
+    many = {}
+    for mod in (kernels, transitions, engine):
+        for name in dir(mod):
+            d = getattr(mod, name)
+            if isinstance(d, Dispatcher) and d.__module__ == mod.__name__ and len(d.signatures) > 1:
+                many[f"{mod.__name__}.{name}"] = d.signatures
+    assert not many, many
+
+
+@pytest.mark.slow  # compiles the parallel engine (≈ 10 CPU-s cold), which the quick tier does not otherwise need
+def test_serial_and_parallel_lanes_agree_bitwise(monkeypatch):
+    """`simulate_lanes` runs small batches in the calling thread (`engine._run_lanes_serial`) and
+    big ones on numba's threads (`_run_lanes`): the same numbers either way."""
+    from model import WALKING_IC, engine
+
+    rng = np.random.default_rng(3)
+    ic = np.tile(WALKING_IC.as_array8(), (40, 1))
+    ic[:, :6] += rng.normal(0.0, 2.0, (40, 6))
+    serial = engine.simulate_lanes(True, 1.70, 88.0, ic, sample_dt_s=0.01)
+    monkeypatch.setattr(engine, "PARALLEL_MIN_LANES", 1)
+    par = engine.simulate_lanes(True, 1.70, 88.0, ic, sample_dt_s=0.01, threads=2)
+    assert len(engine._run_lanes.signatures) == 1
+    for name in ("valid", "reason_code", "cycle_time_s", "theta_end_deg", "sample_theta_deg", "sample_dtheta_deg_s",
+                 "n_samples", "steps", "rhs_evals"):
+        a, b = np.asarray(getattr(serial, name)), np.asarray(getattr(par, name))
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
+    assert serial.valid.sum() > 10
