@@ -45,8 +45,10 @@ import numba
 from numba import njit as _numba_njit
 from numba.core import types
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
+from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.registry import CPUDispatcher
 from numba.core.typing.typeof import Purpose, typeof
+from numba.core.untyped_passes import InlineInlinables
 
 __all__ = ["njit", "closure_digest", "import_closure"]
 
@@ -318,19 +320,36 @@ COLD_CALLERS = frozenset({
 })
 
 
-def _inline_unless_cold(expr, caller_ir, callee_ir) -> bool:
-    """numba's inline cost model (called per call site): inline except into `COLD_CALLERS`."""
-    return caller_ir.func_id.func_name not in COLD_CALLERS
+class CallNotInlineCompiler(CompilerBase):
+    """numba's nopython pipeline without its ``inline='always'`` pass (`InlineInlinables`): the
+    pipeline of `COLD_CALLERS`, whose calls of ``inline='always'`` functions stay calls (numba
+    compiles such a callee once on its own, as for any jitted callee)."""
+
+    def define_pipelines(self):
+        pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+        pm.passes = [(p, d) for p, d in pm.passes if p is not InlineInlinables]
+        pm.finalize()
+        return [pm]
+
+
+def _options(f, kws: dict) -> dict:
+    if getattr(f, "__name__", None) in COLD_CALLERS and "pipeline_class" not in kws:
+        return {**kws, "pipeline_class": CallNotInlineCompiler}
+    return kws
 
 
 def njit(*args, **kws):
-    """numba.njit (same arguments), returning a `OneSpecDispatcher`; ``inline='always'`` inlines
-    everywhere except into `COLD_CALLERS`."""
-    if kws.get("inline") == "always":
-        kws["inline"] = _inline_unless_cold
-    if len(args) == 1 and not kws and callable(args[0]):
-        return _one_spec(_numba_njit(args[0]))
-    deco = _numba_njit(*args, **kws)
-    if isinstance(deco, CPUDispatcher):
-        return _one_spec(deco)
-    return lambda f: _one_spec(deco(f))
+    """numba.njit (same arguments), returning a `OneSpecDispatcher`; a function named in
+    `COLD_CALLERS` is compiled with `CallNotInlineCompiler` (its ``inline='always'`` callees called,
+    not inlined; everywhere else they are inlined as numba does).
+
+    Why not numba's inline cost model (a callable ``inline=``, session 6): numba then runs the
+    callee's front end (bytecode to IR) at every call site only to ask the model, before it inlines
+    (which runs it once more), for a decision that depends on the caller's name alone. The gain is
+    small: the ``inline_inlinables`` pass of a cold ``ppclmp run`` 11.0 vs 11.6 CPU-s (one run
+    each, load 4-6; benchmarks/compile_profile.py --passes)."""
+    if args and callable(args[0]):  # njit(f) or njit(f, **options)
+        f = args[0]
+        return _one_spec(_numba_njit(*args[1:], **_options(f, kws))(f))
+    # njit(**options) or njit(signature(s), **options): a decorator
+    return lambda f: _one_spec(_numba_njit(*args, **_options(f, kws))(f))

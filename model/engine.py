@@ -497,7 +497,7 @@ _check_layout(BUF_LAYOUT, BUF, "engine work buffer")
 _check_layout(INTEG_LAYOUT, BUF_LAYOUT["integrator"][1], "integrator buffer")
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')  # one call site: no LLVM pass of its own over the engine below it
 def _single_stance(b, c, p, buf, w, ev, y, t, t_max, rtol, atol, samp):
     """Single stance + swing until the swing heel strikes (model.cycle._run_stance_swing), from the
     context x (its swing side, stance ankle and knee): (code, t), code 0 at a heel strike. The start
@@ -521,7 +521,7 @@ def _single_stance(b, c, p, buf, w, ev, y, t, t_max, rtol, atol, samp):
             return code, t
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')  # one call site: no LLVM pass of its own over the engine below it
 def _double_stance(b, c, p, buf, w, ev, y, t, t_max, rtol, atol, samp):
     """Double stance until the trailing toe-off (model.cycle._run_double_stance), from the context x
     of `transitions.heel_strike_effect`: (code, t), code 0 at toe-off. The start rules and each
@@ -593,7 +593,7 @@ def _cycle_start(b, p, paper, ic, out, buf, samp, dt_samp, knee_dof):
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')  # one call site: no LLVM pass of its own over the engine below it
 def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp):
     """Simulate one cycle (the sequence of model.cycle.simulate_cycle); fills out[0:NO] (and samp's
     rows at t = k·dt_samp when dt_samp > 0) and returns the reason code (0: valid)."""
@@ -678,18 +678,7 @@ def _run_lanes(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, o
                     S, dt_samp, ns)
 
 
-@njit(cache=True)
-def _run_lanes_serial(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, block, S, dt_samp, ns):
-    """`_run_lanes` in the calling thread: the same blocks in order, the same numbers (each lane is
-    independent). Compiling a ``parallel=True`` function costs ≈ 8 CPU-s more (its parfor passes,
-    and LLVM once more over the whole engine in the gufunc), which a small batch does not win back."""
-    n = IC.shape[0]
-    for lo in range(0, n, block):
-        _lane_block(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, out, codes, lo, min(n, lo + block),
-                    S, dt_samp, ns)
-
-
-# Batches smaller than this run in the calling thread (`_run_lanes_serial`): ≈ 0.5 ms CPU a lane,
+# Batches smaller than this run in the calling thread (`_lane_block` per block): ≈ 0.5 ms CPU a lane,
 # so a thread pool saves at most ≈ 0.5 s of wall time here against ≈ 8 CPU-s to compile the parallel
 # engine once (a cold `ppclmp run`: the fit's batches are 1-800 lanes).
 PARALLEL_MIN_LANES = 2048
@@ -763,7 +752,11 @@ def simulate_lanes(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None 
         args = (B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
                 float(rtol), float(atol), out, codes)
         if n < PARALLEL_MIN_LANES or (threads is not None and int(threads) <= 1):
-            _run_lanes_serial(*args, max(1, min(256, n // 4 or 1)), S, float(sample_dt_s or 0.0), ns)
+            # in the calling thread, the blocks of `_run_lanes` in order (the same numbers: each lane is
+            # independent); a jitted loop over them would be one more LLVM pass over the whole engine
+            block = max(1, min(256, n // 4 or 1))
+            for lo in range(0, n, block):
+                _lane_block(*args, lo, min(n, lo + block), S, float(sample_dt_s or 0.0), ns)
         else:
             import numba
             old = numba.get_num_threads()

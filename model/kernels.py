@@ -599,14 +599,18 @@ def ss_toe_accel_kernel(b, c, p, s0, th, knee, dth, dknee, free, w):
 def ss_toe_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, s0, y, out, oo, w, sk=SK_OFF):
     """ẏ of single stance + swing with the stance foot on its toe (heel-off; `ss_rhs_kernel`'s layout
     and modes): the stance leg by `ss_toe_accel_kernel`, the swing leg as in `ss_rhs_kernel`."""
+    # one inlined call with the mode's arguments (numba types and lowers an inlined body per call site)
     if sk == SK_FREE:
-        dds, ddk = ss_toe_accel_kernel(b, c, p, s0, y[0], y[8], y[4], y[9], True, w)
+        kn, dkn, free = y[8], y[9], True
+    elif sk == SK_LOCKED:
+        kn, dkn, free = y[8], 0.0, False
+    else:
+        kn, dkn, free = knee, 0.0, False
+    dds, ddk = ss_toe_accel_kernel(b, c, p, s0, y[0], kn, y[4], dkn, free, w)
+    if sk == SK_FREE:
         out[oo + 8], out[oo + 9] = y[9], ddk
     elif sk == SK_LOCKED:
-        dds, ddk = ss_toe_accel_kernel(b, c, p, s0, y[0], y[8], y[4], 0.0, False, w)
         out[oo + 8], out[oo + 9] = 0.0, 0.0
-    else:
-        dds, ddk = ss_toe_accel_kernel(b, c, p, s0, y[0], knee, y[4], 0.0, False, w)
     if knee_locked:
         dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
         dd2 = 0.0
@@ -740,11 +744,11 @@ def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y
     if sk == SK_FREE:
         dds, ddk = stance_free_accel_kernel(c, p, y[0], y[8], y[4], y[9], w)
         out[oo + 8], out[oo + 9] = y[9], ddk
-    elif sk == SK_LOCKED:
-        dds = stance_accel_kernel(c, y[8], y[0], y[4], False, w)
-        out[oo + 8], out[oo + 9] = 0.0, 0.0
-    else:
-        dds = stance_accel_kernel(c, knee, y[0], y[4], paper, w)
+    else:  # one inlined call with the mode's arguments (numba types and lowers an inlined body per call site)
+        locked = sk == SK_LOCKED
+        dds = stance_accel_kernel(c, y[8] if locked else knee, y[0], y[4], False if locked else paper, w)
+        if locked:
+            out[oo + 8], out[oo + 9] = 0.0, 0.0
     if knee_locked:
         dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
         dd2 = 0.0

@@ -47,9 +47,20 @@ def test_inline_always_is_called_not_inlined_in_cold_callers():
     def hot(x):
         return small(x) - 1.0
 
+    @njit(inline="always")
+    def only_hot(x):
+        return x * 5.0
+
+    @njit(cache=False)
+    def hot2(x):
+        return only_hot(x) + 1.0
+
     cold_j, hot_j = njit(ds_impact_kernel), njit(hot)
     assert cold_j(2.0) == hot_j(2.0) == 6.0
     assert len(small.signatures) == 1  # compiled on its own for the cold caller
+    assert cold_j._compiler.pipeline_class is _jit.CallNotInlineCompiler
+    assert hot_j._compiler.pipeline_class is not _jit.CallNotInlineCompiler
+    assert hot2(1.0) == 6.0 and len(only_hot.signatures) == 0  # inlined: never compiled on its own
     assert "ds_impact_kernel" in _jit.COLD_CALLERS
 
 
@@ -109,7 +120,7 @@ def test_one_specialisation_per_model_kernel_after_both_paths():
 
 @pytest.mark.slow  # compiles the parallel engine (≈ 10 CPU-s cold), which the quick tier does not otherwise need
 def test_serial_and_parallel_lanes_agree_bitwise(monkeypatch):
-    """`simulate_lanes` runs small batches in the calling thread (`engine._run_lanes_serial`) and
+    """`simulate_lanes` runs small batches in the calling thread (`engine._lane_block` per block) and
     big ones on numba's threads (`_run_lanes`): the same numbers either way."""
     from model import WALKING_IC, engine
 
