@@ -730,6 +730,300 @@ def _scan_candidates(prob: _Problem, rng, n_ic: int, n_param_sets: int) -> np.nd
     return np.vstack([np.hstack([ics, np.tile(p, (len(ics), 1)), extra]) for p in psets])
 
 
+class _Stages:
+    """Where the fit's time and engine lanes went (`FitResult.stage_seconds`, `stage_evaluations`):
+    `enter` books the time and lanes since its last call to the stage then running."""
+
+    def __init__(self, prob: _Problem):
+        self.prob, self.seconds, self.evaluations = prob, {}, {}
+        self.name, self.t, self.ev = None, time.perf_counter(), 0
+
+    def enter(self, name):
+        now = time.perf_counter()
+        if self.name:
+            k = self.name
+            self.seconds[k] = self.seconds.get(k, 0.0) + now - self.t
+            self.evaluations[k] = self.evaluations.get(k, 0) + self.prob.evaluations - self.ev
+        self.name, self.t, self.ev = name, now, self.prob.evaluations
+
+
+def _pick_starts(prob: _Problem, rng, n_scan_ic: int, n_scan_param_sets: int, n_starts: int) -> list:
+    """The start points (rows of x): the scan's candidates in one batched call, first the best
+    walking one near the fusion estimate (Mahalanobis ≤ 2.5), then the best walking ones, each at
+    least 1 (scaled) from those taken."""
+    target = prob.target
+    cand = _scan_candidates(prob, rng, n_scan_ic, n_scan_param_sets)
+    R, valid = prob.simulate(cand, threads=None)  # a big batch: all threads
+    cost = 0.5 * np.sum(R * R, axis=1)
+    order = np.argsort(np.where(valid, cost, np.inf + cost * 0) if valid.any() else cost, kind="stable")
+    if valid.any():
+        order = order[valid[order]]
+    starts_x = []
+    d = np.linalg.solve(prob.L, (cand[:, :6] - target.ic_mean).T)
+    near = np.flatnonzero(valid & (np.sqrt(np.sum(d * d, axis=0)) <= 2.5))
+    if len(near):
+        starts_x.append(cand[near[np.argmin(cost[near])]])
+    for i in order:
+        z = cand[i] / prob.scale
+        if all(np.linalg.norm(z - s / prob.scale) > 1.0 for s in starts_x):
+            starts_x.append(cand[i])
+        if len(starts_x) >= n_starts:
+            break
+    return starts_x
+
+
+class _LocalFit:
+    """Local least-squares fits of `_Problem` ``prob`` in the scaled variables z = x / scale, the
+    residuals memoised per point (``cache``: z → (r, walks, dr/dδ)); a run is a dict (start_x, x, z,
+    cost, valid, status, message, penalty[, stalled])."""
+
+    def __init__(self, prob: _Problem):
+        self.prob = prob
+        self.cache: dict = {}
+        self.zlo, self.zhi = prob.lo / prob.scale, prob.hi / prob.scale
+
+    def fun(self, z):
+        key = z.tobytes()
+        if key not in self.cache:
+            prob = self.prob
+            out = prob.simulate(z * prob.scale, with_dshift=True)
+            self.cache[key] = (out[0][0], bool(out[1][0]), out[2][0] if prob.shift else None)
+        return self.cache[key][0]
+
+    def walks(self, z) -> bool:
+        self.fun(z)
+        return self.cache[z.tobytes()][1]
+
+    def cost(self, z) -> float:
+        r = self.fun(z)
+        return 0.5 * float(r @ r)
+
+    def set_weights(self, w: FitWeights) -> None:
+        """New weights: the memoised residuals are void."""
+        self.prob.w = w
+        self.cache.clear()
+
+    def set_penalty(self, penalty: float) -> None:
+        if penalty != self.prob.penalty:
+            self.prob.penalty = penalty
+            self.cache.clear()
+
+    def jac(self, z, h=FD_STEP):
+        """Forward differences on one batch of lanes, one per variable but δ, whose column is
+        analytic (`_Problem._residuals`); a step that crosses into or out of a walking gait is
+        taken backwards instead (0 where neither side keeps the start's verdict)."""
+        prob = self.prob
+        r0 = self.fun(z)
+        v0, d0 = self.cache[z.tobytes()][1:]
+        n = prob.n
+        nf = n - 1 if prob.shift else n  # the variables that need a lane
+        step = np.where(z + h <= self.zhi, h, -h)
+        step[nf:] = 0.0
+        Z = z[None, :] + np.diag(step)[:nf]
+        Rp, vp = prob.simulate(Z * prob.scale)
+        Rp = np.vstack([Rp, np.tile(r0, (n - nf, 1))])
+        vp = np.r_[vp, [v0] * (n - nf)]
+        bad = vp != v0
+        if bad.any():  # crossed a validity boundary: take the other side
+            idx = np.flatnonzero(bad)
+            step[idx] = -step[idx]
+            inside = (z[idx] + step[idx] >= self.zlo[idx]) & (z[idx] + step[idx] <= self.zhi[idx])
+            step[idx] = np.where(inside, step[idx], 0.0)
+            ok = idx[step[idx] != 0]
+            if len(ok):
+                Zb = z[None, :] + np.diag(step)[ok]
+                Rb, vb = prob.simulate(Zb * prob.scale)
+                Rp[ok] = np.where(vb[:, None] == v0, Rb, r0)
+            Rp[idx[step[idx] == 0]] = r0
+        J = ((Rp - r0[None, :]) / np.where(step == 0, 1.0, step)[:, None]).T
+        if prob.shift:
+            J[:, -1] = d0 * prob.scale[-1]
+        return J
+
+    def run(self, x0, budget, penalty=None) -> dict:
+        """least_squares from ``x0`` within ``budget`` function evaluations; ``penalty``: the
+        invalid-gait wall (None: a new start, the wall from its own cost, module docstring)."""
+        prob = self.prob
+        z0 = np.clip(x0 / prob.scale, self.zlo, self.zhi)
+        if penalty is None:
+            c0 = self.cost(z0)
+            penalty = max(2.0 * c0, 100.0) if self.walks(z0) else 1e4
+        self.set_penalty(penalty)
+        zf, status, message, left = z0, -1, "no iteration", budget
+        for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
+            # in coordinates u = z − z_start: least_squares' first trust radius is ‖u0‖ (1 when u0 = 0),
+            # not ‖z0‖ in the Jacobian's scaling (hundreds), whose first steps leapt into invalid gaits
+            # and spent half a screening budget on rejected steps
+            org = zf.copy()
+            try:
+                sol = least_squares(lambda u: self.fun(org + u), np.zeros_like(org), jac=lambda u: self.jac(org + u),
+                                    bounds=(self.zlo - org, self.zhi - org), method="trf",
+                                    x_scale=X_SCALE, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
+            except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the last point
+                status, message = -1, f"least_squares stopped: {exc}"
+                break
+            gain = self.cost(zf) - float(sol.cost)
+            zf, status, message, left = org + sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
+            if left <= 0 or status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9):
+                break
+        return {"start_x": x0, "x": zf * prob.scale, "cost": self.cost(zf), "valid": self.walks(zf),
+                "status": status, "message": message, "penalty": prob.penalty, "z": zf}
+
+    def resume(self, run: dict, budget: int) -> dict:
+        """Continue a run that stopped on its budget from where it stopped (same penalty); kept
+        only where it walks at least as well and costs no more; marked ``stalled`` where the budget
+        ran out again with the cost fallen by less than STALL_GAIN (a stationary point: the trust
+        region creeps along a kink of the cost, where xtol is reached slowly)."""
+        more = self.run(run["x"], budget, penalty=run["penalty"])
+        gain = run["cost"] - more["cost"]
+        if more["valid"] >= run["valid"] and gain >= -1e-9:
+            if more["status"] == 0 and gain <= STALL_GAIN * max(run["cost"], 1e-9):
+                more = {**more, "status": 0, "stalled": True, "message": f"the cost changed by {100 * gain / max(run['cost'], 1e-9):.2g} % "
+                        f"over the last {budget} evaluations (< {100 * STALL_GAIN:g} %)"}
+            return {**more, "start_x": run["start_x"]}
+        return run
+
+
+def _screen_starts(lf: _LocalFit, starts_x, say, max_iterations: int, screen_iterations: int, n_keep: int) -> list:
+    """A run from each start with ``screen_iterations`` evaluations, the ``n_keep`` best (walking
+    first, then by cost) continued to ``max_iterations`` (every start the whole budget where
+    ``n_keep`` is 0 or covers them all)."""
+    runs = []
+    screen = min(max_iterations, screen_iterations) if 0 < n_keep < len(starts_x) else max_iterations
+    for k, x0 in enumerate(starts_x):
+        say(f"fitting from start {k + 1} of {len(starts_x)}")
+        runs.append(lf.run(x0, screen))
+    if screen < max_iterations:
+        order = sorted(range(len(runs)), key=lambda q: (not runs[q]["valid"], runs[q]["cost"]))
+        for q in order[:n_keep]:
+            if runs[q]["status"] == 0:
+                say(f"continuing start {q + 1}")
+                runs[q] = lf.resume(runs[q], max_iterations - screen)
+    return runs
+
+
+def _recost(lf: _LocalFit, runs: list, w: FitWeights) -> None:
+    """The full weights from here on: the runs' end points re-costed in one batch."""
+    if lf.prob.w == w:
+        return
+    lf.set_weights(w)
+    R, v = lf.prob.simulate(np.array([r["x"] for r in runs]))
+    for r, rr, vv in zip(runs, R, v):
+        r["cost"], r["valid"] = 0.5 * float(rr @ rr), bool(vv)
+
+
+def _best_walking(runs: list):
+    """The index of the cheapest walking run (None where none walks)."""
+    pool = [k for k, r in enumerate(runs) if r["valid"]]
+    return min(pool, key=lambda k: runs[k]["cost"]) if pool else None
+
+
+def _hop_and_polish(lf: _LocalFit, runs: list, rng, say, stages: _Stages, max_iterations: int, n_hops: int,
+                    hop_sd: float) -> None:
+    """Hops: the best walking fit so far kicked by N(0, ``hop_sd``) in the scaled variables and
+    refitted with half the budget (a fit often stalls against the edge of the valid region; a kick
+    can land it on a better side), appended to ``runs``. Then the polish: the best fit, where its
+    budget (not a tolerance) stopped it, gets a third of the budget more from where it stopped,
+    three times at most, until a tolerance stops it or its cost stops falling (STALL_GAIN)."""
+    prob = lf.prob
+    for k in range(n_hops):
+        kb = _best_walking(runs)
+        if kb is None:
+            break
+        x = np.clip(runs[kb]["x"] + hop_sd * prob.scale * rng.standard_normal(prob.n), prob.lo, prob.hi)
+        stages.enter("hops")
+        say(f"hop {k + 1} of {n_hops}")
+        runs.append(lf.run(x, max_iterations // 2))
+    kb = _best_walking(runs)
+    if kb is None:
+        return
+    for _ in range(3):
+        if runs[kb]["status"] != 0 or runs[kb].get("stalled"):
+            break
+        stages.enter("polish")
+        say("polishing the best fit")
+        runs[kb] = lf.resume(runs[kb], max(5, max_iterations // 3))
+
+
+def _readable_best(lf: _LocalFit, runs: list, subject: Subject):
+    """(run, cycle): the readable path decides. The optimum often lies on the edge of the valid
+    region (the fit presses against it), where the engine's rtol and the reference's can disagree;
+    then the point is moved back toward its start until the readable cycle walks too. Where the best
+    run's point must be moved back, its (engine) cost rises, often above the next run's: the next
+    runs are checked too while their cost is below the best moved point's (8 cycles at most)."""
+    prob = lf.prob
+    best, cyc, best_cost, checked = None, None, math.inf, 0
+    for run in sorted(runs, key=lambda r: (not r["valid"], r["cost"])):
+        if best is not None and (not run["valid"] or run["cost"] >= best_cost or checked >= 8):
+            break
+        z_start = np.clip(run["start_x"] / prob.scale, lf.zlo, lf.zhi)
+        for a in (1.0, 0.99, 0.95, 0.85, 0.6, 0.0) if run["valid"] else (1.0,):
+            z = z_start + a * (run["z"] - z_start)
+            x = z * prob.scale
+            c = simulate_cycle(subject, InitialConditions.from_array(x[:prob.nic]), params=prob.params_of(x[prob.nic:prob.nic + prob.np_]))
+            checked += 1
+            if c.valid or not run["valid"]:
+                cost_a = run["cost"] if a == 1.0 else lf.cost(z)
+                if best is None or cost_a < best_cost:
+                    moved = run if a == 1.0 else {
+                        **run, "z": z, "x": x, "cost": cost_a, "message": run["message"] + f" (moved {100 * (1 - a):.0f} % "
+                        "back toward its start: the readable path's cycle did not walk at the optimum)"}
+                    best, cyc, best_cost = moved, c, cost_a
+                break
+    return best, cyc
+
+
+def _verdict(best: dict, cyc: GaitCycle) -> tuple[bool, str]:
+    """(converged, reason) of the fitted point, from the optimizer's stop and both paths' verdicts."""
+    if cyc.valid:
+        if not best["valid"]:
+            return False, "the engine judged the fitted point invalid, the readable path valid"
+        return best["status"] > 0 or bool(best.get("stalled")), best["message"]
+    if best["valid"]:
+        return False, f"the readable path disagrees with the engine at the fitted point: {cyc.reason} — {cyc.detail}"
+    return False, f"no valid gait near the data: the nearest cycle found ends with {cyc.reason} — {cyc.detail}"
+
+
+def _fit_result(lf: _LocalFit, best: dict, cyc: GaitCycle, runs: list, stages: _Stages, t_start: float) -> FitResult:
+    """The `FitResult` of the fitted point ``best`` (its readable cycle ``cyc``): the uncertainty
+    from the Jacobian there (pinv(JᵀJ) in the scaled variables), the metrics from the readable cycle."""
+    prob, target = lf.prob, lf.prob.target
+    stages.enter("uncertainty")
+    lf.set_penalty(best["penalty"])
+    lf.cache.clear()
+    zb = best["z"]
+    r_best = lf.fun(zb)
+    best["valid"] = lf.walks(zb)
+    J = lf.jac(zb)
+    try:
+        sd = np.sqrt(np.clip(np.diag(np.linalg.pinv(J.T @ J)), 0.0, None)) * prob.scale
+    except np.linalg.LinAlgError:
+        sd = np.full(prob.n, np.nan)
+    stages.enter(None)
+    xb = best["x"]
+    shift = float(xb[-1]) if prob.shift else 0.0
+    pred = cycle_rates(cyc, target.pct, prob.signals, shift_s=shift)
+    rms, corr, rng_ = {}, {}, {}
+    for s in prob.signals:
+        m = target.rates[s][0]
+        rng_[s] = float(np.ptp(m))
+        if s in pred:
+            rms[s] = float(np.sqrt(np.mean((pred[s] - m) ** 2)))
+            corr[s] = float(np.corrcoef(pred[s], m)[0, 1]) if np.std(pred[s]) > 0 else math.nan
+    converged, reason = _verdict(best, cyc)
+    return FitResult(
+        converged=bool(converged), reason=reason, cost=0.5 * float(r_best @ r_best), cost_terms=prob.cost_terms(r_best),
+        rms_deg_s=rms, correlation=corr, range_deg_s=rng_, evaluations=prob.evaluations,
+        seconds=time.perf_counter() - t_start, ic=InitialConditions.from_array(xb[:prob.nic]), ic_sd=sd[:prob.nic],
+        params={n: float(v) for n, v in zip(prob.names, xb[prob.nic:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[prob.nic:])},
+        toe_off_shift_s=shift, toe_off_shift_sd_s=float(sd[-1]) if prob.shift else 0.0,
+        muscle_params=prob.params_of(xb[prob.nic:prob.nic + prob.np_]), cycle=cyc, pct=target.pct.copy(), predicted=pred,
+        measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error() if cyc.valid else math.nan,
+        n_starts=len(runs), starts=[{k: v for k, v in r.items() if k != "z"} for r in runs],
+        optimizer_status=best["status"], engine_valid=best["valid"],
+        stage_seconds={k: round(v, 4) for k, v in stages.seconds.items()}, stage_evaluations=stages.evaluations)
+
+
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 4, n_scan_ic: int = 400, n_scan_param_sets: int = 2,
@@ -742,13 +1036,12 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
     scan lanes, each screened with ``screen_iterations`` least_squares function evaluations, the
     ``n_keep`` best then continued to ``max_iterations`` (``n_keep=0``: every start gets the whole
-    budget); ``n_hops``
-    refits of the best point kicked by N(0, ``hop_sd``) in the scaled variables (Table 1 steps,
-    prior SDs), half the budget each; ``fit_shift``: also fit the toe-off timing offset (module
-    docstring). An invalid gait
-    is a result (``converged=False``, ``reason``, the nearest cycle found), not an exception.
-    ``threads``: the engine's worker threads for the small batches of the local fits (default 1: a
-    second thread costs more than it saves on a busy 2-core machine; None: all); the scan uses all."""
+    budget); ``n_hops`` refits of the best point kicked by N(0, ``hop_sd``) in the scaled variables
+    (Table 1 steps, prior SDs), half the budget each; ``fit_shift``: also fit the toe-off timing
+    offset (module docstring). An invalid gait is a result (``converged=False``, ``reason``, the
+    nearest cycle found), not an exception. ``threads``: the engine's worker threads for the small
+    batches of the local fits (default 1: a second thread costs more than it saves on a busy 2-core
+    machine; None: all); the scan uses all."""
     t_start = time.perf_counter()
     say = progress or (lambda msg: None)
     if not isinstance(subject, Subject):
@@ -766,235 +1059,21 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     w_start = w if w.periodic_start is None else replace(w, periodic=min(w.periodic, w.periodic_start))
     prob = _Problem(subject, target, w_start, parameters, base, rtol, threads, fit_shift)
     rng = np.random.default_rng(seed)
-    stage_seconds: dict = {}
-    stage_evals: dict = {}
-    stage = {"name": None, "t": time.perf_counter(), "ev": 0}
-
-    def enter(name):  # book the time and engine lanes since the last call to the stage then running
-        now = time.perf_counter()
-        if stage["name"]:
-            k = stage["name"]
-            stage_seconds[k] = stage_seconds.get(k, 0.0) + now - stage["t"]
-            stage_evals[k] = stage_evals.get(k, 0) + prob.evaluations - stage["ev"]
-        stage.update(name=name, t=now, ev=prob.evaluations)
-
-    # 1. The scan: one batched call per parameter set.
-    enter("scan")
+    stages = _Stages(prob)
+    stages.enter("scan")
     say("scanning start points")
-    cand = _scan_candidates(prob, rng, n_scan_ic, n_scan_param_sets)
-    R, valid = prob.simulate(cand, threads=None)  # a big batch: all threads
-    cost = 0.5 * np.sum(R * R, axis=1)
-    order = np.argsort(np.where(valid, cost, np.inf + cost * 0) if valid.any() else cost, kind="stable")
-    if valid.any():
-        order = order[valid[order]]
-    starts_x = []
-    # the first start: the best walking candidate near the fusion estimate (Mahalanobis ≤ 2.5)
-    d = np.linalg.solve(prob.L, (cand[:, :6] - target.ic_mean).T)
-    near = np.flatnonzero(valid & (np.sqrt(np.sum(d * d, axis=0)) <= 2.5))
-    if len(near):
-        starts_x.append(cand[near[np.argmin(cost[near])]])
-    for i in order:
-        z = cand[i] / prob.scale
-        if all(np.linalg.norm(z - s / prob.scale) > 1.0 for s in starts_x):
-            starts_x.append(cand[i])
-        if len(starts_x) >= n_starts:
-            break
-
-    # 2. Local least-squares fits in scaled variables z = x / scale.
-    cache: dict = {}
-
-    def fun(z):
-        key = z.tobytes()
-        if key not in cache:
-            out = prob.simulate(z * prob.scale, with_dshift=True)
-            cache[key] = (out[0][0], bool(out[1][0]), out[2][0] if prob.shift else None)
-        return cache[key][0]
-
-    def jac(z, h=FD_STEP):
-        """Forward differences on one batch of lanes, one per variable but δ, whose column is
-        analytic (`_Problem._residuals`)."""
-        r0 = fun(z)
-        v0, d0 = cache[z.tobytes()][1:]
-        n = prob.n
-        nf = n - 1 if prob.shift else n  # the variables that need a lane
-        zlo, zhi = prob.lo / prob.scale, prob.hi / prob.scale
-        step = np.where(z + h <= zhi, h, -h)
-        step[nf:] = 0.0
-        Z = z[None, :] + np.diag(step)[:nf]
-        Rp, vp = prob.simulate(Z * prob.scale)
-        Rp = np.vstack([Rp, np.tile(r0, (n - nf, 1))])
-        vp = np.r_[vp, [v0] * (n - nf)]
-        bad = vp != v0
-        if bad.any():  # crossed a validity boundary: take the other side
-            idx = np.flatnonzero(bad)
-            step[idx] = -step[idx]
-            step[idx] = np.where((z[idx] + step[idx] >= zlo[idx]) & (z[idx] + step[idx] <= zhi[idx]), step[idx], 0.0)
-            ok = idx[step[idx] != 0]
-            if len(ok):
-                Zb = z[None, :] + np.diag(step)[ok]
-                Rb, vb = prob.simulate(Zb * prob.scale)
-                Rp[ok] = np.where(vb[:, None] == v0, Rb, r0)
-            Rp[idx[step[idx] == 0]] = r0
-        J = ((Rp - r0[None, :]) / np.where(step == 0, 1.0, step)[:, None]).T
-        if prob.shift:
-            J[:, -1] = d0 * prob.scale[-1]
-        return J
-
-    def local(x0, budget, penalty=None):
-        z0 = np.clip(x0 / prob.scale, prob.lo / prob.scale, prob.hi / prob.scale)
-        if penalty is None:  # a new start: the invalid-gait penalty from its own cost
-            r0 = fun(z0)
-            c0 = 0.5 * float(r0 @ r0)
-            penalty = max(2.0 * c0, 100.0) if cache[z0.tobytes()][1] else 1e4
-        if penalty != prob.penalty:
-            prob.penalty = penalty
-            cache.clear()
-        zf, status, message, left = z0, -1, "no iteration", budget
-        for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
-            # in coordinates u = z − z_start: least_squares' first trust radius is ‖u0‖ (1 when u0 = 0),
-            # not ‖z0‖ in the Jacobian's scaling (hundreds), whose first steps leapt into invalid gaits
-            # and spent half a screening budget on rejected steps
-            org = zf.copy()
-            try:
-                sol = least_squares(lambda u: fun(org + u), np.zeros_like(org), jac=lambda u: jac(org + u),
-                                    bounds=(prob.lo / prob.scale - org, prob.hi / prob.scale - org), method="trf",
-                                    x_scale=X_SCALE, max_nfev=left, xtol=1e-6, ftol=1e-6, gtol=1e-6)
-            except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a NaN residual: keep the last point
-                status, message = -1, f"least_squares stopped: {exc}"
-                break
-            gain = 0.5 * float(fun(zf) @ fun(zf)) - float(sol.cost)
-            zf, status, message, left = org + sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
-            if left <= 0 or status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9):
-                break
-        rf = fun(zf)
-        return {"start_x": x0, "x": zf * prob.scale, "cost": 0.5 * float(rf @ rf), "valid": cache[zf.tobytes()][1],
-                "status": status, "message": message, "penalty": prob.penalty, "z": zf}
-
-    def resume(run, budget):
-        """Continue a run that stopped on its budget from where it stopped (same penalty)."""
-        more = local(run["x"], budget, penalty=run["penalty"])
-        gain = run["cost"] - more["cost"]
-        if more["valid"] >= run["valid"] and gain >= -1e-9:
-            if more["status"] == 0 and gain <= STALL_GAIN * max(run["cost"], 1e-9):
-                # the budget ran out again, but the cost has stopped falling: a stationary point
-                # (the trust region creeps along a kink of the cost, where xtol is reached slowly)
-                more = {**more, "status": 0, "stalled": True, "message": f"the cost changed by {100 * gain / max(run['cost'], 1e-9):.2g} % "
-                        f"over the last {budget} evaluations (< {100 * STALL_GAIN:g} %)"}
-            return {**more, "start_x": run["start_x"]}
-        return run
-
-    enter("starts")
-    runs = []
-    screen = min(max_iterations, screen_iterations) if 0 < n_keep < len(starts_x) else max_iterations
-    for k, x0 in enumerate(starts_x):
-        say(f"fitting from start {k + 1} of {len(starts_x)}")
-        runs.append(local(x0, screen))
-    if screen < max_iterations:  # the n_keep best screened starts get the rest of the budget
-        order = sorted(range(len(runs)), key=lambda q: (not runs[q]["valid"], runs[q]["cost"]))
-        for q in order[:n_keep]:
-            if runs[q]["status"] == 0:
-                say(f"continuing start {q + 1}")
-                runs[q] = resume(runs[q], max_iterations - screen)
-    if prob.w != w:  # the full weights from here on: re-cost the runs' end points in one batch
-        prob.w = w
-        cache.clear()
-        R, v = prob.simulate(np.array([r["x"] for r in runs]))
-        for r, rr, vv in zip(runs, R, v):
-            r["cost"], r["valid"] = 0.5 * float(rr @ rr), bool(vv)
-    # hops: the best fit so far, kicked by N(0, hop_sd) in the scaled variables and refitted (a fit
-    # often stalls against the edge of the valid region; a kick can land it on a better side)
-    for k in range(n_hops):
-        pool = [r for r in runs if r["valid"]]
-        if not pool:
-            break
-        best_run = min(pool, key=lambda r: r["cost"])
-        x = np.clip(best_run["x"] + hop_sd * prob.scale * rng.standard_normal(prob.n), prob.lo, prob.hi)
-        enter("hops")
-        say(f"hop {k + 1} of {n_hops}")
-        runs.append(local(x, max_iterations // 2))
-    if not runs:  # no start at all (cannot happen: the scan always has candidates)
+    starts_x = _pick_starts(prob, rng, n_scan_ic, n_scan_param_sets, n_starts)
+    if not starts_x:  # cannot happen: the scan always has candidates
         raise ModelInputError("fit: no start point")
-    # a best fit stopped by its budget (not by a tolerance) gets a third more from where it stopped,
-    # three times at most, until a tolerance stops it or its cost stops falling (STALL_GAIN)
-    pool = [r for r in runs if r["valid"]]
-    if pool:
-        k_best = min((k for k, r in enumerate(runs) if r["valid"]), key=lambda k: runs[k]["cost"])
-        for _ in range(3):
-            if runs[k_best]["status"] != 0 or runs[k_best].get("stalled"):
-                break
-            enter("polish")
-            say("polishing the best fit")
-            runs[k_best] = resume(runs[k_best], max(5, max_iterations // 3))
-
-    # 3. The readable path decides: the optimum often lies on the edge of the valid region (the
-    #    fit presses against it), where the engine's rtol and the reference's can disagree; then the
-    #    point is moved back toward its start until the readable cycle walks too.
-    enter("readable_path")
+    lf = _LocalFit(prob)
+    stages.enter("starts")
+    runs = _screen_starts(lf, starts_x, say, max_iterations, screen_iterations, n_keep)
+    _recost(lf, runs, w)
+    _hop_and_polish(lf, runs, rng, say, stages, max_iterations, n_hops, hop_sd)
+    stages.enter("readable_path")
     say("checking the fitted cycle on the readable path")
-    # Where the best run's point must be moved back, its (engine) cost rises, often above the next
-    # run's: the next runs are checked too while their cost is below the best moved point's.
-    best, cyc, best_cost, checked = None, None, math.inf, 0
-    for run in sorted(runs, key=lambda r: (not r["valid"], r["cost"])):
-        if best is not None and (not run["valid"] or run["cost"] >= best_cost or checked >= 8):
-            break
-        z_start = np.clip(run["start_x"] / prob.scale, prob.lo / prob.scale, prob.hi / prob.scale)
-        for a in (1.0, 0.99, 0.95, 0.85, 0.6, 0.0) if run["valid"] else (1.0,):
-            z = z_start + a * (run["z"] - z_start)
-            x = z * prob.scale
-            c = simulate_cycle(subject, InitialConditions.from_array(x[:prob.nic]), params=prob.params_of(x[prob.nic:prob.nic + prob.np_]))
-            checked += 1
-            if c.valid or not run["valid"]:
-                cost_a = run["cost"] if a == 1.0 else 0.5 * float(fun(z) @ fun(z))
-                if best is None or cost_a < best_cost:
-                    cand = run if a == 1.0 else {
-                        **run, "z": z, "x": x, "cost": cost_a, "message": run["message"] + f" (moved {100 * (1 - a):.0f} % "
-                        "back toward its start: the readable path's cycle did not walk at the optimum)"}
-                    best, cyc, best_cost = cand, c, cost_a
-                break
-    enter("uncertainty")
-    prob.penalty = best["penalty"]
-    cache.clear()
-    zb = best["z"]
-    r_best = fun(zb)
-    best["valid"] = cache[zb.tobytes()][1]
-    J = jac(zb)
-    try:
-        cov_z = np.linalg.pinv(J.T @ J)
-        sd = np.sqrt(np.clip(np.diag(cov_z), 0.0, None)) * prob.scale
-    except np.linalg.LinAlgError:
-        sd = np.full(prob.n, np.nan)
-    enter(None)
-    xb = best["x"]
-    params = prob.params_of(xb[prob.nic:prob.nic + prob.np_])
-    shift = float(xb[-1]) if prob.shift else 0.0
-    ic = InitialConditions.from_array(xb[:prob.nic])
-    pred = cycle_rates(cyc, target.pct, prob.signals, shift_s=shift)
-    rms, corr, rng_ = {}, {}, {}
-    for s in prob.signals:
-        m = target.rates[s][0]
-        rng_[s] = float(np.ptp(m))
-        if s in pred:
-            rms[s] = float(np.sqrt(np.mean((pred[s] - m) ** 2)))
-            corr[s] = float(np.corrcoef(pred[s], m)[0, 1]) if np.std(pred[s]) > 0 else math.nan
-    if cyc.valid:
-        converged, reason = best["status"] > 0 or bool(best.get("stalled")), best["message"]
-        if not best["valid"]:
-            converged, reason = False, "the engine judged the fitted point invalid, the readable path valid"
-    elif best["valid"]:
-        converged, reason = False, f"the readable path disagrees with the engine at the fitted point: {cyc.reason} — {cyc.detail}"
-    else:
-        converged, reason = False, f"no valid gait near the data: the nearest cycle found ends with {cyc.reason} — {cyc.detail}"
-    return FitResult(
-        converged=bool(converged), reason=reason, cost=0.5 * float(r_best @ r_best), cost_terms=prob.cost_terms(r_best),
-        rms_deg_s=rms, correlation=corr, range_deg_s=rng_, evaluations=prob.evaluations,
-        seconds=time.perf_counter() - t_start, ic=ic, ic_sd=sd[:prob.nic],
-        params={n: float(v) for n, v in zip(prob.names, xb[prob.nic:])}, params_sd={n: float(v) for n, v in zip(prob.names, sd[prob.nic:])},
-        toe_off_shift_s=shift, toe_off_shift_sd_s=float(sd[-1]) if prob.shift else 0.0,
-        muscle_params=params, cycle=cyc, pct=target.pct.copy(), predicted=pred,
-        measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error() if cyc.valid else math.nan,
-        n_starts=len(runs), starts=[{k: v for k, v in r.items() if k != "z"} for r in runs],
-        optimizer_status=best["status"], engine_valid=best["valid"],
-        stage_seconds={k: round(v, 4) for k, v in stage_seconds.items()}, stage_evaluations=stage_evals)
+    best, cyc = _readable_best(lf, runs, subject)
+    return _fit_result(lf, best, cyc, runs, stages, t_start)
 
 
 def synthetic_target(subject: Subject, ic, params: MuscleParams | None = None, *, rng=None, n_strides: int = 10,
