@@ -1,7 +1,7 @@
 """The fit to a recording (`model.fit.fit_to_measurement`, issue 10): speed, self-consistency and
 real recordings.
 
-    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee] [--repeat 3] [--figure docs/figures/fit_dorschky.png]
+    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee] [--repeat 3] [--before] [--figure docs/figures/fit_dorschky.png]
 
 * self-consistency: targets synthesised from the model itself (`model.fit.synthetic_target`: the
   readable cycle at known initial conditions and lumped parameters, 10 strides at 100 Hz, white gyro
@@ -301,8 +301,13 @@ def marpino() -> str:
     return "\n".join(t)
 
 
-def speed(repeat: int) -> str:
-    """The Dorschky fit alone, ``repeat`` times warm: wall and CPU seconds, cycles, stages."""
+S6_SETTINGS = dict(jacobian_refresh=1, max_iterations=30, screen_iterations=10, rtol=1e-6)
+"""`fit_to_measurement`'s settings before s7 (forward-difference Jacobians only), for ``--before``."""
+
+
+def speed(repeat: int, before: bool = False) -> str:
+    """The Dorschky fit alone, ``repeat`` times warm: wall and CPU seconds, cycles, stages; with
+    ``before`` each repeat also fits with `S6_SETTINGS` (interleaved: the same load for both)."""
     import model.fit as F
     import pipeline.run as R
     captured = {}
@@ -317,15 +322,18 @@ def speed(repeat: int) -> str:
     finally:
         F.fit_to_measurement = real
     subject, target = captured["args"]
-    t = ["| run | wall s | CPU s | cycles | per cycle ms (CPU) | scan | starts | hops | polish | readable path |", "|" + "---|" * 10]
+    t = ["| run | settings | wall s | CPU s | cycles | per cycle ms (CPU) | Jacobians FD / Broyden | cost | scan | starts | hops | "
+         "polish | readable path |", "|" + "---|" * 13]
     for k in range(repeat):
-        w0, c0 = time.perf_counter(), time.process_time()
-        fit = fit_to_measurement(subject, target)
-        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-        st = fit.stage_seconds
-        t.append(f"| {k + 1} | {wall:.2f} | {cpu:.2f} | {fit.evaluations} | {1e3 * cpu / fit.evaluations:.2f} | "
-                 + " | ".join(f"{st.get(s, 0.0):.2f}" for s in ("scan", "starts", "hops", "polish", "readable_path")) + " |")
-        print(t[-1], file=sys.stderr)
+        for label, kw in ([("s6", S6_SETTINGS)] if before else []) + [("default", {})]:
+            w0, c0 = time.perf_counter(), time.process_time()
+            fit = fit_to_measurement(subject, target, **kw)
+            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+            st, jc = fit.stage_seconds, fit.jacobians
+            t.append(f"| {k + 1} | {label} | {wall:.2f} | {cpu:.2f} | {fit.evaluations} | {1e3 * cpu / fit.evaluations:.2f} | "
+                     f"{jc.get('forward_difference', 0)} / {jc.get('broyden', 0)} | {fit.cost:.2f} | "
+                     + " | ".join(f"{st.get(s, 0.0):.2f}" for s in ("scan", "starts", "hops", "polish", "readable_path")) + " |")
+            print(t[-1], file=sys.stderr)
     try:
         load = " (load average %.1f %.1f %.1f)" % tuple(__import__("os").getloadavg())
     except OSError:
@@ -457,6 +465,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee"])
     ap.add_argument("--repeat", type=int, default=3, help="--only speed: fits to time")
+    ap.add_argument("--before", action="store_true", help="--only speed: also time the s6 settings, interleaved")
     ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
     a = ap.parse_args(argv)
     from model.engine import warm_up
@@ -465,7 +474,7 @@ def main(argv=None) -> int:
         print("### Why the fitted stance knee does not yield (Dorschky P01)\n\n" + knee_analysis() + "\n")
         return 0
     if a.only == "speed":
-        print("### Speed\n\n" + speed(a.repeat) + "\n")
+        print("### Speed\n\n" + speed(a.repeat, a.before) + "\n")
         return 0
     if a.only in (None, "dorschky"):
         print("### Dorschky P01\n\n" + dorschky(a.figure) + "\n")

@@ -58,7 +58,14 @@ Objective: ½‖r‖² (scipy.optimize.least_squares, 'trf', bounds) of the resi
 Jacobians by forward differences on the fast engine (`model.engine.simulate_lanes` with its sampled
 trajectory): every step of one Jacobian in one batched call (each lane with its own parameter set);
 a step that crosses into an invalid gait is taken backwards instead; δ's column is analytic (δ only
-moves where the trajectory is read). least_squares runs with ``x_scale='jac'`` (the times and
+moves where the trajectory is read). Between two such Jacobians (``jacobian_refresh``, every fifth
+by default) least_squares gets Broyden's rank-one update of the last one from the secants of the
+points evaluated since (the accepted step and the rejected trials: no lane more); a fresh one is
+taken where more than one trial was rejected since, where a point's verdict (walks or not) differs
+from the last Jacobian's, and before a run may stop on a tolerance (a stop judged on a secant
+Jacobian is checked on a fresh one); the uncertainty always uses forward differences. Each
+Jacobian costs n − 1 lanes, a function evaluation one: a third of the lanes per iteration, so the
+same lanes buy twice the iterations (docs/validation.md 'Fit to recordings'). least_squares runs with ``x_scale='jac'`` (the times and
 periodicity directions are ~700× steeper than the rest; with unit scaling the trust region crept)
 in coordinates centred on each run's start (its first trust radius 1). Starts: the best
 valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
@@ -309,6 +316,7 @@ class FitResult:
     toe_off_shift_sd_s: float = 0.0
     stage_seconds: dict = field(default_factory=dict)
     stage_evaluations: dict = field(default_factory=dict)
+    jacobians: dict = field(default_factory=dict)  # {'forward_difference': n, 'broyden': n}
 
     @property
     def ic_values(self) -> np.ndarray:
@@ -336,6 +344,7 @@ class FitResult:
                 "correlation": {k: num(v) for k, v in self.correlation.items()},
                 "evaluations": self.evaluations, "seconds": num(self.seconds, 3), "n_starts": self.n_starts,
                 "stage_seconds": dict(self.stage_seconds), "stage_evaluations": dict(self.stage_evaluations),
+                "jacobians": dict(self.jacobians),
                 "ic": {n: num(v) for n, v in zip(IC_NAMES + KNEE_IC_NAMES, self.ic_values)},
                 "ic_sd": {n: num(v) for n, v in zip(IC_NAMES + KNEE_IC_NAMES, self.ic_sd)},
                 "params": {k: num(v, 6) for k, v in self.params.items()},
@@ -352,6 +361,7 @@ SAMPLE_DT_S = 0.005
 STALL_GAIN = 5e-3  # a fit whose cost falls by less than this share over a whole (polish) budget has converged
 X_SCALE = "jac"  # least_squares x_scale
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
+JACOBIAN_REFRESH = 5  # a forward-difference Jacobian at least every this many; Broyden updates between (1: always)
 
 
 def _signal(dtheta: np.ndarray, name: str) -> np.ndarray:
@@ -753,7 +763,7 @@ def _pick_starts(prob: _Problem, rng, n_scan_ic: int, n_scan_param_sets: int, n_
     least 1 (scaled) from those taken."""
     target = prob.target
     cand = _scan_candidates(prob, rng, n_scan_ic, n_scan_param_sets)
-    R, valid = prob.simulate(cand, threads=None)  # a big batch: all threads
+    R, valid = prob.simulate(cand)  # the fit's threads: most lanes stop early, a second thread cost more CPU than it saved
     cost = 0.5 * np.sum(R * R, axis=1)
     order = np.argsort(np.where(valid, cost, np.inf + cost * 0) if valid.any() else cost, kind="stable")
     if valid.any():
@@ -775,12 +785,24 @@ def _pick_starts(prob: _Problem, rng, n_scan_ic: int, n_scan_param_sets: int, n_
 class _LocalFit:
     """Local least-squares fits of `_Problem` ``prob`` in the scaled variables z = x / scale, the
     residuals memoised per point (``cache``: z → (r, walks, dr/dδ)); a run is a dict (start_x, x, z,
-    cost, valid, status, message, penalty[, stalled])."""
+    cost, valid, status, message, penalty[, stalled]). Jacobians: forward differences (`fd_jac`)
+    at least every ``refresh``-th call of `jac`, Broyden updates between (module docstring)."""
 
-    def __init__(self, prob: _Problem):
+    def __init__(self, prob: _Problem, refresh: int = JACOBIAN_REFRESH):
         self.prob = prob
         self.cache: dict = {}
         self.zlo, self.zhi = prob.lo / prob.scale, prob.hi / prob.scale
+        self.refresh = max(1, int(refresh))
+        self.counts = {"forward_difference": 0, "broyden": 0}
+        self.jacobians: dict = {}  # z → (J, updates since forward differences) of the points where runs stopped
+        self._forget()
+
+    def _forget(self, z=None) -> None:
+        """No Jacobian to update from (new weights or penalty), or z's where a run stopped there."""
+        hit = None if z is None else self.jacobians.get(z.tobytes())
+        self.last = None if hit is None else (z.copy(), hit[0], hit[1])  # (z, J, updates since its forward differences)
+        self.trials: list = []  # the points evaluated since the last Jacobian
+        self.fresh_next = False
 
     def fun(self, z):
         key = z.tobytes()
@@ -788,6 +810,7 @@ class _LocalFit:
             prob = self.prob
             out = prob.simulate(z * prob.scale, with_dshift=True)
             self.cache[key] = (out[0][0], bool(out[1][0]), out[2][0] if prob.shift else None)
+            self.trials.append(z.copy())
         return self.cache[key][0]
 
     def walks(self, z) -> bool:
@@ -802,17 +825,57 @@ class _LocalFit:
         """New weights: the memoised residuals are void."""
         self.prob.w = w
         self.cache.clear()
+        self.jacobians.clear()
+        self._forget()
 
     def set_penalty(self, penalty: float) -> None:
         if penalty != self.prob.penalty:
             self.prob.penalty = penalty
             self.cache.clear()
+            self.jacobians.clear()
+            self._forget()
 
-    def jac(self, z, h=FD_STEP):
+    def jac(self, z):
+        """least_squares' Jacobian at z: Broyden's update of the last one from the secants of the
+        points evaluated since (rejected trials, then z), or forward differences where it is due
+        (every ``refresh``-th), asked for (``fresh_next``), or the update has no footing (no last
+        Jacobian, more than one rejected trial, or z's verdict not the last point's)."""
+        r = self.fun(z)
+        v, d = self.cache[z.tobytes()][1:]
+        trials, self.trials = [q for q in self.trials if not np.array_equal(q, z)], []
+        last = self.last
+        if (last is None or self.fresh_next or last[2] + 1 >= self.refresh or len(trials) > 1
+                or last[0].tobytes() not in self.cache or self.cache[last[0].tobytes()][1] != v):
+            J = self.fd_jac(z)
+            self.last, self.fresh_next = (z.copy(), J, 0), False
+            return J
+        z0, J0, age = last
+        r0 = self.cache[z0.tobytes()][0]
+        prob = self.prob
+        nf = prob.n - 1 if prob.shift else prob.n  # δ's column stays analytic
+        J = J0.copy()
+        if prob.shift:
+            J[:, -1] = d * prob.scale[-1]
+        for q in trials + [z]:
+            hit = self.cache.get(q.tobytes())
+            if hit is None or hit[1] != v:
+                continue
+            s = q - z0
+            y = hit[0] - r0 - (J[:, -1] * s[-1] if prob.shift else 0.0)
+            s = s[:nf]
+            ss = float(s @ s)
+            if ss > 1e-20:
+                J[:, :nf] += np.outer(y - J[:, :nf] @ s, s) / ss
+        self.counts["broyden"] += 1
+        self.last = (z.copy(), J, age + 1)
+        return J
+
+    def fd_jac(self, z, h=FD_STEP):
         """Forward differences on one batch of lanes, one per variable but δ, whose column is
         analytic (`_Problem._residuals`); a step that crosses into or out of a walking gait is
         taken backwards instead (0 where neither side keeps the start's verdict)."""
         prob = self.prob
+        self.counts["forward_difference"] += 1
         r0 = self.fun(z)
         v0, d0 = self.cache[z.tobytes()][1:]
         n = prob.n
@@ -842,15 +905,19 @@ class _LocalFit:
 
     def run(self, x0, budget, penalty=None) -> dict:
         """least_squares from ``x0`` within ``budget`` function evaluations; ``penalty``: the
-        invalid-gait wall (None: a new start, the wall from its own cost, module docstring)."""
+        invalid-gait wall (None: a new start, the wall from its own cost, module docstring). A
+        stalled trust region (a kink of the cost) is restarted from where it stopped, twice at
+        most; a stop on a secant Jacobian once more on a fresh one."""
         prob = self.prob
         z0 = np.clip(x0 / prob.scale, self.zlo, self.zhi)
         if penalty is None:
             c0 = self.cost(z0)
             penalty = max(2.0 * c0, 100.0) if self.walks(z0) else 1e4
         self.set_penalty(penalty)
+        self._forget(z0)
         zf, status, message, left = z0, -1, "no iteration", budget
-        for _round in range(3):  # a stalled trust region (a kink of the cost) is restarted from where it stopped
+        restarts, checked = 0, False
+        while True:
             # in coordinates u = z − z_start: least_squares' first trust radius is ‖u0‖ (1 when u0 = 0),
             # not ‖z0‖ in the Jacobian's scaling (hundreds), whose first steps leapt into invalid gaits
             # and spent half a screening budget on rejected steps
@@ -864,8 +931,18 @@ class _LocalFit:
                 break
             gain = self.cost(zf) - float(sol.cost)
             zf, status, message, left = org + sol.x, int(sol.status), str(sol.message), left - int(sol.nfev)
-            if left <= 0 or status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9):
+            stop = status in (1, 2) or gain < 1e-3 * max(float(sol.cost), 1e-9)
+            if left <= 0:
                 break
+            if self.last is not None and self.last[2] > 0 and not checked and (stop or status > 0):
+                checked = True  # judged on a secant Jacobian: once more from here on a fresh one
+                self.fresh_next = True
+                continue
+            restarts += 1
+            if stop or restarts >= 3:
+                break
+        if self.last is not None and np.array_equal(self.last[0], zf):
+            self.jacobians[zf.tobytes()] = self.last[1:]  # for a run resumed from here
         return {"start_x": x0, "x": zf * prob.scale, "cost": self.cost(zf), "valid": self.walks(zf),
                 "status": status, "message": message, "penalty": prob.penalty, "z": zf}
 
@@ -994,7 +1071,7 @@ def _fit_result(lf: _LocalFit, best: dict, cyc: GaitCycle, runs: list, stages: _
     zb = best["z"]
     r_best = lf.fun(zb)
     best["valid"] = lf.walks(zb)
-    J = lf.jac(zb)
+    J = lf.fd_jac(zb)
     try:
         sd = np.sqrt(np.clip(np.diag(np.linalg.pinv(J.T @ J)), 0.0, None)) * prob.scale
     except np.linalg.LinAlgError:
@@ -1021,14 +1098,15 @@ def _fit_result(lf: _LocalFit, best: dict, cyc: GaitCycle, runs: list, stages: _
         measured={s: target.rates[s] for s in prob.signals}, E=cyc.global_error() if cyc.valid else math.nan,
         n_starts=len(runs), starts=[{k: v for k, v in r.items() if k != "z"} for r in runs],
         optimizer_status=best["status"], engine_valid=best["valid"],
-        stage_seconds={k: round(v, 4) for k, v in stages.seconds.items()}, stage_evaluations=stages.evaluations)
+        stage_seconds={k: round(v, 4) for k, v in stages.seconds.items()}, stage_evaluations=stages.evaluations,
+        jacobians=dict(lf.counts))
 
 
 def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAULT_PARAMETERS,
                        base_params: MuscleParams | None = None, weights: FitWeights | None = None,
                        n_starts: int = 4, n_scan_ic: int = 400, n_scan_param_sets: int = 2,
-                       max_iterations: int = 30, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-6,
-                       screen_iterations: int = 10, n_keep: int = 2,
+                       max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-5,
+                       screen_iterations: int = 20, n_keep: int = 2, jacobian_refresh: int = JACOBIAN_REFRESH,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
                        progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
@@ -1037,11 +1115,13 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     scan lanes, each screened with ``screen_iterations`` least_squares function evaluations, the
     ``n_keep`` best then continued to ``max_iterations`` (``n_keep=0``: every start gets the whole
     budget); ``n_hops`` refits of the best point kicked by N(0, ``hop_sd``) in the scaled variables
-    (Table 1 steps, prior SDs), half the budget each; ``fit_shift``: also fit the toe-off timing
-    offset (module docstring). An invalid gait is a result (``converged=False``, ``reason``, the
+    (Table 1 steps, prior SDs), half the budget each; ``jacobian_refresh``: a forward-difference
+    Jacobian at least every this many, Broyden updates between (1: forward differences always, as
+    before s7, where 30 / 10 evaluations bought about what 60 / 20 do now); ``fit_shift``: also fit
+    the toe-off timing offset (module docstring). An invalid gait is a result (``converged=False``, ``reason``, the
     nearest cycle found), not an exception. ``threads``: the engine's worker threads for the small
     batches of the local fits (default 1: a second thread costs more than it saves on a busy 2-core
-    machine; None: all); the scan uses all."""
+    machine; None: all), the scan's too."""
     t_start = time.perf_counter()
     say = progress or (lambda msg: None)
     if not isinstance(subject, Subject):
@@ -1065,7 +1145,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     starts_x = _pick_starts(prob, rng, n_scan_ic, n_scan_param_sets, n_starts)
     if not starts_x:  # cannot happen: the scan always has candidates
         raise ModelInputError("fit: no start point")
-    lf = _LocalFit(prob)
+    lf = _LocalFit(prob, jacobian_refresh)
     stages.enter("starts")
     runs = _screen_starts(lf, starts_x, say, max_iterations, screen_iterations, n_keep)
     _recost(lf, runs, w)
