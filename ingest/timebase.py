@@ -229,6 +229,26 @@ def regularize(
         rep = TimebaseReport(float("nan"), nominal, n_in, int(tc.size), problems, warnings + [f"{where}fewer than 2 usable samples"])
         return tc, clean, rep
 
+    _note_gaps(tc, nominal, where, problems, warnings)
+    _note_saturation(clean, saturation, where, problems, warnings)
+    n_out = _grid_size(tc, out_rate, where)
+    jitter = _max_jitter_periods(tc, nominal)
+    if _is_uniform(tc, n_out, out_rate, nominal):
+        grid = tc
+        out = clean
+        resampled = False
+    else:
+        grid = tc[0] + np.arange(n_out) / out_rate
+        out = _resample(clean, tc, grid, overwrite)
+        resampled = True
+        if jitter > 0.05:
+            warnings.append(f"{where}irregular sampling (stamps up to {jitter:.2f} periods off a {nominal:.6g} Hz grid); resampled onto a uniform grid")
+    rep = TimebaseReport(out_rate, nominal, n_in, n_out, problems, warnings, resampled)
+    return grid, out, rep
+
+
+def _note_gaps(tc, nominal, where, problems, warnings) -> None:
+    """Count the gaps (a step over GAP_FACTOR periods) into `problems` and describe them in `warnings`."""
     dt = np.diff(tc)
     gap_mask = dt > GAP_FACTOR / nominal
     problems["gaps"] = int(gap_mask.sum())
@@ -240,8 +260,10 @@ def regularize(
             f"{where}{problems['gaps']} gap(s) in the time stamps (longest {longest:.3f} s, first at "
             f"{first:.3f} s from the start; about {lost * nominal:.0f} sample(s) missing), bridged by linear interpolation"
         )
-    del dt, gap_mask
 
+
+def _note_saturation(clean, saturation, where, problems, warnings) -> None:
+    """Count the saturated samples (at a known full scale, else repeated extremes) into `problems`."""
     sat = 0
     for k, v in clean.items():
         if saturation and k in saturation and saturation[k]:
@@ -252,46 +274,54 @@ def regularize(
     if sat:
         warnings.append(f"{where}{sat} saturated sample value(s) (sensor at full scale); those values are clipped, not true readings")
 
+
+def _grid_size(tc, out_rate, where) -> int:
+    """Points of the output grid over the span of `tc`; IngestError where the stamps are implausible."""
     span = float(tc[-1] - tc[0])
     n_est = span * out_rate + 1
     if not np.isfinite(n_est) or n_est > 20 * tc.size + 1000:
         raise IngestError(
             f"{where}{tc.size} samples spread over {span:.6g} s at a nominal {out_rate:.6g} Hz would need {n_est:.3g} grid points: "
             f"the time stamps are implausible (expected roughly uniform sampling, gaps covering less than 95 % of the span)")
-    n_out = int(np.floor(span * out_rate + 1e-3)) + 1  # stamps rounded to whole ns (or µs) keep their last sample
-    # block by block (a long log: no whole-recording temporaries; the same numbers element by element)
+    return int(np.floor(span * out_rate + 1e-3)) + 1  # stamps rounded to whole ns (or µs) keep their last sample
+
+
+def _max_jitter_periods(tc, nominal) -> float:
+    """The largest distance of a stamp from the nominal grid, in periods (block by block: a long log
+    makes no whole-recording temporaries; the same numbers element by element)."""
     jitter = 0.0
     for s0 in range(0, tc.size, _RATE_BLOCK):
         x = (tc[s0:s0 + _RATE_BLOCK] - tc[0]) * nominal
         jitter = max(jitter, float(np.max(np.abs(x - np.round(x)))))
-    already_uniform = n_out == tc.size and abs(out_rate - nominal) <= 1e-9 * nominal
-    if already_uniform:
-        atol = UNIFORM_ATOL_S + 4 * np.spacing(max(abs(tc[0]), abs(tc[-1])))
-        for s0 in range(0, n_out, _RATE_BLOCK):
-            s1 = min(n_out, s0 + _RATE_BLOCK)
-            if not np.allclose(tc[s0:s1], tc[0] + np.arange(s0, s1) / out_rate, rtol=0, atol=atol):
-                already_uniform = False
-                break
-    if already_uniform:
-        grid = tc
-        out = clean
-        resampled = False
-    else:
-        grid = tc[0] + np.arange(n_out) / out_rate
-        out = {}
-        for k, v in clean.items():
-            flat = v.reshape(v.shape[0], -1)
-            if overwrite and n_out <= flat.shape[0] and flat.flags.writeable and np.shares_memory(flat, v):
-                for j in range(flat.shape[1]):  # each column read whole before it is written
-                    flat[:n_out, j] = np.interp(grid, tc, flat[:, j])
-                out[k] = v[:n_out]
-                continue
-            res = np.empty((n_out, flat.shape[1]))
-            for j in range(flat.shape[1]):
-                res[:, j] = np.interp(grid, tc, flat[:, j])
-            out[k] = res.reshape((n_out,) + v.shape[1:])
-        resampled = True
-        if jitter > 0.05:
-            warnings.append(f"{where}irregular sampling (stamps up to {jitter:.2f} periods off a {nominal:.6g} Hz grid); resampled onto a uniform grid")
-    rep = TimebaseReport(out_rate, nominal, n_in, n_out, problems, warnings, resampled)
-    return grid, out, rep
+    return jitter
+
+
+def _is_uniform(tc, n_out, out_rate, nominal) -> bool:
+    """True where `tc` already is the output grid (same count and rate, every stamp within UNIFORM_ATOL_S)."""
+    if not (n_out == tc.size and abs(out_rate - nominal) <= 1e-9 * nominal):
+        return False
+    atol = UNIFORM_ATOL_S + 4 * np.spacing(max(abs(tc[0]), abs(tc[-1])))
+    for s0 in range(0, n_out, _RATE_BLOCK):
+        s1 = min(n_out, s0 + _RATE_BLOCK)
+        if not np.allclose(tc[s0:s1], tc[0] + np.arange(s0, s1) / out_rate, rtol=0, atol=atol):
+            return False
+    return True
+
+
+def _resample(clean, tc, grid, overwrite) -> dict[str, np.ndarray]:
+    """Every array of `clean` linearly interpolated onto `grid`, column by column; with `overwrite`
+    into the leading rows of the caller's own array where the grid has no more points than samples."""
+    n_out = grid.size
+    out = {}
+    for k, v in clean.items():
+        flat = v.reshape(v.shape[0], -1)
+        if overwrite and n_out <= flat.shape[0] and flat.flags.writeable and np.shares_memory(flat, v):
+            for j in range(flat.shape[1]):  # each column read whole before it is written
+                flat[:n_out, j] = np.interp(grid, tc, flat[:, j])
+            out[k] = v[:n_out]
+            continue
+        res = np.empty((n_out, flat.shape[1]))
+        for j in range(flat.shape[1]):
+            res[:, j] = np.interp(grid, tc, flat[:, j])
+        out[k] = res.reshape((n_out,) + v.shape[1:])
+    return out
