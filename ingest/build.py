@@ -71,6 +71,34 @@ def build_imu(
     warnings = list(rep.warnings)
     # damage (issue 11 items 6-7): readings lost as impossible or non-finite; the rest is used
     damage = [w for w in rep.warnings if "physically impossible" in w or "non-finite" in w]
+    ml_axis, ml_sign, axis_source = _sagittal_axis(spec, segment, res, label, warnings)
+    long_axis, long_sign = _long_axis(spec, res["acc"], ml_axis)
+    return ImuRecording(
+        topic=topic,
+        side=side,  # type: ignore[arg-type]
+        segment=segment,  # type: ignore[arg-type]
+        time_s=grid,
+        gyro_rad_s=res["gyro"],
+        acc_m_s2=res["acc"],
+        ml_axis=int(ml_axis),
+        ml_sign=float(ml_sign),
+        long_axis=int(long_axis),
+        long_sign=float(long_sign),
+        frame_id=frame_id,
+        source=path,
+        warnings=warnings,
+        time_source=time_source,
+        axis_source=axis_source,
+        input_units={"gyro": gyro_units, "acc": acc_units, "units_source": units_source},
+        problems=dict(rep.problems, resampled=int(rep.resampled)),
+        damage=damage,
+        grid_rate_hz=float(rep.rate_hz) if np.isfinite(rep.rate_hz) else None,
+    )
+
+
+def _sagittal_axis(spec: SensorSpec, segment: str, res: dict, label: str, warnings: list[str]) -> tuple[int, float, str]:
+    """The medio-lateral (sagittal rotation) gyro axis and its sign: declared in the sensor map
+    (checked against the data, a warning where they differ) or detected from the largest rotation."""
     if spec.ml_axis is not None and spec.ml_sign is not None:
         ml_axis, ml_sign, axis_source = spec.ml_axis, spec.ml_sign, "declared"
         if segment in ("shank", "thigh") and res["gyro"].shape[0] >= 200:
@@ -93,33 +121,18 @@ def build_imu(
         axis_source = "detected"
         if ml_sign < 0:
             warnings.append(f"{label}: medio-lateral axis {'xyz'[ml_axis]} reads negative for forward rotation (mirrored mounting); using {'+' if ml_sign > 0 else '-'}gyro_{'xyz'[ml_axis]}")
+    return ml_axis, ml_sign, axis_source
+
+
+def _long_axis(spec: SensorSpec, acc: np.ndarray, ml_axis: int) -> tuple[int, float]:
+    """The segment's long axis and its sign: declared, or the axis gravity reads along (never the sagittal one)."""
     if spec.long_axis is not None and spec.long_sign is not None:
         long_axis, long_sign = spec.long_axis, spec.long_sign
     else:
-        long_axis, long_sign = detect_long_axis(res["acc"])
+        long_axis, long_sign = detect_long_axis(acc)
         if long_axis == ml_axis:  # the long axis must differ from the sagittal one: best of the other two
-            m = np.array([np.nanmedian(res["acc"][:, j]) for j in range(3)])
+            m = np.array([np.nanmedian(acc[:, j]) for j in range(3)])
             others = [a for a in range(3) if a != ml_axis]
             long_axis = max(others, key=lambda a: abs(m[a]))
             long_sign = 1.0 if m[long_axis] >= 0 else -1.0
-    return ImuRecording(
-        topic=topic,
-        side=side,  # type: ignore[arg-type]
-        segment=segment,  # type: ignore[arg-type]
-        time_s=grid,
-        gyro_rad_s=res["gyro"],
-        acc_m_s2=res["acc"],
-        ml_axis=int(ml_axis),
-        ml_sign=float(ml_sign),
-        long_axis=int(long_axis),
-        long_sign=float(long_sign),
-        frame_id=frame_id,
-        source=path,
-        warnings=warnings,
-        time_source=time_source,
-        axis_source=axis_source,
-        input_units={"gyro": gyro_units, "acc": acc_units, "units_source": units_source},
-        problems=dict(rep.problems, resampled=int(rep.resampled)),
-        damage=damage,
-        grid_rate_hz=float(rep.rate_hz) if np.isfinite(rep.rate_hz) else None,
-    )
+    return long_axis, long_sign
