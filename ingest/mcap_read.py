@@ -143,29 +143,21 @@ class _Samples:
 
     def read_file(self, f: str, recover: bool) -> ScanState:
         """Decode every IMU and scalar message of one file into the buffers (the hot loop; runs of
-        same-size ROS 2 messages are decoded by `_read_batch` with numpy)."""
+        same-size ROS 2 messages are decoded by `_read_batch` with numpy, `_unbatched` yields the rest).
+        `base_log` / `base_stamp` are set once (None → the first value) by whichever step meets the
+        first message, and held here as locals; `self.base_*` is always up to date."""
         st = open_state(f)
         ents: dict[int, list | tuple | None] = {}
         fast, bufs, zero_stamps = _cdr_imu_fast, self.bufs, self.zero_stamps
         base_log, base_stamp = self.base_log, self.base_stamp
-        for item in iter_records(f, st, recover=recover, batches=True):
-            if item.__class__ is MessageBatch:
-                self.base_log, self.base_stamp = base_log, base_stamp
-                if not self._read_batch(f, st, ents, item):
-                    for cid, log_time, data in item.messages():
-                        self._read_one(f, st, ents, cid, log_time, data)
-                base_log, base_stamp = self.base_log, self.base_stamp
-                continue
-            cid, log_time, data = item
+        for cid, log_time, data in self._unbatched(f, st, ents, recover):
             ent = ents.get(cid, False)
             if ent is False:
                 ent = ents[cid] = self.entry(f, st, cid)
             if ent is None:
                 continue
             if ent.__class__ is tuple:  # auxiliary scalar channel
-                self.base_log, self.base_stamp = base_log, base_stamp
                 self.add_scalar(ent, log_time, data)
-                base_log, base_stamp = self.base_log, self.base_stamp
                 continue
             dec = ent[0]
             try:
@@ -179,8 +171,10 @@ class _Samples:
                 self.bad_msgs[ent[1]] = (n + 1, first)
                 continue
             stamp, frame, gx, gy, gz, ax, ay, az = out
-            if base_log is None:
-                base_log = log_time
+            if base_log is None:  # perhaps set meanwhile by a batch or a scalar message
+                base_log = self.base_log
+                if base_log is None:
+                    base_log = self.base_log = log_time
             if frame != ent[2] or ent[3] is None:
                 key = (ent[1], frame)
                 buf = bufs.get(key)
@@ -189,52 +183,26 @@ class _Samples:
                 ent[2], ent[3] = frame, buf
             if stamp:
                 if base_stamp is None:
-                    base_stamp = stamp
+                    base_stamp = self.base_stamp
+                    if base_stamp is None:
+                        base_stamp = self.base_stamp = stamp
                 st_rel = float(stamp - base_stamp)
             else:
                 key = (ent[1], frame)
                 zero_stamps[key] = zero_stamps.get(key, 0) + 1
                 st_rel = float("nan")
             ent[3].extend(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
-        self.base_log, self.base_stamp = base_log, base_stamp
         return st
 
-    def _read_one(self, f: str, st: ScanState, ents: dict, cid: int, log_time: int, data) -> None:
-        """One message, as the loop of `read_file` handles it (the fallback for a batch)."""
-        ent = ents.get(cid, False)
-        if ent is False:
-            ent = ents[cid] = self.entry(f, st, cid)
-        if ent is None:
-            return
-        if ent.__class__ is tuple:
-            self.add_scalar(ent, log_time, data)
-            return
-        dec = ent[0]
-        try:
-            out = _cdr_imu_fast(data) if dec.fast_ready else None
-            if out is None:
-                out = dec.decode(data)
-        except IngestError:
-            raise
-        except Exception as exc:
-            n, first = self.bad_msgs.get(ent[1], (0, f"{type(exc).__name__}: {exc}"))
-            self.bad_msgs[ent[1]] = (n + 1, first)
-            return
-        stamp, frame, gx, gy, gz, ax, ay, az = out
-        if self.base_log is None:
-            self.base_log = log_time
-        key = (ent[1], frame)
-        buf = self.bufs.get(key)
-        if buf is None:
-            buf = self.bufs[key] = array("d")
-        if stamp:
-            if self.base_stamp is None:
-                self.base_stamp = stamp
-            st_rel = float(stamp - self.base_stamp)
-        else:
-            self.zero_stamps[key] = self.zero_stamps.get(key, 0) + 1
-            st_rel = float("nan")
-        buf.extend(((log_time - self.base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
+    def _unbatched(self, f: str, st: ScanState, ents: dict, recover: bool):
+        """The messages of `f` that `_read_batch` does not decode, one by one, in file order:
+        ``(channel_id, log_time_ns, data)``."""
+        for item in iter_records(f, st, recover=recover, batches=True):
+            if item.__class__ is MessageBatch:
+                if not self._read_batch(f, st, ents, item):
+                    yield from item.messages()
+            else:
+                yield item
 
     def _read_batch(self, f: str, st: ScanState, ents: dict, b: MessageBatch) -> bool:
         """Decode a batch of messages at once when every one is a ROS 2 IMU message of a channel
