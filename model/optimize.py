@@ -96,19 +96,7 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
     the search (default the grid's spacing, else Table 1's steps); batch: optional callable
     ``batch(ic_deg) -> BatchResult`` replacing the in-process `simulate_batch` (e.g. a process pool).
     """
-    if not isinstance(subject, Subject):
-        raise ModelInputError(f"subject: expected model.Subject, got {type(subject).__name__}")
-    params = MuscleParams() if params is None else params
-    if method not in METHODS:
-        raise ModelInputError(f"method={method!r}: expected one of {METHODS}")
-    if not (isinstance(k, int) and k >= 1):
-        raise ModelInputError(f"k={k!r}: expected a positive number of starts")
-    refine_engine = resolve_engine(engine)
-    if not (max_evaluations >= 1):
-        raise ModelInputError(f"max_evaluations={max_evaluations!r}: expected a positive number")
-    grid = paper_ic_grid() if grid is None else np.asarray(grid, dtype=float)
-    if grid.ndim != 2 or grid.shape[1] != 6 or len(grid) == 0:
-        raise ModelInputError(f"grid: expected an (n, 6) array of {IC_NAMES}, got shape {grid.shape}")
+    params, refine_engine, grid = _checked_inputs(subject, params, grid, method, k, engine, max_evaluations)
     n = len(grid)
     knee = _front_knee_ic(params, equations, knee_ic_deg)
 
@@ -165,17 +153,7 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
                  "end_E": e0, "nfev": 0, "grid_E": float(E[idx])}
         if refine:
             before = len(cache)
-            z_obj = lambda z, x0=x0: energy(x0 + z * scale)  # noqa: E731
-            if method == "Nelder-Mead":
-                simplex = np.vstack([np.zeros(6), 0.5 * np.eye(6)])
-                opt = minimize(z_obj, np.zeros(6), method="Nelder-Mead",
-                               options={"initial_simplex": simplex, "maxfev": int(max_evaluations),
-                                        "xatol": 1e-3, "fatol": 1e-4})
-            else:
-                opt = minimize(z_obj, np.zeros(6), method="Powell",
-                               options={"maxfev": int(max_evaluations), "xtol": 1e-3, "ftol": 1e-6,
-                                        "direc": 0.5 * np.eye(6)})
-            x1 = x0 + np.asarray(opt.x) * scale
+            x1 = x0 + _local_search(lambda z, x0=x0: energy(x0 + z * scale), method, max_evaluations) * scale
             e1 = energy(x1)
             if e1 > e0:  # cannot happen for Nelder–Mead (start in the simplex); keep the start for Powell's sake
                 x1, e1 = x0, e0
@@ -193,6 +171,39 @@ def optimize_initial_conditions(subject: Subject, params: MuscleParams | None = 
     return OptimizationResult(True, msg, ic_of(best_x), cyc.global_error(f), cyc.error_theta,
                               cyc.error_dtheta, cyc, grid_best_ic, grid_best_E, n, n_valid, len(cache), f, method, starts,
                               search_E=float(best_e), engine=refine_engine)
+
+
+def _checked_inputs(subject, params, grid, method, k, engine, max_evaluations):
+    """The arguments checked (one `ModelInputError` naming the argument) and defaulted: the muscle
+    parameters, the refinement's engine and the (n, 6) grid."""
+    if not isinstance(subject, Subject):
+        raise ModelInputError(f"subject: expected model.Subject, got {type(subject).__name__}")
+    params = MuscleParams() if params is None else params
+    if method not in METHODS:
+        raise ModelInputError(f"method={method!r}: expected one of {METHODS}")
+    if not (isinstance(k, int) and k >= 1):
+        raise ModelInputError(f"k={k!r}: expected a positive number of starts")
+    refine_engine = resolve_engine(engine)
+    if not (max_evaluations >= 1):
+        raise ModelInputError(f"max_evaluations={max_evaluations!r}: expected a positive number")
+    grid = paper_ic_grid() if grid is None else np.asarray(grid, dtype=float)
+    if grid.ndim != 2 or grid.shape[1] != 6 or len(grid) == 0:
+        raise ModelInputError(f"grid: expected an (n, 6) array of {IC_NAMES}, got shape {grid.shape}")
+    return params, refine_engine, grid
+
+
+def _local_search(objective, method: str, max_evaluations: int) -> np.ndarray:
+    """One refinement (step 2): `method` from z = 0 on the scaled coordinates; the z it ends at."""
+    if method == "Nelder-Mead":
+        simplex = np.vstack([np.zeros(6), 0.5 * np.eye(6)])
+        opt = minimize(objective, np.zeros(6), method="Nelder-Mead",
+                       options={"initial_simplex": simplex, "maxfev": int(max_evaluations),
+                                "xatol": 1e-3, "fatol": 1e-4})
+    else:
+        opt = minimize(objective, np.zeros(6), method="Powell",
+                       options={"maxfev": int(max_evaluations), "xtol": 1e-3, "ftol": 1e-6,
+                                "direc": 0.5 * np.eye(6)})
+    return np.asarray(opt.x)
 
 
 def _front_knee_ic(params: MuscleParams, equations: str, knee_ic_deg) -> np.ndarray | None:
