@@ -333,7 +333,11 @@ class BatchProgress:
 
 
 @dataclass
-class BatchResult:
+class StudyRun:
+    """What `run_batch` did: the output folder, patients in the study, run and skipped (current),
+    the count per status, wall time, the mode ('sequential', 'pool', 'dask') and the index rows.
+    (Not `model.BatchResult`, the simulated cycles of many lanes.)"""
+
     out: Path
     n_patients: int
     ran: int
@@ -452,7 +456,7 @@ def _refused_outcome(spec: PatientSpec, reason: str) -> dict:
 
 def run_batch(inputs: Inputs, out: str | os.PathLike, *, pdf: bool = False, jobs: int | None = None, scheduler=None,
               force: bool = False, progress: bool = True, winter_csv: str | os.PathLike | None = None,
-              on_done=None) -> BatchResult:
+              on_done=None) -> StudyRun:
     """Run every patient of `inputs` into `out` (see the module docstring); `on_done(outcome)`
     after each patient is committed (the tests interrupt a batch with it). `winter_csv` None:
     the normative curves shipped with ppclmp."""
@@ -460,6 +464,55 @@ def run_batch(inputs: Inputs, out: str | os.PathLike, *, pdf: bool = False, jobs
 
     t_start = time.monotonic()
     out = Path(out)
+    winter_csv = _checked_options(out, pdf, scheduler, winter_csv)
+    config = study_config(pdf=pdf, winter_csv=winter_csv)
+    if progress:
+        _note_other_software(inputs, config)
+    cfg_hash = config_sha256(config)
+    generated = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    specs = inputs.specs
+    hashes, keys, early = _check_inputs(inputs, config)
+    out.mkdir(parents=True, exist_ok=True)
+    study = _write_study(out, inputs, config, cfg_hash, hashes, generated, pdf)
+    todo, skipped = [], []
+    for s in specs:
+        if s.patient_id in early:
+            continue
+        if not force and is_current(patient_dir(out, s), keys[s.patient_id]):
+            skipped.append(s.patient_id)
+            continue
+        prov = _provenance(s, inputs, config, cfg_hash, hashes[s.patient_id], generated, winter_csv)
+        todo.append({"spec": s.to_dict(), "config": config, "key": keys[s.patient_id], "provenance": prov})
+
+    by_id = {s.patient_id: s for s in specs}
+    for pid, o in early.items():  # recorded in the patient's folder when it has one (no stale report stays linked)
+        if by_id[pid].folder:
+            commit_outcome(out, by_id[pid], {**o, "key": None, "files": {}})
+    bar = BatchProgress(len(todo), len(skipped), enabled=progress)
+
+    def done(outcome):
+        commit_outcome(out, by_id[outcome["patient_id"]], outcome)
+        bar.update(outcome)
+        if on_done is not None:
+            on_done(outcome)
+
+    interrupted = False
+    try:
+        mode = _execute(todo, jobs, scheduler, progress, done)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        bar.close()
+        rows = write_index(out, specs, early, study, interrupted=interrupted)
+    counts = {"ok": 0, "damaged": 0, "failed": 0}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    return StudyRun(out, len(specs), len(todo), len(skipped), counts, time.monotonic() - t_start, mode, rows)
+
+
+def _checked_options(out: Path, pdf: bool, scheduler, winter_csv):
+    """--out checked (`check_out_dir`), --pdf's Chromium found (locally); the Winter curves to use."""
     check_out_dir(out)
     if winter_csv is None:  # the copy shipped with ppclmp (as `ppclmp run --report`)
         from .cmd_run import DEFAULT_WINTER
@@ -470,19 +523,26 @@ def run_batch(inputs: Inputs, out: str | os.PathLike, *, pdf: bool = False, jobs
 
         if scheduler is None and find_chromium() is None:
             raise BatchInputError("--pdf: no Chromium found (install it: apt-get install chromium, or set PPCLMP_CHROMIUM)")
-    config = study_config(pdf=pdf, winter_csv=winter_csv)
+    return winter_csv
+
+
+def _note_other_software(inputs: Inputs, config: dict) -> None:
+    """A note on stderr where a saved study was written by another version of ppclmp or its code."""
     if inputs.kind == "study" and inputs.config:
         old = {k: inputs.config.get(k) for k in ("software", "code_sha256")}
         now = {k: config.get(k) for k in ("software", "code_sha256")}
-        if old != now and progress:
+        if old != now:
             print(f"ppclmp batch: note: the study was saved by {old['software']} (code {str(old['code_sha256'])[:12]}…); "
                   f"this is {now['software']} (code {now['code_sha256'][:12]}…): the reports may differ", file=sys.stderr)
-    cfg_hash = config_sha256(config)
-    generated = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    specs = inputs.specs
+
+
+def _check_inputs(inputs: Inputs, config: dict) -> tuple[dict, dict, dict]:
+    """Each patient's input files hashed: (hashes, result keys, early outcomes), a patient refused
+    by the manifest, with a missing file or with inputs changed since a saved study has an early
+    (failed) outcome and no key."""
     saved = inputs.config.get("_hashes", {}) if inputs.kind == "study" else {}
     hashes, keys, early = {}, {}, {}
-    for s in specs:
+    for s in inputs.specs:
         if s.refused:
             early[s.patient_id] = _refused_outcome(s, s.refused)
             continue
@@ -497,65 +557,44 @@ def run_batch(inputs: Inputs, out: str | os.PathLike, *, pdf: bool = False, jobs
             early[s.patient_id] = _refused_outcome(s, f"input changed since the study was saved ({', '.join(changed)}: SHA-256 differs)")
             continue
         keys[s.patient_id] = patient_key(s, hashes[s.patient_id], config)
+    return hashes, keys, early
 
-    out.mkdir(parents=True, exist_ok=True)
-    study = {"format": STUDY_FORMAT, "created_utc": generated, "source": {"kind": inputs.kind, "path": inputs.source},
-             "config": {**config, "sha256": cfg_hash, "_hashes": hashes},
-             "patients": [{**s.to_dict(), "input_sha256": hashes.get(s.patient_id, {})} for s in specs],
-             "regenerate": f"ppclmp batch {out / 'study.json'} --out NEW_DIR" + (" --pdf" if pdf else "")}
+
+def _write_study(out: Path, inputs: Inputs, config: dict, cfg_hash: str, hashes: dict, generated: str, pdf: bool) -> dict:
+    """`out`/study.json (atomically): the inputs, their hashes and the configuration, to regenerate the batch."""
     from .atomic import write_text_atomic
 
+    study = {"format": STUDY_FORMAT, "created_utc": generated, "source": {"kind": inputs.kind, "path": inputs.source},
+             "config": {**config, "sha256": cfg_hash, "_hashes": hashes},
+             "patients": [{**s.to_dict(), "input_sha256": hashes.get(s.patient_id, {})} for s in inputs.specs],
+             "regenerate": f"ppclmp batch {out / 'study.json'} --out NEW_DIR" + (" --pdf" if pdf else "")}
     write_text_atomic(out / "study.json", json.dumps(study, indent=1, default=str) + "\n")
+    return study
 
-    todo, skipped = [], []
-    for s in specs:
-        if s.patient_id in early:
-            continue
-        if not force and is_current(patient_dir(out, s), keys[s.patient_id]):
-            skipped.append(s.patient_id)
-            continue
-        prov = {"generated_utc": generated, "software": config["software"], "patient_id": s.patient_id,
-                "study": Path(inputs.source).name, "config_sha256": cfg_hash,
-                "config": {k: v for k, v in config.items()},
-                "inputs": [{"role": r, "name": Path(p).name, "sha256": hashes[s.patient_id][r]} for r, p in s.files().items()]}
-        if winter_csv is not None:
-            prov["winter_path"] = str(winter_csv)
-        todo.append({"spec": s.to_dict(), "config": config, "key": keys[s.patient_id], "provenance": prov})
 
-    by_id = {s.patient_id: s for s in specs}
-    for pid, o in early.items():  # recorded in the patient's folder when it has one (no stale report stays linked)
-        if by_id[pid].folder:
-            commit_outcome(out, by_id[pid], {**o, "key": None, "files": {}})
-    bar = BatchProgress(len(todo), len(skipped), enabled=progress)
-    counts = {"ok": 0, "damaged": 0, "failed": 0}
+def _provenance(s: PatientSpec, inputs: Inputs, config: dict, cfg_hash: str, hashes: dict, generated: str, winter_csv) -> dict:
+    """What a patient's run.json records of where it came from (inputs with their SHA-256, the configuration)."""
+    prov = {"generated_utc": generated, "software": config["software"], "patient_id": s.patient_id,
+            "study": Path(inputs.source).name, "config_sha256": cfg_hash,
+            "config": {k: v for k, v in config.items()},
+            "inputs": [{"role": r, "name": Path(p).name, "sha256": hashes[r]} for r, p in s.files().items()]}
+    if winter_csv is not None:
+        prov["winter_path"] = str(winter_csv)
+    return prov
 
-    def done(outcome):
-        commit_outcome(out, by_id[outcome["patient_id"]], outcome)
-        bar.update(outcome)
-        if on_done is not None:
-            on_done(outcome)
 
-    mode = "sequential" if (jobs == 1 or len(todo) <= 1) and scheduler is None else "pool"
-    interrupted = False
-    try:
-        if scheduler is not None:
-            mode = "dask"
-            client, own = connect(scheduler)
-            try:
-                _run_dask(client, todo, done)
-            finally:
-                if own:
-                    client.close()
-        else:
-            if todo:
-                warm_model(progress)
-            _run_local(todo, jobs or os.cpu_count() or 1, done)
-    except KeyboardInterrupt:
-        interrupted = True
-        raise
-    finally:
-        bar.close()
-        rows = write_index(out, specs, early, study, interrupted=interrupted)
-    for r in rows:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
-    return BatchResult(out, len(specs), len(todo), len(skipped), counts, time.monotonic() - t_start, mode, rows)
+def _execute(todo: list, jobs: int | None, scheduler, progress: bool, done) -> str:
+    """Run the patients of `todo` (on Dask, a local process pool or in this process), `done(outcome)`
+    after each; the mode it ran in: 'dask', 'pool' or 'sequential'."""
+    if scheduler is not None:
+        client, own = connect(scheduler)
+        try:
+            _run_dask(client, todo, done)
+        finally:
+            if own:
+                client.close()
+        return "dask"
+    if todo:
+        warm_model(progress)
+    _run_local(todo, jobs or os.cpu_count() or 1, done)
+    return "sequential" if jobs == 1 or len(todo) <= 1 else "pool"
