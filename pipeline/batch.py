@@ -28,9 +28,7 @@ import contextlib
 import datetime as _dt
 import hashlib
 import json
-import multiprocessing
 import os
-import signal
 import sys
 import tempfile
 import time
@@ -39,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .batch_manifest import STUDY_FORMAT, BatchInputError, Inputs, PatientSpec, sha256_file
+from .pools import spawn_pool
 
 STATUS = "status.json"
 PATIENTS = "patients"
@@ -379,10 +378,6 @@ def warm_model(progress: bool = True) -> None:
         simulate_batch(np.full(2, "male"), np.full(2, 1.70), np.full(2, 88.0), ic)  # the fast engine (the fit)
 
 
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _pool_task(args):
     task, payload = args
     return run_patient(task, payload)
@@ -393,16 +388,9 @@ def _run_local(tasks, jobs, on_done):
         for t in tasks:
             on_done(run_patient(t))
         return
-    pool = multiprocessing.get_context("spawn").Pool(processes=min(jobs, len(tasks)), initializer=_ignore_sigint)
-    try:
+    with spawn_pool(min(jobs, len(tasks))) as pool:
         for outcome in pool.imap_unordered(_pool_task, ((t, None) for t in tasks)):
             on_done(outcome)
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
 
 
 def connect(address):

@@ -35,10 +35,8 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import multiprocessing
 import os
 import shutil
-import signal
 import sys
 import threading
 import time
@@ -56,6 +54,7 @@ from model.params import MuscleParams
 from model.state import IC_NAMES
 
 from .atomic import atomic_path
+from .pools import spawn_pool
 
 FORMAT = "ppclmp-sweep/1"
 DEFAULT_CHUNK = 2000
@@ -451,11 +450,6 @@ def _final_ok(out: Path, n: int, fp: str) -> bool:
     return meta.num_rows == n and md.get(b"ppclmp.fingerprint") == fp.encode()
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the parent, which stops them (no traceback per worker)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _chunk_task(task):
     """(k, args) → (k, compute_chunk(*args)) in a pool worker."""
     k, args = task
@@ -467,23 +461,11 @@ def _batch_task(task):
     return i, _batch_chunk(*args)
 
 
-def _pool(workers: int):
-    """A spawn-context process pool whose workers leave Ctrl-C to the parent."""
-    return multiprocessing.get_context("spawn").Pool(processes=workers, initializer=_ignore_sigint)
-
-
 def _run_pool(workers, todo, rows_of, params, equations, engine, f, write_part):
-    pool = _pool(workers)
-    try:
+    with spawn_pool(workers) as pool:  # Ctrl-C stops the workers mid-chunk; finished parts are on disk
         tasks = ((k, (rows_of(k), params, equations, engine, f)) for k in todo)
         for k, cols in pool.imap_unordered(_chunk_task, tasks):
             write_part(k, cols)
-        pool.close()
-    except BaseException:
-        pool.terminate()  # stops the workers now, mid-chunk; finished parts are on disk
-        raise
-    finally:
-        pool.join()
 
 
 def _run_dask(client, todo, rows_of, params, equations, engine, f, write_part):
@@ -549,18 +531,11 @@ def pooled_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = 
                                         threads=workers if engine == "fast" else None)
                 bar.update(b - a)
         else:
-            pool = _pool(workers or os.cpu_count() or 1)
-            try:
+            with spawn_pool(workers or os.cpu_count() or 1) as pool:
                 tasks = ((i, (sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f)) for i, (a, b) in enumerate(bounds))
                 for i, res in pool.imap_unordered(_batch_task, tasks):
                     parts[i] = res
                     bar.update(bounds[i][1] - bounds[i][0])
-                pool.close()
-            except BaseException:
-                pool.terminate()
-                raise
-            finally:
-                pool.join()
     finally:
         bar.close()
     cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in
