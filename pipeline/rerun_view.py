@@ -29,9 +29,7 @@ Entity tree (``SEG`` is right_shank, left_shank, right_thigh, left_thigh — or 
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
@@ -57,7 +55,6 @@ FIGURE_FRAMES_PER_STRIDE = 50  # the stick figure on the recording's clock: ever
 _CHAIN = ("hip", "knee", "ankle", "heel", "toe", "ankle")
 KEYPOINTS_BESIDE_M = 1.2  # the keypoint figure drawn this far ahead of the model's (both hip-centred)
 PELVIS_M = 0.12  # the pelvis/trunk stub drawn above the hip (the model has no pelvis segment)
-DEG = 180.0 / math.pi
 
 
 # ------------------------------------------------------------------------------------ entity paths
@@ -376,46 +373,75 @@ def log_recording(rec: rr.RecordingStream, res, *, video: str | None = None) -> 
 
     # -- measured signals and the model laid over each stride
     for key, s in segs.items():
-        side = key.split("_")[0]
-        rgb = style.side_rgb(side)
-        name = key.replace("_", " ")
-        raw = s.imu is not None and s.imu.n_samples > 0
-        k = s.kin
-        if raw and k is not None and np.array_equal(s.imu.time_s, k.time_s):
-            # one entity, two series (raw, filtered) on the one sample grid: half the rows of two entities
-            p = seg_rate(key, "measured")
-            rec.log(p, rr.SeriesLines(colors=[_rgba(rgb, style.RAW_ALPHA), _rgba(rgb)], widths=[1.0, 2.0],
-                                      names=[f"{name} gyro, raw (deg/s)", f"{name} rate, filtered (deg/s)"]), static=True)
-            rec.send_columns(p, indexes=[_time_column(TIMELINE, k.time_s, kind)],
-                             columns=rr.Scalars.columns(scalars=np.column_stack([s.imu.sagittal_gyro_rad_s * DEG, k.rate_deg_s])))
-            view.add(p, k.time_s.size)
-        else:
-            if raw:
-                _series(rec, seg_rate(key, "raw"), f"{name} gyro, raw (deg/s)", rgb, width=1.0, alpha=style.RAW_ALPHA)
-                scal(seg_rate(key, "raw"), s.imu.time_s, s.imu.sagittal_gyro_rad_s * DEG)
-            if k is not None:
-                _series(rec, seg_rate(key, "filtered"), f"{name} rate, filtered (deg/s)", rgb, width=2.0)
-                scal(seg_rate(key, "filtered"), k.time_s, k.rate_deg_s)
-        if k is None:
-            continue
-        _series(rec, seg_angle(key, "measured"), f"{key.replace('_', ' ')} angle, measured (deg)", rgb, width=2.0)
-        scal(seg_angle(key, "measured"), k.time_s, k.angle_deg)
-        if key not in _SEGMENT_COLS or not len(strides):
-            continue
-        idx, pct, kk = stride_samples(k.time_s, strides)
-        tau = cycle_time_at(cycle, pct, shift)
-        m_ang, m_rate = segment_model(cycle, key, tau)
-        t = k.time_s[idx]
-        resid = k.rate_deg_s[idx] - m_rate
-        t2, (m_ang, m_rate, resid) = _with_gaps(t, kk, [m_ang, m_rate, resid], strides)
-        _series(rec, seg_rate(key, "model"), f"{key.replace('_', ' ')} rate, model (deg/s)", style.MEASURED_RGB, width=1.5)
-        scal(seg_rate(key, "model"), t2, m_rate)
-        _series(rec, seg_angle(key, "model"), f"{key.replace('_', ' ')} angle, model (deg)", style.MEASURED_RGB, width=1.5)
-        scal(seg_angle(key, "model"), t2, m_ang)
-        _series(rec, seg_residual(key), f"{key.replace('_', ' ')} measured − model (deg/s)", rgb, width=1.0)
-        scal(seg_residual(key), t2, resid)
-
+        _log_segment(rec, key, s, cycle, strides, shift, kind, view, scal)
     # -- events as markers on the shank rate, rejected strides, the text log
+    _log_events(rec, res, segs, kind, view, scal)
+    # -- the stick figure on the recording's clock, beside the keypoints
+    if len(strides) and len(cycle.t):
+        pct = np.arange(FIGURE_FRAMES_PER_STRIDE) * (100.0 / FIGURE_FRAMES_PER_STRIDE)
+        strips, colors, _phase = figure_frames(res.subject.body, cycle, cycle_time_at(cycle, pct, shift))
+        n = len(strides)
+        t = (strides[:, :1] + (strides[:, 1:] - strides[:, :1]) * pct[None, :] / 100.0).ravel()
+        _log_figure_rows(rec, _time_column(TIMELINE, t, kind), strips, colors, repeat=n)
+        view.add(f"{FIGURE}/model", len(t))
+    _log_ground(rec)
+    kp = res.recording.keypoints
+    if kp is not None and kp.time_s.size:
+        view.add(f"{FIGURE}/keypoints", log_keypoint_figure(rec, kp, kind))
+        if video is not None:
+            view.add(VIDEO_FRAMES, log_video(rec, video, kp, kind))
+
+    # -- the second timeline: % of each stride from heel strike, beside Winter's band
+    log_cycle_pct(rec, res, cycle, view)
+    return view
+
+
+def _log_segment(rec, key: str, s, cycle, strides, shift: float, kind: str, view: RecordingView, scal) -> None:
+    """One segment's measured rate (raw and filtered) and angle, and, over each stride, the
+    model's rate and angle and the measured − model residual."""
+    side = key.split("_")[0]
+    rgb = style.side_rgb(side)
+    name = key.replace("_", " ")
+    raw = s.imu is not None and s.imu.n_samples > 0
+    k = s.kin
+    if raw and k is not None and np.array_equal(s.imu.time_s, k.time_s):
+        # one entity, two series (raw, filtered) on the one sample grid: half the rows of two entities
+        p = seg_rate(key, "measured")
+        rec.log(p, rr.SeriesLines(colors=[_rgba(rgb, style.RAW_ALPHA), _rgba(rgb)], widths=[1.0, 2.0],
+                                  names=[f"{name} gyro, raw (deg/s)", f"{name} rate, filtered (deg/s)"]), static=True)
+        rec.send_columns(p, indexes=[_time_column(TIMELINE, k.time_s, kind)],
+                         columns=rr.Scalars.columns(scalars=np.column_stack([np.degrees(s.imu.sagittal_gyro_rad_s), k.rate_deg_s])))
+        view.add(p, k.time_s.size)
+    else:
+        if raw:
+            _series(rec, seg_rate(key, "raw"), f"{name} gyro, raw (deg/s)", rgb, width=1.0, alpha=style.RAW_ALPHA)
+            scal(seg_rate(key, "raw"), s.imu.time_s, np.degrees(s.imu.sagittal_gyro_rad_s))
+        if k is not None:
+            _series(rec, seg_rate(key, "filtered"), f"{name} rate, filtered (deg/s)", rgb, width=2.0)
+            scal(seg_rate(key, "filtered"), k.time_s, k.rate_deg_s)
+    if k is None:
+        return
+    _series(rec, seg_angle(key, "measured"), f"{key.replace('_', ' ')} angle, measured (deg)", rgb, width=2.0)
+    scal(seg_angle(key, "measured"), k.time_s, k.angle_deg)
+    if key not in _SEGMENT_COLS or not len(strides):
+        return
+    idx, pct, kk = stride_samples(k.time_s, strides)
+    tau = cycle_time_at(cycle, pct, shift)
+    m_ang, m_rate = segment_model(cycle, key, tau)
+    t = k.time_s[idx]
+    resid = k.rate_deg_s[idx] - m_rate
+    t2, (m_ang, m_rate, resid) = _with_gaps(t, kk, [m_ang, m_rate, resid], strides)
+    _series(rec, seg_rate(key, "model"), f"{key.replace('_', ' ')} rate, model (deg/s)", style.MEASURED_RGB, width=1.5)
+    scal(seg_rate(key, "model"), t2, m_rate)
+    _series(rec, seg_angle(key, "model"), f"{key.replace('_', ' ')} angle, model (deg)", style.MEASURED_RGB, width=1.5)
+    scal(seg_angle(key, "model"), t2, m_ang)
+    _series(rec, seg_residual(key), f"{key.replace('_', ' ')} measured − model (deg/s)", rgb, width=1.0)
+    scal(seg_residual(key), t2, resid)
+
+
+def _log_events(rec, res, segs, kind: str, view: RecordingView, scal) -> None:
+    """Gait events as markers on the shank rate (valid and rejected), each side's strides as a
+    valid/rejected step line, and the text log (warnings, events, rejected strides) in time order."""
     log_t, log_text, log_level = [], [], []
     t_first = min([float(s.kin.time_s[0]) for s in segs.values() if s.kin is not None] +
                   [float(s.imu.time_s[0]) for s in segs.values() if s.imu is not None and s.imu.n_samples] + [0.0] * (not segs))
@@ -460,25 +486,6 @@ def log_recording(rec: rr.RecordingStream, res, *, video: str | None = None) -> 
         rec.send_columns(LOG_PATH, indexes=[_time_column(TIMELINE, np.asarray(log_t)[order], kind)],
                          columns=rr.TextLog.columns(text=[log_text[i] for i in order], level=[log_level[i] for i in order]))
         view.add(LOG_PATH, len(log_t))
-
-    # -- the stick figure on the recording's clock, beside the keypoints
-    if len(strides) and len(cycle.t):
-        pct = np.arange(FIGURE_FRAMES_PER_STRIDE) * (100.0 / FIGURE_FRAMES_PER_STRIDE)
-        strips, colors, _phase = figure_frames(res.subject.body, cycle, cycle_time_at(cycle, pct, shift))
-        n = len(strides)
-        t = (strides[:, :1] + (strides[:, 1:] - strides[:, :1]) * pct[None, :] / 100.0).ravel()
-        _log_figure_rows(rec, _time_column(TIMELINE, t, kind), strips, colors, repeat=n)
-        view.add(f"{FIGURE}/model", len(t))
-    _log_ground(rec)
-    kp = res.recording.keypoints
-    if kp is not None and kp.time_s.size:
-        view.add(f"{FIGURE}/keypoints", log_keypoint_figure(rec, kp, kind))
-        if video is not None:
-            view.add(VIDEO_FRAMES, log_video(rec, video, kp, kind))
-
-    # -- the second timeline: % of each stride from heel strike, beside Winter's band
-    log_cycle_pct(rec, res, cycle, view)
-    return view
 
 
 def log_keypoint_figure(rec, kp, kind: str) -> int:
@@ -607,9 +614,8 @@ def measured_joint_strides(res, side: str, pct: np.ndarray) -> dict[str, np.ndar
 
 
 def log_cycle_pct(rec, res, cycle, view: RecordingView) -> None:
-    from .winter import WINTER_COLUMNS, load_winter
-
     from .cmd_run import DEFAULT_WINTER
+    from .winter import load_winter
 
     pct = np.arange(101)
     if DEFAULT_WINTER.is_file():
