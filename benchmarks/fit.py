@@ -459,8 +459,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="--only speed: fits to time")
     ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
     a = ap.parse_args(argv)
-    from model.engine import warm_up
-    warm_up()
+    from model import WALKING_IC, simulate_lanes
+    simulate_lanes(True, 1.70, 88.0, WALKING_IC.as_array8()[None])  # compile or load the engine
     if a.only == "knee":
         print("### Why the fitted stance knee does not yield (Dorschky P01)\n\n" + knee_analysis() + "\n")
         return 0

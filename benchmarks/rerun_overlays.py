@@ -65,9 +65,9 @@ def main() -> int:
         dur = rec.imus[0].time_s[-1]
         print(f"log: {dur / 3600:.2f} h, {len(rec.imus)} shank IMUs at {a.rate:g} Hz, {sum(i.n_samples for i in rec.imus):,} samples "
               f"({mcap.stat().st_size / 2**20:.0f} MiB MCAP, written in {time.perf_counter() - t0:.0f} s)", flush=True)
-        from model.engine import warm_up
+        from model import WALKING_IC, simulate_lanes
 
-        warm_up()  # the engine's compile is not processing time
+        simulate_lanes(True, 1.70, 88.0, WALKING_IC.as_array8()[None])  # the engine's compile is not processing time
         t0 = time.perf_counter()
         res = run_recording(str(mcap))
         t_proc = time.perf_counter() - t0

@@ -38,7 +38,7 @@ from .transitions import (EV_ANKLE, EV_DS_KNEE, EV_DS_REVERSE, EV_DS_UNLOCK, EV_
 from .transitions import ds_solve as _ds_solve, phase_rhs as _rhs
 from .errors import ModelInputError
 from .grid import normalize_sex
-from .params import WALKING_IC, MuscleParams
+from .params import MuscleParams
 
 DEFAULT_RTOL = 1e-6
 DEFAULT_ATOL = 1e-8
@@ -836,8 +836,3 @@ def _lane_results(out, codes, samples, inputs) -> BatchResult:
         steps=out[:, O_NSTEPS].astype(np.int64), rhs_evals=out[:, O_NRHS].astype(np.int64),
         steps_ds=out[:, O_NSTEPS_DS].astype(np.int64), rhs_evals_ds=out[:, O_NRHS_DS].astype(np.int64),
     )
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the engine on one lane."""
-    simulate_lanes(np.array([True]), 1.70, 88.0, np.array([WALKING_IC.as_array8()]))
