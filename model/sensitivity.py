@@ -159,13 +159,7 @@ class SensitivityTable:
         labels = labels or {}
 
         def fmt(v, pct=False):
-            if v is None or not np.isfinite(v):
-                return "-"
-            if not pct:
-                return f"{v:.{digits}g}"
-            if abs(v) < 0.05:
-                return "0"
-            return f"{v:.1f}" if abs(v) < 10 else f"{v:.0f}"
+            return _fmt_cell(v, pct, digits)
 
         head = "| | " + " | ".join(labels.get(o, o) for o in self.outputs) + " |"
         sep = "|---|" + "---:|" * len(self.outputs)
@@ -247,11 +241,12 @@ PAPER_TABLE3_PERCENT = {
 PAPER_N_VALID = 49_572  # Table 3's caption; §2.7.2 says 116,640 (see docs/paper-comparison.md)
 
 
-def _fmt_cell(v, pct: bool) -> str:
+def _fmt_cell(v, pct: bool, digits: int = 3) -> str:
+    """A table cell: '-' where missing; `digits` significant digits, or a percentage (0 below 0.05)."""
     if v is None or not np.isfinite(v):
         return "-"
     if not pct:
-        return f"{v:.3g}"
+        return f"{v:.{digits}g}"
     if abs(v) < 0.05:
         return "0"
     return f"{v:.1f}" if abs(v) < 10 else f"{v:.0f}"
