@@ -11,7 +11,6 @@ from model.sensitivity import CODINGS, PAPER_N_VALID, SS_KINDS, paper_comparison
 from model.state import IC_NAMES
 
 from .commands import COMMANDS
-from .atomic import atomic_path
 from .errors import UsageError
 from .options import add_output_options
 
@@ -149,11 +148,6 @@ def as_json(table, meta) -> dict:
             "r2_percent": {o: _num(v) for o, v in table.r2_percent.items()}, "reasons": table.reasons,
             "valid_by_level": {i: {f"{lv:g}": fr for lv, fr in lv_map.items()} for i, lv_map in table.valid_by_level.items()},
             "collinear_inputs": list(getattr(table, "collinear", []))}
-
-
-def write_csv(table, target) -> None:
-    with atomic_path(target) as tmp, open(tmp, "w", newline="") as fh:
-        _write_csv_rows(table, fh)
 
 
 def _write_csv_rows(table, fh) -> None:
