@@ -36,7 +36,7 @@ def add_parser(sub) -> None:
                    help="phase equations: derived from first principles (default) or as printed")
     p.add_argument("--params", choices=["default", "paper"], default="default",
                    help="lumped muscle parameters: the walking default set or Table 1 as printed")
-    p.add_argument("--f", type=float, default=0.1, help="weight f of the rate error in E (Eq. 17), default 0.1")
+    p.add_argument("--f", type=float, default=None, help="weight f of the rate error in E (Eq. 17), default model.DEFAULT_F (0.1)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     add_output_options(p)
     p.add_argument("--trajectory-csv", "--out", dest="trajectory_csv", metavar="FILE.csv",
@@ -61,7 +61,7 @@ def run(args) -> int:
     csv_out = outs.add(args.trajectory_csv, "--trajectory-csv")
     rrd_out = outs.add(args.rerun, "--rerun")
 
-    from model import MuscleParams, Subject, simulate_cycle
+    from model import DEFAULT_F, MuscleParams, Subject, simulate_cycle
     subject = Subject(sex=args.sex, stature_m=args.stature_m, mass_kg=args.mass_kg)
     params = MuscleParams.paper() if args.params == "paper" else MuscleParams()
     cycle = simulate_cycle(subject, args.ic, params=params, equations=args.equations)
@@ -74,7 +74,7 @@ def run(args) -> int:
 
             emit(("save", path), model_blueprint(), lambda rec: log_model_cycle(rec, subject.body, cycle))
         rrd_out.render = _rrd
-    summary = cycle.summary(f=args.f)
+    summary = cycle.summary(f=DEFAULT_F if args.f is None else args.f)
     text = json.dumps({"generator": generator(), **summary}) if args.json else format_summary(summary)
     text_out.render = lambda path: path.write_text(text + "\n")
     outs.commit()
