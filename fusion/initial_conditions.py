@@ -329,11 +329,6 @@ class ToeOffEstimator:
         self.estimate_ = self._pooled(np.array(zs), Rs, H, offset, extra, source, tuple(kins))
         return self
 
-    @property
-    def recording_(self) -> ToeOffEstimate:
-        """The former name of `estimate_` (kept for callers written before the rename)."""
-        return self.estimate_
-
     def _pooled(self, zs, Rs, H, offset, extra, source, sensors) -> ToeOffEstimate:
         """The recording's estimate: the prior updated with the robust (MAD-gated) mean of the
         per-toe-off measurements, its scatter and the mean per-toe-off covariance."""
