@@ -100,6 +100,16 @@ def _number(path, row_no, col, text) -> float:
     return v
 
 
+def _exactly_the_ics(path, names: list[str], expected: str) -> None:
+    """SweepInputError unless `names` are exactly `IC_NAMES`, naming the missing and the unknown ones."""
+    missing = [c for c in IC_NAMES if c not in names]
+    extra = [c for c in names if c not in IC_NAMES]
+    if missing or extra:
+        raise SweepInputError(f"--grid {path}: expected {expected} {', '.join(IC_NAMES)}"
+                              + (f"; missing {', '.join(missing)}" if missing else "")
+                              + (f"; unknown {', '.join(extra)}" if extra else ""))
+
+
 def load_grid(spec: str | os.PathLike) -> np.ndarray:
     """``paper``, a CSV of initial conditions or a JSON of ranges (module docstring) → (n, 6)."""
     if str(spec) == "paper":
@@ -108,12 +118,7 @@ def load_grid(spec: str | os.PathLike) -> np.ndarray:
     suffix = path.suffix.lower()
     if suffix == ".csv":
         header, rows = _read_csv(path, "--grid")
-        missing = [c for c in IC_NAMES if c not in header]
-        extra = [c for c in header if c not in IC_NAMES]
-        if missing or extra:
-            raise SweepInputError(f"--grid {path}: expected exactly the columns {', '.join(IC_NAMES)}"
-                                  + (f"; missing {', '.join(missing)}" if missing else "")
-                                  + (f"; unknown {', '.join(extra)}" if extra else ""))
+        _exactly_the_ics(path, header, "exactly the columns")
         return np.array([[_number(path, i + 2, c, r[c]) for c in IC_NAMES] for i, r in enumerate(rows)])
     if suffix == ".json":
         try:
@@ -124,12 +129,7 @@ def load_grid(spec: str | os.PathLike) -> np.ndarray:
             raise SweepInputError(f"--grid {path}: cannot read as JSON ({exc})") from None
         if not isinstance(spec_obj, dict):
             raise SweepInputError(f"--grid {path}: expected a JSON object with one range per initial condition {IC_NAMES}")
-        missing = [c for c in IC_NAMES if c not in spec_obj]
-        extra = [c for c in spec_obj if c not in IC_NAMES]
-        if missing or extra:
-            raise SweepInputError(f"--grid {path}: expected ranges for exactly {', '.join(IC_NAMES)}"
-                                  + (f"; missing {', '.join(missing)}" if missing else "")
-                                  + (f"; unknown {', '.join(extra)}" if extra else ""))
+        _exactly_the_ics(path, list(spec_obj), "ranges for exactly")
         values = {}
         for name in IC_NAMES:
             r = spec_obj[name]
