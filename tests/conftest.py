@@ -55,6 +55,7 @@ SLOW_TESTS = {
     "test_cli_trust.py::test_help_inspect_and_convert_import_no_numba_or_scipy_integrate": "1.3 s: CLI subprocesses",
     "test_stance_knee.py::test_engine_agrees_with_the_readable_path_with_the_knee_on": "engine",
     "test_periodic.py::test_stride_map_residual_is_the_readable_paths_eq9_10": "engine (the stride map's lanes)",
+    "test_heel_off.py::test_engine_agrees_with_the_reference_on_heel_off_cycles": "engine: 54 CPU-s of the cold quick tier's 143 CPU-s of compiling (benchmarks/quick_tier.py --cold, load 5-6)",
 }
 
 
