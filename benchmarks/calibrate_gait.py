@@ -88,7 +88,15 @@ HAS_HEEL_OFF = hasattr(MuscleParams(), "heel_off_ankle_deg")
 if HAS_HEEL_OFF:
     BOUNDS.update(HEEL_OFF_BOUNDS)
     SCALE.update(HEEL_OFF_SCALE)
-KEYS = tuple(k for k in BOUNDS if k not in HEEL_OFF_BOUNDS)
+# The landing knee's impulse limit (MuscleParams.landing_knee_impulse_nms, N·m·s): calibrated when the
+# start has it (--landing-knee J or a --start with it); not a key otherwise (None: the rigid law).
+LANDING_KNEE_BOUNDS = {"knee_imp": (0.0, 20.0)}
+HAS_LANDING_KNEE = hasattr(MuscleParams(), "landing_knee_impulse_nms")
+if HAS_LANDING_KNEE:
+    BOUNDS.update(LANDING_KNEE_BOUNDS)
+    SCALE.update({"knee_imp": 0.2})
+OPTIONAL = tuple(HEEL_OFF_BOUNDS) + tuple(LANDING_KNEE_BOUNDS)
+KEYS = tuple(k for k in BOUNDS if k not in OPTIONAL)
 SUBJECT = Subject("male", 1.70, 88.0)
 WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
 RMS_TARGET_DEG = np.array([5.0, 8.0, 8.0])
@@ -108,7 +116,9 @@ def values_of(p: MuscleParams) -> dict:
             **({"sk_k": p.stance_knee_stiffness_nm_per_deg, "sk_rest": p.stance_knee_rest_deg,
                 "sk_d": p.stance_knee_damping_nms_per_deg} if HAS_STANCE_KNEE else {}),
             **({"ho_ankle": p.heel_off_ankle_deg, "ho_ratio": p.heel_off_ratio, "ho_ramp": p.heel_off_ramp_deg}
-               if HAS_HEEL_OFF and p.heel_off_ankle_deg is not None else {})}
+               if HAS_HEEL_OFF and p.heel_off_ankle_deg is not None else {}),
+            **({"knee_imp": p.landing_knee_impulse_nms}
+               if HAS_LANDING_KNEE and p.landing_knee_impulse_nms is not None else {})}
 
 
 def params_from(v: dict) -> MuscleParams:
@@ -127,7 +137,8 @@ def params_from(v: dict) -> MuscleParams:
         **({"stance_knee_stiffness_nm_per_deg": v["sk_k"], "stance_knee_rest_deg": v["sk_rest"],
             "stance_knee_damping_nms_per_deg": v["sk_d"]} if HAS_STANCE_KNEE else {}),
         **({"heel_off_ankle_deg": v["ho_ankle"], "heel_off_ratio": v["ho_ratio"], "heel_off_ramp_deg": v["ho_ramp"]}
-           if v.get("ho_ankle") is not None else {}))
+           if v.get("ho_ankle") is not None else {}),
+        **({"landing_knee_impulse_nms": v["knee_imp"]} if v.get("knee_imp") is not None else {}))
 
 
 def _winter():
@@ -384,6 +395,11 @@ def main() -> None:
     ap.add_argument("--heel-off", default=None, metavar="ANKLE,RATIO,RAMP",
                     help="start with heel-off on (deg, ratio, deg) and calibrate its three values with the rest")
     ap.add_argument("--set", default=None, metavar="K=V,..", help="override starting values of KEYS (e.g. push_end=-14)")
+    ap.add_argument("--landing-knee", type=float, default=None, metavar="J",
+                    help="start with the landing knee's impulse limit J (N·m·s) and calibrate it with the rest")
+    ap.add_argument("--open-start", action="store_true",
+                    help="where the start has no periodic gait for a case, start that case from the solver's "
+                         "nearest valid cycle (the periodicity rows then close it)")
     args = ap.parse_args()
     if WINTER_PCT is None:
         raise SystemExit(f"calibrate_gait: Winter's curves not found at {WINTER}")
@@ -394,6 +410,8 @@ def main() -> None:
         except ValueError:
             raise SystemExit("--heel-off: expected three numbers ANKLE,RATIO,RAMP") from None
         start.update({"ho_ankle": a, "ho_ratio": r, "ho_ramp": w})
+    if args.landing_knee is not None:
+        start["knee_imp"] = args.landing_knee
     overrides = {}
     if args.set:
         for kv in args.set.split(","):
@@ -402,7 +420,8 @@ def main() -> None:
                 raise SystemExit(f"--set: unknown name {k!r}")
             overrides[k] = float(v)
     start.update(overrides)
-    all_keys = KEYS + (tuple(HEEL_OFF_BOUNDS) if "ho_ankle" in start or args.start else ())
+    all_keys = KEYS + (tuple(HEEL_OFF_BOUNDS) if "ho_ankle" in start or args.start else ()) \
+        + (tuple(LANDING_KNEE_BOUNDS) if "knee_imp" in start or args.start else ())
     keys = all_keys if args.keys == "all" else tuple(k for k in args.keys.split(",") if k)
     for k in keys:
         if k not in BOUNDS:
@@ -416,8 +435,12 @@ def main() -> None:
         run = json.load(open(args.start))
         start.update(run["params"])
         start.update(overrides)   # --set wins over the --start's values
+        if args.landing_knee is not None:
+            start["knee_imp"] = args.landing_knee
         if "ho_ankle" not in start:
             keys = tuple(k for k in keys if k not in HEEL_OFF_BOUNDS)
+        if start.get("knee_imp") is None:
+            keys = tuple(k for k in keys if k not in LANDING_KNEE_BOUNDS)
         found = {k: v for k, v in run.get("cases", {}).items() if v.get("ic")}
     starts = []
     for c in cases:
@@ -425,8 +448,11 @@ def main() -> None:
             from model import find_periodic_gait
             print(f"fixed point of {c['name']} for the start ...", file=sys.stderr)
             res = find_periodic_gait(c["subject"], params=params_from(start), target_speed_m_s=c["speed"])
-            if not res.converged:
+            if not res.converged and not (args.open_start and res.cycle is not None and res.cycle.valid):
                 raise SystemExit(f"calibrate_gait: the starting set has no periodic gait for {c['name']}: {res.reason}")
+            if not res.converged:
+                print(f"  {c['name']}: no periodic gait at the start; starting from the nearest valid cycle "
+                      f"(E {res.cycle.global_error(DEFAULT_F):.3g})", file=sys.stderr)
             found[c["name"]] = {"ic": _ic_values(res.ic).tolist(), "free": res.free}
         fr = found[c["name"]].get("free") or {}
         starts.append((found[c["name"]]["ic"], [fr[n] for n in DEFAULT_SPEED_FREE] if c["speed"] else None))

@@ -635,7 +635,7 @@ def _cycle(b, c, p, paper, ic, t_max, rtol, atol, out, buf, w, ev, samp, dt_samp
             code, t = _double_stance(b, c, p, buf, w, ev, y, t, t_max, rtol, atol, samp)
             if code != 0:
                 break
-        kn, dkn = (y[8], y[9]) if knee_dof and not released else (x[X_KNEE], 0.0)
+        kn, dkn = (y[8], y[9]) if knee_dof else (x[X_KNEE], 0.0)   # released: the landing knee's rate of the impact
         if half == 0:
             out[O_T_TO_L] = t
             out[O_TO_KNEE_L] = y[2]

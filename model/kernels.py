@@ -76,7 +76,8 @@ P_SK_D = 2 * NPS + 16          # ... and damping (Nm·s/rad)
 P_HO_ANKLE = 2 * NPS + 17      # heel-off: the flat stance foot's ankle dorsiflexion at which the heel rises (rad); NaN: off
 P_HO_K = 2 * NPS + 18          # ... the forefoot rocker's gear ratio κ_f (foot pitch rate / shank rate once engaged)
 P_HO_W = 2 * NPS + 19          # ... and the shank rotation over which the gear engages (rad)
-NP = 2 * NPS + 20
+P_HS_KNEE_LIMIT = 2 * NPS + 20  # the largest impulsive moment (N·m·s) the landing knee transmits at heel strike; < 0: rigid
+NP = 2 * NPS + 21
 
 # The stance knee's modes (`model.transitions`; the state grows by [θ_k, θ̇_k] at y[8:10] unless it
 # is SK_OFF): SK_OFF the paper's knee, locked at its heel-strike angle (not a state); SK_LOCKED at its
@@ -138,6 +139,8 @@ def param_vector(params) -> np.ndarray:
     v[P_HO_ANKLE] = math.nan if ho is None else math.radians(float(ho))
     v[P_HO_K] = float(getattr(params, "heel_off_ratio", 0.0))
     v[P_HO_W] = math.radians(float(getattr(params, "heel_off_ramp_deg", 1.0)))
+    lk = getattr(params, "landing_knee_impulse_nms", None)
+    v[P_HS_KNEE_LIMIT] = -1.0 if lk is None else float(lk)
     return v
 
 
@@ -595,6 +598,20 @@ def ss_toe_accel_kernel(b, c, p, s0, th, knee, dth, dknee, free, w):
     return (r0 * m11 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det
 
 
+@njit(cache=True, inline='always')
+def ss_swing_rhs(b, c, p, swing_side, knee_locked, ankle_locked, paper, y, dds, out, oo, w):
+    """The swing leg's part of single stance's ẏ (into out[oo:oo+8], with the stance θ̈_s1 = dds):
+    its hip and knee (one rigid pendulum with the knee locked), its ankle's return (Eqs. 5-6)."""
+    if knee_locked:
+        dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
+        dd2 = 0.0
+    else:
+        dd1, dd2 = swing_accel_free_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], y[6], w)
+    dd3 = ankle_accel_kernel(p, ankle_locked, y[3], y[7])
+    out[oo], out[oo + 1], out[oo + 2], out[oo + 3] = y[4], y[5], y[6], y[7]
+    out[oo + 4], out[oo + 5], out[oo + 6], out[oo + 7] = dds, dd1, dd2, dd3
+
+
 @njit(cache=True)
 def ss_toe_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, s0, y, out, oo, w, sk=SK_OFF):
     """ẏ of single stance + swing with the stance foot on its toe (heel-off; `ss_rhs_kernel`'s layout
@@ -607,14 +624,7 @@ def ss_toe_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, pape
         out[oo + 8], out[oo + 9] = 0.0, 0.0
     else:
         dds, ddk = ss_toe_accel_kernel(b, c, p, s0, y[0], knee, y[4], 0.0, False, w)
-    if knee_locked:
-        dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
-        dd2 = 0.0
-    else:
-        dd1, dd2 = swing_accel_free_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], y[6], w)
-    dd3 = ankle_accel_kernel(p, ankle_locked, y[3], y[7])
-    out[oo], out[oo + 1], out[oo + 2], out[oo + 3] = y[4], y[5], y[6], y[7]
-    out[oo + 4], out[oo + 5], out[oo + 6], out[oo + 7] = dds, dd1, dd2, dd3
+    ss_swing_rhs(b, c, p, swing_side, knee_locked, ankle_locked, paper, y, dds, out, oo, w)
 
 
 @njit(cache=True)
@@ -745,14 +755,7 @@ def ss_rhs_kernel(b, c, p, swing_side, knee, knee_locked, ankle_locked, paper, y
         out[oo + 8], out[oo + 9] = 0.0, 0.0
     else:
         dds = stance_accel_kernel(c, knee, y[0], y[4], paper, w)
-    if knee_locked:
-        dd1 = swing_accel_locked_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], w)
-        dd2 = 0.0
-    else:
-        dd1, dd2 = swing_accel_free_kernel(b, c, p, swing_side, paper, y[1], y[2], y[5], y[6], w)
-    dd3 = ankle_accel_kernel(p, ankle_locked, y[3], y[7])
-    out[oo], out[oo + 1], out[oo + 2], out[oo + 3] = y[4], y[5], y[6], y[7]
-    out[oo + 4], out[oo + 5], out[oo + 6], out[oo + 7] = dds, dd1, dd2, dd3
+    ss_swing_rhs(b, c, p, swing_side, knee_locked, ankle_locked, paper, y, dds, out, oo, w)
 
 
 @njit(cache=True)
@@ -929,33 +932,10 @@ def ds_torques_kernel(b, p, front_side, push, y, w):
     w[W_TAU + 3] = -T - p[r + P_D3] * y[7]
 
 
-BAUMGARTE_HZ = 20.0
-
-
-@njit(cache=True)
-def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, push,
-                    baumgarte_hz, y, w, sk=SK_OFF):
-    """q̈ (into w[W_DDQ:W_DDQ+4]) and the hip force λ (w[W_LAM:W_LAM+2], on the front chain) from
-    the KKT system [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f),
-    y = [q, q̇]. The trailing leg's coordinates q_r = [θ_r1, θ_r2, θ_r3] = T·u are reduced by its
-    active stops: knee locked (θ_r2 = 0) and/or foot flat (pitch θ_r1 − θ_r2 + θ_r3 = 0, the foot
-    pivoting about its ankle instead of its toe). sk = SK_FREE: the front knee θ_fk = y[8] is a fifth
-    coordinate with the stance-knee spring-damper, the front block of M is 2×2, θ̈_fk into w[W_DDK].
-    Returns False if singular."""
-    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w, sk)
-    ds_torques_kernel(b, p, front_side, push, y, w)
-    om = 2 * math.pi * baumgarte_hz
-    G = W_GQ
-    dgx = w[G] * y[4] + w[G + 1] * y[5] + w[G + 2] * y[6] + w[G + 3] * y[7]
-    dgy = w[G + 4] * y[4] + w[G + 5] * y[5] + w[G + 6] * y[6] + w[G + 7] * y[7]
-    if sk == SK_FREE:
-        dgx += w[W_GK] * y[9]
-        dgy += w[W_GK + 1] * y[9]
-        w[W_TK] = stance_knee_torque(p, y[8], y[9])
-    cx = -w[W_GAM] - 2 * om * dgx - om * om * gx
-    cy = -w[W_GAM + 1] - 2 * om * dgy - om * om * gy
-    # T (3×n, row stride 3) maps the free trailing coordinates u onto q_r.
-    T = 90
+@njit(cache=True, inline='always')
+def _ds_reduction(w, T, knee_locked, foot_flat):
+    """T (3×n into w[T:T+9], row stride 3): the trailing leg's q_r = T·u for its active stops (knee
+    locked: θ_r2 = 0; foot flat: θ_r3 = θ_r2 − θ_r1); returns n, the number of free coordinates u."""
     for i in range(9):
         w[T + i] = 0.0
     if knee_locked and foot_flat:      # u = [θ_r1]: θ_r2 = 0, θ_r3 = −θ_r1
@@ -970,9 +950,14 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, 
     else:
         n = 3
         w[T], w[T + 4], w[T + 8] = 1.0, 1.0, 1.0
-    # The KKT system by its block structure: M is block diagonal (front leg: q0; trailing leg: u),
-    # so q̈ = M⁻¹(r + Gᵀλ) with (G M⁻¹ Gᵀ) λ = c − G M⁻¹ r.
-    X, L, GR = 119, 128, 100  # X: n×3 (M_u⁻¹ r, M_u⁻¹ g_x, M_u⁻¹ g_y); L: LDLᵀ of M_u = TᵀM_rT; GR: G_r T
+    return n
+
+
+@njit(cache=True, inline='always')
+def _ds_trailing_solve(w, n, T, X, L, GR, G):
+    """The trailing block of `ds_solve_kernel`: M_u = TᵀM_rT by LDLᵀ into L, and M_u⁻¹ applied to the
+    reduced force r and hip-closure columns g_x, g_y into X (n×3), G_r T into GR. False if M_u is not
+    positive definite."""
     for i in range(n):
         r_, gxr, gyr = 0.0, 0.0, 0.0
         for a in range(3):
@@ -1019,6 +1004,42 @@ def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, 
             for k in range(i + 1, n):
                 v -= w[L + k * 3 + i] * w[X + k * 3 + col]
             w[X + i * 3 + col] = v
+    return True
+
+
+BAUMGARTE_HZ = 20.0
+
+
+@njit(cache=True)
+def ds_solve_kernel(b, c, p, front_side, front_knee, fax, fay, rtx, rty, kappa, cf, knee_locked, foot_flat, push,
+                    baumgarte_hz, y, w, sk=SK_OFF):
+    """q̈ (into w[W_DDQ:W_DDQ+4]) and the hip force λ (w[W_LAM:W_LAM+2], on the front chain) from
+    the KKT system [M −Gᵀ; G 0][q̈; λ] = [Q − h; −γ − 2ω Ġap − ω² gap] (Baumgarte ω = 2π·f),
+    y = [q, q̇]. The trailing leg's coordinates q_r = [θ_r1, θ_r2, θ_r3] = T·u are reduced by its
+    active stops: knee locked (θ_r2 = 0) and/or foot flat (pitch θ_r1 − θ_r2 + θ_r3 = 0, the foot
+    pivoting about its ankle instead of its toe). sk = SK_FREE: the front knee θ_fk = y[8] is a fifth
+    coordinate with the stance-knee spring-damper, the front block of M is 2×2, θ̈_fk into w[W_DDK].
+    Returns False if singular."""
+    gx, gy = ds_system_kernel(b, c, front_knee, fax, fay, rtx, rty, kappa, cf, y, w, sk)
+    ds_torques_kernel(b, p, front_side, push, y, w)
+    om = 2 * math.pi * baumgarte_hz
+    G = W_GQ
+    dgx = w[G] * y[4] + w[G + 1] * y[5] + w[G + 2] * y[6] + w[G + 3] * y[7]
+    dgy = w[G + 4] * y[4] + w[G + 5] * y[5] + w[G + 6] * y[6] + w[G + 7] * y[7]
+    if sk == SK_FREE:
+        dgx += w[W_GK] * y[9]
+        dgy += w[W_GK + 1] * y[9]
+        w[W_TK] = stance_knee_torque(p, y[8], y[9])
+    cx = -w[W_GAM] - 2 * om * dgx - om * om * gx
+    cy = -w[W_GAM + 1] - 2 * om * dgy - om * om * gy
+    # T (3×n, row stride 3) maps the free trailing coordinates u onto q_r.
+    T = 90
+    n = _ds_reduction(w, T, knee_locked, foot_flat)
+    # The KKT system by its block structure: M is block diagonal (front leg: q0; trailing leg: u),
+    # so q̈ = M⁻¹(r + Gᵀλ) with (G M⁻¹ Gᵀ) λ = c − G M⁻¹ r.
+    X, L, GR = 119, 128, 100  # X: n×3 (M_u⁻¹ r, M_u⁻¹ g_x, M_u⁻¹ g_y); L: LDLᵀ of M_u = TᵀM_rT; GR: G_r T
+    if not _ds_trailing_solve(w, n, T, X, L, GR, G):
+        return False
     mf = w[W_MQ]
     if not mf > 0.0:
         return False
@@ -1341,26 +1362,138 @@ def _hs_point_jacobian(b, leg, depth, phi1, phi2, frac, J, row):
         J[(row + 1) * HS_NZ + c1 + 1] = l2 * math.sin(phi2)
 
 
+@njit(cache=True, inline='always')
+def _hs_mass_matrix(b, pf1, pf2, pr1, pr2, M, J):
+    """The floating-hip mass matrix of the heel-strike impact (6×6 into M): M4 at the hip; each thigh
+    and shank a rod (its COM's velocity and I about its COM); M3 at both ankles."""
+    n = HS_NZ
+    for i in range(36):
+        M[i] = 0.0
+    M[0] += b[B_M4]
+    M[7] += b[B_M4]
+    for leg in range(2):
+        p1 = pf1 if leg == 0 else pr1
+        p2 = pf2 if leg == 0 else pr2
+        for depth, frac, mass in ((1, 0.5, b[B_M1]), (2, 0.5, b[B_M2]), (2, 1.0, b[B_M3])):
+            _hs_point_jacobian(b, leg, depth, p1, p2, frac, J, 0)
+            for i in range(n):
+                for k in range(n):
+                    M[i * n + k] += mass * (J[i] * J[k] + J[n + i] * J[n + k])
+        c1 = 2 + 2 * leg
+        M[c1 * n + c1] += b[B_M1] * b[B_L1] ** 2 / 12.0
+        M[(c1 + 1) * n + c1 + 1] += b[B_M2] * b[B_L2] ** 2 / 12.0
+
+
+@njit(cache=True, inline='always')
+def _hs_rear_ankle_velocity(b, pr1, pr2, z, J):
+    """The trailing ankle's velocity (vx, vy) at the floating-hip rates z (J: scratch, 2 rows)."""
+    _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
+    vx = J[0] * z[0] + J[1] * z[1] + J[2] * z[2] + J[3] * z[3] + J[4] * z[4] + J[5] * z[5]
+    vy = J[6] * z[0] + J[7] * z[1] + J[8] * z[2] + J[9] * z[3] + J[10] * z[4] + J[11] * z[5]
+    return vx, vy
+
+
+@njit(cache=True, inline='always')
+def _hs_zero_row(Gm, m):
+    for i in range(HS_NZ):
+        Gm[m * HS_NZ + i] = 0.0
+
+
+@njit(cache=True, inline='always')
+def _hs_constraints(b, Gm, J, pf1, pf2, pr1, pr2, kappa, rhx, rhy, dx, dy, front_locked, flat, toe, knee_stop):
+    """The impact's constraint rows Gm (m × 6): the landing ankle (or, on the rocker, its heel)
+    pinned; the landing knee locked (the rigid law, or the free law at its extension stop); the
+    trailing ankle pinned (flat) or its distance to the toe fixed (toe); the trailing knee at its
+    stop. Returns (m, the toe row, the trailing ankle's first row; −1 where absent)."""
+    n = HS_NZ
+    _hs_point_jacobian(b, 0, 2, pf1, pf2, 1.0, Gm, 0)          # front ankle pinned (2 rows)
+    if kappa > 0.0:                                            # ... or its heel, on the rocker
+        Gm[3] += -kappa * rhy
+        Gm[n + 3] += kappa * rhx
+    m = 2
+    if front_locked:
+        _hs_zero_row(Gm, m)
+        Gm[m * n + 2], Gm[m * n + 3] = 1.0, -1.0               # front knee locked
+        m += 1
+    i_toe = -1
+    i_ank = -1
+    if flat:
+        _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, Gm, m)      # trailing ankle pinned
+        i_ank = m
+        m += 2
+    elif toe:
+        _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
+        for i in range(n):
+            Gm[m * n + i] = dx * J[i] + dy * J[n + i]          # |ankle − toe| fixed
+        i_toe = m
+        m += 1
+    if knee_stop:
+        _hs_zero_row(Gm, m)
+        Gm[m * n + 4], Gm[m * n + 5] = 1.0, -1.0               # trailing knee at its stop
+        m += 1
+    return m, i_toe, i_ank
+
+
+@njit(cache=True, inline='always')
+def _hs_pre_rates(b, y, pr1, pr2, dk, vax, vay, z0):
+    """The floating-hip rates z0 just before heel strike (the hip moving with the stance leg about its
+    ankle, which moves at vax, vay), and the landing heel relative to its ankle, R(ψ)(−L6, −L3)."""
+    ds_ = y[4]
+    z0[0] = vax - b[B_L2] * (ds_ - dk) * math.cos(pr2) - b[B_L1] * ds_ * math.cos(pr1)
+    z0[1] = vay - b[B_L2] * (ds_ - dk) * math.sin(pr2) - b[B_L1] * ds_ * math.sin(pr1)
+    z0[2] = y[5]
+    z0[3] = y[5] - y[6]
+    z0[4] = ds_
+    z0[5] = ds_ - dk
+    psi = y[1] - y[2] + y[3]   # the landing foot's pitch
+    rhx = -b[B_L6] * math.cos(psi) + b[B_L3] * math.sin(psi)
+    rhy = -b[B_L6] * math.sin(psi) - b[B_L3] * math.cos(psi)
+    return rhx, rhy
+
+
+@njit(cache=True, inline='always')
+def _hs_knee_impulse_rates(M, z0, jk, zs, w):
+    """zs = z0 + M⁻¹·g·jk, g = e_φf1 − e_φf2: the rates the landing knee's impulsive moment jk (N·m·s,
+    flexing +) alone would give (zs = z0 exactly for jk = 0)."""
+    for i in range(HS_NZ):
+        zs[i] = z0[i]
+    if jk == 0.0:
+        return
+    A = w[240:276]
+    x = w[280:286]
+    for i in range(36):
+        A[i] = M[i]
+    for i in range(HS_NZ):
+        x[i] = 0.0
+    x[2], x[3] = jk, -jk
+    solve_dense(A, x, HS_NZ)
+    for i in range(HS_NZ):
+        zs[i] += x[i]
+
+
 @njit(cache=True)
 def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, kappa, out, w, vax=0.0, vay=0.0,
-                     heel_up=False):
-    """Heel strike as a perfectly plastic impact of the whole body (the landing foot pinned, its
-    knee locked where it is; the trailing toe pinned, or the trailing foot flat if the toe pivot
-    would drive its heel into the ground; the trailing knee stopped if it would hyper-extend), the
-    ground's impulses unilateral by the contact law of `model.transitions`: the trailing toe (or flat
-    foot) is released, and the trailing leg leaves the ground at heel strike (a double stance of
-    zero duration), only if its vertical impulse P_y plus load_impulse = F_y·τ (its pre-impact load
-    over the contact time, N·s; 0: the rigid law) is negative. kappa > 0: the landing foot starts
-    its heel rocker, so its heel is pinned instead of its ankle, the foot pitching at κ times the
-    shank's rate (docs/equations.md §4); kappa = 0: its ankle is pinned (the foot set flat).
+                     heel_up=False, knee_limit=-1.0):
+    """Heel strike as a perfectly plastic impact of the whole body (docs/equations.md §4): the landing
+    foot pinned (its ankle, or with kappa > 0 its heel, the heel rocker: the foot pitching at κ times
+    the shank's rate); the trailing toe pinned, or the trailing foot flat if the toe pivot would drive
+    its heel into the ground; the trailing knee stopped if it would hyper-extend. The trailing toe (or
+    flat foot) is released (a double stance of zero duration) only if its vertical impulse P_y plus
+    load_impulse = F_y·τ (its pre-impact load over the contact time, N·s) is negative
+    (`model.transitions.heel_strike_keeps_contact`).
+    The landing knee (docs/equations.md §4, "The landing knee in the impact"): knee_limit < 0, it is
+    rigid during the impact (locked where it is); knee_limit = J ≥ 0 (with the yielding stance knee),
+    its muscles transmit an impulsive moment of at most J (N·m·s; 0: a free hinge): where the rigid
+    lock would need more, the knee moves with exactly ∓J across it; at its extension stop
+    (θ_f2 ≤ KNEE_STOP_EPS) the stop takes any extending impulse.
     y: the single-stance + swing state [θ_s, θ_w1, θ_w2, θ_w3, rates] at heel strike, stance ankle
     (sax, say) with its knee locked at stance_knee, the trailing toe at (rtx, rty); with the yielding
     stance knee y[8:10] = [θ_sk, θ̇_sk] (stance_knee ignored): its shank then turns at θ̇_s − θ̇_sk.
-    The landing knee is rigid during the impact in both cases (docs/equations.md §4).
     Returns HS_TOE / HS_FLAT with the double-stance q̇ = [θ̇_f1, θ̇_r1, θ̇_r2, θ̇_r3] in out[0:4],
     HS_RELEASED with the next single stance + swing rates [θ̇_s, θ̇_w1, θ̇_w2, 0] in out[0:4],
     or −1 if singular. out[4]: the rigid impact's vertical impulse P_y (N·s) on the trailing foot
-    in the last contact configuration tested (the kept one, or the one released).
+    in the last contact configuration tested (the kept one, or the one released); out[5]: the
+    landing knee's flexion rate after the impact (0 while it stays locked).
     heel_up (heel-off): the trailing foot is on its toe with its heel raised, its ankle (sax, say)
     moving at (vax, vay) about the toe; its heel is off the ground, so the flat-foot alternative
     does not arise."""
@@ -1379,77 +1512,31 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, kappa,
         stance_knee, dk = y[8], y[9]
     pr1 = y[0]
     pr2 = y[0] - stance_knee
-    # mass matrix: M4 at the hip; rods (COM velocity + I about the COM); M3 at both ankles
-    for i in range(36):
-        M[i] = 0.0
-    M[0] += b[B_M4]
-    M[7] += b[B_M4]
-    for leg in range(2):
-        p1 = pf1 if leg == 0 else pr1
-        p2 = pf2 if leg == 0 else pr2
-        for depth, frac, mass in ((1, 0.5, b[B_M1]), (2, 0.5, b[B_M2]), (2, 1.0, b[B_M3])):
-            _hs_point_jacobian(b, leg, depth, p1, p2, frac, J, 0)
-            for i in range(n):
-                for k in range(n):
-                    M[i * n + k] += mass * (J[i] * J[k] + J[n + i] * J[n + k])
-        c1 = 2 + 2 * leg
-        M[c1 * n + c1] += b[B_M1] * b[B_L1] ** 2 / 12.0
-        M[(c1 + 1) * n + c1 + 1] += b[B_M2] * b[B_L2] ** 2 / 12.0
-    # before the strike: the hip moves with the stance leg about its ankle (knee locked)
-    ds_ = y[4]
-    z0[0] = vax - b[B_L2] * (ds_ - dk) * math.cos(pr2) - b[B_L1] * ds_ * math.cos(pr1)
-    z0[1] = vay - b[B_L2] * (ds_ - dk) * math.sin(pr2) - b[B_L1] * ds_ * math.sin(pr1)
-    z0[2] = y[5]
-    z0[3] = y[5] - y[6]
-    z0[4] = ds_
-    z0[5] = ds_ - dk
-    # the toe → trailing ankle direction d (the trailing ankle is the stance ankle)
-    dx, dy = sax - rtx, say - rty
-    # the landing heel relative to its ankle, R(ψ)(−L6, −L3), ψ the landing foot's pitch
-    psi = y[1] - y[2] + y[3]
-    rhx = -b[B_L6] * math.cos(psi) + b[B_L3] * math.sin(psi)
-    rhy = -b[B_L6] * math.sin(psi) - b[B_L3] * math.cos(psi)
-    knee_stop, flat, toe = False, False, True
+    _hs_mass_matrix(b, pf1, pf2, pr1, pr2, M, J)
+    rhx, rhy = _hs_pre_rates(b, y, pr1, pr2, dk, vax, vay, z0)
+    dx, dy = sax - rtx, say - rty   # the toe → trailing ankle direction d (the trailing ankle is the stance ankle)
+    knee_stop, flat, toe, front_slips, jk = False, False, True, False, 0.0
     status = HS_TOE
     out[4] = math.nan
-    for _it in range(6):  # at most: knee stop, foot flat, release, knee stop again
-        _hs_point_jacobian(b, 0, 2, pf1, pf2, 1.0, Gm, 0)          # front ankle pinned (2 rows)
-        if kappa > 0.0:                                            # ... or its heel, on the rocker
-            Gm[3] += -kappa * rhy
-            Gm[n + 3] += kappa * rhx
-        m = 2
-        for i in range(n):
-            Gm[m * n + i] = 0.0
-        Gm[m * n + 2], Gm[m * n + 3] = 1.0, -1.0                   # front knee locked
-        m += 1
-        i_toe = -1
-        i_ank = -1
-        if flat:
-            _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, Gm, m)      # trailing ankle pinned
-            i_ank = m
-            m += 2
-        elif toe:
-            _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
-            for i in range(n):
-                Gm[m * n + i] = dx * J[i] + dy * J[n + i]          # |ankle − toe| fixed
-            i_toe = m
-            m += 1
-        if knee_stop:
-            for i in range(n):
-                Gm[m * n + i] = 0.0
-            Gm[m * n + 4], Gm[m * n + 5] = 1.0, -1.0               # trailing knee at its stop
-            m += 1
-        if not project_velocity_kernel(M, n, Gm, m, z0, z1, pw):
+    zs = w[290:296]   # the pre-impact rates plus M⁻¹·(the landing knee's impulse jk on φ_f1, −jk on φ_f2)
+    for _it in range(8):  # at most: front knee slip, trailing knee stop, foot flat, release, knee stop again
+        _hs_knee_impulse_rates(M, z0, jk, zs, w)
+        m, i_toe, i_ank = _hs_constraints(b, Gm, J, pf1, pf2, pr1, pr2, kappa, rhx, rhy, dx, dy,
+                                          not front_slips, flat, toe, knee_stop)
+        if not project_velocity_kernel(M, n, Gm, m, zs, z1, pw):
             return -1
         # multipliers: M(z1 − z0) = Gᵀ Λ, Λ = −s (project_velocity_kernel's s)
         so = n * n + n * m + n + m * m
+        if knee_limit >= 0.0 and not front_slips:   # the lock's impulsive moment Λ_k beyond what the knee transmits
+            lam_k = -pw[so + 2]
+            if lam_k < -knee_limit or (lam_k > knee_limit and y[2] > KNEE_STOP_EPS):
+                front_slips, jk = True, (-knee_limit if lam_k < 0.0 else knee_limit)
+                continue
         if not knee_stop and stance_knee <= KNEE_STOP_EPS and z1[4] - z1[5] < 0.0:
             knee_stop = True
             continue
         if toe and not flat:
-            _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
-            vx = J[0] * z1[0] + J[1] * z1[1] + J[2] * z1[2] + J[3] * z1[3] + J[4] * z1[4] + J[5] * z1[5]
-            vy = J[6] * z1[0] + J[7] * z1[1] + J[8] * z1[2] + J[9] * z1[3] + J[10] * z1[4] + J[11] * z1[5]
+            vx, vy = _hs_rear_ankle_velocity(b, pr1, pr2, z1, J)
             pitch_rate = (dx * vy - dy * vx) / (dx * dx + dy * dy)
             if pitch_rate > PITCH_RATE_EPS and not heel_up:
                 flat = True
@@ -1469,18 +1556,17 @@ def hs_impact_kernel(b, sax, say, stance_knee, y, rtx, rty, load_impulse, kappa,
         else:
             status = HS_RELEASED
         break
-    if status == HS_RELEASED:
-        out[0], out[1], out[2], out[3] = z1[2], z1[4], z1[4] - z1[5], 0.0
-        return status
+    out[5] = z1[2] - z1[3] if front_slips else 0.0
     out[0] = z1[2]
+    if status == HS_RELEASED:
+        out[1], out[2], out[3] = z1[4], z1[4] - z1[5], 0.0
+        return status
     out[1] = z1[4]
     out[2] = z1[4] - z1[5]
     if status == HS_FLAT:
         out[3] = out[2] - out[1]
     else:
-        _hs_point_jacobian(b, 1, 2, pr1, pr2, 1.0, J, 0)
-        vx = J[0] * z1[0] + J[1] * z1[1] + J[2] * z1[2] + J[3] * z1[3] + J[4] * z1[4] + J[5] * z1[5]
-        vy = J[6] * z1[0] + J[7] * z1[1] + J[8] * z1[2] + J[9] * z1[3] + J[10] * z1[4] + J[11] * z1[5]
+        vx, vy = _hs_rear_ankle_velocity(b, pr1, pr2, z1, J)
         out[3] = (dx * vy - dy * vx) / (dx * dx + dy * dy) - (out[1] - out[2])
     return status
 

@@ -65,6 +65,12 @@ class MuscleParams:
         its pitch geared to the stance shank, ψ = −κ_f·g(s₀ − s) (g(u) = u²/2w up to u = w, then
         u − w/2; s the shank's inclination, w = ``heel_off_ramp_deg``, κ_f = ``heel_off_ratio``), so
         the ankle plantar-flexes through late stance and double stance. None: off (`paper()`).
+    landing_knee_impulse_nms: the landing knee in the heel-strike impact (docs/equations.md §4, "The
+        landing knee in the impact"), with the yielding stance knee only: None (`paper()` and the sets
+        before session 7) rigid, locked where it landed during the impact and at rest after it; a
+        number J ≥ 0 (N·m·s) the largest impulsive moment its muscles transmit (about the knee
+        extensors' moment times the contact time; 0: a free hinge): where the rigid lock would need
+        more, the knee leaves the impact moving, with exactly J across it.
     swing_knee_brake_deg / _nm_per_deg / _nms_per_deg: the terminal-swing knee brake (hamstrings):
         below this swing-knee flexion a one-sided flexing torque k_b·δ − d_b·(δ/θ_b)·θ̇_2 (δ the
         extension past θ_b; never pulling) slows the shank before heel strike. 0: off (`paper()`).
@@ -95,6 +101,7 @@ class MuscleParams:
     heel_off_ankle_deg: float | None = None
     heel_off_ratio: float = 2.0
     heel_off_ramp_deg: float = 5.0
+    landing_knee_impulse_nms: float | None = None
 
     def __post_init__(self) -> None:
         default_set = not self.stiffness_nm_per_deg
@@ -120,6 +127,10 @@ class MuscleParams:
                 raise ModelInputError(f"push_off_nm_per_kg[{key!r}]={value!r}: expected sides '1'/'2' and finite Nm/kg")
         if self.swing_knee_stop not in ("lock", "one_sided"):
             raise ModelInputError(f"swing_knee_stop={self.swing_knee_stop!r}: expected 'lock' or 'one_sided'")
+        if self.landing_knee_impulse_nms is not None and not (
+                math.isfinite(self.landing_knee_impulse_nms) and 0.0 <= self.landing_knee_impulse_nms <= 100.0):
+            raise ModelInputError(f"landing_knee_impulse_nms={self.landing_knee_impulse_nms}: expected None (rigid) "
+                                  "or 0..100 N·m·s")
         if not 0.0 <= self.push_off_knee_fraction <= 1.0:
             raise ModelInputError(f"push_off_knee_fraction={self.push_off_knee_fraction}: expected 0..1")
         if self.swing_ankle_hz <= 0 or self.swing_ankle_damping <= 0:
@@ -168,6 +179,7 @@ class MuscleParams:
             swing_knee_brake_nms_per_deg=0.0,
             stance_knee_yield=False,
             heel_off_ankle_deg=None,
+            landing_knee_impulse_nms=None,
         )
 
     # -- queries used by the phase equations -------------------------------------------------

@@ -580,6 +580,78 @@ def _polish(smap: StrideMap, u, J, steps: int):
     return u, cyc, n
 
 
+def _check_periodic_inputs(subject, params, free, target_speed_m_s, equations):
+    """`find_periodic_gait`'s argument checks: (params, free names), DEFAULT_SPEED_FREE with a target speed."""
+    if not isinstance(subject, Subject):
+        raise ModelInputError(f"subject: expected model.Subject, got {type(subject).__name__}")
+    params = MuscleParams() if params is None else params
+    if not isinstance(params, MuscleParams):
+        raise ModelInputError(f"params: expected model.MuscleParams, got {type(params).__name__}")
+    free = check_free_names(free)
+    if target_speed_m_s is not None:
+        if not (math.isfinite(target_speed_m_s) and 0.1 <= target_speed_m_s <= 3.0):
+            raise ModelInputError(f"target_speed_m_s={target_speed_m_s}: expected 0.1..3 m/s")
+        if not free:
+            free = DEFAULT_SPEED_FREE
+    if equations not in ("derived", "paper"):
+        raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
+    return params, free
+
+
+def _seed_of(smap: StrideMap, seed_ic) -> np.ndarray:
+    """A user's seed (InitialConditions or 6 / 8 values) as the stride map's initial-condition vector."""
+    seed = ((seed_ic.as_array8() if smap.knee else seed_ic.as_array()) if isinstance(seed_ic, InitialConditions)
+            else np.asarray(seed_ic, float).ravel())
+    if seed.shape == (6,) and smap.knee:
+        seed = np.concatenate([seed, WALKING_KNEE_IC_DEG])
+    if seed.shape != (smap.n_ic,) or not np.isfinite(seed).all():
+        raise ModelInputError(f"seed_ic: expected 6 finite values {IC_NAMES}" + (f" (or 8 with {KNEE_IC_NAMES})" if smap.knee else ""))
+    return seed
+
+
+def _shoot_from_starts(smap: StrideMap, seeds, p0, h, search_tol, max_iterations, say):
+    """Gauss–Newton shooting from each seed in turn until one converges: (the best result by |r|, its
+    seed, the cycles simulated, one log entry per start)."""
+    evaluations = 0
+    best: tuple | None = None
+    start_log = []
+    for k, seed in enumerate(seeds):
+        say(f"start {k + 1}/{len(seeds)} from " + ", ".join(f"{n} {v:g}" for n, v in zip(IC_NAMES, seed)))
+
+        def cb(info, k=k):
+            say(f"  iteration {info['iteration']}: max |r| {info['residual_max']:.3e} (|r| {info['residual_norm']:.3e}), "
+                f"step {info['step']} |s| {info['step_norm']:.2e}, {info['valid_trials']}/{info['trials']} trials valid, "
+                f"cond(J) {info['condition']:.2e}, {info['kinked_columns']} kinked columns, {info['evaluations']} cycles")
+        res = gauss_newton_shooting(smap, smap.to_u(seed, p0), h=h, tol=search_tol, max_iterations=max_iterations,
+                                    callback=cb)
+        evaluations += res.evaluations
+        say(f"  -> {'converged' if res.converged else 'not converged'}: {res.reason}")
+        start_log.append({"seed_ic": list(map(float, seed)), "converged": res.converged, "reason": res.reason,
+                          "residual_max": float(np.max(np.abs(res.r))), "evaluations": res.evaluations})
+        norm = np.linalg.norm(res.r) if np.all(np.isfinite(res.r)) else np.inf  # an invalid start's r is NaN
+        if best is None or norm < best[2]:
+            best = (res, seed, norm)
+        if res.converged:
+            break
+    res, seed, _ = best
+    return res, seed, evaluations, start_log
+
+
+def _periodic_reason(converged, res, cycle, rt, rd, speed_ok, tol_theta_deg, tol_dtheta_deg_s, search_tol,
+                     target_speed_m_s) -> str:
+    """The `PeriodicGait.reason` line: the shooting's verdict and the readable path's check."""
+    if converged and res.converged:
+        return f"periodic: {res.reason}; verified by simulate_cycle"
+    if converged:
+        return (f"periodic within tolerance on simulate_cycle (max |eps_theta| {rt:.2g} <= {tol_theta_deg:g} deg, "
+                f"max |eps_dtheta| {rd:.2g} <= {tol_dtheta_deg_s:g} deg/s), though the shooting did not reach "
+                f"{search_tol:g}: {res.reason}")
+    if not cycle.valid:
+        return f"{res.reason}; the answer is not a valid cycle on the readable path ({cycle.reason})"
+    return (f"{res.reason}; readable path: max |eps_theta| {rt:.3g} deg, max |eps_dtheta| {rd:.3g} deg/s"
+            + ("" if speed_ok else f", speed {cycle.speed_m_s:.4f} vs target {target_speed_m_s:.4f} m/s"))
+
+
 def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, seed_ic=None, free: Sequence[str] = (),
                        target_speed_m_s: float | None = None, *, f: float = DEFAULT_F, equations: str = "derived",
                        tol_theta_deg: float = 0.01, tol_dtheta_deg_s: float = 0.1, search_tol: float = 1e-6,
@@ -605,54 +677,13 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     per iteration (the CLI prints them on stderr).
     """
     t_start = time.perf_counter()
-    if not isinstance(subject, Subject):
-        raise ModelInputError(f"subject: expected model.Subject, got {type(subject).__name__}")
-    params = MuscleParams() if params is None else params
-    if not isinstance(params, MuscleParams):
-        raise ModelInputError(f"params: expected model.MuscleParams, got {type(params).__name__}")
-    free = check_free_names(free)
-    if target_speed_m_s is not None:
-        if not (math.isfinite(target_speed_m_s) and 0.1 <= target_speed_m_s <= 3.0):
-            raise ModelInputError(f"target_speed_m_s={target_speed_m_s}: expected 0.1..3 m/s")
-        if not free:
-            free = DEFAULT_SPEED_FREE
-    if equations not in ("derived", "paper"):
-        raise ModelInputError(f"equations={equations!r}: expected 'derived' or 'paper'")
+    params, free = _check_periodic_inputs(subject, params, free, target_speed_m_s, equations)
     p0 = [_param_value(params, n) for n in free]
     smap = StrideMap(subject, params, free, target_speed_m_s, f, equations, rows=rows)
-    if seed_ic is not None:
-        seed = ((seed_ic.as_array8() if smap.knee else seed_ic.as_array()) if isinstance(seed_ic, InitialConditions)
-                else np.asarray(seed_ic, float).ravel())
-        if seed.shape == (6,) and smap.knee:
-            seed = np.concatenate([seed, WALKING_KNEE_IC_DEG])
-        if seed.shape != (smap.n_ic,) or not np.isfinite(seed).all():
-            raise ModelInputError(f"seed_ic: expected 6 finite values {IC_NAMES}" + (f" (or 8 with {KNEE_IC_NAMES})" if smap.knee else ""))
-        seeds = [seed]
-    else:
-        seeds = _seeds(smap, params, starts, f)
+    seeds = _seeds(smap, params, starts, f) if seed_ic is None else [_seed_of(smap, seed_ic)]
     say = progress or (lambda line: None)
-    evaluations = 0 if seed_ic is not None else 19440
-    best: tuple | None = None
-    start_log = []
-    for k, seed in enumerate(seeds):
-        say(f"start {k + 1}/{len(seeds)} from " + ", ".join(f"{n} {v:g}" for n, v in zip(IC_NAMES, seed)))
-
-        def cb(info, k=k):
-            say(f"  iteration {info['iteration']}: max |r| {info['residual_max']:.3e} (|r| {info['residual_norm']:.3e}), "
-                f"step {info['step']} |s| {info['step_norm']:.2e}, {info['valid_trials']}/{info['trials']} trials valid, "
-                f"cond(J) {info['condition']:.2e}, {info['kinked_columns']} kinked columns, {info['evaluations']} cycles")
-        res = gauss_newton_shooting(smap, smap.to_u(seed, p0), h=h, tol=search_tol, max_iterations=max_iterations,
-                                    callback=cb)
-        evaluations += res.evaluations
-        say(f"  -> {'converged' if res.converged else 'not converged'}: {res.reason}")
-        start_log.append({"seed_ic": list(map(float, seed)), "converged": res.converged, "reason": res.reason,
-                          "residual_max": float(np.max(np.abs(res.r))), "evaluations": res.evaluations})
-        norm = np.linalg.norm(res.r) if np.all(np.isfinite(res.r)) else np.inf  # an invalid start's r is NaN
-        if best is None or norm < best[2]:
-            best = (res, seed, norm)
-        if res.converged:
-            break
-    res, seed, _ = best
+    res, seed, evaluations, start_log = _shoot_from_starts(smap, seeds, p0, h, search_tol, max_iterations, say)
+    evaluations += 0 if seed_ic is not None else 19440
     u, cycle, n_polish = _polish(smap, res.u, res.jacobian, polish_steps if res.converged else 0)
     evaluations += n_polish
     if n_polish > 1:
@@ -672,17 +703,8 @@ def find_periodic_gait(subject: Subject, params: MuscleParams | None = None, see
     E = cycle.global_error(f) if cycle.valid else math.nan
     speed_ok = target_speed_m_s is None or (cycle.valid and abs(cycle.speed_m_s - target_speed_m_s) <= 0.005)
     converged = bool(cycle.valid and rt <= tol_theta_deg and rd <= tol_dtheta_deg_s and speed_ok)
-    if converged and res.converged:
-        reason = f"periodic: {res.reason}; verified by simulate_cycle"
-    elif converged:
-        reason = (f"periodic within tolerance on simulate_cycle (max |eps_theta| {rt:.2g} <= {tol_theta_deg:g} deg, "
-                  f"max |eps_dtheta| {rd:.2g} <= {tol_dtheta_deg_s:g} deg/s), though the shooting did not reach "
-                  f"{search_tol:g}: {res.reason}")
-    elif not cycle.valid:
-        reason = f"{res.reason}; the answer is not a valid cycle on the readable path ({cycle.reason})"
-    else:
-        reason = (f"{res.reason}; readable path: max |eps_theta| {rt:.3g} deg, max |eps_dtheta| {rd:.3g} deg/s"
-                  + ("" if speed_ok else f", speed {cycle.speed_m_s:.4f} vs target {target_speed_m_s:.4f} m/s"))
+    reason = _periodic_reason(converged, res, cycle, rt, rd, speed_ok, tol_theta_deg, tol_dtheta_deg_s, search_tol,
+                              target_speed_m_s)
     out = PeriodicGait(
         converged=converged, reason=reason, ic=ic, params=final_params,
         free={n: float(v) for n, v in zip(free, pvals)}, target_speed_m_s=target_speed_m_s,

@@ -587,22 +587,25 @@ class DoubleStance:
 
 def heel_strike(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
                 load_impulse_ns: float = 0.0, rocker_ratio: float = 0.0, ankle_velocity=(0.0, 0.0),
-                heel_up: bool = False) -> tuple[str, np.ndarray]:
+                heel_up: bool = False, landing_knee_impulse_nms: float | None = None) -> tuple[str, np.ndarray]:
     """Heel strike as a plastic impact of the whole body with unilateral ground contacts
     (`kernels.hs_impact_kernel`): ("toe" | "flat", double-stance q̇) while the trailing foot stays on
     the ground on its toe or flat, ("released", single-stance + swing rates) when the contact law
     (`model.transitions.heel_strike_keeps_contact`, with load_impulse_ns = F_y·τ) releases it, so
     that the trailing leg leaves the ground at heel strike. rocker_ratio κ > 0: the landing heel is
     pinned (the foot starts its heel rocker), else the landing ankle. After heel-off (``heel_up``) the
-    trailing foot is on its toe: stance_ankle_xy is its moving ankle, ``ankle_velocity`` that ankle's."""
+    trailing foot is on its toe: stance_ankle_xy is its moving ankle, ``ankle_velocity`` that ankle's.
+    landing_knee_impulse_nms (y with the stance knee, 10 values): the most impulsive moment the landing
+    knee transmits (`MuscleParams.landing_knee_impulse_nms`; None: rigid); dq then has a fifth
+    value, its flexion rate after the impact."""
     status, dq, _ = heel_strike_impulse(body, stance_ankle_xy, stance_knee, y, rear_toe_xy, load_impulse_ns, rocker_ratio,
-                                        ankle_velocity, heel_up)
+                                        ankle_velocity, heel_up, landing_knee_impulse_nms)
     return status, dq
 
 
 def heel_strike_impulse(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
                         load_impulse_ns: float = 0.0, rocker_ratio: float = 0.0, ankle_velocity=(0.0, 0.0),
-                        heel_up: bool = False) -> tuple[str, np.ndarray, float]:
+                        heel_up: bool = False, landing_knee_impulse_nms: float | None = None) -> tuple[str, np.ndarray, float]:
     """`heel_strike` and the rigid impact's vertical impulse P_y (N·s) on the trailing foot in the
     last contact configuration tested (negative: the ground would have to pull it)."""
     b, _ = _body_arrays(body)
@@ -610,7 +613,9 @@ def heel_strike_impulse(body: Body, stance_ankle_xy, stance_knee: float, y: np.n
     status = K.hs_impact_kernel(b, float(stance_ankle_xy[0]), float(stance_ankle_xy[1]), float(stance_knee),
                                 np.ascontiguousarray(y, dtype=float), float(rear_toe_xy[0]), float(rear_toe_xy[1]),
                                 float(load_impulse_ns), float(rocker_ratio), out, _work(), float(ankle_velocity[0]),
-                                float(ankle_velocity[1]), bool(heel_up))
+                                float(ankle_velocity[1]), bool(heel_up),
+                                -1.0 if landing_knee_impulse_nms is None else float(landing_knee_impulse_nms))
     if status < 0:
         _singular()
-    return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], out[:4].copy(), float(out[4])
+    dq = out[:4].copy() if landing_knee_impulse_nms is None else np.append(out[:4], out[5])
+    return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], dq, float(out[4])

@@ -438,8 +438,9 @@ def heel_strike_effect(b, c, p, x, y, yhs, f0, hso, pts, w):
     """Heel strike (x: the single-stance context at the event): the landing leg's pivot (its heel
     if the heel rocker starts, `heel_rocker_starts`, else its ankle), the trailing foot's pre-impact
     load (the contact law), the whole body's plastic impact (`kernels.hs_impact_kernel`), and the
-    state mapped into double stance, y = [q, q̇] (with the landing knee's [θ, 0] when y carries a
-    knee: rigid in the impact), or, if the trailing foot is released, into the next single stance.
+    state mapped into double stance, y = [q, q̇] (with the landing knee's [θ, θ̇] when y carries a
+    knee: θ̇ = 0 with the rigid law, the impact's rate where it slips, P_HS_KNEE_LIMIT), or, if
+    the trailing foot is released, into the next single stance.
     x becomes the double-stance context (X_SIDE the front side, X_KNEE the landing knee, X_AX, X_AY
     the front pivot, X_TX, X_TY the trailing toe, the rocker's κ, c_f); released, X_AX, X_AY, X_KNEE
     are the next stance's (X_SIDE its swing side). yhs, f0 scratch (len(y)), hso (6): the impact's
@@ -470,14 +471,16 @@ def heel_strike_effect(b, c, p, x, y, yhs, f0, hso, pts, w):
         dds_ = f0[4] - (f0[9] if knee_dof else 0.0)
         aay = K.toe_ankle_kernel(b, p, x[X_HO_S0], x[X_TX], x[X_TY], s_, ds_, dds_)[5]
     load_impulse = K.stance_foot_load_kernel(b, cax, cay, stance_knee, yhs, f0, aay) * p[K.P_HS_CONTACT_S]
-    contact = K.hs_impact_kernel(b, cax, cay, stance_knee, yhs, rtx, rty, load_impulse, kappa, hso, w, cvx, cvy, heel_up)
+    knee_limit = p[K.P_HS_KNEE_LIMIT] if knee_dof else -1.0   # the landing knee's impact law (docs/equations.md §4)
+    contact = K.hs_impact_kernel(b, cax, cay, stance_knee, yhs, rtx, rty, load_impulse, kappa, hso, w, cvx, cvy, heel_up,
+                                 knee_limit)
     if contact < 0:
         return R_SINGULAR, contact, step_m
     if contact == K.HS_RELEASED and rocker:
         return R_ROCKER, contact, step_m
     y[0], y[1], y[2], y[3] = q0, q1, q2, q3
-    if knee_dof:   # the landing knee: rigid in the impact, at rest after it
-        y[8], y[9] = front_knee, 0.0
+    if knee_dof:   # the landing knee: at rest after a rigid impact, flexing at hso[5] after a free one
+        y[8], y[9] = front_knee, hso[5]
     if contact == K.HS_RELEASED:   # the trailing leg leaves the ground at heel strike
         y[4], y[5], y[6], y[7] = hso[0], hso[1], hso[2], -(hso[1] - hso[2])
     else:
