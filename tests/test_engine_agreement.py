@@ -7,7 +7,8 @@ Lanes (seeded, ~280, simulate_cycle run once per lane in a module fixture):
 * 24 valid lanes and one lane per failure reason taken from Table 1's grid (so every reason and
   enough valid cycles are compared; the engine only picks them, the reference decides);
 * 24 random lanes with Table 1's printed parameters (toe stubs, landings behind), 24 with the
-  one-sided knee stop (knee unlock events), 6 with the printed equations (Eq. 11 has no solution).
+  one-sided knee stop (knee unlock events), 6 with the printed equations (Eq. 11 has no solution),
+  24 with the landing knee free in the heel-strike impact (`landing_knee_impulse_nms = 0`).
 """
 from __future__ import annotations
 
@@ -57,6 +58,8 @@ def _lanes():
     groups.append(("paper params", MuscleParams.paper(), "derived", *_random(rng, 24)))
     groups.append(("one-sided knee", MuscleParams(swing_knee_stop="one_sided"), "derived", *_random(rng, 24)))
     groups.append(("paper equations", MuscleParams.paper(), "paper", *_random(rng, 6)))
+    # the landing knee as a free hinge in the heel-strike impact (the limited law's extreme, J = 0)
+    groups.append(("free landing knee", MuscleParams(landing_knee_impulse_nms=0.0), "derived", *_random(rng, 24)))
     return groups
 
 
