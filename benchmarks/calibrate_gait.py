@@ -38,6 +38,12 @@ at rtol 1e-9; lanes already simulated are cached) minimises the sum of squares o
 
     python benchmarks/calibrate_gait.py [--keys all|K1,K2,..] [--cases male,female,speed1.0,speed1.3]
                                         [--iterations 40] [--seconds 220] [--start RUN.json] [--out RUN.json]
+                                        [--heel-off ANKLE,RATIO,RAMP] [--landing-knee J] [--open-start]
+
+--landing-knee J starts with the landing knee's impulse limit `MuscleParams.landing_knee_impulse_nms`
+= J (N·m·s) and calibrates it as the key ``knee_imp`` (unless --keys leaves it out: then J stays
+fixed); --open-start lets a case whose start has no periodic gait start from the solver's nearest
+valid cycle (its periodicity rows then pull it onto a fixed point).
 
 Without --start it starts from `MuscleParams()` and finds each case's fixed point first. Prints the
 objective by block (start, final), then each case's polished periodic cycle; --out writes
@@ -58,7 +64,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-from model import WALKING_IC_DEG, MuscleParams, Subject  # noqa: E402
+from model import MuscleParams, Subject  # noqa: E402
 from model.engine import simulate_lanes  # noqa: E402
 from model.periodic import (DEFAULT_F, DEFAULT_SPEED_FREE, DEP_IDX, FREE_IDX, FREE_PARAMETERS,  # noqa: E402
                             SPEED_SCALE_M_S, gauss_newton_shooting, with_free_values)

@@ -166,7 +166,9 @@ def main() -> None:
         extra = {}
         for item in args.override.split(","):
             k, v = item.split("=")
-            extra[k] = type(getattr(base, k))(float(v)) if not isinstance(getattr(base, k), bool) else bool(float(v))
+            cur = getattr(base, k)
+            extra[k] = (None if v == "None" else bool(float(v)) if isinstance(cur, bool)
+                        else float(v) if cur is None else type(cur)(float(v)))
         params = dataclasses.replace(base, **extra)
         print(f"overrides: {extra}")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from model import InitialConditions, MuscleParams, Subject, simulate_cycle
+from model import InitialConditions, Subject, simulate_cycle
 from model.engine import REASON_CODES, simulate_lanes
 
 STATURES, MASSES = (1.51, 1.70, 1.88), (51.0, 88.0, 125.0)

@@ -12,7 +12,6 @@ The printed Eq. 11 has L4 where L3 stands here (and L3 for L4 + L5) and −L1 co
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -329,7 +329,6 @@ class StrideMap:
         self.knee = bool(params.stance_knee_yield) and equations != "paper"
         self.n_ic = 8 if self.knee else 6
         self._params_cache: dict[tuple, MuscleParams | None] = {}
-        self.last_speed: np.ndarray | None = None
 
     @property
     def n_unknowns(self) -> int:
@@ -388,7 +387,6 @@ class StrideMap:
         m = self.n_rows
         R = np.full((k, m), np.nan)
         ok = np.zeros(k, bool)
-        speed = np.full(k, np.nan)
         groups: dict[tuple, list[int]] = {}
         for i in range(k):
             groups.setdefault(tuple(np.round(U[i, self.n_ic:] * self.pscale, 12)) if self.free else (), []).append(i)
@@ -402,8 +400,6 @@ class StrideMap:
             lanes = self.lanes(ic, params)
             R[rows] = self.residual_rows(lanes)
             ok[rows] = lanes.valid
-            speed[rows] = lanes.speed_m_s
-        self.last_speed = speed
         return R, ok
 
 

@@ -128,7 +128,6 @@ class StanceSwing:
         self._p = K.param_vector(self.params)
         self._paper = self.equations == "paper"
         self._w = _work()
-        self._c_paper = float(self._c[K.C_PAPER_STANCE])
         self._ax, self._ay = float(self.stance_ankle_xy[0]), float(self.stance_ankle_xy[1])
         _, _, self._tx, self._ty = K.foot_points_kernel(self._b, self._ax, self._ay, 0.0)
         if self.toe:
@@ -260,11 +259,6 @@ class StanceSwing:
         return K.swing_heel_toe_y(self._b, ax, ay, float(self.stance_knee), np.ascontiguousarray(y, dtype=float))
 
     # -- geometry ------------------------------------------------------------------------
-    def hip_xy(self, ths: float, knee: float | None = None) -> np.ndarray:
-        """The hip for a stance hip angle and knee (on the flat foot's ankle; `hip_of` on the toe)."""
-        knee = self.stance_knee if knee is None else knee
-        return np.array(K.stance_hip(self._b, self._ax, self._ay, float(knee), float(ths)))
-
     def hip_of(self, y) -> np.ndarray:
         """The hip for the phase state y."""
         ax, ay = self.ankle_motion(y)[:2]
@@ -367,10 +361,8 @@ class DoubleStance:
         else:
             self.front = Chain([Link(b.L2, b.M2), Link(b.L1, b.M1, b.M4)], self.front_ankle_xy)
         self.rear = Chain([Link(b.foot_link_m, 0.0, b.M3), Link(b.L2, b.M2), Link(b.L1, b.M1)], self.rear_toe_xy)
-        d0 = b.foot_link_angle_rad
-        # a = S q + a0 for [front shank, front thigh, rear foot, rear shank, rear thigh].
+        # ȧ = S q̇ for the link angles a of [front shank, front thigh, rear foot, rear shank, rear thigh].
         self._S = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 1, -1, 1], [0, 1, -1, 0], [0, 1, 0, 0]], dtype=float)
-        self._a0 = np.array([HALF_PI - self.front_knee, HALF_PI, math.pi - d0, HALF_PI, HALF_PI])
         self._b, self._c = _body_arrays(b)
         self._p = K.param_vector(self.params)
         self._w = _work()

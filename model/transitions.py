@@ -35,6 +35,13 @@ Heel-strike contact law (`heel_strike_keeps_contact`)
     The velocity jump itself is the rigid projection (τ is short against every phase), only the
     unilateral decision counts the finite load.
 
+The landing knee in the impact (`heel_strike_effect`, with the yielding stance knee)
+    MuscleParams.landing_knee_impulse_nms = J (kernels.P_HS_KNEE_LIMIT; < 0 in the vector: None,
+    the rigid law): the landing knee's muscles transmit at most J N·m·s of impulsive moment; where
+    the rigid lock needs more (|Λ_k| > J) the knee leaves the impact moving with ∓J across it, and
+    double stance starts with that knee rate (y[9]); a straight knee's stop takes any extending
+    impulse. docs/equations.md §4.
+
 Effects (`ss_start`, `ss_effect`, `heel_strike_effect`, `ds_start`, `ds_effect`, `toe_off_effect`)
     What happens when an event fires, and at each phase start: the impacts (kernels), the modes
     that change (knee locked, ankle held/free/locked, the stance knee's mode, foot flat, rocker),
