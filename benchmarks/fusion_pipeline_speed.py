@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--rate-hz", type=float, default=200.0)
     ap.add_argument("--repeat", type=int, default=2)
-    ap.add_argument("--log", help="use this two-shank MCAP instead of writing one (e.g. a log kept from an earlier run)")
+    ap.add_argument("--log", help="use this two-shank MCAP (written there first if it does not exist) instead of a temporary one")
     ap.add_argument("--modes", default="whole,windows,events-cli", help="comma-separated: whole, windows, events-cli")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--mode", default="whole", help=argparse.SUPPRESS)
@@ -111,7 +111,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(args.log) if args.log else Path(tmp) / "long.mcap"
         t = time.perf_counter()
-        if not args.log:
+        if not path.exists():  # --log FILE is written on the first run and reused after
             make_log(path, args.minutes, args.rate_hz)
         print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs",
               file=sys.stderr)
