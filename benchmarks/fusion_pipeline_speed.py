@@ -56,8 +56,12 @@ def events_cli(path: str) -> dict:
             "lines": len(out.read_text().splitlines())}
 
 
-def child(path: str, mode: str = "whole") -> dict:
-    import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
+def child(path: str, mode: str = "whole", kernels: str = "numpy") -> dict:
+    import fusion.shank_kf as skf
+
+    skf.KERNELS = kernels
+    if kernels == "numba":
+        import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
     from fusion.recording import detect_events
     from fusion.shank_kf import ShankKalman
     from ingest import open_recording
@@ -90,7 +94,7 @@ def child(path: str, mode: str = "whole") -> dict:
     return {"decode_s": t1 - t0, "events_s": t2 - t1, "filter_s": t3 - t2, "total_s": t3 - t0, "cpu_s": c3 - c0, "samples": n,
             "duration_s": float(rec.imus[0].time_s[-1] - rec.imus[0].time_s[0]), "events": len(ev.events),
             "peak_rss_mb": overall if resets else peak_rss_mb(), "rss_after_imports_mb": base,
-            "stage_peak_rss_mb": stage_peaks if resets else None}
+            "stage_peak_rss_mb": stage_peaks if resets else None, "numba_imported": "numba" in sys.modules}
 
 
 def main(argv=None) -> int:
@@ -100,11 +104,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--log", help="use this two-shank MCAP (written there first if it does not exist) instead of a temporary one")
     ap.add_argument("--modes", default="whole,windows,events-cli", help="comma-separated: whole, windows, events-cli")
+    ap.add_argument("--kernels", default="numpy", help="comma-separated filter kernels (fusion.shank_kf.KERNELS): numpy, numba")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--mode", default="whole", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(events_cli(args.child) if args.mode == "events-cli" else child(args.child, args.mode)))
+        print(json.dumps(events_cli(args.child) if args.mode == "events-cli" else child(args.child, args.mode, args.kernels)))
         return 0
     from ingest_read import make_log
 
@@ -118,14 +123,16 @@ def main(argv=None) -> int:
         print(f"log: {args.minutes:g} min, 2 shanks at {args.rate_hz:g} Hz, {path.stat().st_size / 1e6:.1f} MB (written in "
               f"{time.perf_counter() - t:.1f} s)", file=sys.stderr)
         rows = []
-        for mode in args.modes.split(","):
+        runs = [(m, k) for m in args.modes.split(",") for k in (args.kernels.split(",") if m != "events-cli" else ["–"])]
+        for mode, kern in runs:
+            label = mode if kern == "–" else f"{mode} ({kern})"
             for i in range(args.repeat):
-                out = subprocess.run([sys.executable, __file__, "--child", str(path), "--mode", mode], check=True, capture_output=True,
-                                     text=True).stdout
+                out = subprocess.run([sys.executable, __file__, "--child", str(path), "--mode", mode, "--kernels", kern if kern != "–" else "numpy"],
+                                     check=True, capture_output=True, text=True).stdout
                 r = json.loads(out.strip().splitlines()[-1])
-                rows.append((mode, r))
-                _print_run(mode, i, r)
-        print("\n| path | total s | CPU s | x real time | peak RSS MB | after imports MB | decode / events / filter peak MB |")
+                rows.append((label, r))
+                _print_run(label, i, r)
+        print("\n| path (filter kernels) | total s | CPU s | x real time | peak RSS MB | after imports MB | decode / events / filter peak MB |")
         print("|---|---|---|---|---|---|---|")
         for mode, r in rows:
             st = r.get("stage_peak_rss_mb") or {}
@@ -136,13 +143,13 @@ def main(argv=None) -> int:
 
 
 def _print_run(mode: str, i: int, r: dict) -> None:
-    if mode == "events-cli":
+    if mode.startswith("events-cli"):
         print(f"{mode} run {i + 1}: ppclmp events {r['total_s']:.2f} s (CPU {r['cpu_s']:.2f} s, exit {r['rc']}), {r['lines']} lines; "
               f"peak RSS {r['peak_rss_mb']:.0f} MB (imports included)")
         return
     print(f"{mode} run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
           f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time (CPU {r['cpu_s']:.2f} s); {r['events']} events; "
-          f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
+          f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB); numba imported: {r['numba_imported']}")
     if r["stage_peak_rss_mb"]:
         print("  peak RSS by stage: " + ", ".join(f"{k} {v:.0f} MB" for k, v in r["stage_peak_rss_mb"].items()))
 

@@ -159,6 +159,36 @@ class ShankKinematics:
         return mean, cov
 
 
+KERNELS = "numpy"
+"""Which implementation runs the forward pass and the RTS smoother: ``"numpy"`` (`fusion._kalman_np`,
+associative scans over blocks: no numba, whose import and first kernel call alone take ≈ 155 MB and
+≈ 1.5 s) or ``"numba"`` (`fusion._kalman_scan`, the compiled per-sample loops). The same recursions
+to round-off (≈ 1e-13 relative; tests/test_fusion_shank_kf.py)."""
+
+
+def _kernels():
+    """The module with ``forward_scan`` and ``rts_scan`` that `KERNELS` names."""
+    if KERNELS == "numba":
+        from . import _kalman_scan
+
+        return _kalman_scan
+    if KERNELS == "numpy":
+        from . import _kalman_np
+
+        return _kalman_np
+    raise FusionError(f"fusion.shank_kf.KERNELS={KERNELS!r}: expected 'numpy' or 'numba'")
+
+
+def _rts_mean_only(xs, ps, pp, dt: float) -> None:
+    """The RTS smoother's mean in place (xs); ps is then not the smoothed covariance (the numpy
+    kernels skip it, the numba ones compute it anyway)."""
+    k = _kernels()
+    if KERNELS == "numpy":
+        k.rts_scan(xs, ps, pp, dt, covariance=False)
+    else:
+        k.rts_scan(xs, ps, pp, dt)
+
+
 _PREP_BLOCK = 65536
 """Samples per block of `ShankKalman.prepare`'s per-sample gates."""
 
@@ -320,7 +350,7 @@ class ShankKalman:
     def _forward6(self, gyro, z_acc, dt, x0, P0, r_acc):
         """The compiled forward pass (`fusion._kalman_scan.forward_scan`): covariances as (n, 6)
         upper entries [00, 01, 02, 11, 12, 22]."""
-        from ._kalman_scan import forward_scan
+        forward_scan = _kernels().forward_scan
 
         m = self.matrices(dt)
         Q = m["Q"]
@@ -338,7 +368,7 @@ class ShankKalman:
     def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float):
         """RTS smoother over a forward pass: filterpy's `rts_smoother` recursion, compiled
         (`fusion._kalman_scan.rts_scan`; a test checks it against filterpy to round-off)."""
-        from ._kalman_scan import rts_scan
+        rts_scan = _kernels().rts_scan
 
         iu = ([0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2])
         xsm = np.array(xs, dtype=float, copy=True)
@@ -350,7 +380,7 @@ class ShankKalman:
     def fit(self, imu: ImuRecording, smooth: bool = True, keep_filtered: bool = True) -> "ShankKalman":
         """Filter (and smooth) `imu`. ``keep_filtered=False`` does not keep the forward pass as
         ``filtered_`` (its arrays are smoothed in place: half the memory on a long log)."""
-        from ._kalman_scan import rts_scan
+        rts_scan = _kernels().rts_scan
 
         prep = self.prepare(imu)
         dt = prep["dt"]
@@ -414,14 +444,12 @@ class ShankKalman:
     def _add_stride_gravity(self, prep: dict, xs, ps, pp, strides=None) -> int:
         """Second pass input: the gyro-integrated angle's offset from each steady stride's mean
         specific force, as an angle measurement at the stride's midpoint. Returns how many.
-        Smooths the forward pass (xs, ps) in place: the caller runs the filter again after it."""
-        from ._kalman_scan import rts_scan
-
+        Smooths the forward pass's mean (xs) in place: the caller runs the filter again after it."""
         strides = self.steady_strides(prep) if strides is None else strides
         if not strides:
             return 0
         xsm = xs
-        rts_scan(xsm, ps, pp, float(prep["dt"]))  # in place: the smoothed angle, the best trajectory to rotate by
+        _rts_mean_only(xsm, ps, pp, float(prep["dt"]))  # in place: the smoothed angle, the best trajectory to rotate by
         theta = xsm[:, 0] + prep["offset"]          # the sensor's own inclination estimate
         var = (self.params.stride_gravity_noise_deg * RAD_PER_DEG) ** 2
         rot = np.concatenate([[0.0], np.cumsum(np.nan_to_num(prep["force"] * np.exp(-1j * theta)))])  # strides: all finite
@@ -540,7 +568,7 @@ class _ChunkedPass:
 
     def _block(self, a: int, b: int, x_prev, p_prev):
         """Forward pass over [a, b); from (x0, P0) at a = 0, else from the posterior at a - 1."""
-        from ._kalman_scan import forward_scan
+        forward_scan = _kernels().forward_scan
 
         prep, lead = self.prep, 0 if a == 0 else 1
         g = np.empty(b - a + lead)
@@ -558,8 +586,9 @@ class _ChunkedPass:
         forward_scan(g, z, r, float(self.prep["dt"]), *self.q, self.rg, np.array(x0, dtype=float), np.array(p0, dtype=float), xs, ps, pp)
         return xs[lead:], ps[lead:], pp[lead:]
 
-    def run(self, visit) -> None:
-        from ._kalman_scan import rts_scan
+    def run(self, visit, covariance: bool = True) -> None:
+        """``covariance=False``: the visits get the smoothed mean only (ps is not smoothed)."""
+        rts_scan = _kernels().rts_scan if covariance else _rts_mean_only
 
         n, c, dt = self.prep["gyro"].size, self.chunk, float(self.prep["dt"])
         edges = list(range(0, n, c)) + [n]
@@ -595,7 +624,7 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         def keep_angle(a, xs, ps):
             ang[a:a + xs.shape[0]] = xs[:, 0]
 
-        _ChunkedPass(kal, prep, chunk).run(keep_angle)
+        _ChunkedPass(kal, prep, chunk).run(keep_angle, covariance=False)
         need = np.unique(np.array([i for s in strides for i in s], dtype=np.int64))
         rot = np.empty(need.size, dtype=complex)
         carry, j = 0.0 + 0.0j, 0

@@ -97,16 +97,21 @@ def test_same_toe_off_initial_conditions_on_the_samples(name):
     np.testing.assert_allclose(best.mean, e_ref, rtol=0, atol=1e-9)  # the recording path uses the windows
 
 
-def test_fit_windows_with_a_gyro_gap_and_odd_blocks():
+@pytest.mark.parametrize("kernels", ["numpy", "numba"])
+def test_fit_windows_with_a_gyro_gap_and_odd_blocks(monkeypatch, kernels):
     """Blocks of 2 samples, one sample short of the log and a last block of one sample; a gyro gap
-    (non-finite samples skip their update) inside a block boundary: still the whole pass's numbers."""
+    (non-finite samples skip their update) inside a block boundary: still the whole pass's numbers —
+    bit for bit with the sequential numba loops, to round-off (1e-12 of each quantity's scale) with
+    the numpy scans, whose blocks of `fusion._kalman_np.BLOCK` then start at other samples."""
+    monkeypatch.setattr(skf, "KERNELS", kernels)
     imu = synthesize_walk(n_strides=12, rate_hz=200, seed=4, standing_s=1.0).recording.imu("left", "shank")
     imu.gyro_rad_s[500:520] = np.nan
     ref = ShankKalman().fit(imu, keep_filtered=False).result_
     to = GyroEventDetector().detect(imu).events_.toe_offs
     n = imu.n_samples
+    tol = 0.0 if kernels == "numba" else 1e-12
     for chunk in (2, 3, n - 1, (n - 1) // 2, 510):
         win = ShankKalman().fit_windows(imu, to, chunk=chunk)
         for t in to:
-            np.testing.assert_array_equal(win.at(t)[0], ref.at(t)[0])
-            np.testing.assert_array_equal(win.at(t)[1], ref.at(t)[1])
+            for got, want in zip(win.at(t), ref.at(t)):
+                np.testing.assert_allclose(got, want, rtol=0, atol=tol * np.abs(want).max())

@@ -1,0 +1,361 @@
+"""The shank filter's forward pass and RTS smoother in numpy alone, as associative scans.
+
+The same model and the same interface as `fusion._kalman_scan` (numba): F = [[1, dt, 0], [0, 1, 0],
+[0, 0, 1]], Q from (q00, q01, q11, q22), per sample a gyro row H = [0, 1, 1] (noise rg) and an
+accelerometer-angle row H = [1, 0, 0] (noise r_acc[k]), each skipped where its value is NaN;
+sample 0 is an update of (x0, p0) without a prediction; covariances as their six upper entries
+[00, 01, 02, 11, 12, 22]. Instead of a per-sample loop (numba's import and first kernel call cost
+≈ 155 MB and ≈ 1.5 s, more than a 60-minute log's whole memory goal; a Python loop ≈ 2 µs a sample),
+each pass is a prefix scan over blocks of `BLOCK` samples with an associative operator,
+vectorised over the samples (log2(BLOCK) levels):
+
+* forward — Särkkä & García-Fernández (2021), "Temporal parallelization of Bayesian smoothers"
+  (IEEE TAC 66(1), Lemmas 7–8): element (A, b, C, η, J) per sample; the filtered mean and
+  covariance at k are b and C of the prefix up to k. A block starts from the previous block's last
+  posterior, predicted (so blocks chain exactly as the sequential pass does);
+* backward — the RTS recursion x̂_k = E_k x̂_{k+1} + (x_k − E_k F x_k), P̂_k = E_k P̂_{k+1} E_kᵀ +
+  (P_k − E_k Pp_{k+1} E_kᵀ) with E_k = P_k Fᵀ Pp_{k+1}⁻¹ (the same paper's Lemma 10): an affine map
+  per sample, composed by a suffix scan, block by block from the end.
+
+The two measurement rows are one joint update with a diagonal R (the sequential rows of the numba
+pass give the same posterior). Agreement with the numba pass: tests/test_fusion_shank_kf.py.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+BLOCK = 16384
+"""Samples per scan block (≈ 8 MB of scan arrays; the result arrays are the caller's)."""
+
+_I3 = np.eye(3)[:, :, None]
+
+# Matrices are (3, 3, m) and vectors (3, m): the sample axis last, so each entry is one contiguous
+# run of samples (numpy's stacked matmul on (m, 3, 3) is ≈ 3× slower here; einsum is faster for
+# the matrix-vector products, slower for these matrix products on strided and gathered blocks).
+
+
+def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    return A[:, 0, None] * B[None, 0] + A[:, 1, None] * B[None, 1] + A[:, 2, None] * B[None, 2]
+
+
+def _mv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.einsum("ijm,jm->im", A, v)
+
+
+def _tr(A: np.ndarray) -> np.ndarray:
+    return A.transpose(1, 0, 2)
+
+
+def _sym(A: np.ndarray) -> np.ndarray:
+    return 0.5 * (A + _tr(A))
+
+
+def _inv3(M: np.ndarray) -> np.ndarray:
+    """Inverse of each 3×3 matrix of M (3, 3, m) by cofactors."""
+    a, b, c = M[0, 0], M[0, 1], M[0, 2]
+    d, e, f = M[1, 0], M[1, 1], M[1, 2]
+    g, h, i = M[2, 0], M[2, 1], M[2, 2]
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    r = 1.0 / (a * A + b * B + c * C)
+    out = np.empty_like(M)
+    out[0, 0], out[1, 0], out[2, 0] = A * r, B * r, C * r
+    out[0, 1], out[1, 1], out[2, 1] = (c * h - b * i) * r, (a * i - c * g) * r, (b * g - a * h) * r
+    out[0, 2], out[1, 2], out[2, 2] = (b * f - c * e) * r, (c * d - a * f) * r, (a * e - b * d) * r
+    return out
+
+
+def _filter_op(e1, e2):
+    """(A, b, C, η, J) of the earlier element e1 combined with the later e2."""
+    A1, b1, C1, n1, J1 = e1
+    A2, b2, C2, n2, J2 = e2
+    W = _inv3(_I3 + _mm(C1, J2))
+    M = _mm(A2, W)
+    N = _tr(_mm(W, A1))  # A1ᵀ (I + J2 C1)⁻¹, as (I + J2 C1) = (I + C1 J2)ᵀ
+    return (_mm(M, A1), _mv(M, b1 + _mv(C1, n2)) + b2, _sym(_mm(_mm(M, C1), _tr(A2))) + C2,
+            _mv(N, n2 - _mv(J2, b1)) + n1, _sym(_mm(_mm(N, J2), A1)) + J1)
+
+
+def _smooth_op(later, earlier):
+    """(E, g, L) of the earlier sample's map applied after the later one's (a suffix scan)."""
+    E2, g2, L2 = later
+    E1, g1, L1 = earlier
+    return (_mm(E1, E2), _mv(E1, g2) + g1, _sym(_mm(_mm(E1, L2), _tr(E1))) + L1)
+
+
+def _smooth_mean_op(later, earlier):
+    """`_smooth_op` without the covariance: (E, g)."""
+    E2, g2 = later
+    E1, g1 = earlier
+    return (_mm(E1, E2), _mv(E1, g2) + g1)
+
+
+def _scan(elems: tuple, op) -> tuple:
+    """Inclusive prefix scan over the last axis of the elements (a tuple of arrays) under
+    `op(earlier, later)`: pairs are combined, their prefix found recursively, the rest filled in."""
+    n = elems[0].shape[-1]
+    if n == 1:
+        return elems
+    m = n // 2
+    sp = _scan(op(tuple(e[..., 0:2 * m:2] for e in elems), tuple(e[..., 1:2 * m:2] for e in elems)), op)
+    out = tuple(np.empty_like(e) for e in elems)
+    for o, e, s in zip(out, elems, sp):
+        o[..., 0] = e[..., 0]
+        o[..., 1:2 * m:2] = s
+    cnt = (n - 1) // 2
+    if cnt:
+        for o, r in zip(out, op(tuple(s[..., :cnt] for s in sp), tuple(e[..., 2::2] for e in elems))):
+            o[..., 2::2] = r
+    return out
+
+
+def _pair_ids(k1: np.ndarray, k2: np.ndarray, n2: int, n1: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct pairs (k1[i], k2[i]) as (codes k1·n2 + k2 sorted, index of each pair's code);
+    by a dense table where the code range is small (np.unique sorts: ~10× slower)."""
+    key = k1.astype(np.int64) * n2 + k2
+    if n1 * n2 <= 8 * key.size + 64:
+        present = np.zeros(n1 * n2, dtype=bool)
+        present[key] = True
+        uk = np.flatnonzero(present)
+        return uk, (np.cumsum(present) - 1)[key]
+    uk, inv = np.unique(key, return_inverse=True)
+    return uk, inv
+
+
+class _Shared:
+    """Filter elements whose matrices are shared: element i has the vectors b[:, i], η[:, i] and
+    the matrices A, C, J [..., ids[i]] (the matrices depend only on which rows were measured with
+    which noise, not on the values: along a walk nearly every sample has the same ones)."""
+
+    __slots__ = ("ids", "A", "C", "J", "b", "eta")
+
+    def __init__(self, ids, A, C, J, b, eta):
+        self.ids, self.A, self.C, self.J, self.b, self.eta = ids, A, C, J, b, eta
+
+    def part(self, sl: slice) -> "_Shared":
+        return _Shared(self.ids[sl], self.A, self.C, self.J, self.b[:, sl], self.eta[:, sl])
+
+
+def _pair_op(e1: _Shared, e2: _Shared) -> _Shared:
+    """`_filter_op` of e1[i] (earlier) with e2[i] (later), the matrices once per distinct pair."""
+    n2 = e2.A.shape[-1]
+    uk, inv = _pair_ids(e1.ids, e2.ids, n2, e1.A.shape[-1])
+    li, ri = uk // n2, uk % n2
+    A1, C1, J1 = e1.A[..., li], e1.C[..., li], e1.J[..., li]
+    A2, C2, J2 = e2.A[..., ri], e2.C[..., ri], e2.J[..., ri]
+    W = _inv3(_I3 + _mm(C1, J2))
+    M = _mm(A2, W)
+    N = _tr(_mm(W, A1))
+    A = _mm(M, A1)
+    C = _sym(_mm(_mm(M, C1), _tr(A2))) + C2
+    J = _sym(_mm(_mm(N, J2), A1)) + J1
+    b = _mv(M[..., inv], e1.b + _mv(e1.C[..., e1.ids], e2.eta)) + e2.b
+    eta = _mv(N[..., inv], e2.eta - _mv(e2.J[..., e2.ids], e1.b)) + e1.eta
+    return _Shared(inv, A, C, J, b, eta)
+
+
+def _prefix_op(b1: np.ndarray, C1: np.ndarray, e2: _Shared) -> tuple[np.ndarray, np.ndarray]:
+    """`_filter_op` of prefixes from the block's first sample (A = 0, η = 0, J = 0: a filtered mean
+    b1 and covariance C1) with the later elements e2: (b, C)."""
+    A2, C2, J2 = e2.A[..., e2.ids], e2.C[..., e2.ids], e2.J[..., e2.ids]
+    M = _mm(A2, _inv3(_I3 + _mm(C1, J2)))
+    return _mv(M, b1 + _mv(C1, e2.eta)) + e2.b, _sym(_mm(_mm(M, C1), _tr(A2))) + C2
+
+
+def _step(b1: np.ndarray, C1: np.ndarray, g, z, ra, rg: float, dt: float, Q: np.ndarray):
+    """One predict + update of the filtered (b1, C1) (3, m), (3, 3, m) with the samples' gyro g and
+    angle z (NaN: that row is not measured), the joint update P − P Hᵀ S⁻¹ H P: (x, P)."""
+    x = b1.copy()
+    x[0] += dt * b1[1]
+    P = C1.copy()
+    P[:, 0] += dt * C1[:, 1]          # C Fᵀ
+    P[0] += dt * P[1]                 # F (C Fᵀ)
+    P += Q[:, :, None]
+    mg, ma = np.isfinite(g), np.isfinite(z)
+    Pg, Pa = P[:, 1] + P[:, 2], P[:, 0].copy()
+    s11, s12, s22 = Pg[1] + Pg[2] + rg, Pg[0], Pa[0] + ra
+    both = mg & ma
+    det = np.where(both, s11 * s22 - s12 * s12, 1.0)
+    w11 = np.where(both, s22 / det, np.where(mg, 1.0 / s11, 0.0))
+    w22 = np.where(both, s11 / det, np.where(ma, 1.0 / s22, 0.0))
+    w12 = np.where(both, -s12 / det, 0.0)
+    Kg, Ka = Pg * w11 + Pa * w12, Pg * w12 + Pa * w22
+    x += Kg * (np.where(mg, g, 0.0) - np.where(mg, x[1] + x[2], 0.0)) + Ka * (np.where(ma, z, 0.0) - np.where(ma, x[0], 0.0))
+    P -= Kg[:, None] * Pg[None] + Ka[:, None] * Pa[None]   # K (H P) with K = P Hᵀ W: the rows of H P are Pgᵀ, Paᵀ
+    return x, 0.5 * (P + _tr(P))
+
+
+def _prefix_scan(e: _Shared, raw=None) -> tuple[np.ndarray, np.ndarray]:
+    """Filtered mean (3, n) and covariance (3, 3, n) at every element: the prefixes of `e`, whose
+    first element is an update of its own prior (A = 0, η = 0, J = 0). `raw` = (gyro, angle,
+    r_acc, rg, dt, Q) where the elements are single samples: the even ones are then one Kalman
+    step from the odd prefix before them (the same update, fewer operations)."""
+    n = e.ids.size
+    if n == 1:
+        return e.b.copy(), e.C[..., e.ids]
+    m = n // 2
+    pb, pC = _prefix_scan(_pair_op(e.part(slice(0, 2 * m, 2)), e.part(slice(1, 2 * m, 2))))
+    b, C = np.empty((3, n)), np.empty((3, 3, n))
+    b[:, 0], C[..., 0] = e.b[:, 0], e.C[..., e.ids[0]]
+    b[:, 1:2 * m:2], C[..., 1:2 * m:2] = pb, pC
+    cnt = (n - 1) // 2
+    if cnt:
+        if raw is not None:
+            g, z, ra, rg, dt, Q = raw
+            b[:, 2::2], C[..., 2::2] = _step(pb[:, :cnt], pC[..., :cnt], g[2::2], z[2::2], ra[2::2], rg, dt, Q)
+        else:
+            b[:, 2::2], C[..., 2::2] = _prefix_op(pb[:, :cnt], pC[..., :cnt], e.part(slice(2, None, 2)))
+    return b, C
+
+
+_IDX6 = ([0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2])
+
+
+def _full(p6: np.ndarray) -> np.ndarray:
+    """(m, 6) upper entries → (3, 3, m)."""
+    return p6.T[[[0, 1, 2], [1, 3, 4], [2, 4, 5]]]
+
+
+def _upper(P: np.ndarray) -> np.ndarray:
+    """(3, 3, m) → (m, 6) upper entries."""
+    return P[_IDX6[0], _IDX6[1]].T
+
+
+def _elements(P: np.ndarray, g: np.ndarray, z: np.ndarray, rg: float, ra: np.ndarray, F: np.ndarray):
+    """The filter elements (A, b, C, η, J) of samples whose prediction has covariance P (3, 3, m)
+    and zero mean, with measurements g (gyro) and z (angle; NaN = none): the joint update
+    K = P Hᵀ S⁻¹ over the rows present, A = (I − K H) F, b = K y, C = (I − K H) P,
+    η = Fᵀ Hᵀ S⁻¹ y, J = Fᵀ Hᵀ S⁻¹ H F (H = [0 1 1; 1 0 0]). Also returns K (3, 2, m) and the
+    rows' values y (2, m) with 0 where missing."""
+    mg, ma = np.isfinite(g), np.isfinite(z)
+    Pg = P[:, 1] + P[:, 2]                                   # P h_gyroᵀ (3, m)
+    Pa = P[:, 0]                                             # P h_accᵀ
+    s11, s12, s22 = Pg[1] + Pg[2] + rg, Pg[0], Pa[0] + ra
+    both = mg & ma
+    det = np.where(both, s11 * s22 - s12 * s12, 1.0)
+    w11 = np.where(both, s22 / det, np.where(mg, 1.0 / s11, 0.0))
+    w22 = np.where(both, s11 / det, np.where(ma, 1.0 / np.where(ma, s22, 1.0), 0.0))
+    w12 = np.where(both, -s12 / det, 0.0)
+    y1, y2 = np.where(mg, g, 0.0), np.where(ma, z, 0.0)
+    Kg, Ka = Pg * w11 + Pa * w12, Pg * w12 + Pa * w22        # the gain's columns (3, m)
+    # I − K H: K H = Kg h_gyro + Ka h_acc
+    IKH = np.broadcast_to(_I3, P.shape).copy()
+    IKH[:, 0] -= Ka
+    IKH[:, 1] -= Kg
+    IKH[:, 2] -= Kg
+    A = IKH.copy()
+    A[:, 1] += F[0, 1] * IKH[:, 0]                           # (I − K H) F: column 1 gains dt × column 0
+    C = _sym(_mm(IKH, P))
+    u1, u2 = w11 * y1 + w12 * y2, w12 * y1 + w22 * y2        # S⁻¹ y
+    HWy = np.stack([u2, u1, u1])                             # Hᵀ S⁻¹ y
+    eta = HWy.copy()
+    eta[1] += F[0, 1] * HWy[0]                               # Fᵀ v: row 1 gains dt × row 0
+    HWH = np.empty_like(P)                                   # Hᵀ S⁻¹ H
+    HWH[0, 0] = w22
+    HWH[0, 1] = HWH[0, 2] = HWH[1, 0] = HWH[2, 0] = w12
+    HWH[1, 1] = HWH[1, 2] = HWH[2, 1] = HWH[2, 2] = w11
+    J = HWH.copy()                                           # Fᵀ (Hᵀ S⁻¹ H) F
+    J[1] += F[0, 1] * HWH[0]
+    J[:, 1] += F[0, 1] * J[:, 0]
+    return A, Kg * y1 + Ka * y2, C, eta, J, (Kg, Ka), (y1, y2)
+
+
+def _weights_y(P, mg, ma, rg, ra):
+    """S⁻¹ (2, 2, u) of the joint update per kind (rows gyro, angle; 0 where a row is missing)."""
+    Pg, Pa = P[:, 1] + P[:, 2], P[:, 0]
+    s11, s12, s22 = Pg[1] + Pg[2] + rg, Pg[0], Pa[0] + ra
+    both = mg & ma
+    det = np.where(both, s11 * s22 - s12 * s12, 1.0)
+    w11 = np.where(both, s22 / det, np.where(mg, 1.0 / s11, 0.0))
+    w22 = np.where(both, s11 / det, np.where(ma, 1.0 / s22, 0.0))
+    w12 = np.where(both, -s12 / det, 0.0)
+    return np.array([[w11, w12], [w12, w22]])
+
+
+def forward_scan(gyro, z_acc, r_acc, dt, q00, q01, q11, q22, rg, x0, p0, xs, ps, pp):
+    """Forward pass into xs (n, 3), ps (n, 6) posterior, pp (n, 6) prior (`fusion._kalman_scan.forward_scan`)."""
+    n = gyro.shape[0]
+    F = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    Q = np.array([[q00, q01, 0.0], [q01, q11, 0.0], [0.0, 0.0, q22]])
+    x_prev = P_prev = None
+    for a in range(0, n, BLOCK):
+        b = min(n, a + BLOCK)
+        m = b - a
+        if a == 0:
+            m0, P0 = np.asarray(x0, dtype=float), _full(np.asarray(p0, dtype=float)[None])[:, :, 0]
+        else:
+            m0, P0 = F @ x_prev, F @ P_prev @ F.T + Q
+        g, z, ra = gyro[a:b], z_acc[a:b], r_acc[a:b]
+        # which rows each sample measures, and with which accelerometer noise: one matrix set each
+        mg, ma = np.isfinite(g), np.isfinite(z)
+        rv, rinv = np.unique(np.where(ma[1:], ra[1:], -1.0), return_inverse=True)  # the angle row's noise, -1: none
+        kinds, ids = _pair_ids(np.asarray(rinv).ravel(), mg[1:].astype(np.int64), 2, rv.size)
+        u = kinds.size
+        Pk = np.empty((3, 3, u + 1))
+        Pk[...] = Q[:, :, None]
+        Pk[..., u] = P0                                     # the block's first sample: its own prior
+        rep = np.concatenate([1 + np.array([int(np.flatnonzero(ids == i)[0]) for i in range(u)], dtype=int), [0]])
+        A, _, C, _, J, (Kg, Ka), _ = _elements(Pk, np.where(mg[rep], 0.0, np.nan), np.where(ma[rep], 0.0, np.nan), rg,
+                                             np.where(ma[rep], ra[rep], 1.0), F)
+        all_ids = np.concatenate([[u], ids])
+        y1, y2 = np.where(mg, g, 0.0), np.where(ma, z, 0.0)
+        Kg_s, Ka_s = Kg[:, all_ids], Ka[:, all_ids]
+        bv = Kg_s * y1 + Ka_s * y2
+        # η = Fᵀ Hᵀ S⁻¹ y with S⁻¹ per kind
+        Wy = _weights_y(Pk, mg[rep], ma[rep], rg, np.where(ma[rep], ra[rep], 1.0))
+        u1 = Wy[0, 0][all_ids] * y1 + Wy[0, 1][all_ids] * y2
+        u2 = Wy[1, 0][all_ids] * y1 + Wy[1, 1][all_ids] * y2
+        eta = np.stack([u2, u1 + F[0, 1] * u2, u1])
+        # the first sample: the update of its own prior (A = 0, η = J = 0)
+        bv[:, 0] = m0 + Kg_s[:, 0] * (y1[0] - m0[1] - m0[2]) + Ka_s[:, 0] * (y2[0] - m0[0])
+        eta[:, 0] = 0.0
+        A[..., u] = 0.0
+        J[..., u] = 0.0
+        bs, Cs = _prefix_scan(_Shared(all_ids, A, C, J, bv, eta), raw=(g, z, ra, rg, dt, Q))
+        del A, C, J, bv, eta, Kg_s, Ka_s, y1, y2
+        xs[a:b] = bs.T
+        ps[a:b] = _upper(Cs)
+        pp[a] = _upper(P0[:, :, None])[0]
+        FC = _mm(F[:, :, None], Cs[:, :, :-1])
+        pp[a + 1:b] = _upper(_sym(_mm(FC, F.T[:, :, None])) + Q[:, :, None])
+        x_prev, P_prev = bs[:, -1].copy(), Cs[:, :, -1].copy()
+
+
+def rts_scan(xs, ps, pp, dt, covariance: bool = True):
+    """RTS smoother in place over (xs, ps) with the priors pp (`fusion._kalman_scan.rts_scan`).
+    ``covariance=False``: only the smoothed mean (ps is left as the filtered covariance)."""
+    n = xs.shape[0]
+    nxt = None  # (smoothed x (3,), smoothed P (3, 3)) of the first sample after the block
+    end = n
+    while end > 0:
+        a = max(0, end - BLOCK)
+        last = end - 1 if nxt is None else end   # samples [a, last) have a successor with a prior
+        P = _full(ps[a:end])
+        x = np.ascontiguousarray(xs[a:end].T)
+        m, k1 = end - a, last - a
+        tail = 0 if nxt is None else 1
+        E, g, L = np.zeros((3, 3, m + tail)), np.empty((3, m + tail)), np.empty((3, 3, m + tail))
+        g[:, :m], L[:, :, :m] = x, P
+        if k1 > 0:
+            Pp = _full(pp[a + 1:last + 1])
+            PF = P[:, :, :k1].copy()
+            PF[:, 0] += dt * P[:, 1, :k1]                          # P Fᵀ: column 0 gains dt × column 1
+            Ek = _mm(PF, _inv3(Pp))
+            E[:, :, :k1] = Ek
+            Fx = x[:, :k1].copy()
+            Fx[0] += dt * x[1, :k1]
+            g[:, :k1] = x[:, :k1] - _mv(Ek, Fx)
+            if covariance:
+                L[:, :, :k1] = _sym(P[:, :, :k1] - _mm(_mm(Ek, Pp), _tr(Ek)))
+        if nxt is not None:  # the sample after the block, already smoothed: the scan's end
+            g[:, m], L[:, :, m] = nxt
+        if covariance:
+            _, gs, Ls = _scan((E[..., ::-1], g[..., ::-1], L[..., ::-1]), _smooth_op)
+            gs, Ls = gs[..., ::-1][..., :m], Ls[..., ::-1][..., :m]
+            ps[a:end] = _upper(Ls)
+            nxt = (gs[:, 0].copy(), Ls[:, :, 0].copy())
+        else:
+            _, gs = _scan((E[..., ::-1], g[..., ::-1]), _smooth_mean_op)
+            gs = gs[..., ::-1][..., :m]
+            nxt = (gs[:, 0].copy(), L[:, :, 0].copy())
+        xs[a:end] = gs.T
+        end = a
