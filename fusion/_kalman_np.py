@@ -24,8 +24,11 @@ from __future__ import annotations
 
 import numpy as np
 
-BLOCK = 16384
-"""Samples per scan block (≈ 8 MB of scan arrays; the result arrays are the caller's)."""
+BLOCK = 65536
+"""Samples per block of the forward pass (its arrays ≈ 100 bytes a sample of the block; the
+results are written straight into the caller's)."""
+RTS_BLOCK = 16384
+"""Samples per block of the smoother's scan (≈ 500 bytes a sample of the block)."""
 
 _I3 = np.eye(3)[:, :, None]
 
@@ -148,9 +151,25 @@ def _pair_op(e1: _Shared, e2: _Shared) -> _Shared:
     A = _mm(M, A1)
     C = _sym(_mm(_mm(M, C1), _tr(A2))) + C2
     J = _sym(_mm(_mm(N, J2), A1)) + J1
-    b = _mv(M[..., inv], e1.b + _mv(e1.C[..., e1.ids], e2.eta)) + e2.b
-    eta = _mv(N[..., inv], e2.eta - _mv(e2.J[..., e2.ids], e1.b)) + e1.eta
+    C1s, J2s = e1.C[..., li], e2.J[..., ri]
+    # the vectors: with the matrices of the most common pair broadcast over all elements (along a
+    # walk nearly all), then the others with their own (gathered)
+    dom = int(np.argmax(np.bincount(inv, minlength=uk.size)))
+    bc = lambda X: X[..., dom:dom + 1]  # noqa: E731
+    b = _mv_b(bc(M), e1.b + _mv_b(bc(C1s), e2.eta)) + e2.b
+    eta = _mv_b(bc(N), e2.eta - _mv_b(bc(J2s), e1.b)) + e1.eta
+    other = np.flatnonzero(inv != dom)
+    if other.size:
+        k = inv[other]
+        b1, n2 = e1.b[:, other], e2.eta[:, other]
+        b[:, other] = _mv(M[..., k], b1 + _mv(C1s[..., k], n2)) + e2.b[:, other]
+        eta[:, other] = _mv(N[..., k], n2 - _mv(J2s[..., k], b1)) + e1.eta[:, other]
     return _Shared(inv, A, C, J, b, eta)
+
+
+def _mv_b(A1: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A (3, 3, 1) times every vector of v (3, m)."""
+    return A1[:, 0] * v[0] + A1[:, 1] * v[1] + A1[:, 2] * v[2]
 
 
 def _prefix_op(b1: np.ndarray, C1: np.ndarray, e2: _Shared) -> tuple[np.ndarray, np.ndarray]:
@@ -161,34 +180,46 @@ def _prefix_op(b1: np.ndarray, C1: np.ndarray, e2: _Shared) -> tuple[np.ndarray,
     return _mv(M, b1 + _mv(C1, e2.eta)) + e2.b, _sym(_mm(_mm(M, C1), _tr(A2))) + C2
 
 
-def _step(b1: np.ndarray, C1: np.ndarray, g, z, ra, rg: float, dt: float, Q: np.ndarray):
-    """One predict + update of the filtered (b1, C1) (3, m), (3, 3, m) with the samples' gyro g and
-    angle z (NaN: that row is not measured), the joint update P − P Hᵀ S⁻¹ H P: (x, P)."""
-    x = b1.copy()
-    x[0] += dt * b1[1]
-    P = C1.copy()
-    P[:, 0] += dt * C1[:, 1]          # C Fᵀ
-    P[0] += dt * P[1]                 # F (C Fᵀ)
-    P += Q[:, :, None]
-    mg, ma = np.isfinite(g), np.isfinite(z)
-    Pg, Pa = P[:, 1] + P[:, 2], P[:, 0].copy()
-    s11, s12, s22 = Pg[1] + Pg[2] + rg, Pg[0], Pa[0] + ra
-    both = mg & ma
-    det = np.where(both, s11 * s22 - s12 * s12, 1.0)
-    w11 = np.where(both, s22 / det, np.where(mg, 1.0 / s11, 0.0))
-    w22 = np.where(both, s11 / det, np.where(ma, 1.0 / s22, 0.0))
-    w12 = np.where(both, -s12 / det, 0.0)
-    Kg, Ka = Pg * w11 + Pa * w12, Pg * w12 + Pa * w22
-    x += Kg * (np.where(mg, g, 0.0) - np.where(mg, x[1] + x[2], 0.0)) + Ka * (np.where(ma, z, 0.0) - np.where(ma, x[0], 0.0))
-    P -= Kg[:, None] * Pg[None] + Ka[:, None] * Pa[None]   # K (H P) with K = P Hᵀ W: the rows of H P are Pgᵀ, Paᵀ
-    return x, 0.5 * (P + _tr(P))
+def _step(x: list, p: list, g0, fg, z0, fa, ra, rg: float, dt: float, q: tuple) -> list:
+    """One predict + update of the filtered states of several rows at once, in place, as the
+    sequential loop does it (`fusion._kalman_scan.forward_scan`, the same operations in the same
+    order): x = [φ, ω, b] and p = the covariance's upper entries [00, 01, 02, 11, 12, 22], each an
+    array over the rows; g0, z0 the gyro and angle (0 where missing), fg, fa 1.0 where measured,
+    else 0.0 (that update adds nothing). Returns the prior's upper entries."""
+    q00, q01, q11, q22 = q
+    x[0] = x[0] + dt * x[1]
+    p[0] = p[0] + (2.0 * dt * p[1] + dt * dt * p[3] + q00)
+    p[1] = p[1] + (dt * p[3] + q01)
+    p[2] = p[2] + dt * p[4]
+    p[3] = p[3] + q11
+    p[5] = p[5] + q22
+    prior = [v.copy() for v in p]
+    for row in (0, 1):
+        if row == 0:   # gyro row H = [0, 1, 1]
+            h = (p[1] + p[2], p[3] + p[4], p[4] + p[5])
+            s = h[1] + h[2] + rg
+            y = (g0 - x[1] - x[2]) / s * fg
+            f = fg / s
+        else:          # angle row H = [1, 0, 0]
+            h = (p[0], p[1], p[2])
+            s = p[0] + ra
+            y = (z0 - x[0]) / s * fa
+            f = fa / s
+        x[0] = x[0] + h[0] * y
+        x[1] = x[1] + h[1] * y
+        x[2] = x[2] + h[2] * y
+        p[0] = p[0] - h[0] * h[0] * f
+        p[1] = p[1] - h[0] * h[1] * f
+        p[2] = p[2] - h[0] * h[2] * f
+        p[3] = p[3] - h[1] * h[1] * f
+        p[4] = p[4] - h[1] * h[2] * f
+        p[5] = p[5] - h[2] * h[2] * f
+    return prior
 
 
-def _prefix_scan(e: _Shared, raw=None) -> tuple[np.ndarray, np.ndarray]:
+def _prefix_scan(e: _Shared) -> tuple[np.ndarray, np.ndarray]:
     """Filtered mean (3, n) and covariance (3, 3, n) at every element: the prefixes of `e`, whose
-    first element is an update of its own prior (A = 0, η = 0, J = 0). `raw` = (gyro, angle,
-    r_acc, rg, dt, Q) where the elements are single samples: the even ones are then one Kalman
-    step from the odd prefix before them (the same update, fewer operations)."""
+    first element is an update of its own prior (A = 0, η = 0, J = 0)."""
     n = e.ids.size
     if n == 1:
         return e.b.copy(), e.C[..., e.ids]
@@ -199,12 +230,63 @@ def _prefix_scan(e: _Shared, raw=None) -> tuple[np.ndarray, np.ndarray]:
     b[:, 1:2 * m:2], C[..., 1:2 * m:2] = pb, pC
     cnt = (n - 1) // 2
     if cnt:
-        if raw is not None:
-            g, z, ra, rg, dt, Q = raw
-            b[:, 2::2], C[..., 2::2] = _step(pb[:, :cnt], pC[..., :cnt], g[2::2], z[2::2], ra[2::2], rg, dt, Q)
-        else:
-            b[:, 2::2], C[..., 2::2] = _prefix_op(pb[:, :cnt], pC[..., :cnt], e.part(slice(2, None, 2)))
+        b[:, 2::2], C[..., 2::2] = _prefix_op(pb[:, :cnt], pC[..., :cnt], e.part(slice(2, None, 2)))
     return b, C
+
+
+ROW = 64
+"""Samples per row of `_rows_forward` (a power of 2)."""
+
+
+def _rows_forward(e: _Shared, raw, xs, ps, pp, a: int, P0: np.ndarray):
+    """Filter a block whose elements are `e` (one per sample, the first an update of its own prior
+    P0) into xs, ps, pp [a:a + n] and return the last posterior (x, P). The block is cut into rows
+    of `ROW` samples: each row's element is aggregated by the pair tree (`_pair_op`, matrices
+    shared), the rows' prefixes are found by `_prefix_scan` (the posterior before each row), then
+    every row is filtered sample by sample with `_step`, all rows at once — from each row's start
+    the sequential loop's own operations, ROW steps over arrays of the row count."""
+    g, z, ra, rg, dt, q = raw
+    n = e.ids.size
+    L = ROW
+    R = max(1, n // L)
+    x0, C0 = e.b[:, 0].copy(), e.C[..., e.ids[0]].copy()
+    xs[a], ps[a], pp[a] = x0, _upper(C0[:, :, None])[0], _upper(P0[:, :, None])[0]
+    fg, fa = np.isfinite(g).astype(float), np.isfinite(z).astype(float)
+    g0, z0 = np.where(fg > 0, g, 0.0), np.where(fa > 0, z, 0.0)
+    if R >= 2:
+        agg = e.part(slice(0, R * L))
+        while agg.ids.size > R:
+            agg = _pair_op(agg.part(slice(0, None, 2)), agg.part(slice(1, None, 2)))
+        pb, pC = _prefix_scan(agg)                       # posterior at each row's last sample
+        # the state before each row's first step: row 0 after its first sample, row r after row r - 1
+        xr = [np.concatenate([[x0[i]], pb[i, :R - 1]]) for i in range(3)]
+        up = _upper(np.concatenate([C0[:, :, None], pC[..., :R - 1]], axis=2))
+        pr = [np.ascontiguousarray(up[:, i]) for i in range(6)]
+        del agg, pb, pC, up
+        out = np.empty((R, L, 15))                         # per sample: x (3), posterior (6), prior (6)
+        for j in range(L):
+            r0 = 0 if j else 1                            # row 0's sample 0 is the block's first: done
+            idx = slice(j + r0 * L, R * L, L)
+            xj, pj = [v[r0:] for v in xr], [v[r0:] for v in pr]
+            prior = _step(xj, pj, g0[idx], fg[idx], z0[idx], fa[idx], ra[idx], rg, dt, q)
+            for i in range(6):
+                out[r0:, j, 9 + i] = prior[i]
+            for i in range(3):
+                xr[i][r0:] = out[r0:, j, i] = xj[i]
+            for i in range(6):
+                pr[i][r0:] = out[r0:, j, 3 + i] = pj[i]
+        out = out.reshape(R * L, 15)
+        xs[a + 1:a + R * L], ps[a + 1:a + R * L], pp[a + 1:a + R * L] = out[1:, :3], out[1:, 3:9], out[1:, 9:]
+        del out
+        x, p, k0 = [v[-1:].copy() for v in xr], [v[-1:].copy() for v in pr], R * L
+    else:
+        x, p, k0 = [x0[i:i + 1].copy() for i in range(3)], [v.copy() for v in _upper(C0[:, :, None]).T], 1
+    for k in range(k0, n):                                # the rest, one sample at a time
+        sl = slice(k, k + 1)
+        prior = _step(x, p, g0[sl], fg[sl], z0[sl], fa[sl], ra[sl], rg, dt, q)
+        xs[a + k], ps[a + k], pp[a + k] = [v[0] for v in x], [v[0] for v in p], [v[0] for v in prior]
+    P = np.array([[p[0][0], p[1][0], p[2][0]], [p[1][0], p[3][0], p[4][0]], [p[2][0], p[4][0], p[5][0]]])
+    return np.array([v[0] for v in x]), P
 
 
 _IDX6 = ([0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2])
@@ -310,14 +392,7 @@ def forward_scan(gyro, z_acc, r_acc, dt, q00, q01, q11, q22, rg, x0, p0, xs, ps,
         eta[:, 0] = 0.0
         A[..., u] = 0.0
         J[..., u] = 0.0
-        bs, Cs = _prefix_scan(_Shared(all_ids, A, C, J, bv, eta), raw=(g, z, ra, rg, dt, Q))
-        del A, C, J, bv, eta, Kg_s, Ka_s, y1, y2
-        xs[a:b] = bs.T
-        ps[a:b] = _upper(Cs)
-        pp[a] = _upper(P0[:, :, None])[0]
-        FC = _mm(F[:, :, None], Cs[:, :, :-1])
-        pp[a + 1:b] = _upper(_sym(_mm(FC, F.T[:, :, None])) + Q[:, :, None])
-        x_prev, P_prev = bs[:, -1].copy(), Cs[:, :, -1].copy()
+        x_prev, P_prev = _rows_forward(_Shared(all_ids, A, C, J, bv, eta), (g, z, ra, rg, dt, (q00, q01, q11, q22)), xs, ps, pp, a, P0)
 
 
 def rts_scan(xs, ps, pp, dt, covariance: bool = True):
@@ -327,7 +402,7 @@ def rts_scan(xs, ps, pp, dt, covariance: bool = True):
     nxt = None  # (smoothed x (3,), smoothed P (3, 3)) of the first sample after the block
     end = n
     while end > 0:
-        a = max(0, end - BLOCK)
+        a = max(0, end - RTS_BLOCK)
         last = end - 1 if nxt is None else end   # samples [a, last) have a successor with a prior
         P = _full(ps[a:end])
         x = np.ascontiguousarray(xs[a:end].T)
