@@ -15,8 +15,9 @@ what the stage holds at its end stays resident into the next one).
 Two filter paths side by side, each repeat in its own process: ``whole`` (`ShankKalman.fit`: the
 per-sample smoothed kinematics of the whole log, what `ppclmp run` uses for its plots) and
 ``windows`` (`ShankKalman.fit_windows` at the right toe-offs: blocks of 32768 samples, only the
-windows around the toe-offs kept, what `fusion.recording.estimate_initial_conditions` uses; the
-same numbers there). Then ``events-cli``: the peak of a whole `ppclmp events LOG -o FILE` process
+windows around the toe-offs kept — ±`ToeOffEstimator.reads_within_s()`, 0.17 s —, what
+`fusion.recording.estimate_initial_conditions` uses; the same numbers there). ``--kernels`` picks
+the filter's implementation (`fusion.shank_kf.KERNELS`: numpy by default, numba). Then ``events-cli``: the peak of a whole `ppclmp events LOG -o FILE` process
 (it imports neither numba nor the model).
 """
 from __future__ import annotations
@@ -62,6 +63,7 @@ def child(path: str, mode: str = "whole", kernels: str = "numpy") -> dict:
     skf.KERNELS = kernels
     if kernels == "numba":
         import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
+    from fusion.initial_conditions import ToeOffEstimator
     from fusion.recording import detect_events
     from fusion.shank_kf import ShankKalman
     from ingest import open_recording
@@ -81,10 +83,11 @@ def child(path: str, mode: str = "whole", kernels: str = "numpy") -> dict:
     overall = max(overall, stage_peaks["events"])
     _reset_peak()
     right_to = [e.t_s for e in ev.events if e.valid and e.side == "right" and e.name == "toe_off"]
+    window = ToeOffEstimator().reads_within_s()  # as fusion.recording.estimate_initial_conditions
     for imu in rec.imus:
         if imu.segment == "shank":
             if mode == "windows":
-                ShankKalman().fit_windows(imu, right_to)
+                ShankKalman().fit_windows(imu, right_to, window_s=window)
             else:
                 ShankKalman().fit(imu, keep_filtered=False)
     t3, c3 = time.perf_counter(), time.process_time()

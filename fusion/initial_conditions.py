@@ -275,6 +275,11 @@ class ToeOffEstimator:
                 source.append("partial")
         return H, np.array(offset), np.diag(extra), tuple(source)
 
+    def reads_within_s(self) -> float:
+        """How far (s) from a toe-off `measure` reads the kinematics: the outermost Gauss–Hermite
+        node × the timing SD, plus 20 ms (`ShankKalman.fit_windows` need keep no more)."""
+        return float(np.max(np.abs(_GH_NODES))) * self.params.toe_off_time_sd_ms / 1000.0 + 0.02
+
     def measure(self, t0: float, kins: dict[str, ShankKinematics]):
         """Measurement vector z (sensor order), the sensors' covariance R and the toe-off timing's
         covariance R_t (Gauss–Hermite through the smoothed curves)."""

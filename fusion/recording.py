@@ -86,7 +86,7 @@ def detect_events(rec: Recording, params: GyroEventParams | None = None) -> Reco
                            walking_direction=walking_direction)
 
 
-def segment_kinematics(rec: Recording, keypoints: bool = True, at_times=None) -> dict:
+def segment_kinematics(rec: Recording, keypoints: bool = True, at_times=None, window_s: float | None = None) -> dict:
     """Shank and thigh kinematics of `rec`, keyed as `ToeOffEstimator.estimate` takes them:
     ``right``, ``left`` (shanks), ``right_thigh``, ``left_thigh``. IMUs: `ShankKalman` (the same
     filter for a thigh: its angle is the segment's inclination from the standing posture, for a
@@ -94,8 +94,8 @@ def segment_kinematics(rec: Recording, keypoints: bool = True, at_times=None) ->
     `keypoints`): `keypoint_segment_kinematics` of the track.
 
     `at_times` (s): the IMU kinematics are needed only near these times (e.g. the toe-offs):
-    `ShankKalman.fit_windows` (bounded memory, the same numbers within the windows) instead of
-    the whole per-sample result."""
+    `ShankKalman.fit_windows` (bounded memory, the same numbers within ±`window_s` of them;
+    default `fusion.shank_kf.WINDOW_S`) instead of the whole per-sample result."""
     from .shank_kf import ShankKalman
 
     out = {}
@@ -104,7 +104,7 @@ def segment_kinematics(rec: Recording, keypoints: bool = True, at_times=None) ->
             imu = rec.imu(side, segment)
             if imu is not None:
                 out[key] = ShankKalman().fit(imu, keep_filtered=False).result_ if at_times is None else \
-                    ShankKalman().fit_windows(imu, at_times)
+                    ShankKalman().fit_windows(imu, at_times, window_s=window_s)
     if keypoints and not any(k in out for k in ("right", "left")) and rec.keypoints is not None:
         out = keypoint_segment_kinematics(rec.keypoints)
     return out
@@ -180,7 +180,8 @@ def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialC
     right = rec.imu("right", "shank")
     if right is not None:
         to = GyroEventDetector().detect(right).events_.toe_offs
-        imu_est = ToeOffEstimator(prior=prior).estimate(to, **segment_kinematics(rec, at_times=to))
+        est = ToeOffEstimator(prior=prior)
+        imu_est = est.estimate(to, **segment_kinematics(rec, at_times=to, window_s=est.reads_within_s()))
     kp_list: list[ToeOffEstimate] = []
     kp_mean = None
     if rec.keypoints is not None:

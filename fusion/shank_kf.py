@@ -189,6 +189,25 @@ def _rts_mean_only(xs, ps, pp, dt: float) -> None:
         k.rts_scan(xs, ps, pp, dt)
 
 
+def _cumsum_at(part, n: int, at: np.ndarray, block: int = 65536) -> np.ndarray:
+    """``np.concatenate([[0.0], np.cumsum(x)])[at]`` for x = part(slice) over [0, n), computed in
+    blocks with the running sum carried (the same sequential sums, so the same values bit for bit)
+    without a whole-length array; `at` sorted, in [0, n]."""
+    out = np.empty(at.size)
+    carry, j = 0.0, 0
+    for s0 in range(0, n, block):
+        s1 = min(n, s0 + block)
+        cs = np.cumsum(np.concatenate([[carry], part(slice(s0, s1))]))  # cs[k] = the sum over [0, s0 + k)
+        while j < at.size and at[j] <= s1:
+            out[j] = cs[at[j] - s0]
+            j += 1
+        carry = cs[-1]
+    while j < at.size:  # at = 0 on an empty range
+        out[j] = carry
+        j += 1
+    return out
+
+
 _PREP_BLOCK = 65536
 """Samples per block of `ShankKalman.prepare`'s per-sample gates."""
 
@@ -432,13 +451,16 @@ class ShankKalman:
         ok = (d[j] >= lo) & (d[j] <= hi) & (np.abs(d[j - 1] - d[j]) <= p.stride_similarity * d[j]) & \
             (np.abs(d[j + 1] - d[j]) <= p.stride_similarity * d[j])
         a, b = peaks[j], peaks[j + 1]
-        # per stride, by cumulative sums: any quasi-static sample, any non-finite force, mean axial rate
-        csum = lambda x: np.concatenate([[0.0], np.cumsum(x)])  # noqa: E731
-        n_static = csum(prep["static"])
-        n_bad = csum(~np.isfinite(prep["force"]))
-        ax = csum(np.nan_to_num(prep["axial"]))
-        ok &= (n_static[b] - n_static[a] == 0) & (n_bad[b] - n_bad[a] == 0)
-        ok &= np.abs((ax[b] - ax[a]) / (b - a)) <= p.stride_turn_rate_deg_s * RAD_PER_DEG  # a turn is not planar
+        del g, slow
+        # per stride, by cumulative sums read at the stride ends only: any quasi-static sample, any
+        # non-finite force, mean axial rate
+        at, n_all = np.unique(np.concatenate([a, b])), prep["static"].size
+        n_static = _cumsum_at(lambda sl: prep["static"][sl], n_all, at)
+        n_bad = _cumsum_at(lambda sl: ~np.isfinite(prep["force"][sl]), n_all, at)
+        ax = _cumsum_at(lambda sl: np.nan_to_num(prep["axial"][sl]), n_all, at)
+        ia, ib = np.searchsorted(at, a), np.searchsorted(at, b)
+        ok &= (n_static[ib] - n_static[ia] == 0) & (n_bad[ib] - n_bad[ia] == 0)
+        ok &= np.abs((ax[ib] - ax[ia]) / (b - a)) <= p.stride_turn_rate_deg_s * RAD_PER_DEG  # a turn is not planar
         return list(zip(a[ok].tolist(), b[ok].tolist()))
 
     def _add_stride_gravity(self, prep: dict, xs, ps, pp, strides=None) -> int:
@@ -651,16 +673,15 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         n_upd = int(prep["stride_updates"].sum())
         del ang
     rows = _window_rows(prep["time_s"], times_s, window_s)
-    out_x, out_p = np.empty((rows.size, 3)), np.empty((rows.size, 6))
+    out_x, out_c = np.empty((rows.size, 3)), np.empty((rows.size, 3, 3))
 
     def keep_rows(a, xs, ps):
         lo, hi = np.searchsorted(rows, [a, a + xs.shape[0]])
         out_x[lo:hi] = xs[rows[lo:hi] - a]
-        out_p[lo:hi] = ps[rows[lo:hi] - a]
+        out_c[lo:hi] = _sym(ps[rows[lo:hi] - a]) * DEG_PER_RAD**2  # (n, 3, 3) straight away: no (n, 6) copy kept
 
     _ChunkedPass(kal, prep, chunk).run(keep_rows)
-    out_p *= DEG_PER_RAD**2
     return WindowedKinematics(side=imu.side, topic=imu.topic, time_s=prep["time_s"], rows=rows, angle_deg=out_x[:, 0] * DEG_PER_RAD,
-                              rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=_sym(out_p),
+                              rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=out_c,
                               mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
                               n_stride_updates=n_upd, params=kal.params)
