@@ -234,7 +234,7 @@ def _prefix_scan(e: _Shared) -> tuple[np.ndarray, np.ndarray]:
     return b, C
 
 
-ROW = 64
+ROW = 32
 """Samples per row of `_rows_forward` (a power of 2)."""
 
 
