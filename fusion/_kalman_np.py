@@ -6,19 +6,23 @@ accelerometer-angle row H = [1, 0, 0] (noise r_acc[k]), each skipped where its v
 sample 0 is an update of (x0, p0) without a prediction; covariances as their six upper entries
 [00, 01, 02, 11, 12, 22]. Instead of a per-sample loop (numba's import and first kernel call cost
 ≈ 155 MB and ≈ 1.5 s, more than a 60-minute log's whole memory goal; a Python loop ≈ 2 µs a sample),
-each pass is a prefix scan over blocks of `BLOCK` samples with an associative operator,
-vectorised over the samples (log2(BLOCK) levels):
+each pass works on blocks of samples with an associative operator, vectorised over the samples:
 
-* forward — Särkkä & García-Fernández (2021), "Temporal parallelization of Bayesian smoothers"
-  (IEEE TAC 66(1), Lemmas 7–8): element (A, b, C, η, J) per sample; the filtered mean and
-  covariance at k are b and C of the prefix up to k. A block starts from the previous block's last
-  posterior, predicted (so blocks chain exactly as the sequential pass does);
+* forward — the associative filter elements (A, b, C, η, J) of Särkkä & García-Fernández (2021),
+  "Temporal parallelization of Bayesian smoothers", IEEE Trans. Automatic Control 66(1): a block
+  (`BLOCK` samples, started from the previous block's last posterior, predicted, so blocks chain as
+  the sequential pass does) is cut into rows of `ROW` samples; each row's element comes from a pair
+  tree whose matrices are computed once per distinct pair (they depend only on which rows were
+  measured with which noise: along a walk nearly every sample is the same), the rows' prefixes
+  from a scan over the rows, and then every row is filtered sample by sample from its prefix with
+  the sequential loop's own operations (`_step`), all rows at once;
 * backward — the RTS recursion x̂_k = E_k x̂_{k+1} + (x_k − E_k F x_k), P̂_k = E_k P̂_{k+1} E_kᵀ +
-  (P_k − E_k Pp_{k+1} E_kᵀ) with E_k = P_k Fᵀ Pp_{k+1}⁻¹ (the same paper's Lemma 10): an affine map
-  per sample, composed by a suffix scan, block by block from the end.
+  (P_k − E_k Pp_{k+1} E_kᵀ) with E_k = P_k Fᵀ Pp_{k+1}⁻¹ (the same paper's smoother elements): an
+  affine map per sample, composed by a suffix scan, block by block (`RTS_BLOCK`) from the end.
 
-The two measurement rows are one joint update with a diagonal R (the sequential rows of the numba
-pass give the same posterior). Agreement with the numba pass: tests/test_fusion_shank_kf.py.
+In the scans the two measurement rows are one joint update with a diagonal R (the numba pass's
+sequential rows give the same posterior). Agreement with the numba pass, ≤ 2e-12 of each quantity's
+scale: tests/test_fusion_kalman_np.py.
 """
 from __future__ import annotations
 
@@ -65,17 +69,6 @@ def _inv3(M: np.ndarray) -> np.ndarray:
     out[0, 1], out[1, 1], out[2, 1] = (c * h - b * i) * r, (a * i - c * g) * r, (b * g - a * h) * r
     out[0, 2], out[1, 2], out[2, 2] = (b * f - c * e) * r, (c * d - a * f) * r, (a * e - b * d) * r
     return out
-
-
-def _filter_op(e1, e2):
-    """(A, b, C, η, J) of the earlier element e1 combined with the later e2."""
-    A1, b1, C1, n1, J1 = e1
-    A2, b2, C2, n2, J2 = e2
-    W = _inv3(_I3 + _mm(C1, J2))
-    M = _mm(A2, W)
-    N = _tr(_mm(W, A1))  # A1ᵀ (I + J2 C1)⁻¹, as (I + J2 C1) = (I + C1 J2)ᵀ
-    return (_mm(M, A1), _mv(M, b1 + _mv(C1, n2)) + b2, _sym(_mm(_mm(M, C1), _tr(A2))) + C2,
-            _mv(N, n2 - _mv(J2, b1)) + n1, _sym(_mm(_mm(N, J2), A1)) + J1)
 
 
 def _smooth_op(later, earlier):
