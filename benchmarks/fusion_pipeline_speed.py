@@ -15,8 +15,9 @@ what the stage holds at its end stays resident into the next one).
 Two filter paths side by side, each repeat in its own process: ``whole`` (`ShankKalman.fit`: the
 per-sample smoothed kinematics of the whole log, what `ppclmp run` uses for its plots) and
 ``windows`` (`ShankKalman.fit_windows` at the right toe-offs: blocks of 32768 samples, only the
-windows around the toe-offs kept, what `fusion.recording.estimate_initial_conditions` uses; the
-same numbers there). Then ``events-cli``: the peak of a whole `ppclmp events LOG -o FILE` process
+windows around the toe-offs kept — ±`ToeOffEstimator.reads_within_s()`, 0.17 s —, what
+`fusion.recording.estimate_initial_conditions` uses; the same numbers there). ``--kernels`` picks
+the filter's implementation (`fusion.shank_kf.KERNELS`: numpy by default, numba). Then ``events-cli``: the peak of a whole `ppclmp events LOG -o FILE` process
 (it imports neither numba nor the model).
 """
 from __future__ import annotations
@@ -56,8 +57,13 @@ def events_cli(path: str) -> dict:
             "lines": len(out.read_text().splitlines())}
 
 
-def child(path: str, mode: str = "whole") -> dict:
-    import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
+def child(path: str, mode: str = "whole", kernels: str = "numpy") -> dict:
+    import fusion.shank_kf as skf
+
+    skf.KERNELS = kernels
+    if kernels == "numba":
+        import fusion._kalman_scan  # noqa: F401  (numba: an import like the others; loading the cached kernels is timed)
+    from fusion.initial_conditions import ToeOffEstimator
     from fusion.recording import detect_events
     from fusion.shank_kf import ShankKalman
     from ingest import open_recording
@@ -77,10 +83,11 @@ def child(path: str, mode: str = "whole") -> dict:
     overall = max(overall, stage_peaks["events"])
     _reset_peak()
     right_to = [e.t_s for e in ev.events if e.valid and e.side == "right" and e.name == "toe_off"]
+    window = ToeOffEstimator().reads_within_s()  # as fusion.recording.estimate_initial_conditions
     for imu in rec.imus:
         if imu.segment == "shank":
             if mode == "windows":
-                ShankKalman().fit_windows(imu, right_to)
+                ShankKalman().fit_windows(imu, right_to, window_s=window)
             else:
                 ShankKalman().fit(imu, keep_filtered=False)
     t3, c3 = time.perf_counter(), time.process_time()
@@ -90,7 +97,7 @@ def child(path: str, mode: str = "whole") -> dict:
     return {"decode_s": t1 - t0, "events_s": t2 - t1, "filter_s": t3 - t2, "total_s": t3 - t0, "cpu_s": c3 - c0, "samples": n,
             "duration_s": float(rec.imus[0].time_s[-1] - rec.imus[0].time_s[0]), "events": len(ev.events),
             "peak_rss_mb": overall if resets else peak_rss_mb(), "rss_after_imports_mb": base,
-            "stage_peak_rss_mb": stage_peaks if resets else None}
+            "stage_peak_rss_mb": stage_peaks if resets else None, "numba_imported": "numba" in sys.modules}
 
 
 def main(argv=None) -> int:
@@ -98,34 +105,37 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--rate-hz", type=float, default=200.0)
     ap.add_argument("--repeat", type=int, default=2)
-    ap.add_argument("--log", help="use this two-shank MCAP instead of writing one (e.g. a log kept from an earlier run)")
+    ap.add_argument("--log", help="use this two-shank MCAP (written there first if it does not exist) instead of a temporary one")
     ap.add_argument("--modes", default="whole,windows,events-cli", help="comma-separated: whole, windows, events-cli")
+    ap.add_argument("--kernels", default="numpy", help="comma-separated filter kernels (fusion.shank_kf.KERNELS): numpy, numba")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--mode", default="whole", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(events_cli(args.child) if args.mode == "events-cli" else child(args.child, args.mode)))
+        print(json.dumps(events_cli(args.child) if args.mode == "events-cli" else child(args.child, args.mode, args.kernels)))
         return 0
     from ingest_read import make_log
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(args.log) if args.log else Path(tmp) / "long.mcap"
         t = time.perf_counter()
-        if not args.log:
+        if not path.exists():  # --log FILE is written on the first run and reused after
             make_log(path, args.minutes, args.rate_hz)
         print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs",
               file=sys.stderr)
         print(f"log: {args.minutes:g} min, 2 shanks at {args.rate_hz:g} Hz, {path.stat().st_size / 1e6:.1f} MB (written in "
               f"{time.perf_counter() - t:.1f} s)", file=sys.stderr)
         rows = []
-        for mode in args.modes.split(","):
+        runs = [(m, k) for m in args.modes.split(",") for k in (args.kernels.split(",") if m != "events-cli" else ["–"])]
+        for mode, kern in runs:
+            label = mode if kern == "–" else f"{mode} ({kern})"
             for i in range(args.repeat):
-                out = subprocess.run([sys.executable, __file__, "--child", str(path), "--mode", mode], check=True, capture_output=True,
-                                     text=True).stdout
+                out = subprocess.run([sys.executable, __file__, "--child", str(path), "--mode", mode, "--kernels", kern if kern != "–" else "numpy"],
+                                     check=True, capture_output=True, text=True).stdout
                 r = json.loads(out.strip().splitlines()[-1])
-                rows.append((mode, r))
-                _print_run(mode, i, r)
-        print("\n| path | total s | CPU s | x real time | peak RSS MB | after imports MB | decode / events / filter peak MB |")
+                rows.append((label, r))
+                _print_run(label, i, r)
+        print("\n| path (filter kernels) | total s | CPU s | x real time | peak RSS MB | after imports MB | decode / events / filter peak MB |")
         print("|---|---|---|---|---|---|---|")
         for mode, r in rows:
             st = r.get("stage_peak_rss_mb") or {}
@@ -136,13 +146,13 @@ def main(argv=None) -> int:
 
 
 def _print_run(mode: str, i: int, r: dict) -> None:
-    if mode == "events-cli":
+    if mode.startswith("events-cli"):
         print(f"{mode} run {i + 1}: ppclmp events {r['total_s']:.2f} s (CPU {r['cpu_s']:.2f} s, exit {r['rc']}), {r['lines']} lines; "
               f"peak RSS {r['peak_rss_mb']:.0f} MB (imports included)")
         return
     print(f"{mode} run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
           f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time (CPU {r['cpu_s']:.2f} s); {r['events']} events; "
-          f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
+          f"peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB); numba imported: {r['numba_imported']}")
     if r["stage_peak_rss_mb"]:
         print("  peak RSS by stage: " + ", ".join(f"{k} {v:.0f} MB" for k, v in r["stage_peak_rss_mb"].items()))
 

@@ -159,6 +159,55 @@ class ShankKinematics:
         return mean, cov
 
 
+KERNELS = "numpy"
+"""Which implementation runs the forward pass and the RTS smoother: ``"numpy"`` (`fusion._kalman_np`,
+associative scans over blocks: no numba, whose import and first kernel call alone take ≈ 155 MB and
+≈ 1.5 s) or ``"numba"`` (`fusion._kalman_scan`, the compiled per-sample loops). The same recursions
+to round-off (≈ 1e-13 relative; tests/test_fusion_shank_kf.py)."""
+
+
+def _kernels():
+    """The module with ``forward_scan`` and ``rts_scan`` that `KERNELS` names."""
+    if KERNELS == "numba":
+        from . import _kalman_scan
+
+        return _kalman_scan
+    if KERNELS == "numpy":
+        from . import _kalman_np
+
+        return _kalman_np
+    raise FusionError(f"fusion.shank_kf.KERNELS={KERNELS!r}: expected 'numpy' or 'numba'")
+
+
+def _rts_mean_only(xs, ps, pp, dt: float) -> None:
+    """The RTS smoother's mean in place (xs); ps is then not the smoothed covariance (the numpy
+    kernels skip it, the numba ones compute it anyway)."""
+    k = _kernels()
+    if KERNELS == "numpy":
+        k.rts_scan(xs, ps, pp, dt, covariance=False)
+    else:
+        k.rts_scan(xs, ps, pp, dt)
+
+
+def _cumsum_at(part, n: int, at: np.ndarray, block: int = 65536) -> np.ndarray:
+    """``np.concatenate([[0.0], np.cumsum(x)])[at]`` for x = part(slice) over [0, n), computed in
+    blocks with the running sum carried (the same sequential sums, so the same values bit for bit)
+    without a whole-length array; `at` sorted, in [0, n]."""
+    out = np.empty(at.size)
+    carry, j = 0.0, 0
+    for s0 in range(0, n, block):
+        s1 = min(n, s0 + block)
+        cs = np.cumsum(np.concatenate([[carry], part(slice(s0, s1))]))  # cs[k] = the sum over [0, s0 + k)
+        while j < at.size and at[j] <= s1:
+            out[j] = cs[at[j] - s0]
+            j += 1
+        carry = cs[-1]
+    while j < at.size:  # at = 0 on an empty range
+        out[j] = carry
+        j += 1
+    return out
+
+
 _PREP_BLOCK = 65536
 """Samples per block of `ShankKalman.prepare`'s per-sample gates."""
 
@@ -320,7 +369,7 @@ class ShankKalman:
     def _forward6(self, gyro, z_acc, dt, x0, P0, r_acc):
         """The compiled forward pass (`fusion._kalman_scan.forward_scan`): covariances as (n, 6)
         upper entries [00, 01, 02, 11, 12, 22]."""
-        from ._kalman_scan import forward_scan
+        forward_scan = _kernels().forward_scan
 
         m = self.matrices(dt)
         Q = m["Q"]
@@ -338,7 +387,7 @@ class ShankKalman:
     def smooth(self, xs: np.ndarray, Ps: np.ndarray, Pp: np.ndarray, dt: float):
         """RTS smoother over a forward pass: filterpy's `rts_smoother` recursion, compiled
         (`fusion._kalman_scan.rts_scan`; a test checks it against filterpy to round-off)."""
-        from ._kalman_scan import rts_scan
+        rts_scan = _kernels().rts_scan
 
         iu = ([0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2])
         xsm = np.array(xs, dtype=float, copy=True)
@@ -350,7 +399,7 @@ class ShankKalman:
     def fit(self, imu: ImuRecording, smooth: bool = True, keep_filtered: bool = True) -> "ShankKalman":
         """Filter (and smooth) `imu`. ``keep_filtered=False`` does not keep the forward pass as
         ``filtered_`` (its arrays are smoothed in place: half the memory on a long log)."""
-        from ._kalman_scan import rts_scan
+        rts_scan = _kernels().rts_scan
 
         prep = self.prepare(imu)
         dt = prep["dt"]
@@ -402,26 +451,27 @@ class ShankKalman:
         ok = (d[j] >= lo) & (d[j] <= hi) & (np.abs(d[j - 1] - d[j]) <= p.stride_similarity * d[j]) & \
             (np.abs(d[j + 1] - d[j]) <= p.stride_similarity * d[j])
         a, b = peaks[j], peaks[j + 1]
-        # per stride, by cumulative sums: any quasi-static sample, any non-finite force, mean axial rate
-        csum = lambda x: np.concatenate([[0.0], np.cumsum(x)])  # noqa: E731
-        n_static = csum(prep["static"])
-        n_bad = csum(~np.isfinite(prep["force"]))
-        ax = csum(np.nan_to_num(prep["axial"]))
-        ok &= (n_static[b] - n_static[a] == 0) & (n_bad[b] - n_bad[a] == 0)
-        ok &= np.abs((ax[b] - ax[a]) / (b - a)) <= p.stride_turn_rate_deg_s * RAD_PER_DEG  # a turn is not planar
+        del g, slow
+        # per stride, by cumulative sums read at the stride ends only: any quasi-static sample, any
+        # non-finite force, mean axial rate
+        at, n_all = np.unique(np.concatenate([a, b])), prep["static"].size
+        n_static = _cumsum_at(lambda sl: prep["static"][sl], n_all, at)
+        n_bad = _cumsum_at(lambda sl: ~np.isfinite(prep["force"][sl]), n_all, at)
+        ax = _cumsum_at(lambda sl: np.nan_to_num(prep["axial"][sl]), n_all, at)
+        ia, ib = np.searchsorted(at, a), np.searchsorted(at, b)
+        ok &= (n_static[ib] - n_static[ia] == 0) & (n_bad[ib] - n_bad[ia] == 0)
+        ok &= np.abs((ax[ib] - ax[ia]) / (b - a)) <= p.stride_turn_rate_deg_s * RAD_PER_DEG  # a turn is not planar
         return list(zip(a[ok].tolist(), b[ok].tolist()))
 
     def _add_stride_gravity(self, prep: dict, xs, ps, pp, strides=None) -> int:
         """Second pass input: the gyro-integrated angle's offset from each steady stride's mean
         specific force, as an angle measurement at the stride's midpoint. Returns how many.
-        Smooths the forward pass (xs, ps) in place: the caller runs the filter again after it."""
-        from ._kalman_scan import rts_scan
-
+        Smooths the forward pass's mean (xs) in place: the caller runs the filter again after it."""
         strides = self.steady_strides(prep) if strides is None else strides
         if not strides:
             return 0
         xsm = xs
-        rts_scan(xsm, ps, pp, float(prep["dt"]))  # in place: the smoothed angle, the best trajectory to rotate by
+        _rts_mean_only(xsm, ps, pp, float(prep["dt"]))  # in place: the smoothed angle, the best trajectory to rotate by
         theta = xsm[:, 0] + prep["offset"]          # the sensor's own inclination estimate
         var = (self.params.stride_gravity_noise_deg * RAD_PER_DEG) ** 2
         rot = np.concatenate([[0.0], np.cumsum(np.nan_to_num(prep["force"] * np.exp(-1j * theta)))])  # strides: all finite
@@ -540,7 +590,7 @@ class _ChunkedPass:
 
     def _block(self, a: int, b: int, x_prev, p_prev):
         """Forward pass over [a, b); from (x0, P0) at a = 0, else from the posterior at a - 1."""
-        from ._kalman_scan import forward_scan
+        forward_scan = _kernels().forward_scan
 
         prep, lead = self.prep, 0 if a == 0 else 1
         g = np.empty(b - a + lead)
@@ -558,8 +608,9 @@ class _ChunkedPass:
         forward_scan(g, z, r, float(self.prep["dt"]), *self.q, self.rg, np.array(x0, dtype=float), np.array(p0, dtype=float), xs, ps, pp)
         return xs[lead:], ps[lead:], pp[lead:]
 
-    def run(self, visit) -> None:
-        from ._kalman_scan import rts_scan
+    def run(self, visit, covariance: bool = True) -> None:
+        """``covariance=False``: the visits get the smoothed mean only (ps is not smoothed)."""
+        rts_scan = _kernels().rts_scan if covariance else _rts_mean_only
 
         n, c, dt = self.prep["gyro"].size, self.chunk, float(self.prep["dt"])
         edges = list(range(0, n, c)) + [n]
@@ -595,7 +646,7 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         def keep_angle(a, xs, ps):
             ang[a:a + xs.shape[0]] = xs[:, 0]
 
-        _ChunkedPass(kal, prep, chunk).run(keep_angle)
+        _ChunkedPass(kal, prep, chunk).run(keep_angle, covariance=False)
         need = np.unique(np.array([i for s in strides for i in s], dtype=np.int64))
         rot = np.empty(need.size, dtype=complex)
         carry, j = 0.0 + 0.0j, 0
@@ -622,16 +673,15 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         n_upd = int(prep["stride_updates"].sum())
         del ang
     rows = _window_rows(prep["time_s"], times_s, window_s)
-    out_x, out_p = np.empty((rows.size, 3)), np.empty((rows.size, 6))
+    out_x, out_c = np.empty((rows.size, 3)), np.empty((rows.size, 3, 3))
 
     def keep_rows(a, xs, ps):
         lo, hi = np.searchsorted(rows, [a, a + xs.shape[0]])
         out_x[lo:hi] = xs[rows[lo:hi] - a]
-        out_p[lo:hi] = ps[rows[lo:hi] - a]
+        out_c[lo:hi] = _sym(ps[rows[lo:hi] - a]) * DEG_PER_RAD**2  # (n, 3, 3) straight away: no (n, 6) copy kept
 
     _ChunkedPass(kal, prep, chunk).run(keep_rows)
-    out_p *= DEG_PER_RAD**2
     return WindowedKinematics(side=imu.side, topic=imu.topic, time_s=prep["time_s"], rows=rows, angle_deg=out_x[:, 0] * DEG_PER_RAD,
-                              rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=_sym(out_p),
+                              rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=out_c,
                               mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
                               n_stride_updates=n_upd, params=kal.params)
