@@ -2,7 +2,8 @@
 
 `simulate_lanes` runs the same phase / event / lock / impact sequence as the reference path
 `model.cycle.simulate_cycle` (read that first: it is the readable definition), for n lanes (subject ×
-initial conditions) in parallel (numba ``prange`` over blocks of lanes). Every right-hand side,
+initial conditions) in parallel (numba ``prange`` over blocks of lanes; batches under
+`PARALLEL_MIN_LANES` in the calling thread, which skips compiling the parallel form). Every right-hand side,
 event function, impact and Eq. 11 comes from `model.kernels`, the same compiled functions the
 reference path calls, so the two differ only in the integrator:
 
