@@ -3,7 +3,8 @@
 `simulate_lanes` runs the same phase / event / lock / impact sequence as the reference path
 `model.cycle.simulate_cycle` (read that first: it is the readable definition), for n lanes (subject ×
 initial conditions) in parallel (numba ``prange`` over blocks of lanes; batches under
-`PARALLEL_MIN_LANES` in the calling thread, which skips compiling the parallel form). Every right-hand side,
+`PARALLEL_MIN_LANES` without ``threads`` > 1 in the calling thread, which skips compiling the
+parallel form). Every right-hand side,
 event function, impact and Eq. 11 comes from `model.kernels`, the same compiled functions the
 reference path calls, so the two differ only in the integrator:
 
@@ -679,10 +680,11 @@ def _run_lanes(B, C, body_index, P, param_index, paper, IC, t_max, rtol, atol, o
                     S, dt_samp, ns)
 
 
-# Batches smaller than this run in the calling thread (`_lane_block` per block): ≈ 0.5 ms CPU a lane,
-# so a thread pool saves at most ≈ 0.5 s of wall time here against ≈ 8 CPU-s to compile the parallel
-# engine once (a cold `ppclmp run`: the fit's batches are 1-800 lanes).
-PARALLEL_MIN_LANES = 2048
+# Batches smaller than this run in the calling thread (`_lane_block` per block) unless the caller asks
+# for threads > 1: ≈ 0.5 ms CPU a lane, so a thread pool saves at most ≈ 0.5 s of wall time there
+# against ≈ 8 CPU-s to compile the parallel engine once (a cold `ppclmp run`: the fit's batches are
+# 1-800 lanes; a sweep's chunks are 2,000).
+PARALLEL_MIN_LANES = 1000
 
 
 # ==============================================================================================
@@ -752,7 +754,7 @@ def simulate_lanes(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None 
     if n:
         args = (B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
                 float(rtol), float(atol), out, codes)
-        if n < PARALLEL_MIN_LANES or (threads is not None and int(threads) <= 1):
+        if (threads is None and n < PARALLEL_MIN_LANES) or (threads is not None and int(threads) <= 1):
             # in the calling thread, the blocks of `_run_lanes` in order (the same numbers: each lane is
             # independent); a jitted loop over them would be one more LLVM pass over the whole engine
             block = max(1, min(256, n // 4 or 1))

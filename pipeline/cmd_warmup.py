@@ -46,16 +46,11 @@ def run(args) -> int:
 
 
 def _parallel_engine(ic) -> None:
-    """Compile `model.engine._run_lanes` (parallel=True), which `simulate_lanes` uses for batches of
-    `engine.PARALLEL_MIN_LANES` lanes or more only, on the 4 lanes here."""
-    from model import engine
+    """Compile `model.engine._run_lanes` (parallel=True), which `simulate_lanes` uses for big batches
+    (`engine.PARALLEL_MIN_LANES`) or ``threads`` > 1 only."""
+    from model.engine import simulate_lanes
 
-    old = engine.PARALLEL_MIN_LANES
-    engine.PARALLEL_MIN_LANES = 1
-    try:
-        engine.simulate_lanes(True, 1.70, 88.0, ic, threads=2)
-    finally:
-        engine.PARALLEL_MIN_LANES = old
+    simulate_lanes(True, 1.70, 88.0, ic, threads=2)
 
 
 def _fit_kernels(ic) -> None:

@@ -119,17 +119,16 @@ def test_one_specialisation_per_model_kernel_after_both_paths():
 
 
 @pytest.mark.slow  # compiles the parallel engine (≈ 10 CPU-s cold), which the quick tier does not otherwise need
-def test_serial_and_parallel_lanes_agree_bitwise(monkeypatch):
+def test_serial_and_parallel_lanes_agree_bitwise():
     """`simulate_lanes` runs small batches in the calling thread (`engine._lane_block` per block) and
-    big ones on numba's threads (`_run_lanes`): the same numbers either way."""
+    big ones, or any with ``threads`` > 1, on numba's threads (`_run_lanes`): the same numbers."""
     from model import WALKING_IC, engine
 
     rng = np.random.default_rng(3)
     ic = np.tile(WALKING_IC.as_array8(), (40, 1))
     ic[:, :6] += rng.normal(0.0, 2.0, (40, 6))
     serial = engine.simulate_lanes(True, 1.70, 88.0, ic, sample_dt_s=0.01)
-    monkeypatch.setattr(engine, "PARALLEL_MIN_LANES", 1)
-    par = engine.simulate_lanes(True, 1.70, 88.0, ic, sample_dt_s=0.01, threads=2)
+    par = engine.simulate_lanes(True, 1.70, 88.0, ic, sample_dt_s=0.01, threads=2)  # threads > 1: parallel
     assert len(engine._run_lanes.signatures) == 1
     for name in ("valid", "reason_code", "cycle_time_s", "theta_end_deg", "sample_theta_deg", "sample_dtheta_deg_s",
                  "n_samples", "steps", "rhs_evals"):
