@@ -100,6 +100,7 @@ def test_both_paths_pass_read_only_body_arrays():
     assert np.array_equal(arr.b, B[0]) and np.array_equal(arr.c, C[0])
 
 
+@pytest.mark.slow  # compiles the engine (≈ 25 CPU-s cold), which the quick tier does not otherwise need
 def test_one_specialisation_per_model_kernel_after_both_paths():
     """`simulate_cycle` (the readable path) and the engine's sampled lanes (the fit's call) together
     give every model kernel one type specialisation (a second one is a second compile)."""
