@@ -752,24 +752,8 @@ def simulate_lanes(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None 
     out = np.empty((n, NO))
     codes = np.zeros(n, np.int64)
     if n:
-        args = (B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
-                float(rtol), float(atol), out, codes)
-        if (threads is None and n < PARALLEL_MIN_LANES) or (threads is not None and int(threads) <= 1):
-            # in the calling thread, the blocks of `_run_lanes` in order (the same numbers: each lane is
-            # independent); a jitted loop over them would be one more LLVM pass over the whole engine
-            block = max(1, min(256, n // 4 or 1))
-            for lo in range(0, n, block):
-                _lane_block(*args, lo, min(n, lo + block), S, float(sample_dt_s or 0.0), ns)
-        else:
-            import numba
-            old = numba.get_num_threads()
-            if threads is not None:
-                numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-            try:
-                block = max(1, min(256, n // (4 * numba.get_num_threads()) or 1))
-                _run_lanes(*args, block, S, float(sample_dt_s or 0.0), ns)
-            finally:
-                numba.set_num_threads(old)
+        _run((B, C, index, P, pidx, equations == "paper", np.ascontiguousarray(np.radians(ic)), float(t_max_s),
+              float(rtol), float(atol), out, codes), threads, S, float(sample_dt_s or 0.0), ns)
     samples = {}
     if sample_dt_s:
         np.degrees(S, out=S)
@@ -778,6 +762,27 @@ def simulate_lanes(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None 
     inputs = dict(sex=np.where(male, "male", "female").astype(object), stature_m=np.array(st), mass_kg=np.array(ma),
                   ic_deg=np.array(np.atleast_2d(np.asarray(ic_deg, dtype=float))))
     return _lane_results(out, codes, samples, inputs)
+
+
+def _run(args, threads, S, dt_samp, ns) -> None:
+    """The lanes of `args` (`_lane_block`'s leading arguments) in blocks: in the calling thread for a
+    small batch (`PARALLEL_MIN_LANES`) or ``threads=1`` — the blocks of `_run_lanes` in order, the same
+    numbers (each lane is independent), and no jitted loop (one more LLVM pass over the whole engine)
+    —, else `_run_lanes` on ``threads`` of numba's worker threads (default all)."""
+    n = args[6].shape[0]
+    if (threads is None and n < PARALLEL_MIN_LANES) or (threads is not None and int(threads) <= 1):
+        block = max(1, min(256, n // 4 or 1))
+        for lo in range(0, n, block):
+            _lane_block(*args, lo, min(n, lo + block), S, dt_samp, ns)
+        return
+    import numba
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        _run_lanes(*args, max(1, min(256, n // (4 * numba.get_num_threads()) or 1)), S, dt_samp, ns)
+    finally:
+        numba.set_num_threads(old)
 
 
 def _param_rows(params, param_vectors) -> np.ndarray:
