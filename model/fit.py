@@ -361,6 +361,7 @@ SAMPLE_DT_S = 0.005
 STALL_GAIN = 5e-3  # a fit whose cost falls by less than this share over a whole (polish) budget has converged
 X_SCALE = "jac"  # least_squares x_scale
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
+POLISH_ROUNDS = 6  # polishes of the best fit at most (each a third of the budget), until its cost stops falling
 JACOBIAN_REFRESH = 5  # a forward-difference Jacobian at least every this many; Broyden updates between (1: always)
 
 
@@ -1001,7 +1002,9 @@ def _hop_and_polish(lf: _LocalFit, runs: list, rng, say, stages: _Stages, max_it
     refitted with half the budget (a fit often stalls against the edge of the valid region; a kick
     can land it on a better side), appended to ``runs``. Then the polish: the best fit, where its
     budget (not a tolerance) stopped it, gets a third of the budget more from where it stopped,
-    three times at most, until a tolerance stops it or its cost stops falling (STALL_GAIN)."""
+    `POLISH_ROUNDS` times at most (6: with Broyden steps the cost falls more slowly per evaluation
+    than with forward differences, and with 3 two Marpino walks still fell by > 0.5 % per polish),
+    until a tolerance stops it or its cost stops falling (STALL_GAIN)."""
     prob = lf.prob
     for k in range(n_hops):
         kb = _best_walking(runs)
@@ -1014,7 +1017,7 @@ def _hop_and_polish(lf: _LocalFit, runs: list, rng, say, stages: _Stages, max_it
     kb = _best_walking(runs)
     if kb is None:
         return
-    for _ in range(3):
+    for _ in range(POLISH_ROUNDS):
         if runs[kb]["status"] != 0 or runs[kb].get("stalled"):
             break
         stages.enter("polish")
