@@ -128,7 +128,6 @@ class StanceSwing:
         self._p = K.param_vector(self.params)
         self._paper = self.equations == "paper"
         self._w = _work()
-        self._c_paper = float(self._c[K.C_PAPER_STANCE])
         self._ax, self._ay = float(self.stance_ankle_xy[0]), float(self.stance_ankle_xy[1])
         _, _, self._tx, self._ty = K.foot_points_kernel(self._b, self._ax, self._ay, 0.0)
         if self.toe:
@@ -260,11 +259,6 @@ class StanceSwing:
         return K.swing_heel_toe_y(self._b, ax, ay, float(self.stance_knee), np.ascontiguousarray(y, dtype=float))
 
     # -- geometry ------------------------------------------------------------------------
-    def hip_xy(self, ths: float, knee: float | None = None) -> np.ndarray:
-        """The hip for a stance hip angle and knee (on the flat foot's ankle; `hip_of` on the toe)."""
-        knee = self.stance_knee if knee is None else knee
-        return np.array(K.stance_hip(self._b, self._ax, self._ay, float(knee), float(ths)))
-
     def hip_of(self, y) -> np.ndarray:
         """The hip for the phase state y."""
         ax, ay = self.ankle_motion(y)[:2]
@@ -367,10 +361,8 @@ class DoubleStance:
         else:
             self.front = Chain([Link(b.L2, b.M2), Link(b.L1, b.M1, b.M4)], self.front_ankle_xy)
         self.rear = Chain([Link(b.foot_link_m, 0.0, b.M3), Link(b.L2, b.M2), Link(b.L1, b.M1)], self.rear_toe_xy)
-        d0 = b.foot_link_angle_rad
-        # a = S q + a0 for [front shank, front thigh, rear foot, rear shank, rear thigh].
+        # ȧ = S q̇ for the link angles a of [front shank, front thigh, rear foot, rear shank, rear thigh].
         self._S = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 1, -1, 1], [0, 1, -1, 0], [0, 1, 0, 0]], dtype=float)
-        self._a0 = np.array([HALF_PI - self.front_knee, HALF_PI, math.pi - d0, HALF_PI, HALF_PI])
         self._b, self._c = _body_arrays(b)
         self._p = K.param_vector(self.params)
         self._w = _work()
@@ -587,22 +579,25 @@ class DoubleStance:
 
 def heel_strike(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
                 load_impulse_ns: float = 0.0, rocker_ratio: float = 0.0, ankle_velocity=(0.0, 0.0),
-                heel_up: bool = False) -> tuple[str, np.ndarray]:
+                heel_up: bool = False, landing_knee_impulse_nms: float | None = None) -> tuple[str, np.ndarray]:
     """Heel strike as a plastic impact of the whole body with unilateral ground contacts
     (`kernels.hs_impact_kernel`): ("toe" | "flat", double-stance q̇) while the trailing foot stays on
     the ground on its toe or flat, ("released", single-stance + swing rates) when the contact law
     (`model.transitions.heel_strike_keeps_contact`, with load_impulse_ns = F_y·τ) releases it, so
     that the trailing leg leaves the ground at heel strike. rocker_ratio κ > 0: the landing heel is
     pinned (the foot starts its heel rocker), else the landing ankle. After heel-off (``heel_up``) the
-    trailing foot is on its toe: stance_ankle_xy is its moving ankle, ``ankle_velocity`` that ankle's."""
+    trailing foot is on its toe: stance_ankle_xy is its moving ankle, ``ankle_velocity`` that ankle's.
+    landing_knee_impulse_nms (y with the stance knee, 10 values): the most impulsive moment the landing
+    knee transmits (`MuscleParams.landing_knee_impulse_nms`; None: rigid); dq then has a fifth
+    value, its flexion rate after the impact."""
     status, dq, _ = heel_strike_impulse(body, stance_ankle_xy, stance_knee, y, rear_toe_xy, load_impulse_ns, rocker_ratio,
-                                        ankle_velocity, heel_up)
+                                        ankle_velocity, heel_up, landing_knee_impulse_nms)
     return status, dq
 
 
 def heel_strike_impulse(body: Body, stance_ankle_xy, stance_knee: float, y: np.ndarray, rear_toe_xy,
                         load_impulse_ns: float = 0.0, rocker_ratio: float = 0.0, ankle_velocity=(0.0, 0.0),
-                        heel_up: bool = False) -> tuple[str, np.ndarray, float]:
+                        heel_up: bool = False, landing_knee_impulse_nms: float | None = None) -> tuple[str, np.ndarray, float]:
     """`heel_strike` and the rigid impact's vertical impulse P_y (N·s) on the trailing foot in the
     last contact configuration tested (negative: the ground would have to pull it)."""
     b, _ = _body_arrays(body)
@@ -610,7 +605,9 @@ def heel_strike_impulse(body: Body, stance_ankle_xy, stance_knee: float, y: np.n
     status = K.hs_impact_kernel(b, float(stance_ankle_xy[0]), float(stance_ankle_xy[1]), float(stance_knee),
                                 np.ascontiguousarray(y, dtype=float), float(rear_toe_xy[0]), float(rear_toe_xy[1]),
                                 float(load_impulse_ns), float(rocker_ratio), out, _work(), float(ankle_velocity[0]),
-                                float(ankle_velocity[1]), bool(heel_up))
+                                float(ankle_velocity[1]), bool(heel_up),
+                                -1.0 if landing_knee_impulse_nms is None else float(landing_knee_impulse_nms))
     if status < 0:
         _singular()
-    return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], out[:4].copy(), float(out[4])
+    dq = out[:4].copy() if landing_knee_impulse_nms is None else np.append(out[:4], out[5])
+    return {K.HS_TOE: "toe", K.HS_FLAT: "flat", K.HS_RELEASED: "released"}[int(status)], dq, float(out[4])
