@@ -275,6 +275,11 @@ class ToeOffEstimator:
                 source.append("partial")
         return H, np.array(offset), np.diag(extra), tuple(source)
 
+    def reads_within_s(self) -> float:
+        """How far (s) from a toe-off `measure` reads the kinematics: the outermost Gauss–Hermite
+        node × the timing SD, plus 20 ms (`ShankKalman.fit_windows` need keep no more)."""
+        return float(np.max(np.abs(_GH_NODES))) * self.params.toe_off_time_sd_ms / 1000.0 + 0.02
+
     def measure(self, t0: float, kins: dict[str, ShankKinematics]):
         """Measurement vector z (sensor order), the sensors' covariance R and the toe-off timing's
         covariance R_t (Gauss–Hermite through the smoothed curves)."""
@@ -328,11 +333,6 @@ class ToeOffEstimator:
         self.measurements_ = np.array(zs)
         self.estimate_ = self._pooled(np.array(zs), Rs, H, offset, extra, source, tuple(kins))
         return self
-
-    @property
-    def recording_(self) -> ToeOffEstimate:
-        """The former name of `estimate_` (kept for callers written before the rename)."""
-        return self.estimate_
 
     def _pooled(self, zs, Rs, H, offset, extra, source, sensors) -> ToeOffEstimate:
         """The recording's estimate: the prior updated with the robust (MAD-gated) mean of the

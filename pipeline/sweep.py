@@ -35,10 +35,8 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import multiprocessing
 import os
 import shutil
-import signal
 import sys
 import threading
 import time
@@ -56,6 +54,7 @@ from model.params import MuscleParams
 from model.state import IC_NAMES
 
 from .atomic import atomic_path
+from .pools import spawn_pool
 
 FORMAT = "ppclmp-sweep/1"
 DEFAULT_CHUNK = 2000
@@ -101,6 +100,16 @@ def _number(path, row_no, col, text) -> float:
     return v
 
 
+def _exactly_the_ics(path, names: list[str], expected: str) -> None:
+    """SweepInputError unless `names` are exactly `IC_NAMES`, naming the missing and the unknown ones."""
+    missing = [c for c in IC_NAMES if c not in names]
+    extra = [c for c in names if c not in IC_NAMES]
+    if missing or extra:
+        raise SweepInputError(f"--grid {path}: expected {expected} {', '.join(IC_NAMES)}"
+                              + (f"; missing {', '.join(missing)}" if missing else "")
+                              + (f"; unknown {', '.join(extra)}" if extra else ""))
+
+
 def load_grid(spec: str | os.PathLike) -> np.ndarray:
     """``paper``, a CSV of initial conditions or a JSON of ranges (module docstring) → (n, 6)."""
     if str(spec) == "paper":
@@ -109,12 +118,7 @@ def load_grid(spec: str | os.PathLike) -> np.ndarray:
     suffix = path.suffix.lower()
     if suffix == ".csv":
         header, rows = _read_csv(path, "--grid")
-        missing = [c for c in IC_NAMES if c not in header]
-        extra = [c for c in header if c not in IC_NAMES]
-        if missing or extra:
-            raise SweepInputError(f"--grid {path}: expected exactly the columns {', '.join(IC_NAMES)}"
-                                  + (f"; missing {', '.join(missing)}" if missing else "")
-                                  + (f"; unknown {', '.join(extra)}" if extra else ""))
+        _exactly_the_ics(path, header, "exactly the columns")
         return np.array([[_number(path, i + 2, c, r[c]) for c in IC_NAMES] for i, r in enumerate(rows)])
     if suffix == ".json":
         try:
@@ -125,12 +129,7 @@ def load_grid(spec: str | os.PathLike) -> np.ndarray:
             raise SweepInputError(f"--grid {path}: cannot read as JSON ({exc})") from None
         if not isinstance(spec_obj, dict):
             raise SweepInputError(f"--grid {path}: expected a JSON object with one range per initial condition {IC_NAMES}")
-        missing = [c for c in IC_NAMES if c not in spec_obj]
-        extra = [c for c in spec_obj if c not in IC_NAMES]
-        if missing or extra:
-            raise SweepInputError(f"--grid {path}: expected ranges for exactly {', '.join(IC_NAMES)}"
-                                  + (f"; missing {', '.join(missing)}" if missing else "")
-                                  + (f"; unknown {', '.join(extra)}" if extra else ""))
+        _exactly_the_ics(path, list(spec_obj), "ranges for exactly")
         values = {}
         for name in IC_NAMES:
             r = spec_obj[name]
@@ -451,11 +450,6 @@ def _final_ok(out: Path, n: int, fp: str) -> bool:
     return meta.num_rows == n and md.get(b"ppclmp.fingerprint") == fp.encode()
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the parent, which stops them (no traceback per worker)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _chunk_task(task):
     """(k, args) → (k, compute_chunk(*args)) in a pool worker."""
     k, args = task
@@ -467,23 +461,11 @@ def _batch_task(task):
     return i, _batch_chunk(*args)
 
 
-def _pool(workers: int):
-    """A spawn-context process pool whose workers leave Ctrl-C to the parent."""
-    return multiprocessing.get_context("spawn").Pool(processes=workers, initializer=_ignore_sigint)
-
-
 def _run_pool(workers, todo, rows_of, params, equations, engine, f, write_part):
-    pool = _pool(workers)
-    try:
+    with spawn_pool(workers) as pool:  # Ctrl-C stops the workers mid-chunk; finished parts are on disk
         tasks = ((k, (rows_of(k), params, equations, engine, f)) for k in todo)
         for k, cols in pool.imap_unordered(_chunk_task, tasks):
             write_part(k, cols)
-        pool.close()
-    except BaseException:
-        pool.terminate()  # stops the workers now, mid-chunk; finished parts are on disk
-        raise
-    finally:
-        pool.join()
 
 
 def _run_dask(client, todo, rows_of, params, equations, engine, f, write_part):
@@ -549,18 +531,11 @@ def pooled_batch(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None = 
                                         threads=workers if engine == "fast" else None)
                 bar.update(b - a)
         else:
-            pool = _pool(workers or os.cpu_count() or 1)
-            try:
+            with spawn_pool(workers or os.cpu_count() or 1) as pool:
                 tasks = ((i, (sex[a:b], st[a:b], ma[a:b], ic[a:b], params, equations, engine, f)) for i, (a, b) in enumerate(bounds))
                 for i, res in pool.imap_unordered(_batch_task, tasks):
                     parts[i] = res
                     bar.update(bounds[i][1] - bounds[i][0])
-                pool.close()
-            except BaseException:
-                pool.terminate()
-                raise
-            finally:
-                pool.join()
     finally:
         bar.close()
     cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in
