@@ -14,6 +14,7 @@ import argparse
 import json
 import os
 import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -79,6 +80,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cold", action="store_true", help="an empty numba cache (NUMBA_CACHE_DIR in a temporary folder)")
     ap.add_argument("--top", type=int, default=12, help="tests to list by compile time")
     a = ap.parse_args(argv)
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        # started in the background of a non-interactive shell: SIGINT ignored, which the child would
+        # inherit, and the tests that deliver a Ctrl-C to themselves would fail for it
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     with tempfile.TemporaryDirectory(prefix="ppclmp-quick-tier-") as d:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "benchmarks"), str(REPO), os.environ.get("PYTHONPATH", "")]))
         env[_OUT_ENV] = str(Path(d) / "compiles.json")
