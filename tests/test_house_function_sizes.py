@@ -11,7 +11,6 @@ LIMITS = {"model": 100, "ingest": 100}
 ENGINE_LIMIT = 60
 # Functions over the limit that are being split; each may not grow. Delete its line when it is split.
 KNOWN_OVER: dict[str, int] = {
-    "model/fit.py::fit_to_measurement": 265,
     "model/kernels.py::hs_impact_kernel": 141,
     "model/kernels.py::ds_solve_kernel": 128,
     "model/periodic.py::find_periodic_gait": 121,
