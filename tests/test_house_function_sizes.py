@@ -9,12 +9,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 LIMITS = {"model": 100, "ingest": 100}
 ENGINE_LIMIT = 60
-# Functions over the limit that are being split; each may not grow. Delete its line when it is split.
-KNOWN_OVER: dict[str, int] = {
-    "model/kernels.py::hs_impact_kernel": 141,
-    "model/kernels.py::ds_solve_kernel": 128,
-    "model/periodic.py::find_periodic_gait": 121,
-}
+# Functions over the limit while they are being split, with their size then, which may not grow
+# (empty since session 7: every split is in).
+KNOWN_OVER: dict[str, int] = {}
 
 
 def function_sizes(package: str) -> dict[str, int]:
