@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ingest import IngestError, open_recording
-from ingest.mcap_io import write_imu_mcap
+from ingest.mcap_write import write_imu_mcap
 from ingest.table import write_imu_csv
 
 from .commands import COMMANDS
