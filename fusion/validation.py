@@ -302,6 +302,23 @@ def _swing_near(t, slow, r: float, name: str, min_deg_s: float = 50.0) -> bool:
     return bool(w.any() and np.max(slow[w]) >= min_deg_s)
 
 
+def _miss_category(r, name, t, slow, static, weak, foot_signal, ms_all, turning) -> str:
+    """Why the reference event at `r` found no detected event: the first of `MISS_CATEGORIES` that holds."""
+    if not _swing_near(t, slow, r, name):
+        return "standing"
+    if weak:
+        return "weak_reference"
+    if shank_at_rest(t, static, name, r):
+        return "shank_at_rest"
+    if foot_signal is not None and foot_contradicts(foot_signal[0], foot_signal[1], name, r):
+        return "foot_contradicts"
+    if not ms_all.size or r < ms_all[0] - 0.3 or r > ms_all[-1] + 0.3:
+        return "first_last_step"
+    if turning(r):
+        return "turn"
+    return "other"
+
+
 def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEventParams | None = None,
                         pressure_params: PressureEventParams | None = None, tolerance_s: float = 0.25,
                         margin_s: float = 1.0, turn_rate_deg_s: float = 25.0) -> list[HonestScore]:
@@ -380,20 +397,8 @@ def honest_event_scores(recordings: dict[str, Recording], gyro_params: GyroEvent
                         key = det[i].reason or "invalid"
                         flagged[key] = flagged.get(key, 0) + 1
                     continue
-                if not _swing_near(t, slow, r, name):
-                    misses["standing"] += 1
-                elif weak:
-                    misses["weak_reference"] += 1
-                elif shank_at_rest(t, static, name, r):
-                    misses["shank_at_rest"] += 1
-                elif foot is not None and foot_contradicts(foot_t, foot_w, name, r):
-                    misses["foot_contradicts"] += 1
-                elif not ms_all.size or r < ms_all[0] - 0.3 or r > ms_all[-1] + 0.3:
-                    misses["first_last_step"] += 1
-                elif turning(r):
-                    misses["turn"] += 1
-                else:
-                    misses["other"] += 1
+                foot_signal = (foot_t, foot_w) if foot is not None else None
+                misses[_miss_category(r, name, t, slow, static, weak, foot_signal, ms_all, turning)] += 1
             unmatched = [e for e, u in zip(det, used) if not u]
             out.append(HonestScore(
                 fname, side, name, int(ref.size), np.array(errors), misses, n_valid,
