@@ -56,7 +56,6 @@ SLOW_TESTS = {
     "test_stance_knee.py::test_engine_agrees_with_the_readable_path_with_the_knee_on": "engine",
     "test_periodic.py::test_stride_map_residual_is_the_readable_paths_eq9_10": "engine (the stride map's lanes)",
     "test_heel_off.py::test_engine_agrees_with_the_reference_on_heel_off_cycles": "engine: 54 CPU-s of the cold quick tier's 143 CPU-s of compiling (benchmarks/quick_tier.py --cold, load 5-6)",
-    "test_cli_compile_policy.py::test_one_specialisation_per_model_kernel_after_both_paths": "engine: its sampled lanes compile _lane_block (20 CPU-s cold, main a22104b)",
 }
 
 
