@@ -14,6 +14,8 @@ import sys
 
 from .commands import COMMANDS
 from .errors import UsageError  # noqa: F401  (re-exported for the command modules)
+# at import, not in main(): a Ctrl-C landing in main()'s first statement would escape its handler
+from .interrupt import caused_by_interrupt, hold_unraisable_interrupts
 
 
 # Commands that run the numba model in this process (sweep compiles in its workers, with its own bar).
@@ -72,8 +74,6 @@ def _describe(exc: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .interrupt import caused_by_interrupt, hold_unraisable_interrupts
-
     argv = sys.argv[1:] if argv is None else list(argv)
     command = _selected(argv) or "ppclmp"
     hold_unraisable_interrupts()

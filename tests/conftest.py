@@ -16,6 +16,18 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def pytest_configure(config):
+    """A test run started in the background of a non-interactive shell (``cmd &``, nohup) inherits
+    SIGINT *ignored*, and so does every subprocess it starts: the Ctrl-C tests (test_cli_trust,
+    test_batch) would then test the launching shell, not the code. Restore Python's own handler;
+    a handler (unlike SIG_IGN) is reset to the default at exec, so subprocesses get it too."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
 SHARED_DATA = Path(os.environ.get("PPCLMP_SHARED_DATA", REPO.parent / "shared" / "data"))
 SAMPLE_DATA = REPO / "sample_data"
 _WHOLE_MODULE_SLOW = "\npytestmark = pytest.mark.slow"
