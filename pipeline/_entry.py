@@ -29,4 +29,25 @@ def main() -> int:
         return 130
     if not _ignored:
         _signal.signal(_signal.SIGINT, _signal.default_int_handler)
-    return cli_main()
+    rc = None
+    try:
+        rc = cli_main()
+    except KeyboardInterrupt:  # landed in the instant after the command's own handler let go
+        pass
+    finally:
+        _after_the_command()
+    if rc is None:
+        print("ppclmp: interrupted", file=_sys.stderr)
+        return 130
+    return rc
+
+
+def _after_the_command() -> None:
+    """The command is done and its outputs are in place (or none are): a Ctrl-C from here on, in the
+    interpreter's shutdown, is ignored, so the exit status is the command's own. Not a held signal:
+    a signal mask is per thread, and while Python shuts down (it restores SIGINT's default action
+    then) numba's or rerun's threads still take a Ctrl-C, and the process died of it (status -2)
+    with every output written. SIG_IGN is left in place by Python's shutdown; SIGTERM still ends a
+    shutdown that hangs."""
+    if not _ignored:
+        _signal.signal(_signal.SIGINT, _signal.SIG_IGN)

@@ -238,6 +238,21 @@ def test_ctrl_c_at_any_moment_leaves_all_or_none(tmp_path):
         assert not [f for f in d.iterdir() if f.name.endswith(".part")]
 
 
+_LATE_CHILD = ("import os, signal, sys\nimport pipeline._entry as entry\nsys.argv = ['ppclmp', 'inspect', sys.argv[1]]\n"
+               "rc = entry.main()\nos.kill(os.getpid(), signal.SIGINT)  # a Ctrl-C after the command, as in shutdown\n"
+               "sys.stderr.write('after\\n')\nsys.exit(rc)\n")
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks only")
+def test_a_ctrl_c_after_the_command_leaves_its_exit_status():
+    # seen in test_ctrl_c_at_any_moment_leaves_all_or_none once `run` got faster: the signal landed in the
+    # interpreter's shutdown (Python restores the default action there) and the process died of SIGINT (-2)
+    # although every output was in place; the console script now holds a late Ctrl-C pending
+    p = subprocess.run([sys.executable, "-c", _LATE_CHILD, str(SAMPLE)], cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                       capture_output=True, text=True, timeout=120)
+    assert (p.returncode, p.stderr) == (0, "after\n"), p.stderr
+
+
 def test_missing_subject_metadata_names_what_and_how(capsys):
     assert main(["run", str(CSV.with_name("no-such.csv")), "--quiet"]) == 2
     capsys.readouterr()
