@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))
 
 from fusion._units import DEG_PER_RAD  # noqa: E402
 from fusion.events import GyroEventDetector, GyroEventParams, TO_RISE_FRAC, lowpass  # noqa: E402
-from fusion.pressure import PressureEventDetector  # noqa: E402
+from fusion.validation import insole_events  # noqa: E402
 
 THRESHOLD_N = 20.0
 """The plate-contact threshold (N) of every force-plate reference here (the project's, set before)."""
@@ -118,11 +118,7 @@ def marpino(data: Path) -> list[tuple[str, str, dict[str, float]]]:
             sh_imu, th_imu = rec.imu(side, "shank"), rec.imu(side, "thigh")
             ev = GyroEventDetector().detect(sh_imu).events_
             at_min = GyroEventDetector(GyroEventParams(to_rise_frac=1.0)).detect(sh_imu).events_.times("toe_off")
-            ms_ = ev.midswing_t_s[ev.midswing_valid]
-            walking = (float(ms_[0] - 1.0), float(ms_[-1] + 1.0))
-            tt, toe = rec.channels[f"{side}_toe_pressure"]
-            th_, heel = rec.channels[f"{side}_heel_pressure"]
-            pr = PressureEventDetector().detect(side, th_, heel, tt, toe, walking=walking)
+            walking, pr = insole_events(rec, side, ev)
             ref = np.array([e.t_s for e in pr.events_ if e.name == "toe_off"])
             t = sh_imu.time_s
             fs = 1.0 / float(t[1] - t[0])

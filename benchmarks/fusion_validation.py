@@ -20,9 +20,9 @@ from fusion.initial_conditions import ToeOffEstimator  # noqa: E402
 from fusion.joint_angles import joint_angles  # noqa: E402
 from fusion.keypoint_smoother import KeypointSmoother  # noqa: E402
 from fusion.events import GyroEventDetector  # noqa: E402
-from fusion.pressure import PressureEventDetector, PressureEventParams  # noqa: E402
+from fusion.pressure import PressureEventParams  # noqa: E402
 from fusion.shank_kf import ShankKalman  # noqa: E402
-from fusion.validation import angle_errors, marpino_event_errors, stride_mean_events  # noqa: E402
+from fusion.validation import angle_errors, insole_events, marpino_event_errors, stride_mean_events  # noqa: E402
 from model.state import IC_NAMES  # noqa: E402
 
 
@@ -135,11 +135,7 @@ def toe_off_feature_section(data: Path) -> str:
         for side in ("right", "left"):
             ev = GyroEventDetector().detect(rec.imu(side, "shank")).events_
             foot = rec.imu(side, "foot")
-            ms_ = ev.midswing_t_s[ev.midswing_valid]
-            walking = (float(ms_[0] - 1.0), float(ms_[-1] + 1.0))
-            tt, toe = rec.channels[f"{side}_toe_pressure"]
-            th, heel = rec.channels[f"{side}_heel_pressure"]
-            pr = PressureEventDetector().detect(side, th, heel, tt, toe, walking=walking)
+            _, pr = insole_events(rec, side, ev)
             ref = np.array([e.t_s for e in pr.events_ if e.name == "toe_off"])
             tf = foot.time_s
             fw = lowpass(np.linalg.norm(foot.gyro_rad_s, axis=1) * DEG_PER_RAD, 100.0, 15.0)

@@ -78,6 +78,20 @@ def _shanks_with_pressure(recordings: dict[str, Recording], gyro_params: GyroEve
                 yield fname, rec, side, GyroEventDetector(gyro_params).detect(imu).events_
 
 
+def insole_events(rec: Recording, side: str, ev, pressure_params: PressureEventParams | None = None,
+                  margin_s: float = 1.0):
+    """(walking interval, pressure events) of one foot: the interval [first valid mid-swing of the
+    shank's gyro events `ev` − margin, last + margin] and the insoles' `PressureEventDetector` result
+    inside it; (None, None) where no mid-swing is valid."""
+    ms = ev.midswing_t_s[ev.midswing_valid]
+    if ms.size == 0:
+        return None, None
+    walking = (float(ms[0] - margin_s), float(ms[-1] + margin_s))
+    th, heel = rec.channels[f"{side}_heel_pressure"]
+    tt, toe = rec.channels[f"{side}_toe_pressure"]
+    return walking, PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking)
+
+
 def marpino_event_errors(recordings: dict[str, Recording], gyro_params: GyroEventParams | None = None,
                          pressure_params: PressureEventParams | None = None, tolerance_s: float = 0.25,
                          margin_s: float = 1.0) -> EventErrors:
@@ -86,13 +100,9 @@ def marpino_event_errors(recordings: dict[str, Recording], gyro_params: GyroEven
     a reference event with no valid gyro event within `tolerance_s` counts as missed."""
     out = EventErrors()
     for fname, rec, side, ev in _shanks_with_pressure(recordings, gyro_params):
-        ms = ev.midswing_t_s[ev.midswing_valid]
-        if ms.size == 0:
+        walking, pr = insole_events(rec, side, ev, pressure_params, margin_s)
+        if pr is None:
             continue
-        walking = (float(ms[0] - margin_s), float(ms[-1] + margin_s))
-        th, heel = rec.channels[f"{side}_heel_pressure"]
-        tt, toe = rec.channels[f"{side}_toe_pressure"]
-        pr = PressureEventDetector(pressure_params).detect(side, th, heel, tt, toe, walking=walking)
         for name in ("heel_strike", "toe_off"):
             if name in pr.rejected_:
                 out.rows.append(EventErrorRow(fname, group_of(fname), side, name, np.zeros(0), 0, 0, rejected=pr.rejected_[name]))
