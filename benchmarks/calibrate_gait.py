@@ -107,6 +107,10 @@ SUBJECT = Subject("male", 1.70, 88.0)
 WINTER = REPO.parent / "shared" / "data" / "winter_normative" / "winter_normal_cadence_2pct.csv"
 RMS_TARGET_DEG = np.array([5.0, 8.0, 8.0])
 W_PERIODIC, W_TARGET, W_PRIOR, W_BOUND = 30.0, 3.0, 0.05, 10.0
+# --size-scaling: the lumped values are the reference subject's (the default cycle's male) and scale to
+# the others by dynamic similarity (MuscleParams.size_reference); a run's values then carry "size_scaling": 1.
+SIZE_REFERENCE = ("male", 1.70, 88.0)
+W_WINTER = 1.0   # --winter-weight: the Winter block's rows × this (1: the objective every table reports)
 SAMPLE_DT_S = 0.002
 RTOL = 1e-9
 
@@ -124,7 +128,8 @@ def values_of(p: MuscleParams) -> dict:
             **({"ho_ankle": p.heel_off_ankle_deg, "ho_ratio": p.heel_off_ratio, "ho_ramp": p.heel_off_ramp_deg}
                if HAS_HEEL_OFF and p.heel_off_ankle_deg is not None else {}),
             **({"knee_imp": p.landing_knee_impulse_nms}
-               if HAS_LANDING_KNEE and p.landing_knee_impulse_nms is not None else {})}
+               if HAS_LANDING_KNEE and p.landing_knee_impulse_nms is not None else {}),
+            **({"size_scaling": 1.0} if getattr(p, "size_reference", None) is not None else {})}
 
 
 def params_from(v: dict) -> MuscleParams:
@@ -144,7 +149,8 @@ def params_from(v: dict) -> MuscleParams:
             "stance_knee_damping_nms_per_deg": v["sk_d"]} if HAS_STANCE_KNEE else {}),
         **({"heel_off_ankle_deg": v["ho_ankle"], "heel_off_ratio": v["ho_ratio"], "heel_off_ramp_deg": v["ho_ramp"]}
            if v.get("ho_ankle") is not None else {}),
-        **({"landing_knee_impulse_nms": v["knee_imp"]} if v.get("knee_imp") is not None else {}))
+        **({"landing_knee_impulse_nms": v["knee_imp"]} if v.get("knee_imp") is not None else {}),
+        **({"size_reference": SIZE_REFERENCE} if v.get("size_scaling") else {}))
 
 
 def _winter():
@@ -282,7 +288,7 @@ class Objective:
         add("periodic", W_PERIODIC * per)
         pred, knee_peak, ratio, clearance, (sk_peak, sk_pct) = trajectory_measures(r, k, c["subject"].body)
         if c["winter"]:
-            add("winter", ((pred - WINTER_DEG) / (math.sqrt(len(WINTER_PCT)) * RMS_TARGET_DEG)).T.ravel())
+            add("winter", W_WINTER * ((pred - WINTER_DEG) / (math.sqrt(len(WINTER_PCT)) * RMS_TARGET_DEG)).T.ravel())
             add("timing", [hinge(100 * r.stance_time_s[k] / r.cycle_time_s[k], 58.0, 64.0, 2.0),
                            hinge(r.cycle_time_s[k], 0.95, 1.25, 0.05)])
         ds = r.double_stance_pct[k]
@@ -406,7 +412,14 @@ def main() -> None:
     ap.add_argument("--open-start", action="store_true",
                     help="where the start has no periodic gait for a case, start that case from the solver's "
                          "nearest valid cycle (the periodicity rows then close it)")
+    ap.add_argument("--size-scaling", action="store_true",
+                    help="state the lumped values for the male 1.70 m 88 kg and scale them to each case's subject "
+                         "(MuscleParams.size_reference; a --start that has it keeps it)")
+    ap.add_argument("--winter-weight", type=float, default=1.0,
+                    help="multiply the Winter block's rows (default 1; the objective printed is the weighted one)")
     args = ap.parse_args()
+    global W_WINTER
+    W_WINTER = args.winter_weight
     if WINTER_PCT is None:
         raise SystemExit(f"calibrate_gait: Winter's curves not found at {WINTER}")
     start = values_of(MuscleParams())
@@ -418,6 +431,8 @@ def main() -> None:
         start.update({"ho_ankle": a, "ho_ratio": r, "ho_ramp": w})
     if args.landing_knee is not None:
         start["knee_imp"] = args.landing_knee
+    if args.size_scaling:
+        start["size_scaling"] = 1.0
     overrides = {}
     if args.set:
         for kv in args.set.split(","):
@@ -443,6 +458,8 @@ def main() -> None:
         start.update(overrides)   # --set wins over the --start's values
         if args.landing_knee is not None:
             start["knee_imp"] = args.landing_knee
+        if args.size_scaling:
+            start["size_scaling"] = 1.0
         if "ho_ankle" not in start:
             keys = tuple(k for k in keys if k not in HEEL_OFF_BOUNDS)
         if start.get("knee_imp") is None:

@@ -341,7 +341,7 @@ class _Arrays:
 
     def __init__(self, body, params):
         self.b, self.c = _body_arrays(body)  # read-only, as the engine's: each kernel compiled once for both paths
-        self.p = K.param_vector(params)
+        self.p = K.for_body(K.param_vector(params), self.b)
         self.w = np.empty(K.WORK)
 
 

@@ -749,6 +749,7 @@ def simulate_lanes(sex, stature_m, mass_kg, ic_deg, params: MuscleParams | None 
         pidx = np.asarray(params_index, dtype=np.int64).ravel()
         if pidx.shape != (n,) or (n and (pidx.min() < 0 or pidx.max() >= len(P))):
             raise ModelInputError(f"params_index: expected {n} indices in 0..{len(P) - 1}")
+    P, pidx = _rows_for_bodies(P, pidx, B, index)
     out = np.empty((n, NO))
     codes = np.zeros(n, np.int64)
     if n:
@@ -800,6 +801,18 @@ def _param_rows(params, param_vectors) -> np.ndarray:
         if not isinstance(q, MuscleParams):
             raise ModelInputError(f"params: expected model.MuscleParams (or a sequence of them), got {type(q).__name__}")
     return np.stack([K.param_vector(q) for q in plist])
+
+
+def _rows_for_bodies(P, pidx, B, body_index):
+    """Rows with a size reference (`kernels.for_body`) scaled once per (row, body) pair the lanes use;
+    rows without one are left as they are (every lane's index then unchanged)."""
+    scaled = P[:, K.P_SIZE_REF_KG] > 0.0
+    if not scaled.any() or not len(pidx):
+        return P, pidx
+    pairs, inv = np.unique(np.stack([pidx, np.where(scaled[pidx], body_index, -1)], axis=1), axis=0,
+                           return_inverse=True)
+    rows = np.stack([K.for_body(P[i], B[j]) if j >= 0 else P[i] for i, j in pairs])
+    return np.ascontiguousarray(rows), inv.ravel().astype(np.int64)
 
 
 def _lane_inputs(sex, stature_m, mass_kg, ic_deg):

@@ -77,7 +77,9 @@ P_HO_ANKLE = 2 * NPS + 17      # heel-off: the flat stance foot's ankle dorsifle
 P_HO_K = 2 * NPS + 18          # ... the forefoot rocker's gear ratio κ_f (foot pitch rate / shank rate once engaged)
 P_HO_W = 2 * NPS + 19          # ... and the shank rotation over which the gear engages (rad)
 P_HS_KNEE_LIMIT = 2 * NPS + 20  # the largest impulsive moment (N·m·s) the landing knee transmits at heel strike; < 0: rigid
-NP = 2 * NPS + 21
+P_SIZE_REF_KG = 2 * NPS + 21   # size scaling (`for_body`): the reference subject's mass (kg); 0: the values are absolute
+P_SIZE_REF_LEG = 2 * NPS + 22  # ... and its leg length L1 + L2 (m)
+NP = 2 * NPS + 23
 
 # The stance knee's modes (`model.transitions`; the state grows by [θ_k, θ̇_k] at y[8:10] unless it
 # is SK_OFF): SK_OFF the paper's knee, locked at its heel-strike angle (not a state); SK_LOCKED at its
@@ -141,7 +143,53 @@ def param_vector(params) -> np.ndarray:
     v[P_HO_W] = math.radians(float(getattr(params, "heel_off_ramp_deg", 1.0)))
     lk = getattr(params, "landing_knee_impulse_nms", None)
     v[P_HS_KNEE_LIMIT] = -1.0 if lk is None else float(lk)
+    ref = getattr(params, "size_reference", None)
+    if ref is not None:
+        from .anthropometry import Subject
+        rb = Subject(str(ref[0]), float(ref[1]), float(ref[2])).body
+        v[P_SIZE_REF_KG], v[P_SIZE_REF_LEG] = rb.M0, rb.L1 + rb.L2
     return v
+
+
+# The slots `for_body` scales: torque per angle (× s_T), torque × time (× s_T·√(l/l_ref)), push-off per kg
+# (× l/l_ref: torque ∝ M·l), and the dimensional settings by their own units (time × √(l/l_ref), length
+# × l/l_ref), so that two subjects of one sex are dynamically similar; angles and ratios are unchanged.
+_SCALE_T = tuple(o + j for o in (0, NPS) for j in (P_K13, P_K23, P_K12, P_K22, P_K13_PAPER_DEG, P_K23_PAPER_DEG))
+_SCALE_D = tuple(o + j for o in (0, NPS) for j in (P_D1, P_D2, P_D3))
+
+
+def for_body(p, b) -> np.ndarray:
+    """The parameter row `p` (`param_vector`) for the body `b` (`body_vector`): where p names a reference
+    subject (P_SIZE_REF_KG > 0), every lumped torque law is scaled to b by dynamic similarity (joint
+    moments ∝ body weight × leg length, Hof 1996; docs/equations.md §7 "Size scaling"): stiffnesses by
+    s_T = (M0 l)/(M_ref l_ref), l = L1 + L2, damping and the landing knee's impulse limit by
+    s_T √(l/l_ref), the push-off per kg by l/l_ref; the swing ankle's frequency by √(l_ref/l), the toe
+    clearance by l/l_ref, the heel strike's contact time by √(l/l_ref). The returned row has
+    P_SIZE_REF_KG = 0 (already scaled; `for_body` of it is the identity). A row without a reference is
+    returned as a copy."""
+    q = np.array(p, dtype=float)
+    if not q[P_SIZE_REF_KG] > 0.0:
+        return q
+    lr = (b[B_L1] + b[B_L2]) / q[P_SIZE_REF_LEG]
+    s_t = b[B_M0] / q[P_SIZE_REF_KG] * lr
+    s_d = s_t * math.sqrt(lr)
+    for i in _SCALE_T:
+        q[i] *= s_t
+    for i in _SCALE_D:
+        q[i] *= s_d
+    for o in (0, NPS):
+        q[o + P_PUSH_PER_KG] *= lr
+    q[P_BRAKE_K] *= s_t
+    q[P_BRAKE_D] *= s_d
+    q[P_SK_K] *= s_t
+    q[P_SK_D] *= s_d
+    if q[P_HS_KNEE_LIMIT] >= 0.0:
+        q[P_HS_KNEE_LIMIT] *= s_d
+    q[P_ANKLE_OMEGA] /= math.sqrt(lr)
+    q[P_TOE_CLEARANCE] *= lr
+    q[P_HS_CONTACT_S] *= math.sqrt(lr)
+    q[P_SIZE_REF_KG] = 0.0
+    return q
 
 
 # ==============================================================================================

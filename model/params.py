@@ -65,6 +65,12 @@ class MuscleParams:
         its pitch geared to the stance shank, ψ = −κ_f·g(s₀ − s) (g(u) = u²/2w up to u = w, then
         u − w/2; s the shank's inclination, w = ``heel_off_ramp_deg``, κ_f = ``heel_off_ratio``), so
         the ankle plantar-flexes through late stance and double stance. None: off (`paper()`).
+    size_reference: (sex, stature_m, mass_kg) of the subject the lumped values are stated for (e.g.
+        ``("male", 1.70, 88.0)``, the calibration's default cycle); for another subject every spring,
+        damper, push-off, brake and the landing knee's impulse limit is scaled by dynamic similarity
+        (moments ∝ body weight × leg length; `kernels.for_body`, docs/equations.md §7 "Size
+        scaling"), so two subjects of one sex walk dynamically similar gaits. None (the default set and
+        `paper()`): the values are absolute, the same Nm/deg for every subject, as Table 1.
     landing_knee_impulse_nms: the landing knee in the heel-strike impact (docs/equations.md §4, "The
         landing knee in the impact"), with the yielding stance knee only: None (`paper()` and the sets
         before session 7) rigid, locked where it landed during the impact and at rest after it; a
@@ -102,6 +108,7 @@ class MuscleParams:
     heel_off_ratio: float = 2.0
     heel_off_ramp_deg: float = 5.0
     landing_knee_impulse_nms: float | None = None
+    size_reference: tuple | None = None
 
     def __post_init__(self) -> None:
         default_set = not self.stiffness_nm_per_deg
@@ -152,6 +159,12 @@ class MuscleParams:
                 and math.isfinite(self.heel_off_ramp_deg) and 0.1 <= self.heel_off_ramp_deg <= 45.0):
             raise ModelInputError("heel_off_ankle_deg (-20..40 deg or None), heel_off_ratio (0..10), heel_off_ramp_deg "
                                   "(0.1..45 deg): out of range")
+        if self.size_reference is not None:
+            ref = tuple(self.size_reference)
+            if not (len(ref) == 3 and ref[0] in ("male", "female") and all(
+                    isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in ref[1:])):
+                raise ModelInputError(f"size_reference={self.size_reference!r}: expected None or (sex, stature_m, mass_kg)")
+            object.__setattr__(self, "size_reference", (str(ref[0]), float(ref[1]), float(ref[2])))
         if not (math.isfinite(self.heel_strike_contact_s) and 0.0 <= self.heel_strike_contact_s <= 0.1):
             raise ModelInputError(f"heel_strike_contact_s={self.heel_strike_contact_s}: expected 0..0.1 s")
         if not (math.isfinite(self.swing_ankle_target_deg) and -30.0 <= self.swing_ankle_target_deg <= 30.0):
@@ -180,6 +193,7 @@ class MuscleParams:
             stance_knee_yield=False,
             heel_off_ankle_deg=None,
             landing_knee_impulse_nms=None,
+            size_reference=None,
         )
 
     # -- queries used by the phase equations -------------------------------------------------

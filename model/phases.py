@@ -125,7 +125,7 @@ class StanceSwing:
         self.swing = swing_chain(self.body)
         self.swing_side = 3 - self.stance_side
         self._b, self._c = _body_arrays(self.body)
-        self._p = K.param_vector(self.params)
+        self._p = K.for_body(K.param_vector(self.params), self._b)
         self._paper = self.equations == "paper"
         self._w = _work()
         self._ax, self._ay = float(self.stance_ankle_xy[0]), float(self.stance_ankle_xy[1])
@@ -364,7 +364,7 @@ class DoubleStance:
         # ȧ = S q̇ for the link angles a of [front shank, front thigh, rear foot, rear shank, rear thigh].
         self._S = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 1, -1, 1], [0, 1, -1, 0], [0, 1, 0, 0]], dtype=float)
         self._b, self._c = _body_arrays(b)
-        self._p = K.param_vector(self.params)
+        self._p = K.for_body(K.param_vector(self.params), self._b)
         self._w = _work()
 
     def _knee(self, q) -> float:
