@@ -243,6 +243,114 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
+
+class _Gates:
+    """`ShankKalman.prepare_blocks`' source of per-sample values: for block k ([k, k + 1) ×
+    `_PREP_BLOCK`, always the whole block, so every value comes from the same expression on the
+    same rows whatever slice is asked for) the accelerometer inclination, the specific force in
+    the sagittal plane (long + i·anterior), the axial rate and, after `finish`, the angle
+    measurement and its variance; the last block is kept."""
+
+    def __init__(self, p: ShankKalmanParams, gyro: np.ndarray, acc: np.ndarray, u: np.ndarray, a: np.ndarray):
+        self.p, self.gyro, self.acc, self.u, self.a = p, gyro, acc, u, a
+        self.n = acc.shape[0]
+        self._k, self._cols = -1, {}
+        self.overrides: dict[int, tuple[float, float]] = {}  # sample → (z_acc, r_acc) set after prepare
+        self._ov = None  # the overrides as sorted arrays (built when read)
+
+    def gates(self, s0: int, al: np.ndarray):
+        """(inclination, static, stance) of the block starting at s0, |dω/dt| `al`; keeps its columns."""
+        p = self.p
+        sl = slice(s0, min(self.n, s0 + _PREP_BLOCK))
+        ac, gy = self.acc[sl], self.gyro[sl]
+        fa, fu = ac @ self.a, ac @ self.u
+        incl = np.arctan2(fa, fu)
+        acc_dev = np.abs(np.linalg.norm(ac, axis=1) - p.gravity_m_s2)
+        gyro_norm = np.linalg.norm(gy, axis=1)
+        ok = np.isfinite(incl)
+        static = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < p.static_gyro_deg_s * RAD_PER_DEG) & \
+            (al < p.static_angular_accel_deg_s2 * RAD_PER_DEG)
+        stance = None
+        if p.stance_updates:
+            stance = ok & ~static & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * RAD_PER_DEG) & \
+                (al < p.stance_angular_accel_deg_s2 * RAD_PER_DEG)
+        self._k, self._cols = s0 // _PREP_BLOCK, {"incl": incl, "force": fu + 1j * fa, "axial": gy @ self.u}
+        return incl, static, stance
+
+    def finish(self, offset: float, static: np.ndarray, stance: np.ndarray, r: np.ndarray) -> None:
+        """The angle measurement's offset, masks and variances (quasi-static, mid-stance)."""
+        self.offset, self.static, self.stance, (self.r_static, self.r_stance) = offset, static, stance, r
+        self._k = -1
+
+    def _block(self, k: int) -> dict:
+        if k != self._k:
+            s0 = k * _PREP_BLOCK
+            sl = slice(s0, min(self.n, s0 + _PREP_BLOCK))
+            ac = self.acc[sl]
+            fa, fu = ac @ self.a, ac @ self.u
+            cols = {"incl": np.arctan2(fa, fu), "force": fu + 1j * fa, "axial": self.gyro[sl] @ self.u}
+            if hasattr(self, "offset"):
+                z = cols["incl"] - self.offset
+                z[~(self.static[sl] | self.stance[sl])] = np.nan
+                r = np.full(z.size, np.nan)
+                r[self.stance[sl]] = self.r_stance
+                r[self.static[sl]] = self.r_static
+                cols["z_acc"], cols["r_acc"] = z, r
+            self._k, self._cols = k, cols
+        return self._cols
+
+    def column(self, name: str, s0: int, s1: int) -> np.ndarray:
+        """Values [s0, s1) of column `name` (a new array)."""
+        s0, s1 = max(0, s0), min(self.n, s1)
+        parts = []
+        for k in range(s0 // _PREP_BLOCK, (s1 - 1) // _PREP_BLOCK + 1 if s1 > s0 else s0 // _PREP_BLOCK):
+            b0 = k * _PREP_BLOCK
+            parts.append(self._block(k)[name][max(s0, b0) - b0:min(s1, b0 + _PREP_BLOCK) - b0])
+        dtype = complex if name == "force" else float
+        out = np.concatenate(parts) if len(parts) > 1 else (parts[0].copy() if parts else np.zeros(0, dtype=dtype))
+        if name in ("z_acc", "r_acc") and self.overrides:
+            if self._ov is None:
+                idx = np.array(sorted(self.overrides), dtype=np.int64)
+                self._ov = (idx, np.array([self.overrides[i] for i in idx.tolist()]).reshape(-1, 2))
+            idx, vals = self._ov
+            lo, hi = np.searchsorted(idx, [s0, s1])
+            out[idx[lo:hi] - s0] = vals[lo:hi, 0 if name == "z_acc" else 1]
+        return out
+
+
+class _Column:
+    """One of `_Gates`' columns as a read-only sequence of n values: ``col[a:b]`` (a step-1
+    slice) computes them; ``col[i]`` one value; ``z_acc[i] = v`` / ``r_acc[i] = v`` (a stride
+    update) is kept as an override of that sample."""
+
+    def __init__(self, src: _Gates, name: str, n: int):
+        self.src, self.name, self.size, self.shape = src, name, n, (n,)
+
+    def __len__(self) -> int:
+        return self.size
+
+    def __getitem__(self, key):
+        if isinstance(key, slice):
+            s0, s1, step = key.indices(self.size)
+            if step != 1:
+                raise IndexError("_Column: only step-1 slices")
+            return self.src.column(self.name, s0, s1)
+        i = int(key) + (self.size if int(key) < 0 else 0)
+        return self.src.column(self.name, i, i + 1)[0]
+
+    def __setitem__(self, i, value) -> None:
+        if self.name not in ("z_acc", "r_acc"):
+            raise TypeError(f"_Column {self.name!r} is read-only")
+        z, r = self.src.overrides.get(int(i), (None, None))
+        z, r = (value, r) if self.name == "z_acc" else (z, value)
+        if z is None:
+            z = self.src.column("z_acc", int(i), int(i) + 1)[0]
+        if r is None:
+            r = self.src.column("r_acc", int(i), int(i) + 1)[0]
+        self.src.overrides[int(i)] = (float(z), float(r))
+        self.src._ov = None
+
+
 class ShankKalman:
     """Kalman filter + RTS smoother for one shank IMU.
 
@@ -272,7 +380,20 @@ class ShankKalman:
 
     def prepare(self, imu: ImuRecording) -> dict:
         """Validated inputs: dt, sagittal gyro (rad/s), accelerometer angle (rad, NaN where not
-        quasi-static), initial state and covariance, mounting offset."""
+        quasi-static), initial state and covariance, mounting offset — whole-length arrays (the
+        values of `prepare_blocks`' lazy columns, materialised)."""
+        prep = self.prepare_blocks(imu)
+        n = prep["gyro"].size
+        for k in ("z_acc", "r_acc", "force", "axial"):
+            prep[k] = prep[k][0:n]
+        return prep
+
+    def prepare_blocks(self, imu: ImuRecording) -> dict:
+        """`prepare`'s inputs with the per-sample columns ``z_acc``, ``r_acc``, ``force`` and
+        ``axial`` as `_Column` objects: computed block by block (`_PREP_BLOCK`, from the IMU's own
+        arrays) when a slice is read, so a long log holds only the gyro and the masks (10 bytes a
+        sample instead of 51). The same numbers as whole arrays (the same expressions on the same
+        blocks)."""
         p = self.params
         name = f"IMU {imu.topic!r} ({imu.side} {imu.segment})"
         t = np.asarray(imu.time_s, dtype=float)
@@ -289,58 +410,47 @@ class ShankKalman:
         if not dt > 0 or np.max(np.abs(dts - dt)) > 0.01 * dt:
             raise FusionError(f"{name}: time_s is not uniform (step {dts.min():.6g}…{dts.max():.6g} s); "
                               "expected ingest's resampled uniform grid")
-        u, a = sensor_axes(imu)
         del dts
         w_sag = imu.sagittal_gyro_rad_s.astype(float)
+        src = _Gates(p, gyro, acc, *sensor_axes(imu))
         alpha = _angular_accel(w_sag, dt)
         n = t.size
-        # per-sample gates, block by block (elementwise: the same numbers as whole-array
+        # the per-sample gates, block by block (elementwise: the same numbers as whole-array
         # expressions, without their (n, 3) temporaries on a long log)
-        incl, static, stance = np.empty(n), np.empty(n, dtype=bool), np.zeros(n, dtype=bool)
-        force, axial = np.empty(n, dtype=complex), np.empty(n)
-        g_tol, a_tol = p.static_gyro_deg_s * RAD_PER_DEG, p.static_angular_accel_deg_s2 * RAD_PER_DEG
+        static, stance = np.empty(n, dtype=bool), np.zeros(n, dtype=bool)
+        first = -1  # the first sample with a finite inclination
         for s0 in range(0, n, _PREP_BLOCK):
             sl = slice(s0, min(n, s0 + _PREP_BLOCK))
-            ac, gy, al = acc[sl], gyro[sl], np.abs(alpha[sl])
-            fa, fu = ac @ a, ac @ u
-            incl[sl] = np.arctan2(fa, fu)
-            acc_dev = np.abs(np.linalg.norm(ac, axis=1) - p.gravity_m_s2)
-            gyro_norm = np.linalg.norm(gy, axis=1)
-            ok = np.isfinite(incl[sl])
-            static[sl] = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < g_tol) & (al < a_tol)
+            incl, st, sn = src.gates(s0, np.abs(alpha[sl]))
+            static[sl] = st
             if p.stance_updates:
-                stance[sl] = ok & ~static[sl] & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * RAD_PER_DEG) & \
-                    (al < p.stance_angular_accel_deg_s2 * RAD_PER_DEG)
-            force[sl] = fu + 1j * fa
-            axial[sl] = gy @ u
+                stance[sl] = sn
+            if first < 0:
+                fin = np.flatnonzero(np.isfinite(incl))
+                first = s0 + int(fin[0]) if fin.size else -1
         del alpha
         offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * RAD_PER_DEG, False
         if p.neutral_from_standing:
             min_len = int(round(p.standing_min_s / dt))
             tilt_max = p.standing_max_tilt_deg * RAD_PER_DEG
             for start, stop in _runs(static):
-                if stop - start >= min_len and abs(float(np.mean(incl[start:stop]))) <= tilt_max:
-                    offset = float(np.mean(incl[start:stop]))
+                if stop - start < min_len:
+                    continue
+                mean_incl = float(np.mean(src.column("incl", start, stop)))
+                if abs(mean_incl) <= tilt_max:
+                    offset = mean_incl
                     bias0 = float(np.nanmean(w_sag[start:stop]))
                     calibrated = True
                     break
-        first = np.flatnonzero(np.isfinite(incl))
-        angle0 = float(incl[first[0]] - offset) if first.size else 0.0
-        del first
-        used = static | stance
-        z_acc = incl  # in place: incl - offset where an update is used, else NaN
-        z_acc -= offset
-        z_acc[~used] = np.nan
-        del used
-        r_static, r_stance = (np.array([p.acc_angle_noise_deg, p.stance_acc_angle_noise_deg]) * RAD_PER_DEG) ** 2
-        r_acc = np.full(n, np.nan)
-        r_acc[stance] = r_stance
-        r_acc[static] = r_static
+        angle0 = float(src.column("incl", first, first + 1)[0] - offset) if first >= 0 else 0.0
+        src.finish(offset, static, stance, (np.array([p.acc_angle_noise_deg, p.stance_acc_angle_noise_deg]) * RAD_PER_DEG) ** 2)
         rate0 = float(w_sag[0] - bias0) if np.isfinite(w_sag[0]) else 0.0
         x0 = np.array([angle0, rate0, bias0])
         P0 = np.diag([(p.initial_angle_sd_deg * RAD_PER_DEG) ** 2, (p.initial_rate_sd_deg_s * RAD_PER_DEG) ** 2, bias0_sd**2])
-        return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "r_acc": r_acc, "static": static, "stance": stance,
-                "force": force, "stride_updates": np.zeros(t.size, dtype=bool), "axial": axial,
+        return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": _Column(src, "z_acc", n), "r_acc": _Column(src, "r_acc", n),
+                "static": static, "stance": stance,
+                "force": _Column(src, "force", n), "stride_updates": np.zeros(t.size, dtype=bool),
+                "axial": _Column(src, "axial", n),
                 "x0": x0, "P0": P0,
                 "offset": offset, "calibrated": calibrated}
 
@@ -634,7 +744,7 @@ class _ChunkedPass:
 
 def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float, chunk: int) -> WindowedKinematics:
     """`ShankKalman.fit_windows` (see there)."""
-    prep = kal.prepare(imu)
+    prep = kal.prepare_blocks(imu)
     n = prep["gyro"].size
     strides = kal.steady_strides(prep) if kal.params.stride_gravity_updates else []
     n_upd = 0
@@ -653,7 +763,9 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         force, offset = prep["force"], prep["offset"]
         for a in range(0, n, chunk):  # rot[i] = Σ_{k<i} (as concatenate([[0], cumsum(...)]))
             b = min(n, a + chunk)
-            part = np.nan_to_num(force[a:b] * np.exp(-1j * (ang[a:b] + offset)))
+            f_ab = force[a:b]  # held by a name: a bare temporary would be multiplied in place (numpy's elision), rounding otherwise
+            part = np.nan_to_num(f_ab * np.exp(-1j * (ang[a:b] + offset)))
+            del f_ab
             cs = np.cumsum(np.concatenate([[carry], part]))  # cs[k] = rot[a + k]
             while j < need.size and need[j] <= b:
                 if need[j] >= a:
