@@ -100,19 +100,85 @@ def child(path: str, mode: str = "whole", kernels: str = "numpy") -> dict:
             "stage_peak_rss_mb": stage_peaks if resets else None, "numba_imported": "numba" in sys.modules}
 
 
+def child_stream(path: str, kernels: str = "numpy") -> dict:
+    """``stream``: the same events and toe-off windows as ``windows``, one sensor in memory at a time
+    (`ingest.iter_imu_recordings`: an MCAP decoded once per sensor): each shank's events as it is
+    read, the right shank's windows at once, a shank read before the right one read again after."""
+    import fusion.shank_kf as skf
+
+    skf.KERNELS = kernels
+    if kernels == "numba":
+        import fusion._kalman_scan  # noqa: F401
+    from fusion.initial_conditions import ToeOffEstimator
+    from fusion.recording import detect_events
+    from fusion.shank_kf import ShankKalman
+    from ingest import iter_imu_recordings
+    from ingest_read import peak_rss_mb
+
+    base = peak_rss_mb()
+    resets = _reset_peak()
+    c0, t0 = time.process_time(), time.perf_counter()
+    window = ToeOffEstimator().reads_within_s()
+    events, right_to, pending, n, dur = [], None, [], 0, 0.0
+    secs = {"decode": 0.0, "events": 0.0, "filter": 0.0}
+    peaks = {"decode": 0.0, "events": 0.0, "filter": 0.0}
+
+    def stage(name, fn):
+        _reset_peak()
+        ta = time.perf_counter()
+        out = fn()
+        secs[name] += time.perf_counter() - ta
+        peaks[name] = max(peaks[name], peak_rss_mb())
+        return out
+
+    def passes(sensors=None):
+        it = iter_imu_recordings(path, sensors=sensors)
+        while (rec := stage("decode", lambda: next(it, None))) is not None:
+            yield rec
+            del rec
+
+    i = -1
+    for rec in passes():  # not enumerate(): its result tuple holds the last sensor while the next one is decoded
+        i += 1
+        imu = rec.imus[0]
+        if imu.segment != "shank":
+            continue
+        ev = stage("events", lambda: detect_events(rec).events)
+        events += ev
+        n += imu.n_samples
+        dur = float(imu.time_s[-1] - imu.time_s[0])
+        if imu.side == "right":
+            right_to = [e.t_s for e in ev if e.valid and e.side == "right" and e.name == "toe_off"]
+        if right_to is None:
+            pending.append(i)
+        else:
+            stage("filter", lambda: ShankKalman().fit_windows(imu, right_to, window_s=window))
+        del rec, imu, ev
+    for rec in passes(pending):
+        stage("filter", lambda: ShankKalman().fit_windows(rec.imus[0], right_to, window_s=window))
+        del rec
+    t3, c3 = time.perf_counter(), time.process_time()
+    return {"decode_s": secs["decode"], "events_s": secs["events"], "filter_s": secs["filter"], "total_s": t3 - t0, "cpu_s": c3 - c0,
+            "samples": n, "duration_s": dur, "events": len(events), "peak_rss_mb": max(peaks.values()) if resets else peak_rss_mb(),
+            "rss_after_imports_mb": base, "stage_peak_rss_mb": peaks if resets else None, "numba_imported": "numba" in sys.modules,
+            "passes": i + 1 + len(pending)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--rate-hz", type=float, default=200.0)
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--log", help="use this two-shank MCAP (written there first if it does not exist) instead of a temporary one")
-    ap.add_argument("--modes", default="whole,windows,events-cli", help="comma-separated: whole, windows, events-cli")
+    ap.add_argument("--modes", default="whole,windows,stream,events-cli", help="comma-separated: whole, windows, stream, events-cli")
     ap.add_argument("--kernels", default="numpy", help="comma-separated filter kernels (fusion.shank_kf.KERNELS): numpy, numba")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--mode", default="whole", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(events_cli(args.child) if args.mode == "events-cli" else child(args.child, args.mode, args.kernels)))
+        run = {"events-cli": lambda: events_cli(args.child), "stream": lambda: child_stream(args.child, args.kernels)}.get(
+            args.mode, lambda: child(args.child, args.mode, args.kernels))
+        print(json.dumps(run()))
         return 0
     from ingest_read import make_log
 
@@ -149,6 +215,13 @@ def _print_run(mode: str, i: int, r: dict) -> None:
     if mode.startswith("events-cli"):
         print(f"{mode} run {i + 1}: ppclmp events {r['total_s']:.2f} s (CPU {r['cpu_s']:.2f} s, exit {r['rc']}), {r['lines']} lines; "
               f"peak RSS {r['peak_rss_mb']:.0f} MB (imports included)")
+        return
+    if mode.startswith("stream"):
+        print(f"{mode} run {i + 1}: {r['passes']} passes over the file: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, "
+              f"filter {r['filter_s']:.2f} s, total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time "
+              f"(CPU {r['cpu_s']:.2f} s); {r['events']} events; peak RSS {r['peak_rss_mb']:.0f} MB (after imports {r['rss_after_imports_mb']:.0f} MB)")
+        if r["stage_peak_rss_mb"]:
+            print("  peak RSS by stage: " + ", ".join(f"{k} {v:.0f} MB" for k, v in r["stage_peak_rss_mb"].items()))
         return
     print(f"{mode} run {i + 1}: decode {r['decode_s']:.2f} s, events {r['events_s']:.2f} s, filter {r['filter_s']:.2f} s, "
           f"total {r['total_s']:.2f} s = {r['duration_s'] / r['total_s']:.0f}x real time (CPU {r['cpu_s']:.2f} s); {r['events']} events; "

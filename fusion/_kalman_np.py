@@ -385,6 +385,7 @@ def forward_scan(gyro, z_acc, r_acc, dt, q00, q01, q11, q22, rg, x0, p0, xs, ps,
         eta[:, 0] = 0.0
         A[..., u] = 0.0
         J[..., u] = 0.0
+        del Kg_s, Ka_s, y1, y2, u1, u2, Kg, Ka, Wy, mg, ma  # not needed by the rows (≈ 80 bytes a sample)
         x_prev, P_prev = _rows_forward(_Shared(all_ids, A, C, J, bv, eta), (g, z, ra, rg, dt, (q00, q01, q11, q22)), xs, ps, pp, a, P0)
 
 
@@ -416,6 +417,9 @@ def rts_scan(xs, ps, pp, dt, covariance: bool = True):
                 L[:, :, :k1] = _sym(P[:, :, :k1] - _mm(_mm(Ek, Pp), _tr(Ek)))
         if nxt is not None:  # the sample after the block, already smoothed: the scan's end
             g[:, m], L[:, :, m] = nxt
+        del P, x  # the scan's inputs are (E, g, L) alone (≈ 200 bytes a sample fewer while it runs)
+        if k1 > 0:
+            del Pp, PF, Ek, Fx
         if covariance:
             _, gs, Ls = _scan((E[..., ::-1], g[..., ::-1], L[..., ::-1]), _smooth_op)
             gs, Ls = gs[..., ::-1][..., :m], Ls[..., ::-1][..., :m]

@@ -251,12 +251,13 @@ class _Gates:
     the sagittal plane (long + i·anterior), the axial rate and, after `finish`, the angle
     measurement and its variance; the last block is kept."""
 
-    def __init__(self, p: ShankKalmanParams, gyro: np.ndarray, acc: np.ndarray, u: np.ndarray, a: np.ndarray):
+    def __init__(self, p: ShankKalmanParams, gyro: np.ndarray, acc: np.ndarray, u: np.ndarray, a: np.ndarray, sagittal):
         self.p, self.gyro, self.acc, self.u, self.a = p, gyro, acc, u, a
+        self.sagittal = sagittal  # (ml_sign, ml_axis): `ImuRecording.sagittal_gyro_rad_s` = ml_sign · gyro[:, ml_axis]
         self.n = acc.shape[0]
         self._k, self._cols = -1, {}
-        self.overrides: dict[int, tuple[float, float]] = {}  # sample → (z_acc, r_acc) set after prepare
-        self._ov = None  # the overrides as sorted arrays (built when read)
+        self.overrides: dict[str, dict[int, float]] = {"z_acc": {}, "r_acc": {}}  # sample → value, set after prepare
+        self._ov: dict[str, tuple] = {}  # the overrides as sorted arrays (built when a slice is read)
 
     def gates(self, s0: int, al: np.ndarray):
         """(inclination, static, stance) of the block starting at s0, |dω/dt| `al`; keeps its columns."""
@@ -282,22 +283,35 @@ class _Gates:
         self.offset, self.static, self.stance, (self.r_static, self.r_stance) = offset, static, stance, r
         self._k = -1
 
-    def _block(self, k: int) -> dict:
+    def _block(self, k: int, name: str) -> np.ndarray:
+        """Column `name` of block k (each column computed when first asked for; the block's kept)."""
         if k != self._k:
+            self._k, self._cols = k, {}
+        cols = self._cols
+        if name not in cols:
             s0 = k * _PREP_BLOCK
             sl = slice(s0, min(self.n, s0 + _PREP_BLOCK))
-            ac = self.acc[sl]
-            fa, fu = ac @ self.a, ac @ self.u
-            cols = {"incl": np.arctan2(fa, fu), "force": fu + 1j * fa, "axial": self.gyro[sl] @ self.u}
-            if hasattr(self, "offset"):
-                z = cols["incl"] - self.offset
+            if name == "gyro":
+                sign, axis = self.sagittal
+                cols[name] = sign * self.gyro[sl, axis]
+            elif name == "axial":
+                cols[name] = self.gyro[sl] @ self.u
+            elif name in ("incl", "force"):
+                ac = self.acc[sl]
+                fa, fu = ac @ self.a, ac @ self.u
+                cols["incl"], cols["force"] = np.arctan2(fa, fu), fu + 1j * fa
+            elif name == "z_acc":
+                z = self._block(k, "incl") - self.offset
                 z[~(self.static[sl] | self.stance[sl])] = np.nan
-                r = np.full(z.size, np.nan)
+                cols[name] = z
+            elif name == "r_acc":
+                r = np.full(sl.stop - s0, np.nan)
                 r[self.stance[sl]] = self.r_stance
                 r[self.static[sl]] = self.r_static
-                cols["z_acc"], cols["r_acc"] = z, r
-            self._k, self._cols = k, cols
-        return self._cols
+                cols[name] = r
+            else:
+                raise KeyError(name)
+        return cols[name]
 
     def column(self, name: str, s0: int, s1: int) -> np.ndarray:
         """Values [s0, s1) of column `name` (a new array)."""
@@ -305,16 +319,21 @@ class _Gates:
         parts = []
         for k in range(s0 // _PREP_BLOCK, (s1 - 1) // _PREP_BLOCK + 1 if s1 > s0 else s0 // _PREP_BLOCK):
             b0 = k * _PREP_BLOCK
-            parts.append(self._block(k)[name][max(s0, b0) - b0:min(s1, b0 + _PREP_BLOCK) - b0])
+            parts.append(self._block(k, name)[max(s0, b0) - b0:min(s1, b0 + _PREP_BLOCK) - b0])
         dtype = complex if name == "force" else float
         out = np.concatenate(parts) if len(parts) > 1 else (parts[0].copy() if parts else np.zeros(0, dtype=dtype))
-        if name in ("z_acc", "r_acc") and self.overrides:
-            if self._ov is None:
-                idx = np.array(sorted(self.overrides), dtype=np.int64)
-                self._ov = (idx, np.array([self.overrides[i] for i in idx.tolist()]).reshape(-1, 2))
-            idx, vals = self._ov
+        ov = self.overrides.get(name)
+        if ov:
+            if s1 - s0 == 1:
+                if s0 in ov:
+                    out[0] = ov[s0]
+                return out
+            if name not in self._ov:
+                idx = np.array(sorted(ov), dtype=np.int64)
+                self._ov[name] = (idx, np.array([ov[i] for i in idx.tolist()], dtype=float))
+            idx, vals = self._ov[name]
             lo, hi = np.searchsorted(idx, [s0, s1])
-            out[idx[lo:hi] - s0] = vals[lo:hi, 0 if name == "z_acc" else 1]
+            out[idx[lo:hi] - s0] = vals[lo:hi]
         return out
 
 
@@ -329,6 +348,11 @@ class _Column:
     def __len__(self) -> int:
         return self.size
 
+    def __array__(self, dtype=None, copy=None):
+        """The whole column (e.g. for ``np.nan_to_num(col)``)."""
+        out = self[0:self.size]
+        return out if dtype is None else out.astype(dtype)
+
     def __getitem__(self, key):
         if isinstance(key, slice):
             s0, s1, step = key.indices(self.size)
@@ -341,14 +365,8 @@ class _Column:
     def __setitem__(self, i, value) -> None:
         if self.name not in ("z_acc", "r_acc"):
             raise TypeError(f"_Column {self.name!r} is read-only")
-        z, r = self.src.overrides.get(int(i), (None, None))
-        z, r = (value, r) if self.name == "z_acc" else (z, value)
-        if z is None:
-            z = self.src.column("z_acc", int(i), int(i) + 1)[0]
-        if r is None:
-            r = self.src.column("r_acc", int(i), int(i) + 1)[0]
-        self.src.overrides[int(i)] = (float(z), float(r))
-        self.src._ov = None
+        self.src.overrides[self.name][int(i)] = float(value)
+        self.src._ov.pop(self.name, None)
 
 
 class ShankKalman:
@@ -384,7 +402,7 @@ class ShankKalman:
         values of `prepare_blocks`' lazy columns, materialised)."""
         prep = self.prepare_blocks(imu)
         n = prep["gyro"].size
-        for k in ("z_acc", "r_acc", "force", "axial"):
+        for k in ("gyro", "z_acc", "r_acc", "force", "axial"):
             prep[k] = prep[k][0:n]
         return prep
 
@@ -412,7 +430,7 @@ class ShankKalman:
                               "expected ingest's resampled uniform grid")
         del dts
         w_sag = imu.sagittal_gyro_rad_s.astype(float)
-        src = _Gates(p, gyro, acc, *sensor_axes(imu))
+        src = _Gates(p, gyro, acc, *sensor_axes(imu), (imu.ml_sign, imu.ml_axis))
         alpha = _angular_accel(w_sag, dt)
         n = t.size
         # the per-sample gates, block by block (elementwise: the same numbers as whole-array
@@ -445,9 +463,10 @@ class ShankKalman:
         angle0 = float(src.column("incl", first, first + 1)[0] - offset) if first >= 0 else 0.0
         src.finish(offset, static, stance, (np.array([p.acc_angle_noise_deg, p.stance_acc_angle_noise_deg]) * RAD_PER_DEG) ** 2)
         rate0 = float(w_sag[0] - bias0) if np.isfinite(w_sag[0]) else 0.0
+        del w_sag  # the passes read it block by block (`_Gates`)
         x0 = np.array([angle0, rate0, bias0])
         P0 = np.diag([(p.initial_angle_sd_deg * RAD_PER_DEG) ** 2, (p.initial_rate_sd_deg_s * RAD_PER_DEG) ** 2, bias0_sd**2])
-        return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": _Column(src, "z_acc", n), "r_acc": _Column(src, "r_acc", n),
+        return {"dt": dt, "time_s": t, "gyro": _Column(src, "gyro", n), "z_acc": _Column(src, "z_acc", n), "r_acc": _Column(src, "r_acc", n),
                 "static": static, "stance": stance,
                 "force": _Column(src, "force", n), "stride_updates": np.zeros(t.size, dtype=bool),
                 "axial": _Column(src, "axial", n),
@@ -698,8 +717,9 @@ class _ChunkedPass:
         self.p0 = np.array([P0[0, 0], P0[0, 1], P0[0, 2], P0[1, 1], P0[1, 2], P0[2, 2]])
         self.x0 = np.asarray(prep["x0"], dtype=float)
 
-    def _block(self, a: int, b: int, x_prev, p_prev):
-        """Forward pass over [a, b); from (x0, P0) at a = 0, else from the posterior at a - 1."""
+    def _block(self, a: int, b: int, x_prev, p_prev, extra: int = 0):
+        """Forward pass over [a, b); from (x0, P0) at a = 0, else from the posterior at a - 1
+        (`extra` rows more at the end of each array, left for the caller)."""
         forward_scan = _kernels().forward_scan
 
         prep, lead = self.prep, 0 if a == 0 else 1
@@ -714,8 +734,9 @@ class _ChunkedPass:
             r[0] = self.ra
         x0, p0 = (self.x0, self.p0) if a == 0 else (x_prev, p_prev)
         n = g.size
-        xs, ps, pp = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6))
-        forward_scan(g, z, r, float(self.prep["dt"]), *self.q, self.rg, np.array(x0, dtype=float), np.array(p0, dtype=float), xs, ps, pp)
+        xs, ps, pp = np.empty((n + extra, 3)), np.empty((n + extra, 6)), np.empty((n + extra, 6))
+        forward_scan(g, z, r, float(self.prep["dt"]), *self.q, self.rg, np.array(x0, dtype=float), np.array(p0, dtype=float),
+                     xs[:n], ps[:n], pp[:n])
         return xs[lead:], ps[lead:], pp[lead:]
 
     def run(self, visit, covariance: bool = True) -> None:
@@ -731,11 +752,9 @@ class _ChunkedPass:
         nxt = None  # (smoothed x, smoothed p6, prior p6) at the first sample of the block after
         for i in range(len(edges) - 2, -1, -1):
             a, b = edges[i], edges[i + 1]
-            xs, ps, pp = self._block(a, b, *(ckpt[i] or (None, None)))
-            if nxt is not None:
-                xs, ps, pp = (np.vstack([xs, nxt[0]]), np.vstack([ps, nxt[1]]), np.vstack([pp, nxt[2]]))
-            else:
-                xs, ps, pp = xs.copy(), ps.copy(), pp.copy()
+            xs, ps, pp = self._block(a, b, *(ckpt[i] or (None, None)), extra=0 if nxt is None else 1)
+            if nxt is not None:  # the next block's first smoothed state and prior as the last row
+                xs[-1], ps[-1], pp[-1] = nxt
             rts_scan(xs, ps, pp, dt)
             m = b - a
             nxt = (xs[0].copy(), ps[0].copy(), pp[0].copy())
@@ -785,14 +804,18 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         n_upd = int(prep["stride_updates"].sum())
         del ang
     rows = _window_rows(prep["time_s"], times_s, window_s)
-    out_x, out_c = np.empty((rows.size, 3)), np.empty((rows.size, 3, 3))
+    out_x, out_6 = np.empty((rows.size, 3)), np.empty((rows.size, 6))
 
     def keep_rows(a, xs, ps):
         lo, hi = np.searchsorted(rows, [a, a + xs.shape[0]])
         out_x[lo:hi] = xs[rows[lo:hi] - a]
-        out_c[lo:hi] = _sym(ps[rows[lo:hi] - a]) * DEG_PER_RAD**2  # (n, 3, 3) straight away: no (n, 6) copy kept
+        out_6[lo:hi] = ps[rows[lo:hi] - a]  # the upper entries: (n, 3, 3) after the pass, when its blocks are gone
 
     _ChunkedPass(kal, prep, chunk).run(keep_rows)
+    out_c = np.empty((rows.size, 3, 3))
+    for i in range(0, rows.size, CHUNK_SAMPLES):  # in pieces: no whole-size temporary beside out_6 and out_c
+        out_c[i:i + CHUNK_SAMPLES] = _sym(out_6[i:i + CHUNK_SAMPLES]) * DEG_PER_RAD**2
+    del out_6
     return WindowedKinematics(side=imu.side, topic=imu.topic, time_s=prep["time_s"], rows=rows, angle_deg=out_x[:, 0] * DEG_PER_RAD,
                               rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=out_c,
                               mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 
 from .errors import IngestError
-from .open import detect_format, open_recording
+from .open import detect_format, iter_imu_recordings, open_recording
 from .records import ImuRecording, KeypointTrack, Recording, SubjectInfo, TimeOrigin
 
 _LAZY = {
@@ -25,7 +25,7 @@ _LAZY = {
     "track_colored_markers": "video", "video_info": "video",
 }
 
-__all__ = ["IngestError", "ImuRecording", "KeypointTrack", "Recording", "SubjectInfo", "TimeOrigin", "open_recording", "detect_format",
+__all__ = ["IngestError", "ImuRecording", "KeypointTrack", "Recording", "SubjectInfo", "TimeOrigin", "open_recording", "iter_imu_recordings", "detect_format",
            *_LAZY]
 
 

@@ -104,6 +104,50 @@ class _Samples:
     warnings: list[str] = field(default_factory=list)
     base_log: int | None = None
     base_stamp: int | None = None
+    keep: frozenset | None = None
+    """Indices (in order of first message) of the sensors whose rows are kept; None: all. Each other
+    sensor's buffer holds one value a message, ``log_s · 1e9 − stamp`` (what `log_clock` takes the
+    median of), so the time base is the whole file's while one sensor's samples are in memory."""
+    lat_only: set = field(default_factory=set)
+    reserve: dict = field(default_factory=dict)
+    """Sensor index → its message count, known from an earlier pass: its row buffer is allocated
+    whole at once and filled (``fill``), not grown (growing it by reallocation leaves the old
+    blocks free in the C heap, up to twice its size resident while a long log is read)."""
+    fill: dict = field(default_factory=dict)
+
+    def new_buf(self, key) -> array:
+        """The buffer of a sensor met for the first time (rows, or latencies only: see `keep`)."""
+        i = len(self.bufs)
+        if self.keep is not None and i not in self.keep:
+            buf = self.bufs[key] = array("d")
+            self.lat_only.add(key)
+        elif i in self.reserve:
+            buf = self.bufs[key] = array("d", [0.0]) * (8 * int(self.reserve[i]))
+            self.fill[key] = 0
+        else:
+            buf = self.bufs[key] = array("d")
+        return buf
+
+    def put_rows(self, key, rows: np.ndarray) -> None:
+        """Append message rows (m, 8) to a reserved buffer (extended past its reserve if need be)."""
+        buf, p = self.bufs[key], self.fill[key]
+        m = rows.size
+        if p + m <= len(buf):
+            np.frombuffer(buf, dtype=float)[p:p + m] = rows.reshape(-1)
+        else:
+            del buf[p:]
+            buf.frombytes(rows.tobytes())
+        self.fill[key] = p + m
+
+    def close_reserved(self) -> None:
+        """Cut the reserved buffers to what was written."""
+        for key, p in self.fill.items():
+            del self.bufs[key][p:]
+        self.fill.clear()
+
+    def n_rows(self, key) -> int:
+        """Messages decoded for sensor `key`."""
+        return len(self.bufs[key]) if key in self.lat_only else len(self.bufs[key]) // 8
 
     def entry(self, f: str, st: ScanState, cid: int):
         """How messages of channel `cid` are handled: None (skipped), ``("scalar", name, buffer)``
@@ -127,7 +171,7 @@ class _Samples:
                                   f"expected one IMU schema per topic")
             dec = self.decoders[dkey] = _ImuDecoder(kind, ch, sc, f)
         self.imu_topics.add(ch.topic)
-        return [dec, ch.topic, None, None]
+        return [dec, ch.topic, None, None, True]
 
     def add_scalar(self, ent, log_time: int, data) -> None:
         try:
@@ -179,8 +223,8 @@ class _Samples:
                 key = (ent[1], frame)
                 buf = bufs.get(key)
                 if buf is None:
-                    buf = bufs[key] = array("d")
-                ent[2], ent[3] = frame, buf
+                    buf = self.new_buf(key)
+                ent[2], ent[3], ent[4] = frame, buf, 0 if key in self.lat_only else (2 if key in self.fill else 1)
             if stamp:
                 if base_stamp is None:
                     base_stamp = self.base_stamp
@@ -191,7 +235,12 @@ class _Samples:
                 key = (ent[1], frame)
                 zero_stamps[key] = zero_stamps.get(key, 0) + 1
                 st_rel = float("nan")
-            ent[3].extend(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
+            if ent[4] == 1:
+                ent[3].extend(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
+            elif ent[4] == 2:  # a reserved buffer
+                self.put_rows((ent[1], frame), np.array(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az)))
+            else:  # a sensor not kept: its latency only (`keep`)
+                ent[3].append((log_time - base_log) * 1e-9 * 1e9 - st_rel)
         return st
 
     def _unbatched(self, f: str, st: ScanState, ents: dict, recover: bool):
@@ -268,8 +317,15 @@ class _Samples:
             key = (topic_of[c // (len(frame_names) + 1)], frame_names[c % (len(frame_names) + 1)])
             buf = self.bufs.get(key)
             if buf is None:
-                buf = self.bufs[key] = array("d")
-            buf.frombytes(rows_all[sel].tobytes())
+                buf = self.new_buf(key)
+            if key in self.lat_only:  # the same operations as `log_clock` on the rows
+                d = log_s[sel] * 1e9
+                d -= st_rel[sel]
+                buf.frombytes(d.tobytes())
+            elif key in self.fill:
+                self.put_rows(key, rows_all[sel])
+            else:
+                buf.frombytes(rows_all[sel].tobytes())
             z = int((~has[sel]).sum())
             if z:
                 self.zero_stamps[key] = self.zero_stamps.get(key, 0) + z
@@ -296,11 +352,12 @@ class _Samples:
 
     def nonempty(self, label: str) -> dict[tuple[str, str], array]:
         """The sensors that hold samples; raises IngestError when none does or a channel is unreadable."""
+        self.close_reserved()
         bufs = self.bufs
         if self.problems and not any(len(b) for b in bufs.values()):
             raise IngestError(f"{label}: {self.problems[0]}")
         for topic, (n, first) in self.bad_msgs.items():
-            total = n + sum(len(b) for (tp, _), b in bufs.items() if tp == topic) // 8
+            total = n + sum(self.n_rows(k) for k in bufs if k[0] == topic)
             msg = f"{label}: channel {topic}: {n} of {total} message(s) could not be decoded (first: {first})"
             if n == total:
                 raise IngestError(msg + "; expected IMU messages matching the channel's schema")
@@ -336,7 +393,12 @@ class _Samples:
         if chosen != "header":
             return None, self.base_log
         lat = []
-        for b in nonempty.values():
+        for key, b in nonempty.items():
+            if key in self.lat_only:
+                d = np.frombuffer(b, dtype=float)
+                lat.append(np.median(d, overwrite_input=True))
+                del d
+                continue
             a = np.frombuffer(b, dtype=float).reshape(-1, 8)
             d = a[:, 0] * 1e9
             d -= a[:, 1]  # in place: a[:, 0] * 1e9 - a[:, 1], one temporary
@@ -463,18 +525,30 @@ def read_mcap(
     time_source: str = "auto",
     recover: bool = False,
     rate_hz: float | None = None,
+    sensors=None,
 ) -> Recording:
     """Read every IMU channel of an MCAP file (or a split rosbag2 folder) into a Recording.
 
     `sensor_map` (see `ingest.sensors`) maps topic / frame_id to side, segment, axes and units;
     without it they are inferred, detected and reported. `subject_overrides` replaces subject
     fields read from the ``subject`` metadata record. `recover` skips corrupt chunks instead of
-    raising (truncated tails are always recovered, with a warning)."""
+    raising (truncated tails are always recovered, with a warning). `sensors`: indices into the
+    IMUs of the whole read (``read_mcap(path).imus``) to build; the others are decoded for the
+    time base only (one value a message), so the result's IMUs are the whole read's, bit for bit
+    (`iter_imu_recordings`)."""
+    return _read_mcap(path, sensor_map=sensor_map, subject_overrides=subject_overrides, time_source=time_source,
+                      recover=recover, rate_hz=rate_hz, sensors=sensors)[0]
+
+
+def _read_mcap(path, *, sensor_map, subject_overrides, time_source, recover, rate_hz, sensors,
+               reserve=None) -> tuple[Recording, list[int]]:
+    """`read_mcap` and the message count of each IMU of the whole file (`reserve`: such counts from
+    an earlier read, see `_Samples.reserve`)."""
     label = path = os.fspath(path)
     if time_source not in ("auto", "header", "log"):
         raise IngestError(f"{path}: time_source {time_source!r} (expected 'auto', 'header' or 'log')")
     smap = load_sensor_map(sensor_map)
-    s = _Samples()
+    s = _Samples(keep=None if sensors is None else frozenset(int(i) for i in sensors), reserve=dict(reserve or {}))
     for f in mcap_files(path):
         s.summarize_file(f, s.read_file(f, recover))
     nonempty = s.nonempty(label)
@@ -493,9 +567,16 @@ def read_mcap(
     n_frames: dict[str, int] = {}
     for tp, _fr in nonempty:
         n_frames[tp] = n_frames.get(tp, 0) + 1
+    n_imus = len(nonempty)
+    counts = [s.n_rows(k) for k in nonempty]
+    if s.keep is not None and any(not 0 <= i < n_imus for i in s.keep):
+        raise IngestError(f"{label}: sensors={sorted(s.keep)}: the file has {n_imus} IMU(s) (indices 0..{n_imus - 1})")
     for key in list(nonempty):
         buf = nonempty.pop(key)
         s.bufs.pop(key, None)
+        if key in s.lat_only:
+            del buf
+            continue
         imu = _sensor(label, s, rec, key, buf, chosen, n_frames[key[0]] > 1, specs, rate_hz)
         del buf
         imu.time_s = imu.time_s + start_ns * 1e-9  # onto the log clock (regularized above on relative time, exactly)
@@ -509,7 +590,7 @@ def read_mcap(
     other = {t: v for t, v in s.other_channels.items() if not v.startswith(SCALAR_JSON_SCHEMA_NAME)}
     if other:
         rec.metadata["other_channels"] = ", ".join(sorted(other))
-    return rec
+    return rec, counts
 
 
 def iter_decoded(path: str | os.PathLike, *, recover: bool = False):

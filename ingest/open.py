@@ -2,6 +2,7 @@
 extension second."""
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -77,6 +78,77 @@ def open_recording(
     for imu in rec.imus:  # per-sensor damage (impossible / non-finite readings) is the recording's damage too
         rec.damage += [d for d in imu.damage if d not in rec.damage]
     return rec
+
+
+def iter_imu_recordings(path: str | os.PathLike, *, sensors=None, **options):
+    """`open_recording(path, **options)` one IMU at a time: yields Recordings with its metadata,
+    subject, time origin, damage and channels and one of its IMUs each (``imus == [imu]``, in its
+    order; `sensors`: only these indices). An MCAP is decoded once per IMU, keeping that sensor's
+    samples and only one value a message of the others (their latency, for the shared time base),
+    so a long log holds one sensor at a time; each IMU is bit for bit `open_recording`'s. Other
+    formats are read once and split. ``warnings`` holds the recording's and that IMU's own."""
+    path = os.fspath(path)
+    if detect_format(path) not in ("mcap", "mcap_dir"):
+        rec = open_recording(path, **options)
+        for i, imu in enumerate(rec.imus):
+            if sensors is None or i in sensors:
+                yield dataclasses.replace(rec, imus=[imu])
+        return
+    from .mcap_read import _read_mcap
+
+    opts = {"sensor_map": None, "subject_overrides": None, "time_source": "auto", "recover": False, "rate_hz": None}
+    unknown = set(options) - set(opts)
+    if unknown:
+        raise IngestError(f"{path}: iter_imu_recordings: options {sorted(unknown)} do not apply to an MCAP")
+    opts.update(options)
+    todo = None if sensors is None else [int(i) for i in sensors]
+    stamp = _file_stamp(path)
+    i, n, counts = 0, 1, _COUNTS.get(stamp)
+    while (i < n) if todo is None else (i < len(todo)):
+        k = i if todo is None else todo[i]
+        rec, counts = _read_mcap(path, sensors=[k], reserve={k: counts[k]} if counts and k < len(counts) else None, **opts)
+        n = len(counts)
+        _COUNTS.clear()  # the last file's only: a hint for the next pass (a wrong one costs nothing but memory)
+        _COUNTS[stamp] = counts
+        rec.damage += [d for d in rec.imus[0].damage if d not in rec.damage]
+        _release_freed_memory()  # the decode's message buffers
+        yield rec
+        del rec  # before the next pass: one sensor in memory at a time
+        _release_freed_memory()
+        i += 1
+
+
+_COUNTS: dict = {}
+"""Messages per IMU of the file last streamed, by `_file_stamp`: later passes allocate each sensor's
+buffer whole (`ingest.mcap_read._Samples.reserve`)."""
+
+
+def _file_stamp(path: str):
+    try:
+        st = os.stat(path)
+        return (os.path.realpath(path), st.st_size, st.st_mtime_ns)
+    except OSError:
+        return None
+
+
+def _release_freed_memory() -> None:
+    """Give the C heap's free pages back to the system (glibc ``malloc_trim``; elsewhere nothing):
+    what the last sensor's arrays and their temporaries left free, before the next pass decodes
+    another sensor (glibc keeps freed blocks below its adaptive mmap threshold, up to 32 MB, in the heap,
+    and a long log's blocks are that size)."""
+    global _TRIM
+    if _TRIM is None:
+        try:
+            import ctypes
+
+            _TRIM = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _TRIM = False
+    if _TRIM:
+        _TRIM(0)
+
+
+_TRIM = None
 
 
 def _open(path, *, sensor_map, subject_overrides, time_source, recover, rate_hz, **keypoint_options) -> Recording:
