@@ -107,3 +107,56 @@ def test_unknown_kernels_name_is_a_clear_error(monkeypatch):
     imu, _ = synth_shank(n_strides=2, seed=1)
     with pytest.raises(FusionError, match="KERNELS='fortran'"):
         ShankKalman().fit(imu)
+
+
+def test_prepare_blocks_columns_are_prepares_arrays_at_any_slice(monkeypatch):
+    """`ShankKalman.prepare_blocks` computes the passes' inputs block by block when read: every
+    slice (across block edges, single samples, the whole) is `prepare`'s array bit for bit, and a
+    stride update set on the lazy column is read back where it was set and nowhere else."""
+    monkeypatch.setattr(skf, "_PREP_BLOCK", 1000)  # many blocks on a short walk
+    imu, _ = synth_shank(n_strides=25)
+    kal = ShankKalman()
+    whole, lazy = kal.prepare(imu), kal.prepare_blocks(imu)
+    n = whole["gyro"].size
+    assert n > 3000
+    for k in ("gyro", "z_acc", "r_acc", "force", "axial"):
+        col = lazy[k]
+        assert col.size == n and isinstance(whole[k], np.ndarray)
+        for a, b in ((0, n), (0, 1), (999, 1001), (1000, 2000), (1234, 3456), (n - 5, n)):
+            np.testing.assert_array_equal(col[a:b], whole[k][a:b], err_msg=f"{k}[{a}:{b}]")
+        assert np.array_equal(col[1500], whole[k][1500], equal_nan=True)
+        np.testing.assert_array_equal(np.asarray(col), whole[k])
+    for k in ("static", "stance", "x0", "P0", "offset", "calibrated", "dt"):
+        np.testing.assert_array_equal(lazy[k], whole[k])
+    mid = int(np.flatnonzero(~np.isfinite(whole["z_acc"]))[10])
+    lazy["z_acc"][mid], lazy["r_acc"][mid] = 0.125, 4e-4
+    z, r = lazy["z_acc"][0:n], lazy["r_acc"][0:n]
+    assert z[mid] == 0.125 and r[mid] == 4e-4 and lazy["z_acc"][mid] == 0.125
+    other = np.arange(n) != mid
+    np.testing.assert_array_equal(z[other], whole["z_acc"][other])
+    np.testing.assert_array_equal(r[other], whole["r_acc"][other])
+    with pytest.raises(TypeError):
+        lazy["force"][3] = 1.0
+
+
+def test_fit_windows_with_lazy_inputs_is_fit_windows_on_whole_arrays(monkeypatch):
+    """`fit_windows` reads its inputs through `prepare_blocks`; with `prepare`'s whole arrays put in
+    their place the windows are bit for bit the same (a lazily built operand rounds no differently)."""
+    from ingest.synthetic import tiled_walk_recording
+
+    imu = tiled_walk_recording(1.0, 200.0, path="walk").imus[0]  # steady strides: the stride-gravity sums run
+    times = imu.time_s[::400][2:-2]
+    lazy = ShankKalman().fit_windows(imu, times, chunk=2048)
+    lazy_prepare = ShankKalman.prepare_blocks
+
+    def whole_arrays(self, imu_):
+        prep = lazy_prepare(self, imu_)
+        for k in ("gyro", "z_acc", "r_acc", "force", "axial"):
+            prep[k] = np.asarray(prep[k])
+        return prep
+
+    monkeypatch.setattr(ShankKalman, "prepare_blocks", whole_arrays)
+    whole = ShankKalman().fit_windows(imu, times, chunk=2048)
+    assert lazy.n_stride_updates == whole.n_stride_updates > 0
+    for k in ("rows", "angle_deg", "rate_deg_s", "bias_deg_s", "covariance_deg"):
+        np.testing.assert_array_equal(getattr(lazy, k), getattr(whole, k), err_msg=k)
