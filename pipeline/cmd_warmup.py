@@ -11,6 +11,9 @@ from .commands import COMMANDS
 def add_parser(sub) -> None:
     p = sub.add_parser("warmup", help=COMMANDS["warmup"], description=__doc__)
     p.add_argument("--quiet", action="store_true", help="no progress messages")
+    p.add_argument("--numba-filter", action="store_true",
+                   help="also compile the shank filter's numba loops (fusion._kalman_scan: only for fusion.shank_kf.KERNELS = "
+                        "'numba'; the default filter is numpy and compiles nothing)")
     p.set_defaults(func=run)
 
 
@@ -32,17 +35,26 @@ def run(args) -> int:
         simulate_batch(np.full(4, "male"), np.full(4, 1.70), np.full(4, 88.0), ic)  # the fast engine (run's fit)
         _parallel_engine(ic)  # its thread-parallel form (optimize, sweep: big batches)
         _fit_kernels(ic)  # the fit's read-outs of the sampled trajectories (run)
-        from fusion._kalman_scan import forward_scan, rts_scan  # the shank/thigh filter of `run` (fusion)
-
-        xs, ps, pp = np.zeros((2, 3)), np.zeros((2, 6)), np.zeros((2, 6))
-        eye6 = np.array([1.0, 0, 0, 1.0, 0, 1.0])
-        forward_scan(np.zeros(2), np.zeros(2), np.ones(2), 0.01, 1.0, 0.0, 1.0, 1.0, 1.0, np.zeros(3), eye6, xs, ps, pp)
-        rts_scan(xs, ps, pp, 0.01)
+        if getattr(args, "numba_filter", False):
+            _numba_filter()
     where = {"numba": "numba's cache", "tmp": f"the temporary cache {STATE['dir']}",
              "off": "nowhere (no writable cache folder: each process compiles again)"}.get(STATE["mode"], "numba's cache")
     if not args.quiet:
         print(f"ppclmp warmup: model compiled or loaded in {time.perf_counter() - t0:.1f} s; cached in {where}", file=sys.stderr)
     return 0
+
+
+def _numba_filter() -> None:
+    """Compile `fusion._kalman_scan`'s forward pass and RTS smoother, which the shank/thigh filter
+    uses only with ``fusion.shank_kf.KERNELS = "numba"`` (the default, "numpy", needs no compile)."""
+    import numpy as np
+
+    from fusion._kalman_scan import forward_scan, rts_scan
+
+    xs, ps, pp = np.zeros((2, 3)), np.zeros((2, 6)), np.zeros((2, 6))
+    eye6 = np.array([1.0, 0, 0, 1.0, 0, 1.0])
+    forward_scan(np.zeros(2), np.zeros(2), np.ones(2), 0.01, 1.0, 0.0, 1.0, 1.0, 1.0, np.zeros(3), eye6, xs, ps, pp)
+    rts_scan(xs, ps, pp, 0.01)
 
 
 def _parallel_engine(ic) -> None:

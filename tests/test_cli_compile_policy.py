@@ -84,6 +84,27 @@ def test_warmup_compiles_the_fit_kernels_too(capsys):
     assert len(_bin_means_kernel.signatures) == 1 and len(_state_at_kernel.signatures) == 1
 
 
+def test_warmup_compiles_the_numba_filter_only_when_asked(monkeypatch):
+    """The default shank filter is numpy (`fusion.shank_kf.KERNELS`): `warmup` leaves
+    `fusion._kalman_scan` alone unless ``--numba-filter`` asks for it (the model is stubbed out)."""
+    import fusion.shank_kf as skf
+    import pipeline.cmd_warmup as w
+    from pipeline.cli import main
+
+    assert skf.KERNELS == "numpy"
+    calls = []
+    monkeypatch.setattr(w, "_numba_filter", lambda: calls.append("filter"))
+    monkeypatch.setattr(w, "_parallel_engine", lambda ic: None)
+    monkeypatch.setattr(w, "_fit_kernels", lambda ic: None)
+    import model
+    import model.batch
+
+    monkeypatch.setattr(model, "simulate_cycle", lambda *a, **k: None)
+    monkeypatch.setattr(model.batch, "simulate_batch", lambda *a, **k: None)
+    assert main(["warmup", "--quiet"]) == 0 and calls == []
+    assert main(["warmup", "--quiet", "--numba-filter"]) == 0 and calls == ["filter"]
+
+
 def test_both_paths_pass_read_only_body_arrays():
     """The readable path's effects (`model.cycle._Arrays`), its phase systems (`phases._body_arrays`)
     and the engine (`engine._lane_bodies`) pass the body and chain vectors read-only: numba types a
