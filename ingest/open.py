@@ -77,6 +77,7 @@ def open_recording(
                 recover=recover, rate_hz=rate_hz, **keypoint_options)
     for imu in rec.imus:  # per-sensor damage (impossible / non-finite readings) is the recording's damage too
         rec.damage += [d for d in imu.damage if d not in rec.damage]
+    _release_freed_memory()  # the decode's message buffers, freed but still resident in the C heap
     return rec
 
 
