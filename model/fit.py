@@ -69,7 +69,8 @@ same lanes buy twice the iterations (docs/validation.md 'Fit to recordings'). le
 periodicity directions are ~700× steeper than the rest; with unit scaling the trust region crept)
 in coordinates centred on each run's start (its first trust radius 1). Starts: the best
 valid lanes of a batched scan (the fusion mean, draws from the prior, blends toward the walking
-default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets), each screened
+default `WALKING_IC_DEG`, each with the default and a few prior-drawn parameter sets; each walking
+lane costed at the toe-off offsets `SCAN_SHIFT_GRID_S` and started at its best), each screened
 by a short local fit, the best two continued; then "hops" (the best point kicked and refitted: the
 cost has kinks where the model's events change, at which a trust region stalls). The fitted cycle
 is re-simulated on the readable path (`simulate_cycle`) and reported from there;
@@ -136,7 +137,11 @@ class LumpedParameter:
         if kind == "frac":
             return float(p.push_off_knee_fraction)
         if kind == "field":
-            return float(getattr(p, key))
+            v = getattr(p, key)
+            if v is None:
+                raise ModelInputError(f"parameters: {self.name} is off (None) in the base parameter set; fitting it needs "
+                                      f"base_params with MuscleParams.{key} set")
+            return float(v)
         d = p.stiffness_nm_per_deg if kind == "k" else p.rest_deg
         return float(d.get("2" + key, 0.0))
 
@@ -183,7 +188,10 @@ _FIELDS = {"k_hip_swing_nm_per_deg": ("k", "13"), "rest_hip_swing_deg": ("rest",
            "heel_rocker_ratio": ("field", "heel_rocker_ratio"),
            "swing_knee_brake_deg": ("field", "swing_knee_brake_deg"),
            "swing_knee_brake_nm_per_deg": ("field", "swing_knee_brake_nm_per_deg"),
-           "swing_knee_brake_nms_per_deg": ("field", "swing_knee_brake_nms_per_deg")}
+           "swing_knee_brake_nms_per_deg": ("field", "swing_knee_brake_nms_per_deg"),
+           "heel_off_ankle_deg": ("field", "heel_off_ankle_deg"), "heel_off_ratio": ("field", "heel_off_ratio"),
+           "heel_off_ramp_deg": ("field", "heel_off_ramp_deg"),
+           "landing_knee_impulse_nms": ("field", "landing_knee_impulse_nms")}
 
 LUMPED = {p.name: p for p in (
     LumpedParameter("k_hip_swing_nm_per_deg", "Nm/deg", 0.2, 10.0, 1.0, "swing hip spring k_i13"),
@@ -200,6 +208,12 @@ LUMPED = {p.name: p for p in (
     LumpedParameter("swing_knee_brake_deg", "deg", 0.0, 60.0, 20.0, "terminal-swing knee brake: the flexion below which it acts θ_b"),
     LumpedParameter("swing_knee_brake_nm_per_deg", "Nm/deg", 0.0, 3.0, 0.5, "its stiffness k_b"),
     LumpedParameter("swing_knee_brake_nms_per_deg", "Nm·s/deg", 0.0, 0.2, 0.05, "its damping d_b"),
+    # heel-off (the forefoot rocker) and the landing knee's impulse: only where the base set has them on
+    # (their None, "off", has no value for a prior to centre on)
+    LumpedParameter("heel_off_ankle_deg", "deg", -20.0, 40.0, 5.0, "heel-off: the shank inclination at which the heel rises θ_ho"),
+    LumpedParameter("heel_off_ratio", "1", 0.0, 10.0, 0.5, "its forefoot-rocker ratio κ_f"),
+    LumpedParameter("heel_off_ramp_deg", "deg", 0.1, 45.0, 3.0, "its ramp width w"),
+    LumpedParameter("landing_knee_impulse_nms", "N·m·s", 0.0, 100.0, 4.0, "the landing knee's impulse limit J"),
 )}
 # The yielding stance knee's spring (`MuscleParams.stance_knee_*`, where the model has it): the
 # loading response's knee flexion (issue 10 names the stance-knee spring among the lumped parameters).
@@ -362,6 +376,10 @@ STALL_GAIN = 5e-3  # a fit whose cost falls by less than this share over a whole
 X_SCALE = "jac"  # least_squares x_scale
 FD_STEP = 0.02  # forward-difference step of the Jacobian, in the scaled variables (0.1°, 1 °/s, ...)
 POLISH_ROUNDS = 6  # polishes of the best fit at most (each a third of the budget), until its cost stops falling
+SCAN_SHIFT_GRID_S = tuple(round(-0.14 + 0.02 * k, 2) for k in range(11))
+"""The toe-off offsets δ (s, −140…+60 ms) each walking scan lane is costed at, its start taking the best
+(s8): started at δ = 0 the local fits could not cross the cost's ridges in δ (where an event passes a
+bin) and ended in a δ ≈ 0 basin at 1.5–7× the cost on two Marpino walks (docs/validation.md)."""
 JACOBIAN_REFRESH = 5  # a forward-difference Jacobian at least every this many; Broyden updates between (1: always)
 
 
@@ -509,6 +527,16 @@ def _bin_means_kernel(theta, theta_end, ns, valid, T, shift, u_lo, u_hi, dt, ia,
     return pred, dpred
 
 
+def _take_lanes(res, idx):
+    """The lanes ``idx`` of a `model.batch.BatchResult` (its per-lane arrays indexed, the rest as is)."""
+    import dataclasses
+    n = len(res.valid)
+    upd = {f.name: getattr(res, f.name)[idx] for f in dataclasses.fields(res)
+           if isinstance(getattr(res, f.name), np.ndarray) and getattr(res, f.name).ndim >= 1
+           and getattr(res, f.name).shape[0] == n and f.name != "sample_t_s"}
+    return dataclasses.replace(res, **upd)
+
+
 class _Problem:
     def __init__(self, subject, target, weights, names, base, rtol, threads, fit_shift=True):
         self.subject, self.target, self.w = subject, target, weights
@@ -602,9 +630,11 @@ class _Problem:
             self._params[key] = p
         return self._params[key]
 
-    def simulate(self, X: np.ndarray, threads="fit", with_dshift: bool = False):
+    def simulate(self, X: np.ndarray, threads="fit", with_dshift: bool = False, shift_grid=None):
         """Residuals (n, m) of the rows of X (n, nic + n_params [+ δ]) and whether each walks; with
-        ``with_dshift`` (and δ fitted) also dR/dδ (n, m)."""
+        ``with_dshift`` (and δ fitted) also dR/dδ (n, m). ``shift_grid`` (s; δ fitted): each row's δ
+        replaced by the grid value of least cost (no lane more: δ only moves where the trajectory is
+        read); then (R, valid, X with those δ)."""
         from .engine import simulate_lanes
         X = np.atleast_2d(X)
         keys = [tuple(np.round(x[self.nic:self.nic + self.np_], 12)) for x in X]
@@ -617,6 +647,21 @@ class _Problem:
                              t_max_s=1.6 * self.target.stride_s, rtol=self.rtol,
                              threads=self.threads if threads == "fit" else threads, **kw)
         self.evaluations += len(X)
+        if shift_grid is not None and self.shift:
+            X = X.copy()
+            R = self._residuals(res, X)
+            ok = np.flatnonzero(res.valid)  # an invalid lane's cost is its penalty's: δ at its start value
+            if len(ok):
+                sub = _take_lanes(res, ok)
+                Xv = X[ok].copy()
+                best_c = np.sum(R[ok] ** 2, axis=1)
+                for d in shift_grid:
+                    Xv[:, -1] = d
+                    Rv = self._residuals(sub, Xv)
+                    c = np.sum(Rv * Rv, axis=1)
+                    better = c < best_c
+                    R[ok[better]], best_c[better], X[ok[better], -1] = Rv[better], c[better], d
+            return R, res.valid, X
         if with_dshift and self.shift:
             R, D = self._residuals(res, X, with_dshift=True)
             return R, res.valid, D
@@ -758,13 +803,18 @@ class _Stages:
         self.name, self.t, self.ev = name, now, self.prob.evaluations
 
 
-def _pick_starts(prob: _Problem, rng, n_scan_ic: int, n_scan_param_sets: int, n_starts: int) -> list:
+def _pick_starts(prob: _Problem, rng, n_scan_ic: int, n_scan_param_sets: int, n_starts: int, shift_grid=None) -> list:
     """The start points (rows of x): the scan's candidates in one batched call, first the best
     walking one near the fusion estimate (Mahalanobis ≤ 2.5), then the best walking ones, each at
-    least 1 (scaled) from those taken."""
+    least 1 (scaled) from those taken. ``shift_grid`` (s): each walking lane costed at these toe-off
+    offsets δ and started at its best (no lane more; `_Problem.simulate`)."""
     target = prob.target
     cand = _scan_candidates(prob, rng, n_scan_ic, n_scan_param_sets)
-    R, valid = prob.simulate(cand)  # the fit's threads: most lanes stop early, a second thread cost more CPU than it saved
+    # the fit's threads: most lanes stop early, a second thread cost more CPU than it saved
+    if prob.shift and shift_grid is not None and len(shift_grid):
+        R, valid, cand = prob.simulate(cand, shift_grid=np.asarray(shift_grid, float))
+    else:
+        R, valid = prob.simulate(cand)
     cost = 0.5 * np.sum(R * R, axis=1)
     order = np.argsort(np.where(valid, cost, np.inf + cost * 0) if valid.any() else cost, kind="stable")
     if valid.any():
@@ -1111,7 +1161,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
                        max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-5,
                        screen_iterations: int = 20, n_keep: int = 2, jacobian_refresh: int = JACOBIAN_REFRESH,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
-                       progress=None) -> FitResult:
+                       scan_shift_grid_s=SCAN_SHIFT_GRID_S, progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
     ``target`` (module docstring). ``base_params``: the set the fitted parameters replace values of
     (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
@@ -1121,7 +1171,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     (Table 1 steps, prior SDs), half the budget each; ``jacobian_refresh``: a forward-difference
     Jacobian at least every this many, Broyden updates between (1: forward differences always, as
     before s7, where 30 / 10 evaluations bought about what 60 / 20 do now); ``fit_shift``: also fit
-    the toe-off timing offset (module docstring). An invalid gait is a result (``converged=False``, ``reason``, the
+    the toe-off timing offset (module docstring); ``scan_shift_grid_s``: the offsets δ (s) each walking
+    scan lane is costed at, its start taking the best (None: δ = 0, as before s8). An invalid gait is a result (``converged=False``, ``reason``, the
     nearest cycle found), not an exception. ``threads``: the engine's worker threads for the small
     batches of the local fits (default 1: a second thread costs more than it saves on a busy 2-core
     machine; None: all), the scan's too."""
@@ -1145,7 +1196,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     stages = _Stages(prob)
     stages.enter("scan")
     say("scanning start points")
-    starts_x = _pick_starts(prob, rng, n_scan_ic, n_scan_param_sets, n_starts)
+    starts_x = _pick_starts(prob, rng, n_scan_ic, n_scan_param_sets, n_starts, scan_shift_grid_s)
     if not starts_x:  # cannot happen: the scan always has candidates
         raise ModelInputError("fit: no start point")
     lf = _LocalFit(prob, jacobian_refresh)
