@@ -302,12 +302,14 @@ def marpino() -> str:
 
 
 S6_SETTINGS = dict(jacobian_refresh=1, max_iterations=30, screen_iterations=10, rtol=1e-6)
-"""`fit_to_measurement`'s settings before s7 (forward-difference Jacobians only), for ``--before``."""
+"""`fit_to_measurement`'s settings before s7 (forward-difference Jacobians only)."""
+S7_SETTINGS = dict(scan_shift_grid_s=None, hop_shift_grid_s=None)
+"""`fit_to_measurement`'s settings before s8 (the scan and the hops at their δ, no grid), for ``--before``."""
 
 
 def speed(repeat: int, before: bool = False) -> str:
     """The Dorschky fit alone, ``repeat`` times warm: wall and CPU seconds, cycles, stages; with
-    ``before`` each repeat also fits with `S6_SETTINGS` (interleaved: the same load for both)."""
+    ``before`` each repeat also fits with `S7_SETTINGS` (interleaved: the same load for both)."""
     import model.fit as F
     import pipeline.run as R
     captured = {}
@@ -325,7 +327,7 @@ def speed(repeat: int, before: bool = False) -> str:
     t = ["| run | settings | wall s | CPU s | cycles | per cycle ms (CPU) | Jacobians FD / Broyden | cost | scan | starts | hops | "
          "polish | readable path |", "|" + "---|" * 13]
     for k in range(repeat):
-        for label, kw in ([("s6", S6_SETTINGS)] if before else []) + [("default", {})]:
+        for label, kw in ([("s7", S7_SETTINGS)] if before else []) + [("default", {})]:
             w0, c0 = time.perf_counter(), time.process_time()
             fit = fit_to_measurement(subject, target, **kw)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
@@ -465,7 +467,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee"])
     ap.add_argument("--repeat", type=int, default=3, help="--only speed: fits to time")
-    ap.add_argument("--before", action="store_true", help="--only speed: also time the s6 settings, interleaved")
+    ap.add_argument("--before", action="store_true", help="--only speed: also time the s7 settings, interleaved")
     ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
     a = ap.parse_args(argv)
     from model import WALKING_IC, simulate_lanes

@@ -380,6 +380,8 @@ SCAN_SHIFT_GRID_S = tuple(round(-0.14 + 0.02 * k, 2) for k in range(11))
 """The toe-off offsets δ (s, −140…+60 ms) each walking scan lane is costed at, its start taking the best
 (s8): started at δ = 0 the local fits could not cross the cost's ridges in δ (where an event passes a
 bin) and ended in a δ ≈ 0 basin at 1.5–7× the cost on two Marpino walks (docs/validation.md)."""
+HOP_SHIFT_GRID_S = (-0.06, -0.04, -0.02, 0.0, 0.02, 0.04, 0.06)
+"""A hop's kicked point is costed at its δ plus these (s), and refitted from the best (one lane; s8)."""
 JACOBIAN_REFRESH = 5  # a forward-difference Jacobian at least every this many; Broyden updates between (1: always)
 
 
@@ -1047,10 +1049,11 @@ def _best_walking(runs: list):
 
 
 def _hop_and_polish(lf: _LocalFit, runs: list, rng, say, stages: _Stages, max_iterations: int, n_hops: int,
-                    hop_sd: float) -> None:
+                    hop_sd: float, hop_shift_grid_s=HOP_SHIFT_GRID_S) -> None:
     """Hops: the best walking fit so far kicked by N(0, ``hop_sd``) in the scaled variables and
     refitted with half the budget (a fit often stalls against the edge of the valid region; a kick
-    can land it on a better side), appended to ``runs``. Then the polish: the best fit, where its
+    can land it on a better side), appended to ``runs``; the kicked point's δ is re-chosen among its
+    own plus ``hop_shift_grid_s`` first (one lane: `_Problem.simulate`'s ``shift_grid``). Then the polish: the best fit, where its
     budget (not a tolerance) stopped it, gets a third of the budget more from where it stopped,
     `POLISH_ROUNDS` times at most (6: with Broyden steps the cost falls more slowly per evaluation
     than with forward differences, and with 3 two Marpino walks still fell by > 0.5 % per polish),
@@ -1061,6 +1064,8 @@ def _hop_and_polish(lf: _LocalFit, runs: list, rng, say, stages: _Stages, max_it
         if kb is None:
             break
         x = np.clip(runs[kb]["x"] + hop_sd * prob.scale * rng.standard_normal(prob.n), prob.lo, prob.hi)
+        if hop_shift_grid_s and prob.shift:  # its δ re-chosen on a grid round the kicked one (no lane more)
+            x = np.clip(prob.simulate(x[None], shift_grid=x[-1] + np.asarray(hop_shift_grid_s, float))[2][0], prob.lo, prob.hi)
         stages.enter("hops")
         say(f"hop {k + 1} of {n_hops}")
         runs.append(lf.run(x, max_iterations // 2))
@@ -1161,7 +1166,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
                        max_iterations: int = 60, n_hops: int = 3, hop_sd: float = 0.3, rtol: float = 1e-5,
                        screen_iterations: int = 20, n_keep: int = 2, jacobian_refresh: int = JACOBIAN_REFRESH,
                        seed: int = 0, threads: int | None = 1, fit_shift: bool = True,
-                       scan_shift_grid_s=SCAN_SHIFT_GRID_S, progress=None) -> FitResult:
+                       scan_shift_grid_s=SCAN_SHIFT_GRID_S, hop_shift_grid_s=HOP_SHIFT_GRID_S,
+                       progress=None) -> FitResult:
     """Fit the initial conditions and the lumped parameters ``parameters`` (names of `LUMPED`) to
     ``target`` (module docstring). ``base_params``: the set the fitted parameters replace values of
     (default `MuscleParams()`, also the prior means); ``n_starts`` local fits from the best valid
@@ -1172,7 +1178,8 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     Jacobian at least every this many, Broyden updates between (1: forward differences always, as
     before s7, where 30 / 10 evaluations bought about what 60 / 20 do now); ``fit_shift``: also fit
     the toe-off timing offset (module docstring); ``scan_shift_grid_s``: the offsets δ (s) each walking
-    scan lane is costed at, its start taking the best (None: δ = 0, as before s8). An invalid gait is a result (``converged=False``, ``reason``, the
+    scan lane is costed at, its start taking the best (None: δ = 0, as before s8); ``hop_shift_grid_s``:
+    likewise for each hop's kicked point, offsets from its δ (None: as before s8). An invalid gait is a result (``converged=False``, ``reason``, the
     nearest cycle found), not an exception. ``threads``: the engine's worker threads for the small
     batches of the local fits (default 1: a second thread costs more than it saves on a busy 2-core
     machine; None: all), the scan's too."""
@@ -1203,7 +1210,7 @@ def fit_to_measurement(subject: Subject, target: FitTarget, *, parameters=DEFAUL
     stages.enter("starts")
     runs = _screen_starts(lf, starts_x, say, max_iterations, screen_iterations, n_keep)
     _recost(lf, runs, w)
-    _hop_and_polish(lf, runs, rng, say, stages, max_iterations, n_hops, hop_sd)
+    _hop_and_polish(lf, runs, rng, say, stages, max_iterations, n_hops, hop_sd, hop_shift_grid_s)
     stages.enter("readable_path")
     say("checking the fitted cycle on the readable path")
     best, cyc = _readable_best(lf, runs, subject)
