@@ -1,7 +1,7 @@
 """The fit to a recording (`model.fit.fit_to_measurement`, issue 10): speed, self-consistency and
 real recordings.
 
-    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee] [--repeat 3] [--before] [--figure docs/figures/fit_dorschky.png]
+    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee|knee_level] [--repeat 3] [--before] [--figure docs/figures/fit_dorschky.png]
 
 * self-consistency: targets synthesised from the model itself (`model.fit.synthetic_target`: the
   readable cycle at known initial conditions and lumped parameters, 10 strides at 100 Hz, white gyro
@@ -14,7 +14,10 @@ real recordings.
   knee / hip angles against the stride's optical mocap angles (../shared/data);
 * Marpino (all five walks, ../shared/data; no subject metadata: male, 1.75 m, 70 kg as the tests);
 * ``--only knee``: why the fitted stance knee does not yield (`knee_analysis`: the right-shank cost
-  over the stance-knee spring at the fitted Dorschky point, and its profile with the rest refitted).
+  over the stance-knee spring at the fitted Dorschky point, and its profile with the rest refitted);
+* ``--only knee_level``: why the fitted knee sits below the mocap knee (`knee_level`: the mocap knee
+  against the IMUs' thigh − shank integral, and the fitted θ22 at toe-off with the IC prior, its θ22
+  and δ changed).
 
 Seconds are wall time of one fit on this machine with the numba cache warm (the first call compiles);
 ``--only speed`` fits the Dorschky target ``--repeat`` times and prints wall and CPU seconds, cycles
@@ -386,6 +389,85 @@ def _local_fit(prob, x0, budget=40):
     return sol.x * sc, 0.5 * float(r[0] @ r[0]), prob.cost_terms(r[0]), bool(v[0])
 
 
+def knee_level() -> str:
+    """Why the fitted knee sits ≈ 11° below the mocap knee (docs/validation.md, s8): (1) is the mocap
+    knee offset? Its shape against the knee the IMUs measure (∫ femur_r_gyro_z − tibia_r_gyro_z, the
+    stride's drift removed linearly, its mean set to the mocap's); (2) what holds the fitted θ22 at the
+    detected toe-off: the fit rerun with fusion's θ22 estimate moved to the mocap value, with no IC
+    prior, with δ held at the force plate's toe-off, and with fusion's θ22 SD ×3."""
+    import copy
+    if not (DORSCHKY_MCAP.is_file() and DORSCHKY_CSV.is_file()):
+        return "(sample_data/dorschky_p01_walk.mcap or ../shared/data/biomac_imu2d_dorschky missing)"
+    d = np.genfromtxt(DORSCHKY_CSV, delimiter=",", names=True)
+    knee = -np.degrees(d["angle_knee_angle_r_mean"])
+    rate = np.degrees(d["femur_r_gyro_z_mean"] - d["tibia_r_gyro_z_mean"])
+    dt = DORSCHKY_STRIDE_S / len(rate)
+    k_imu = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)]
+    drift = k_imu[-1] + 0.5 * (rate[-1] + rate[0]) * dt
+    k_imu = k_imu - drift * np.arange(len(rate)) / len(rate)
+    k_imu += knee.mean() - k_imu.mean()
+    grf_to = int(np.argmax(d["GRF_GRF_y_r_mean"][40:] < 0.005) + 40)
+
+    def feats(k):  # the heel-strike stride (0 % = right heel strike)
+        ts = k[85:].min()
+        return ts, k[:40].max(), k[:40].max() - ts, k[20:50].min(), k[grf_to], k.max()
+    out = [f"(1) The mocap knee against the IMUs' (heel-strike stride; right toe-off on the force plate at {grf_to} %): knee-rate r "
+           f"{np.corrcoef(np.gradient(knee, dt), rate)[0, 1]:.3f}, angle RMS difference {np.sqrt(np.mean((k_imu - knee) ** 2)):.1f}° "
+           f"(max {np.abs(k_imu - knee).max():.1f}°), drift of the gyro integral over the stride {drift:+.1f}°.", "",
+           "| knee (°) | terminal-swing minimum | loading-response peak | its flexion from that minimum | mid-stance minimum | "
+           "at force-plate toe-off | swing peak |", "|---|---|---|---|---|---|---|"]
+    for name, k in (("mocap", knee), ("IMU (∫ thigh − shank gyro)", k_imu)):
+        out.append(f"| {name} | " + " | ".join(f"{v:.1f}" for v in feats(k)) + " |")
+    subject, target, fit = _dorschky_fit()
+    from pipeline.run import run_recording
+    res = run_recording(str(DORSCHKY_MCAP))
+    toe = sorted(e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off")
+    pct_to = 100.0 * ((toe[0] - res.kinematics["right"].time_s[0]) % DORSCHKY_STRIDE_S) / DORSCHKY_STRIDE_S
+    pct = np.linspace(0, 100, 101)
+    ref = mocap_angles(pct_to, pct)["knee"]
+    plate_shift = -(grf_to - pct_to) / 100.0 * DORSCHKY_STRIDE_S  # δ that puts the model's t0 at the plate's toe-off
+
+    def model_knee(f):
+        cyc = f.cycle
+        keep = np.r_[True, np.diff(cyc.t) > 0]
+        tt = (pct / 100.0 * cyc.cycle_time_s + f.toe_off_shift_s) % cyc.cycle_time_s
+        return np.interp(tt, cyc.t[keep], cyc.theta[keep, 4])
+    i_mid = int(round((30.0 - pct_to) % 100))  # 30 % of the heel-strike stride: mid-stance
+    out += ["", f"(2) The fitted θ22 at the detected right toe-off ({pct_to:.1f} % of the heel-strike stride; the force plate's "
+            f"{1e3 * -plate_shift:.0f} ms later). Fusion's estimate there: θ22 {target.ic_mean[2]:.1f} ± "
+            f"{np.sqrt(target.ic_cov[2, 2]):.1f}° (mocap {ref[0]:.1f}°). Fit seed 0:", "",
+            "| fit | cost | δ (ms) | θ22 at the detected toe-off | θ22 at the model's t0 | mid-stance knee (30 % of the HS stride) | "
+            "knee RMSE | mean error |", "|---|---|---|---|---|---|---|---|"]
+    W = FitWeights()
+    cases = [("as `ppclmp run`", target, W, fit)]
+    tg = copy.deepcopy(target)
+    tg.ic_mean = tg.ic_mean.copy()
+    tg.ic_mean[2] = ref[0]
+    cases.append((f"fusion's θ22 moved to the mocap's {ref[0]:.1f}°", tg, W, None))
+    tg = copy.deepcopy(target)
+    C = tg.ic_cov.copy()
+    C[2, :] *= 3.0
+    C[:, 2] *= 3.0
+    tg.ic_cov = C
+    cases.append(("fusion's θ22 SD ×3", tg, W, None))
+    cases.append(("no IC prior (weight 0)", target, replace_weights(W, ic_prior=0.0), None))
+    cases.append((f"δ held at the force plate's toe-off, N({1e3 * plate_shift:.0f} ms, 3 ms)", target,
+                  replace_weights(W, toe_off_shift_prior_s=plate_shift, toe_off_shift_prior_sd_s=0.003), None))
+    for label, tg, w, f in cases:
+        f = f if f is not None else fit_to_measurement(subject, tg, weights=w)
+        k = model_knee(f)
+        e = k - ref
+        out.append(f"| {label} | {f.cost:.2f} | {1e3 * f.toe_off_shift_s:+.0f} | {k[0]:.1f} | {f.ic_values[2]:.1f} | "
+                   f"{k[i_mid]:.1f} (mocap {ref[i_mid]:.1f}) | {np.sqrt(np.mean(e ** 2)):.1f}° | {e.mean():+.1f}° |")
+        print(out[-1], file=sys.stderr)
+    return "\n".join(out)
+
+
+def replace_weights(w, **kw):
+    from dataclasses import replace as _replace
+    return _replace(w, **kw)
+
+
 def knee_analysis() -> str:
     """Why the fitted stance knee does not yield (docs/validation.md): on the Dorschky fit, (1) the
     right-shank cost over the stance-knee spring's (k, rest) with every other variable at the fitted
@@ -465,7 +547,7 @@ def knee_analysis() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee"])
+    ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee", "knee_level"])
     ap.add_argument("--repeat", type=int, default=3, help="--only speed: fits to time")
     ap.add_argument("--before", action="store_true", help="--only speed: also time the s7 settings, interleaved")
     ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
@@ -474,6 +556,9 @@ def main(argv=None) -> int:
     simulate_lanes(True, 1.70, 88.0, WALKING_IC.as_array8()[None])  # compile or load the engine
     if a.only == "knee":
         print("### Why the fitted stance knee does not yield (Dorschky P01)\n\n" + knee_analysis() + "\n")
+        return 0
+    if a.only == "knee_level":
+        print("### Why the fitted knee sits below the mocap knee (Dorschky P01)\n\n" + knee_level() + "\n")
         return 0
     if a.only == "speed":
         print("### Speed\n\n" + speed(a.repeat, a.before) + "\n")
