@@ -1,7 +1,7 @@
 """The fit to a recording (`model.fit.fit_to_measurement`, issue 10): speed, self-consistency and
 real recordings.
 
-    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee|knee_level] [--repeat 3] [--before] [--figure docs/figures/fit_dorschky.png]
+    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee|knee_level|spread] [--repeat 3] [--fit-seeds 3] [--before] [--figure docs/figures/fit_dorschky.png]
 
 * self-consistency: targets synthesised from the model itself (`model.fit.synthetic_target`: the
   readable cycle at known initial conditions and lumped parameters, 10 strides at 100 Hz, white gyro
@@ -15,6 +15,8 @@ real recordings.
 * Marpino (all five walks, ../shared/data; no subject metadata: male, 1.75 m, 70 kg as the tests);
 * ``--only knee``: why the fitted stance knee does not yield (`knee_analysis`: the right-shank cost
   over the stance-knee spring at the fitted Dorschky point, and its profile with the rest refitted);
+* ``--only spread [--before]``: the fit's own cost over fit seeds 0-2 on the six recordings (what
+  the fit's settings are tuned on; ``--before`` with the s7 settings too);
 * ``--only knee_level``: why the fitted knee sits below the mocap knee (`knee_level`: the mocap knee
   against the IMUs' thigh − shank integral, and the fitted θ22 at toe-off with the IC prior, its θ22
   and δ changed).
@@ -389,6 +391,60 @@ def _local_fit(prob, x0, budget=40):
     return sol.x * sc, 0.5 * float(r[0] @ r[0]), prob.cost_terms(r[0]), bool(v[0])
 
 
+def _recording_targets():
+    """[(name, subject, target)] of `ppclmp run`'s fit for Dorschky P01 and the five Marpino walks (the
+    fit itself not run)."""
+    import model.fit as F
+    import pipeline.run as R
+
+    class _Got(Exception):
+        pass
+    recs = [("Dorschky P01", DORSCHKY_MCAP, {})] if DORSCHKY_MCAP.is_file() else []
+    recs += [(f.stem, f, dict(sex="male", stature_m=1.75, mass_kg=70.0))
+             for f in sorted((SHARED / "marpino_walking_dataset" / "csv").glob("*.csv"))]
+    out, real = [], F.fit_to_measurement
+    for name, path, kw in recs:
+        got = {}
+
+        def grab(subject, target, **k):
+            got["a"] = (subject, target)
+            raise _Got
+        F.fit_to_measurement = grab
+        try:
+            R.run_recording(str(path), **kw)
+        except _Got:
+            pass
+        finally:
+            F.fit_to_measurement = real
+        out.append((name,) + got["a"])
+    return out
+
+
+def spread(n_fit_seeds: int, before: bool = False) -> str:
+    """The fit's own cost over fit seeds 0…n−1 (the scan's draws, the hops' kicks) on all six
+    recordings: what the fit's settings are tuned on (never the mocap metrics). With ``before`` also
+    `S7_SETTINGS`, and the geometric mean over the recordings of the ratio of the median costs."""
+    sets = ([("s7", S7_SETTINGS)] if before else []) + [("default", {})]
+    t = ["| recording | " + " | ".join(f"{lab}: cost per fit seed | converged | cycles (mean)" for lab, _ in sets) + " |",
+         "|---|" + "---|---|---|" * len(sets)]
+    med = {lab: [] for lab, _ in sets}
+    for name, subject, target in _recording_targets():
+        cells = []
+        for lab, kw in sets:
+            fits = [fit_to_measurement(subject, target, seed=s, **kw) for s in range(n_fit_seeds)]
+            c = [f.cost for f in fits]
+            med[lab].append(float(np.median(c)))
+            cells.append(" / ".join(f"{v:.2f}" for v in c) + f" | {sum(f.converged for f in fits)}/{len(fits)} | "
+                         f"{np.mean([f.evaluations for f in fits]):.0f}")
+        t.append(f"| {name} | " + " | ".join(cells) + " |")
+        print(t[-1], file=sys.stderr)
+    if before:
+        r = np.array(med["default"]) / np.array(med["s7"])
+        t.append(f"\nMedian cost default / s7 per recording: {', '.join(f'{v:.3f}' for v in r)}; geometric mean "
+                 f"{np.exp(np.mean(np.log(r))):.3f}, worst {r.max():.3f}.")
+    return "\n".join(t)
+
+
 def knee_level() -> str:
     """Why the fitted knee sits ≈ 11° below the mocap knee (docs/validation.md, s8): (1) is the mocap
     knee offset? Its shape against the knee the IMUs measure (∫ femur_r_gyro_z − tibia_r_gyro_z, the
@@ -547,15 +603,19 @@ def knee_analysis() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee", "knee_level"])
+    ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee", "knee_level", "spread"])
+    ap.add_argument("--fit-seeds", type=int, default=3, help="--only spread: fit seeds per recording")
     ap.add_argument("--repeat", type=int, default=3, help="--only speed: fits to time")
-    ap.add_argument("--before", action="store_true", help="--only speed: also time the s7 settings, interleaved")
+    ap.add_argument("--before", action="store_true", help="--only speed / spread: also the s7 settings, interleaved")
     ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
     a = ap.parse_args(argv)
     from model import WALKING_IC, simulate_lanes
     simulate_lanes(True, 1.70, 88.0, WALKING_IC.as_array8()[None])  # compile or load the engine
     if a.only == "knee":
         print("### Why the fitted stance knee does not yield (Dorschky P01)\n\n" + knee_analysis() + "\n")
+        return 0
+    if a.only == "spread":
+        print("### The fit's cost over fit seeds, six recordings\n\n" + spread(a.fit_seeds, a.before) + "\n")
         return 0
     if a.only == "knee_level":
         print("### Why the fitted knee sits below the mocap knee (Dorschky P01)\n\n" + knee_level() + "\n")
