@@ -483,11 +483,13 @@ def knee_level() -> str:
     ref = mocap_angles(pct_to, pct)["knee"]
     plate_shift = -(grf_to - pct_to) / 100.0 * DORSCHKY_STRIDE_S  # δ that puts the model's t0 at the plate's toe-off
 
-    def model_knee(f):
+    def model_knee(f, p=pct):
         cyc = f.cycle
         keep = np.r_[True, np.diff(cyc.t) > 0]
-        tt = (pct / 100.0 * cyc.cycle_time_s + f.toe_off_shift_s) % cyc.cycle_time_s
+        tt = (p / 100.0 * cyc.cycle_time_s + f.toe_off_shift_s) % cyc.cycle_time_s
         return np.interp(tt, cyc.t[keep], cyc.theta[keep, 4])
+    k_fit = model_knee(fit, (np.arange(len(knee)) - pct_to) % 100.0)  # on the heel-strike stride
+    out.append(f"| fitted cycle (`ppclmp run`'s fit) | " + " | ".join(f"{v:.1f}" for v in feats(k_fit)) + " |")
     i_mid = int(round((30.0 - pct_to) % 100))  # 30 % of the heel-strike stride: mid-stance
     out += ["", f"(2) The fitted θ22 at the detected right toe-off ({pct_to:.1f} % of the heel-strike stride; the force plate's "
             f"{1e3 * -plate_shift:.0f} ms later). Fusion's estimate there: θ22 {target.ic_mean[2]:.1f} ± "
