@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -153,6 +154,35 @@ def test_report_and_rerun_show_the_fit(run_json):
     assert "<h2>Model fitted to the recording</h2>" in html and "right thigh" in html
     assert html.count("data:image/png;base64,") >= 2
     assert (out / "r.rrd").stat().st_size > 10_000
+
+
+def test_the_shift_grid_starts_each_walking_lane_at_its_cheapest_offset():
+    """`_Problem.simulate(..., shift_grid=)` (the start scan's and the hops' δ grid, s8): each walking
+    row's δ becomes the grid value whose residuals, simulated afresh at that δ, cost least; an invalid
+    row keeps its δ; the residuals returned are those at the chosen δ."""
+    rng, ic, params, pv = _truth(0)
+    tg, _ = synthetic_target(SUBJECT, ic, params, rng=rng, n_strides=3)
+    prob = _Problem(SUBJECT, tg, FitWeights(), DEFAULT_PARAMETERS, MuscleParams(), 1e-6, 1)
+    x = prob.point(ic, [pv[n] for n in DEFAULT_PARAMETERS], 0.03)
+    bad = prob.point(np.r_[WALKING_IC_DEG[:3], -300.0, 400.0, 600.0], prob.p0, 0.03)  # a lane that falls
+    grid = np.array([-0.06, -0.02, 0.0, 0.02, 0.05])
+    R, valid, X = prob.simulate(np.vstack([x, bad]), shift_grid=grid)
+    assert valid[0] and not valid[1]
+    assert X[1, -1] == 0.03  # invalid: its δ as given
+    costs = []
+    for d in grid:
+        Rd, _ = prob.simulate(np.r_[x[:-1], d][None])
+        costs.append(float(Rd[0] @ Rd[0]))
+    assert X[0, -1] == grid[int(np.argmin(costs))] == 0.0  # the truth has no offset
+    assert float(R[0] @ R[0]) == pytest.approx(min(costs), rel=1e-9)
+    assert np.all(X[:, :-1] == np.vstack([x, bad])[:, :-1])
+
+
+def test_a_parameter_that_is_off_in_the_base_set_is_a_clear_error():
+    tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG + WALKING_KNEE_IC_DEG, rng=np.random.default_rng(0), n_strides=2)
+    with pytest.raises(ModelInputError, match="heel_off_ankle_deg is off"):
+        fit_to_measurement(SUBJECT, tg, parameters=DEFAULT_PARAMETERS + ("heel_off_ankle_deg",),
+                           base_params=replace(MuscleParams(), heel_off_ankle_deg=None))
 
 
 def test_a_fit_stopped_by_its_budget_is_polished():
