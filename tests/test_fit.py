@@ -50,7 +50,7 @@ def _truth(seed):
             return rng, ic, params, pv
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])  # 19/20 seeds recovered in benchmarks/fit.py --only self (s6: the
+@pytest.mark.parametrize("seed", [0, 1, 2])  # 20/20 seeds recovered in benchmarks/fit.py --only self (s8; s6-s7 19/20; s6: the
 # stance-knee damper fitted too, so the truths draw it as well: seed 2's truth is a different cycle than the one that
 # ended in a wrong basin before)
 def test_self_consistency(seed):
@@ -63,9 +63,9 @@ def test_self_consistency(seed):
     fitted = cycle_rates(res.cycle, tg.pct, bin_mean=True, shift_s=res.toe_off_shift_s)  # bin means: what the fit compares
     for s in ("right_shank", "left_shank"):
         rms = np.sqrt(np.mean((fitted[s] - clean[s]) ** 2))
-        assert rms < 15.0, (s, rms)  # benchmarks/fit.py, 20 seeds: 19/20 (seed 10: a wrong basin, 38.1 deg/s in s7)
+        assert rms < 15.0, (s, rms)  # benchmarks/fit.py, 20 seeds: 20/20, max 13.6 (s8; s7: seed 10 in a wrong basin, 38.1)
         assert res.correlation[s] > 0.97  # seed 1: left 0.978 at a cost below the truth's (1.23 vs 1.81)
-    assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < [6.0, 5.0, 8.0])  # 20/20 seeds: max 5.9, 3.1, 6.0 (s7; s6 4.6, 3.6, 6.7)
+    assert np.all(np.abs(res.ic.as_array()[:3] - ic[:3]) < [6.0, 5.0, 8.0])  # 20/20 seeds: max 4.7, 3.1, 5.4 (s8; s7 5.9, 3.1, 6.0)
     assert abs(res.toe_off_shift_s) < 0.02  # the truth has none
     # the events on the measured clock (the model's t0 lies −δ after the measured toe-off, which is
     # how the fit compares the swing and stance times too): heel strike and the cycle's end
@@ -241,19 +241,21 @@ def _missed(reason):
     # met again on the jointly calibrated default set with the yielding knee: r 0.952 (`benchmarks/fit.py --only
     # dorschky`, main c503b7f; 0.912 on the knee's first constants, 0.953 with the straight knee)
     pytest.param("knee_r", lambda m: m["knee_r"] >= 0.95, id="knee-r>=0.95"),
-    # met again in s7 (0.9497 in s6): measured 0.957 (`benchmarks/fit.py --only dorschky`; fit seeds 0-2: 0.957-0.959)
+    # met again in s7 (0.9497 in s6): measured 0.956 in s8 (`benchmarks/fit.py --only dorschky`; s7 0.957)
     pytest.param("hip_r", lambda m: m["hip_r"] >= 0.95, id="hip-r>=0.95"),
     pytest.param("rms_right", lambda m: m["rms_pct_right"] <= 8.0, id="right-shank-rms<=8%",
-                 marks=_missed("measured 8.9 % of range (benchmarks/fit.py --only dorschky): the loading response (the model's "
+                 marks=_missed("measured 10.3 % of range (benchmarks/fit.py --only dorschky; fit seeds 0-5: 8.9-10.3 %, s7 8.9 %): "
+                               "the loading response (the model's "
                                "landing knee is straight and held, so for the 80 ms on the heel rocker its shank turns at "
                                "-50..-93 deg/s where the measured one turns at -100..-175; benchmarks/fit.py --only knee)")),
     pytest.param("r_right", lambda m: m["r_right"] >= 0.97, id="right-shank-r>=0.97",
-                 marks=_missed("measured r 0.957 (benchmarks/fit.py --only dorschky)")),
+                 marks=_missed("measured r 0.942 (benchmarks/fit.py --only dorschky; fit seeds 0-5: 0.942-0.957, s7 0.957)")),
     pytest.param("r_left", lambda m: m["r_left"] >= 0.97, id="left-shank-r>=0.97",
-                 marks=_missed("measured r 0.953 (benchmarks/fit.py --only dorschky)")),
+                 marks=_missed("measured r 0.952 (benchmarks/fit.py --only dorschky; s7 0.953)")),
     pytest.param("knee_rmse", lambda m: m["knee_rmse_deg"] <= 8.0, id="knee-rmse<=8deg",
-                 marks=_missed("measured 12.7° (benchmarks/fit.py --only dorschky), a −11.5° mean offset (stance −14°): the "
-                               "fitted stance knee yields little (k 7.5 Nm/deg, rest 7.1°) where the mocap knee flexes to 20-25°; "
+                 marks=_missed("measured 11.7° (benchmarks/fit.py --only dorschky; s7 12.7°), a −10.6° mean offset (stance −13°): the "
+                               "fitted stance knee flexes 9.6° in the loading response where mocap and IMUs show 23-24° "
+                               "(benchmarks/fit.py --only knee_level); "
                                "more yield raises the cost or stubs a toe (benchmarks/fit.py --only knee)")),
 ])
 def test_dorschky_issue_targets(dorschky_metrics, name, ok):
