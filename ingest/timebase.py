@@ -117,9 +117,12 @@ def count_saturated(values: np.ndarray, *, min_run: int = 3) -> int:
         values = values[:, None]
     total = 0
     for col in values.T:
-        if col.size < min_run or np.nanmax(col) == np.nanmin(col):  # a constant channel is not clipping
+        if col.size < min_run:
             continue
-        for extreme in (np.nanmax(col), np.nanmin(col)):
+        hi, lo = np.nanmax(col), np.nanmin(col)  # once each (a long log's strided column: ≈ 20 ms apiece)
+        if hi == lo:  # a constant channel is not clipping
+            continue
+        for extreme in (hi, lo):
             if not np.isfinite(extreme) or extreme == 0:
                 continue
             pos = np.flatnonzero(col == extreme)
