@@ -82,3 +82,41 @@ def test_other_formats_are_read_once_and_split():
     parts = list(iter_imu_recordings(path))
     assert len(parts) == len(full.imus) >= 2
     assert all(_same_imu(i, r.imus[0]) == [] for i, r in zip(full.imus, parts))
+
+
+def test_a_pass_holds_one_sensor_not_the_recording(tmp_path):
+    """tracemalloc: the most a pass of `iter_imu_recordings` allocates (one sensor kept, the previous
+    one dropped before the next is decoded; later passes reserved from the first pass's counts) is
+    well under what `open_recording` of the same two-shank 10-minute log allocates."""
+    import tracemalloc
+
+    from ingest import write_imu_mcap
+    from ingest.synthetic import tiled_walk_recording
+
+    path = tmp_path / "walk.mcap"
+    write_imu_mcap(path, tiled_walk_recording(10.0, 200.0, path=str(path)))
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        full = open_recording(path)
+        whole_peak = tracemalloc.get_traced_memory()[1] - base
+        one_sensor = sum(a.nbytes for a in (full.imus[0].time_s, full.imus[0].gyro_rad_s, full.imus[0].acc_m_s2))
+        del full
+        base = tracemalloc.get_traced_memory()[0]
+        peaks = []
+        it = iter_imu_recordings(path)
+        while True:
+            tracemalloc.reset_peak()
+            rec = next(it, None)
+            if rec is None:
+                break
+            peaks.append(tracemalloc.get_traced_memory()[1] - base)
+            del rec
+    finally:
+        tracemalloc.stop()
+    assert len(peaks) == 2
+    assert max(peaks) < 0.7 * whole_peak, (peaks, whole_peak)
+    # one sensor's message rows (64 bytes a sample, 8/7 of its arrays) and their conversion; two
+    # sensors' rows kept would be ≥ 2.3× one sensor's arrays
+    assert max(peaks) < 2.2 * one_sensor, (peaks, one_sensor)
