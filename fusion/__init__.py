@@ -24,6 +24,7 @@ _LAZY = {
     "KeypointSmoother": "keypoint_smoother", "KeypointSmootherParams": "keypoint_smoother", "SmoothedKeypoints": "keypoint_smoother",
     "KeypointEventDetector": "keypoint_events", "KeypointEventParams": "keypoint_events",
     "JointAngles": "joint_angles", "neutral_from_standing": "joint_angles",
+    "KneeOffset": "knee_offset", "KneeOffsetParams": "knee_offset", "calibrate_recording_knees": "knee_offset",
     "PressureEventDetector": "pressure", "PressureEventParams": "pressure", "match_events": "pressure",
 }
 

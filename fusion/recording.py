@@ -162,26 +162,32 @@ class RecordingInitialConditions:
     imu: "ToeOffEstimator | None"
     keypoints: "list[ToeOffEstimate]"
     best: "ToeOffEstimate"
+    knee_offsets: dict = field(default_factory=dict)
+    """side → `fusion.knee_offset.KneeOffset` for each side with a thigh and a shank IMU."""
 
 
-def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialConditions:
+def estimate_initial_conditions(rec: Recording, prior=None, knee=None) -> RecordingInitialConditions:
     """The six initial conditions at right toe-off for a whole recording (see
     `fusion.initial_conditions`): shank (and thigh) IMUs → Kalman smoother + gyro events +
     `ToeOffEstimator` (thighs make θ11, θ21, θ22 and their rates measured);
     keypoints → smoother + joint angles + keypoint toe-offs + `estimate_from_angles` (robust mean
-    over strides); both → `fuse` of the two recording estimates (the clocks must be shared)."""
+    over strides); both → `fuse` of the two recording estimates (the clocks must be shared).
+    A side with thigh and shank IMUs and no standing calibration gets the functional knee offset
+    (`fusion.knee_offset.calibrate_recording_knees`, params `knee`: a `KneeOffsetParams`)."""
     import numpy as np
 
     from .initial_conditions import ToeOffEstimate, ToeOffEstimator, estimate_from_angles, fuse
     from .joint_angles import joint_angles
     from .keypoint_events import KeypointEventDetector
     from .keypoint_smoother import KeypointSmoother
-    imu_est = None
+    from .knee_offset import calibrate_recording_knees
+    imu_est, knee_offsets = None, {}
     right = rec.imu("right", "shank")
     if right is not None:
         to = GyroEventDetector().detect(right).events_.toe_offs
         est = ToeOffEstimator(prior=prior)
-        imu_est = est.estimate(to, **segment_kinematics(rec, at_times=to, window_s=est.reads_within_s()))
+        kins, knee_offsets = calibrate_recording_knees(rec, segment_kinematics(rec, at_times=to, window_s=est.reads_within_s()), knee)
+        imu_est = est.estimate(to, **kins)
     kp_list: list[ToeOffEstimate] = []
     kp_mean = None
     if rec.keypoints is not None:
@@ -206,7 +212,7 @@ def estimate_initial_conditions(rec: Recording, prior=None) -> RecordingInitialC
         best = fuse(imu_est.estimate_, kp_mean)
     else:
         best = imu_est.estimate_ if imu_est is not None else kp_mean
-    return RecordingInitialConditions(imu=imu_est, keypoints=kp_list, best=best)
+    return RecordingInitialConditions(imu=imu_est, keypoints=kp_list, best=best, knee_offsets=knee_offsets)
 
 
 initial_conditions = estimate_initial_conditions

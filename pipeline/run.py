@@ -15,6 +15,7 @@ import numpy as np
 
 from fusion.events import STRIDE_TIME_RANGE_S
 from fusion.initial_conditions import ToeOffEstimate, ToeOffEstimator
+from fusion.knee_offset import calibrate_recording_knees
 from fusion.recording import RecordingEvents, detect_events, measured_toe_offs, segment_kinematics
 from fusion.shank_kf import ShankKinematics
 from ingest.open import open_recording
@@ -61,6 +62,7 @@ class RunResult:
     fit_comparison: ShankComparison | None = None
     thigh_kinematics: dict[str, ShankKinematics] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    knee_offsets: dict = field(default_factory=dict)  # side → fusion.knee_offset.KneeOffset (thigh + shank IMUs)
 
     def to_dict(self) -> dict:
         def num(x):
@@ -83,7 +85,8 @@ class RunResult:
                 "strides": ev["strides"],
                 "event_counts": {"n": len(self.events.events), "n_valid": sum(e.valid for e in self.events.events)},
                 "measured_right_stride": measured,
-                "initial_conditions": self.initial_conditions.to_dict(),
+                "initial_conditions": {**self.initial_conditions.to_dict(),
+                                       "knee_offsets": {side: o.to_dict() for side, o in self.knee_offsets.items()}},
                 "cycle": self.cycle.summary(),
                 "right_shank_rate_vs_measured": cmp_dict(self.comparison),
                 "fit": fit,
@@ -176,6 +179,7 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
     events = detect_events(rec)
     say("segment kinematics")
     kins = segment_kinematics(rec)  # shank + thigh IMUs, or keypoint-derived segment inclinations
+    kins, knee_offsets = calibrate_recording_knees(rec, kins)  # no standing period: the functional knee offset
     if "right" not in kins:
         raise RunInputError(f"{path}: no right shank IMU and no keypoints with right knee/ankle; the initial conditions "
                             "at right toe-off need one (map a sensor to side 'right', segment 'shank')")
@@ -202,7 +206,7 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
         if not fit.converged:
             warnings.append(f"fit: {fit.reason}")
         fit_cmp = compare_right_shank(fit.cycle, kin["right"], toe_offs, fit.toe_off_shift_s)
-    return RunResult(path, subject, rec, events, kin, est, cycle, cmp, fit, fit_cmp, thigh, warnings)
+    return RunResult(path, subject, rec, events, kin, est, cycle, cmp, fit, fit_cmp, thigh, warnings, knee_offsets)
 
 
 def format_text(res: RunResult) -> str:
@@ -212,6 +216,7 @@ def format_text(res: RunResult) -> str:
              f"initial conditions at right toe-off (mean ± SD over {ic.n_strides} strides; from "
              f"{', '.join(s.replace('_', ' ') for s in ic.sensors) or 'the prior'}; data share = 1 − posterior / prior variance):"]
     lines += [f"  {line}" for line in ic.summary_lines()]  # PRIOR-DOMINATED flags, components outside Table 1
+    lines += [f"  {o.summary_line()}" for o in res.knee_offsets.values()]
     c = res.cycle.summary()
     if c["valid"]:
         lines.append(f"predicted cycle: speed {c['speed_m_s']:.2f} m/s, step {c['step_length_m']:.2f} m, "
