@@ -201,3 +201,25 @@ def test_marpino_functional_offset_agrees_with_the_standing_one(shared_data):
     d = np.array(diffs)
     assert abs(d.mean()) < 2.0  # unbiased …
     assert np.sqrt(np.mean(d ** 2)) < 1.5 * POPULATION_EXTENSION_SD_DEG  # … and within about the stated SD
+
+
+@pytest.mark.slow
+def test_run_reports_the_knee_offsets(capsys):
+    """`ppclmp run --json` carries each side's offset in initial_conditions; the text one line a side."""
+    import json
+    from pathlib import Path
+
+    from pipeline.cli import main
+    sample = Path(__file__).resolve().parents[1] / "sample_data" / "dorschky_p01_walk.mcap"
+    if not sample.is_file():
+        pytest.skip(f"{sample} is not in this checkout")
+    assert main(["run", str(sample), "--quiet", "--json"]) == 0
+    ko = json.loads(capsys.readouterr().out)["initial_conditions"]["knee_offsets"]
+    assert set(ko) == {"right", "left"}
+    for side, o in ko.items():  # Dorschky: no standing; the IMU knee is ≈ 10° short of Winter's extension
+        assert o["source"] == "functional" and o["n_strides"] >= 8
+        assert 6.0 < o["knee_offset_deg"] < 14.0 and 2.0 < o["sd_deg"] < 4.0
+        assert o["population"]["extension_deg"] == POPULATION_EXTENSION_DEG
+    assert main(["run", str(sample), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert sum("knee offset" in line and "functional" in line for line in text.splitlines()) == 2

@@ -11,6 +11,7 @@ import pytest
 import fusion.shank_kf as skf
 from fusion.events import GyroEventDetector
 from fusion.initial_conditions import _GH_NODES, ToeOffEstimator
+from fusion.knee_offset import calibrate_recording_knees
 from fusion.recording import estimate_initial_conditions, segment_kinematics
 from fusion.shank_kf import ShankKalman, ShankKalmanParams
 from ingest import open_recording
@@ -66,6 +67,7 @@ def _per_stride(rec, windows: bool):
     right = rec.imu("right", "shank")
     to = GyroEventDetector().detect(right).events_.toe_offs
     kins = segment_kinematics(rec, at_times=to if windows else None)
+    kins, _ = calibrate_recording_knees(rec, kins)  # as estimate_initial_conditions: a no-standing side's knee offset
     est = ToeOffEstimator().estimate(to, **kins)
     return np.array([e.mean for e in est.per_stride_]), np.array([e.covariance for e in est.per_stride_]), est.estimate_.mean
 

@@ -131,4 +131,8 @@ def test_dorschky_thigh_angles_are_data_dominated(dorschky):
     assert not dorschky.initial_conditions.to_dict()["prior_dominated"]
     kin = dorschky.kinematics["right"]
     assert all(share[n] > 0.8 for n in THETAS), share
-    assert np.median(np.sqrt(kin.covariance_deg[:, 0, 0])) < 2.5
+    # the filter's own angle SD (the functional knee offset's share of sd², fusion.knee_offset, added on top)
+    off = dorschky.knee_offsets["right"]
+    assert off.source == "functional"
+    own_var = kin.covariance_deg[:, 0, 0] - (1.0 - off.thigh_share) * off.sd_deg ** 2
+    assert np.median(np.sqrt(own_var)) < 2.5
