@@ -223,3 +223,23 @@ def test_run_reports_the_knee_offsets(capsys):
     assert main(["run", str(sample), "--quiet"]) == 0
     text = capsys.readouterr().out
     assert sum("knee offset" in line and "functional" in line for line in text.splitlines()) == 2
+
+
+def test_keypoint_kinematics_are_never_moved_and_the_report_is_plain_json():
+    import dataclasses
+    import json
+
+    rec = four_imu_walk(thigh_tilt_deg=7.0)
+    kins = segment_kinematics(rec)
+    as_keypoints = {k: dataclasses.replace(v, topic=f"keypoints {k}") for k, v in kins.items()}
+    out, offs = calibrate_recording_knees(rec, as_keypoints)
+    assert offs == {} and all(out[k] is as_keypoints[k] for k in kins)
+    no_imus = Recording(path="keypoints-only", imus=[], subject=rec.subject)
+    assert calibrate_recording_knees(no_imus, kins)[1] == {}
+    _, offs = calibrate_recording_knees(rec, kins)
+    d = json.loads(json.dumps({s: o.to_dict() for s, o in offs.items()}, allow_nan=False))
+    assert d["right"]["source"] == "functional" and d["right"]["knee_offset_deg"] == pytest.approx(offs["right"].offset_deg, abs=1e-4)
+    assert "functional" in offs["right"].summary_line() and f"{offs['right'].offset_deg:+.1f}" in offs["right"].summary_line()
+    none = calibrate_recording_knees(rec, kins, KneeOffsetParams(enabled=False))[1]["right"]
+    json.dumps(none.to_dict(), allow_nan=False)  # NaN SDs of an unapplied offset are null, not NaN
+    assert none.to_dict()["sd_deg"] is None and "not applied" in none.summary_line()
