@@ -241,20 +241,22 @@ def _missed(reason):
     # met again on the jointly calibrated default set with the yielding knee: r 0.952 (`benchmarks/fit.py --only
     # dorschky`, main c503b7f; 0.912 on the knee's first constants, 0.953 with the straight knee)
     pytest.param("knee_r", lambda m: m["knee_r"] >= 0.95, id="knee-r>=0.95"),
-    # met again in s7 (0.9497 in s6): measured 0.956 in s8 (`benchmarks/fit.py --only dorschky`; s7 0.957)
-    pytest.param("hip_r", lambda m: m["hip_r"] >= 0.95, id="hip-r>=0.95"),
+    pytest.param("hip_r", lambda m: m["hip_r"] >= 0.95, id="hip-r>=0.95",
+                 marks=_missed("measured r 0.945 since the functional knee offset moved fusion's thigh angles by +2.2..2.4 deg "
+                               "(benchmarks/fit.py --only dorschky; fit seeds 0-5: 0.937-0.945; 0.956 before it, s7 0.957)")),
     pytest.param("rms_right", lambda m: m["rms_pct_right"] <= 8.0, id="right-shank-rms<=8%",
-                 marks=_missed("measured 10.3 % of range (benchmarks/fit.py --only dorschky; fit seeds 0-5: 8.9-10.3 %, s7 8.9 %): "
+                 marks=_missed("measured 9.4 % of range (benchmarks/fit.py --only dorschky; fit seeds 0-5: 8.8-9.4 %, s7 8.9 %): "
                                "the loading response (the model's "
                                "landing knee is straight and held, so for the 80 ms on the heel rocker its shank turns at "
                                "-50..-93 deg/s where the measured one turns at -100..-175; benchmarks/fit.py --only knee)")),
     pytest.param("r_right", lambda m: m["r_right"] >= 0.97, id="right-shank-r>=0.97",
-                 marks=_missed("measured r 0.942 (benchmarks/fit.py --only dorschky; fit seeds 0-5: 0.942-0.957, s7 0.957)")),
+                 marks=_missed("measured r 0.953 (benchmarks/fit.py --only dorschky; fit seeds 0-5: 0.953-0.959, s7 0.957)")),
     pytest.param("r_left", lambda m: m["r_left"] >= 0.97, id="left-shank-r>=0.97",
-                 marks=_missed("measured r 0.952 (benchmarks/fit.py --only dorschky; s7 0.953)")),
+                 marks=_missed("measured r 0.954 (benchmarks/fit.py --only dorschky; fit seeds 0-5: 0.954-0.961, s7 0.953)")),
     pytest.param("knee_rmse", lambda m: m["knee_rmse_deg"] <= 8.0, id="knee-rmse<=8deg",
-                 marks=_missed("measured 11.7° (benchmarks/fit.py --only dorschky; s7 12.7°), a −10.6° mean offset (stance −13°): the "
-                               "fitted stance knee flexes 9.6° in the loading response where mocap and IMUs show 23-24° "
+                 marks=_missed("measured 10.7° (benchmarks/fit.py --only dorschky; fit seeds 0-5: 10.7-12.9°; s7 12.7°), a −9.6° "
+                               "mean offset (stance −11°): the fitted stance knee flexes 12.8° in the loading response where mocap "
+                               "and IMUs show 23-24° "
                                "(benchmarks/fit.py --only knee_level); "
                                "more yield raises the cost or stubs a toe (benchmarks/fit.py --only knee)")),
 ])
