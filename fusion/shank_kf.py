@@ -243,6 +243,132 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
+
+class _Gates:
+    """`ShankKalman.prepare_blocks`' source of per-sample values: for block k ([k, k + 1) ×
+    `_PREP_BLOCK`, always the whole block, so every value comes from the same expression on the
+    same rows whatever slice is asked for) the accelerometer inclination, the specific force in
+    the sagittal plane (long + i·anterior), the axial rate and, after `finish`, the angle
+    measurement and its variance; the last block is kept."""
+
+    def __init__(self, p: ShankKalmanParams, gyro: np.ndarray, acc: np.ndarray, u: np.ndarray, a: np.ndarray, sagittal):
+        self.p, self.gyro, self.acc, self.u, self.a = p, gyro, acc, u, a
+        self.sagittal = sagittal  # (ml_sign, ml_axis): `ImuRecording.sagittal_gyro_rad_s` = ml_sign · gyro[:, ml_axis]
+        self.n = acc.shape[0]
+        self._k, self._cols = -1, {}
+        self.overrides: dict[str, dict[int, float]] = {"z_acc": {}, "r_acc": {}}  # sample → value, set after prepare
+        self._ov: dict[str, tuple] = {}  # the overrides as sorted arrays (built when a slice is read)
+
+    def gates(self, s0: int, al: np.ndarray):
+        """(inclination, static, stance) of the block starting at s0, |dω/dt| `al`; keeps its columns."""
+        p = self.p
+        sl = slice(s0, min(self.n, s0 + _PREP_BLOCK))
+        ac, gy = self.acc[sl], self.gyro[sl]
+        fa, fu = ac @ self.a, ac @ self.u
+        incl = np.arctan2(fa, fu)
+        acc_dev = np.abs(np.linalg.norm(ac, axis=1) - p.gravity_m_s2)
+        gyro_norm = np.linalg.norm(gy, axis=1)
+        ok = np.isfinite(incl)
+        static = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < p.static_gyro_deg_s * RAD_PER_DEG) & \
+            (al < p.static_angular_accel_deg_s2 * RAD_PER_DEG)
+        stance = None
+        if p.stance_updates:
+            stance = ok & ~static & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * RAD_PER_DEG) & \
+                (al < p.stance_angular_accel_deg_s2 * RAD_PER_DEG)
+        self._k, self._cols = s0 // _PREP_BLOCK, {"incl": incl, "force": fu + 1j * fa, "axial": gy @ self.u}
+        return incl, static, stance
+
+    def finish(self, offset: float, static: np.ndarray, stance: np.ndarray, r: np.ndarray) -> None:
+        """The angle measurement's offset, masks and variances (quasi-static, mid-stance)."""
+        self.offset, self.static, self.stance, (self.r_static, self.r_stance) = offset, static, stance, r
+        self._k = -1
+
+    def _block(self, k: int, name: str) -> np.ndarray:
+        """Column `name` of block k (each column computed when first asked for; the block's kept)."""
+        if k != self._k:
+            self._k, self._cols = k, {}
+        cols = self._cols
+        if name not in cols:
+            s0 = k * _PREP_BLOCK
+            sl = slice(s0, min(self.n, s0 + _PREP_BLOCK))
+            if name == "gyro":
+                sign, axis = self.sagittal
+                cols[name] = sign * self.gyro[sl, axis]
+            elif name == "axial":
+                cols[name] = self.gyro[sl] @ self.u
+            elif name in ("incl", "force"):
+                ac = self.acc[sl]
+                fa, fu = ac @ self.a, ac @ self.u
+                cols["incl"], cols["force"] = np.arctan2(fa, fu), fu + 1j * fa
+            elif name == "z_acc":
+                z = self._block(k, "incl") - self.offset
+                z[~(self.static[sl] | self.stance[sl])] = np.nan
+                cols[name] = z
+            elif name == "r_acc":
+                r = np.full(sl.stop - s0, np.nan)
+                r[self.stance[sl]] = self.r_stance
+                r[self.static[sl]] = self.r_static
+                cols[name] = r
+            else:
+                raise KeyError(name)
+        return cols[name]
+
+    def column(self, name: str, s0: int, s1: int) -> np.ndarray:
+        """Values [s0, s1) of column `name` (a new array)."""
+        s0, s1 = max(0, s0), min(self.n, s1)
+        parts = []
+        for k in range(s0 // _PREP_BLOCK, (s1 - 1) // _PREP_BLOCK + 1 if s1 > s0 else s0 // _PREP_BLOCK):
+            b0 = k * _PREP_BLOCK
+            parts.append(self._block(k, name)[max(s0, b0) - b0:min(s1, b0 + _PREP_BLOCK) - b0])
+        dtype = complex if name == "force" else float
+        out = np.concatenate(parts) if len(parts) > 1 else (parts[0].copy() if parts else np.zeros(0, dtype=dtype))
+        ov = self.overrides.get(name)
+        if ov:
+            if s1 - s0 == 1:
+                if s0 in ov:
+                    out[0] = ov[s0]
+                return out
+            if name not in self._ov:
+                idx = np.array(sorted(ov), dtype=np.int64)
+                self._ov[name] = (idx, np.array([ov[i] for i in idx.tolist()], dtype=float))
+            idx, vals = self._ov[name]
+            lo, hi = np.searchsorted(idx, [s0, s1])
+            out[idx[lo:hi] - s0] = vals[lo:hi]
+        return out
+
+
+class _Column:
+    """One of `_Gates`' columns as a read-only sequence of n values: ``col[a:b]`` (a step-1
+    slice) computes them; ``col[i]`` one value; ``z_acc[i] = v`` / ``r_acc[i] = v`` (a stride
+    update) is kept as an override of that sample."""
+
+    def __init__(self, src: _Gates, name: str, n: int):
+        self.src, self.name, self.size, self.shape = src, name, n, (n,)
+
+    def __len__(self) -> int:
+        return self.size
+
+    def __array__(self, dtype=None, copy=None):
+        """The whole column (e.g. for ``np.nan_to_num(col)``)."""
+        out = self[0:self.size]
+        return out if dtype is None else out.astype(dtype)
+
+    def __getitem__(self, key):
+        if isinstance(key, slice):
+            s0, s1, step = key.indices(self.size)
+            if step != 1:
+                raise IndexError("_Column: only step-1 slices")
+            return self.src.column(self.name, s0, s1)
+        i = int(key) + (self.size if int(key) < 0 else 0)
+        return self.src.column(self.name, i, i + 1)[0]
+
+    def __setitem__(self, i, value) -> None:
+        if self.name not in ("z_acc", "r_acc"):
+            raise TypeError(f"_Column {self.name!r} is read-only")
+        self.src.overrides[self.name][int(i)] = float(value)
+        self.src._ov.pop(self.name, None)
+
+
 class ShankKalman:
     """Kalman filter + RTS smoother for one shank IMU.
 
@@ -272,7 +398,20 @@ class ShankKalman:
 
     def prepare(self, imu: ImuRecording) -> dict:
         """Validated inputs: dt, sagittal gyro (rad/s), accelerometer angle (rad, NaN where not
-        quasi-static), initial state and covariance, mounting offset."""
+        quasi-static), initial state and covariance, mounting offset — whole-length arrays (the
+        values of `prepare_blocks`' lazy columns, materialised)."""
+        prep = self.prepare_blocks(imu)
+        n = prep["gyro"].size
+        for k in ("gyro", "z_acc", "r_acc", "force", "axial"):
+            prep[k] = prep[k][0:n]
+        return prep
+
+    def prepare_blocks(self, imu: ImuRecording) -> dict:
+        """`prepare`'s inputs with the per-sample columns ``z_acc``, ``r_acc``, ``force`` and
+        ``axial`` as `_Column` objects: computed block by block (`_PREP_BLOCK`, from the IMU's own
+        arrays) when a slice is read, so a long log holds only the gyro and the masks (10 bytes a
+        sample instead of 51). The same numbers as whole arrays (the same expressions on the same
+        blocks)."""
         p = self.params
         name = f"IMU {imu.topic!r} ({imu.side} {imu.segment})"
         t = np.asarray(imu.time_s, dtype=float)
@@ -289,58 +428,48 @@ class ShankKalman:
         if not dt > 0 or np.max(np.abs(dts - dt)) > 0.01 * dt:
             raise FusionError(f"{name}: time_s is not uniform (step {dts.min():.6g}…{dts.max():.6g} s); "
                               "expected ingest's resampled uniform grid")
-        u, a = sensor_axes(imu)
         del dts
         w_sag = imu.sagittal_gyro_rad_s.astype(float)
+        src = _Gates(p, gyro, acc, *sensor_axes(imu), (imu.ml_sign, imu.ml_axis))
         alpha = _angular_accel(w_sag, dt)
         n = t.size
-        # per-sample gates, block by block (elementwise: the same numbers as whole-array
+        # the per-sample gates, block by block (elementwise: the same numbers as whole-array
         # expressions, without their (n, 3) temporaries on a long log)
-        incl, static, stance = np.empty(n), np.empty(n, dtype=bool), np.zeros(n, dtype=bool)
-        force, axial = np.empty(n, dtype=complex), np.empty(n)
-        g_tol, a_tol = p.static_gyro_deg_s * RAD_PER_DEG, p.static_angular_accel_deg_s2 * RAD_PER_DEG
+        static, stance = np.empty(n, dtype=bool), np.zeros(n, dtype=bool)
+        first = -1  # the first sample with a finite inclination
         for s0 in range(0, n, _PREP_BLOCK):
             sl = slice(s0, min(n, s0 + _PREP_BLOCK))
-            ac, gy, al = acc[sl], gyro[sl], np.abs(alpha[sl])
-            fa, fu = ac @ a, ac @ u
-            incl[sl] = np.arctan2(fa, fu)
-            acc_dev = np.abs(np.linalg.norm(ac, axis=1) - p.gravity_m_s2)
-            gyro_norm = np.linalg.norm(gy, axis=1)
-            ok = np.isfinite(incl[sl])
-            static[sl] = ok & (acc_dev < p.static_acc_tol_m_s2) & (gyro_norm < g_tol) & (al < a_tol)
+            incl, st, sn = src.gates(s0, np.abs(alpha[sl]))
+            static[sl] = st
             if p.stance_updates:
-                stance[sl] = ok & ~static[sl] & (acc_dev < p.stance_acc_tol_m_s2) & (gyro_norm < p.stance_gyro_deg_s * RAD_PER_DEG) & \
-                    (al < p.stance_angular_accel_deg_s2 * RAD_PER_DEG)
-            force[sl] = fu + 1j * fa
-            axial[sl] = gy @ u
+                stance[sl] = sn
+            if first < 0:
+                fin = np.flatnonzero(np.isfinite(incl))
+                first = s0 + int(fin[0]) if fin.size else -1
         del alpha
         offset, bias0, bias0_sd, calibrated = 0.0, 0.0, p.initial_bias_sd_deg_s * RAD_PER_DEG, False
         if p.neutral_from_standing:
             min_len = int(round(p.standing_min_s / dt))
             tilt_max = p.standing_max_tilt_deg * RAD_PER_DEG
             for start, stop in _runs(static):
-                if stop - start >= min_len and abs(float(np.mean(incl[start:stop]))) <= tilt_max:
-                    offset = float(np.mean(incl[start:stop]))
+                if stop - start < min_len:
+                    continue
+                mean_incl = float(np.mean(src.column("incl", start, stop)))
+                if abs(mean_incl) <= tilt_max:
+                    offset = mean_incl
                     bias0 = float(np.nanmean(w_sag[start:stop]))
                     calibrated = True
                     break
-        first = np.flatnonzero(np.isfinite(incl))
-        angle0 = float(incl[first[0]] - offset) if first.size else 0.0
-        del first
-        used = static | stance
-        z_acc = incl  # in place: incl - offset where an update is used, else NaN
-        z_acc -= offset
-        z_acc[~used] = np.nan
-        del used
-        r_static, r_stance = (np.array([p.acc_angle_noise_deg, p.stance_acc_angle_noise_deg]) * RAD_PER_DEG) ** 2
-        r_acc = np.full(n, np.nan)
-        r_acc[stance] = r_stance
-        r_acc[static] = r_static
+        angle0 = float(src.column("incl", first, first + 1)[0] - offset) if first >= 0 else 0.0
+        src.finish(offset, static, stance, (np.array([p.acc_angle_noise_deg, p.stance_acc_angle_noise_deg]) * RAD_PER_DEG) ** 2)
         rate0 = float(w_sag[0] - bias0) if np.isfinite(w_sag[0]) else 0.0
+        del w_sag  # the passes read it block by block (`_Gates`)
         x0 = np.array([angle0, rate0, bias0])
         P0 = np.diag([(p.initial_angle_sd_deg * RAD_PER_DEG) ** 2, (p.initial_rate_sd_deg_s * RAD_PER_DEG) ** 2, bias0_sd**2])
-        return {"dt": dt, "time_s": t, "gyro": w_sag, "z_acc": z_acc, "r_acc": r_acc, "static": static, "stance": stance,
-                "force": force, "stride_updates": np.zeros(t.size, dtype=bool), "axial": axial,
+        return {"dt": dt, "time_s": t, "gyro": _Column(src, "gyro", n), "z_acc": _Column(src, "z_acc", n), "r_acc": _Column(src, "r_acc", n),
+                "static": static, "stance": stance,
+                "force": _Column(src, "force", n), "stride_updates": np.zeros(t.size, dtype=bool),
+                "axial": _Column(src, "axial", n),
                 "x0": x0, "P0": P0,
                 "offset": offset, "calibrated": calibrated}
 
@@ -588,8 +717,9 @@ class _ChunkedPass:
         self.p0 = np.array([P0[0, 0], P0[0, 1], P0[0, 2], P0[1, 1], P0[1, 2], P0[2, 2]])
         self.x0 = np.asarray(prep["x0"], dtype=float)
 
-    def _block(self, a: int, b: int, x_prev, p_prev):
-        """Forward pass over [a, b); from (x0, P0) at a = 0, else from the posterior at a - 1."""
+    def _block(self, a: int, b: int, x_prev, p_prev, extra: int = 0):
+        """Forward pass over [a, b); from (x0, P0) at a = 0, else from the posterior at a - 1
+        (`extra` rows more at the end of each array, left for the caller)."""
         forward_scan = _kernels().forward_scan
 
         prep, lead = self.prep, 0 if a == 0 else 1
@@ -604,8 +734,9 @@ class _ChunkedPass:
             r[0] = self.ra
         x0, p0 = (self.x0, self.p0) if a == 0 else (x_prev, p_prev)
         n = g.size
-        xs, ps, pp = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6))
-        forward_scan(g, z, r, float(self.prep["dt"]), *self.q, self.rg, np.array(x0, dtype=float), np.array(p0, dtype=float), xs, ps, pp)
+        xs, ps, pp = np.empty((n + extra, 3)), np.empty((n + extra, 6)), np.empty((n + extra, 6))
+        forward_scan(g, z, r, float(self.prep["dt"]), *self.q, self.rg, np.array(x0, dtype=float), np.array(p0, dtype=float),
+                     xs[:n], ps[:n], pp[:n])
         return xs[lead:], ps[lead:], pp[lead:]
 
     def run(self, visit, covariance: bool = True) -> None:
@@ -621,11 +752,9 @@ class _ChunkedPass:
         nxt = None  # (smoothed x, smoothed p6, prior p6) at the first sample of the block after
         for i in range(len(edges) - 2, -1, -1):
             a, b = edges[i], edges[i + 1]
-            xs, ps, pp = self._block(a, b, *(ckpt[i] or (None, None)))
-            if nxt is not None:
-                xs, ps, pp = (np.vstack([xs, nxt[0]]), np.vstack([ps, nxt[1]]), np.vstack([pp, nxt[2]]))
-            else:
-                xs, ps, pp = xs.copy(), ps.copy(), pp.copy()
+            xs, ps, pp = self._block(a, b, *(ckpt[i] or (None, None)), extra=0 if nxt is None else 1)
+            if nxt is not None:  # the next block's first smoothed state and prior as the last row
+                xs[-1], ps[-1], pp[-1] = nxt
             rts_scan(xs, ps, pp, dt)
             m = b - a
             nxt = (xs[0].copy(), ps[0].copy(), pp[0].copy())
@@ -634,7 +763,7 @@ class _ChunkedPass:
 
 def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float, chunk: int) -> WindowedKinematics:
     """`ShankKalman.fit_windows` (see there)."""
-    prep = kal.prepare(imu)
+    prep = kal.prepare_blocks(imu)
     n = prep["gyro"].size
     strides = kal.steady_strides(prep) if kal.params.stride_gravity_updates else []
     n_upd = 0
@@ -653,7 +782,9 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         force, offset = prep["force"], prep["offset"]
         for a in range(0, n, chunk):  # rot[i] = Σ_{k<i} (as concatenate([[0], cumsum(...)]))
             b = min(n, a + chunk)
-            part = np.nan_to_num(force[a:b] * np.exp(-1j * (ang[a:b] + offset)))
+            f_ab = force[a:b]  # held by a name: a bare temporary would be multiplied in place (numpy's elision), rounding otherwise
+            part = np.nan_to_num(f_ab * np.exp(-1j * (ang[a:b] + offset)))
+            del f_ab
             cs = np.cumsum(np.concatenate([[carry], part]))  # cs[k] = rot[a + k]
             while j < need.size and need[j] <= b:
                 if need[j] >= a:
@@ -673,14 +804,18 @@ def _fit_windows(kal: "ShankKalman", imu: ImuRecording, times_s, window_s: float
         n_upd = int(prep["stride_updates"].sum())
         del ang
     rows = _window_rows(prep["time_s"], times_s, window_s)
-    out_x, out_c = np.empty((rows.size, 3)), np.empty((rows.size, 3, 3))
+    out_x, out_6 = np.empty((rows.size, 3)), np.empty((rows.size, 6))
 
     def keep_rows(a, xs, ps):
         lo, hi = np.searchsorted(rows, [a, a + xs.shape[0]])
         out_x[lo:hi] = xs[rows[lo:hi] - a]
-        out_c[lo:hi] = _sym(ps[rows[lo:hi] - a]) * DEG_PER_RAD**2  # (n, 3, 3) straight away: no (n, 6) copy kept
+        out_6[lo:hi] = ps[rows[lo:hi] - a]  # the upper entries: (n, 3, 3) after the pass, when its blocks are gone
 
     _ChunkedPass(kal, prep, chunk).run(keep_rows)
+    out_c = np.empty((rows.size, 3, 3))
+    for i in range(0, rows.size, CHUNK_SAMPLES):  # in pieces: no whole-size temporary beside out_6 and out_c
+        out_c[i:i + CHUNK_SAMPLES] = _sym(out_6[i:i + CHUNK_SAMPLES]) * DEG_PER_RAD**2
+    del out_6
     return WindowedKinematics(side=imu.side, topic=imu.topic, time_s=prep["time_s"], rows=rows, angle_deg=out_x[:, 0] * DEG_PER_RAD,
                               rate_deg_s=out_x[:, 1] * DEG_PER_RAD, bias_deg_s=out_x[:, 2] * DEG_PER_RAD, covariance_deg=out_c,
                               mounting_offset_deg=prep["offset"] * DEG_PER_RAD, calibrated_from_standing=prep["calibrated"],
