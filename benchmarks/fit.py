@@ -1,7 +1,7 @@
 """The fit to a recording (`model.fit.fit_to_measurement`, issue 10): speed, self-consistency and
 real recordings.
 
-    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee] [--repeat 3] [--before] [--figure docs/figures/fit_dorschky.png]
+    PYTHONPATH=$PWD python benchmarks/fit.py [--seeds 20] [--only self|dorschky|marpino|speed|knee|knee_level|spread] [--repeat 3] [--fit-seeds 3] [--before] [--figure docs/figures/fit_dorschky.png]
 
 * self-consistency: targets synthesised from the model itself (`model.fit.synthetic_target`: the
   readable cycle at known initial conditions and lumped parameters, 10 strides at 100 Hz, white gyro
@@ -14,7 +14,12 @@ real recordings.
   knee / hip angles against the stride's optical mocap angles (../shared/data);
 * Marpino (all five walks, ../shared/data; no subject metadata: male, 1.75 m, 70 kg as the tests);
 * ``--only knee``: why the fitted stance knee does not yield (`knee_analysis`: the right-shank cost
-  over the stance-knee spring at the fitted Dorschky point, and its profile with the rest refitted).
+  over the stance-knee spring at the fitted Dorschky point, and its profile with the rest refitted);
+* ``--only spread [--before]``: the fit's own cost over fit seeds 0-2 on the six recordings (what
+  the fit's settings are tuned on; ``--before`` with the s7 settings too);
+* ``--only knee_level``: why the fitted knee sits below the mocap knee (`knee_level`: the mocap knee
+  against the IMUs' thigh − shank integral, and the fitted θ22 at toe-off with the IC prior, its θ22
+  and δ changed).
 
 Seconds are wall time of one fit on this machine with the numba cache warm (the first call compiles);
 ``--only speed`` fits the Dorschky target ``--repeat`` times and prints wall and CPU seconds, cycles
@@ -302,12 +307,14 @@ def marpino() -> str:
 
 
 S6_SETTINGS = dict(jacobian_refresh=1, max_iterations=30, screen_iterations=10, rtol=1e-6)
-"""`fit_to_measurement`'s settings before s7 (forward-difference Jacobians only), for ``--before``."""
+"""`fit_to_measurement`'s settings before s7 (forward-difference Jacobians only)."""
+S7_SETTINGS = dict(scan_shift_grid_s=None, hop_shift_grid_s=None)
+"""`fit_to_measurement`'s settings before s8 (the scan and the hops at their δ, no grid), for ``--before``."""
 
 
 def speed(repeat: int, before: bool = False) -> str:
     """The Dorschky fit alone, ``repeat`` times warm: wall and CPU seconds, cycles, stages; with
-    ``before`` each repeat also fits with `S6_SETTINGS` (interleaved: the same load for both)."""
+    ``before`` each repeat also fits with `S7_SETTINGS` (interleaved: the same load for both)."""
     import model.fit as F
     import pipeline.run as R
     captured = {}
@@ -325,7 +332,7 @@ def speed(repeat: int, before: bool = False) -> str:
     t = ["| run | settings | wall s | CPU s | cycles | per cycle ms (CPU) | Jacobians FD / Broyden | cost | scan | starts | hops | "
          "polish | readable path |", "|" + "---|" * 13]
     for k in range(repeat):
-        for label, kw in ([("s6", S6_SETTINGS)] if before else []) + [("default", {})]:
+        for label, kw in ([("s7", S7_SETTINGS)] if before else []) + [("default", {})]:
             w0, c0 = time.perf_counter(), time.process_time()
             fit = fit_to_measurement(subject, target, **kw)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
@@ -382,6 +389,141 @@ def _local_fit(prob, x0, budget=40):
     sol = least_squares(fun, z0, jac=jac, bounds=(prob.lo / sc, prob.hi / sc), method="trf", x_scale="jac", max_nfev=budget)
     r, v = prob.simulate((sol.x * sc)[None])
     return sol.x * sc, 0.5 * float(r[0] @ r[0]), prob.cost_terms(r[0]), bool(v[0])
+
+
+def _recording_targets():
+    """[(name, subject, target)] of `ppclmp run`'s fit for Dorschky P01 and the five Marpino walks (the
+    fit itself not run)."""
+    import model.fit as F
+    import pipeline.run as R
+
+    class _Got(Exception):
+        pass
+    recs = [("Dorschky P01", DORSCHKY_MCAP, {})] if DORSCHKY_MCAP.is_file() else []
+    recs += [(f.stem, f, dict(sex="male", stature_m=1.75, mass_kg=70.0))
+             for f in sorted((SHARED / "marpino_walking_dataset" / "csv").glob("*.csv"))]
+    out, real = [], F.fit_to_measurement
+    for name, path, kw in recs:
+        got = {}
+
+        def grab(subject, target, **k):
+            got["a"] = (subject, target)
+            raise _Got
+        F.fit_to_measurement = grab
+        try:
+            R.run_recording(str(path), **kw)
+        except _Got:
+            pass
+        finally:
+            F.fit_to_measurement = real
+        out.append((name,) + got["a"])
+    return out
+
+
+def spread(n_fit_seeds: int, before: bool = False) -> str:
+    """The fit's own cost over fit seeds 0…n−1 (the scan's draws, the hops' kicks) on all six
+    recordings: what the fit's settings are tuned on (never the mocap metrics). With ``before`` also
+    `S7_SETTINGS`, and the geometric mean over the recordings of the ratio of the median costs."""
+    sets = ([("s7", S7_SETTINGS)] if before else []) + [("default", {})]
+    t = ["| recording | " + " | ".join(f"{lab}: cost per fit seed | converged | cycles (mean)" for lab, _ in sets) + " |",
+         "|---|" + "---|---|---|" * len(sets)]
+    med = {lab: [] for lab, _ in sets}
+    for name, subject, target in _recording_targets():
+        cells = []
+        for lab, kw in sets:
+            fits = [fit_to_measurement(subject, target, seed=s, **kw) for s in range(n_fit_seeds)]
+            c = [f.cost for f in fits]
+            med[lab].append(float(np.median(c)))
+            cells.append(" / ".join(f"{v:.2f}" for v in c) + f" | {sum(f.converged for f in fits)}/{len(fits)} | "
+                         f"{np.mean([f.evaluations for f in fits]):.0f}")
+        t.append(f"| {name} | " + " | ".join(cells) + " |")
+        print(t[-1], file=sys.stderr)
+    if before:
+        r = np.array(med["default"]) / np.array(med["s7"])
+        t.append(f"\nMedian cost default / s7 per recording: {', '.join(f'{v:.3f}' for v in r)}; geometric mean "
+                 f"{np.exp(np.mean(np.log(r))):.3f}, worst {r.max():.3f}.")
+    return "\n".join(t)
+
+
+def knee_level() -> str:
+    """Why the fitted knee sits ≈ 11° below the mocap knee (docs/validation.md, s8): (1) is the mocap
+    knee offset? Its shape against the knee the IMUs measure (∫ femur_r_gyro_z − tibia_r_gyro_z, the
+    stride's drift removed linearly, its mean set to the mocap's); (2) what holds the fitted θ22 at the
+    detected toe-off: the fit rerun with fusion's θ22 estimate moved to the mocap value, with no IC
+    prior, with δ held at the force plate's toe-off, and with fusion's θ22 SD ×3."""
+    import copy
+    if not (DORSCHKY_MCAP.is_file() and DORSCHKY_CSV.is_file()):
+        return "(sample_data/dorschky_p01_walk.mcap or ../shared/data/biomac_imu2d_dorschky missing)"
+    d = np.genfromtxt(DORSCHKY_CSV, delimiter=",", names=True)
+    knee = -np.degrees(d["angle_knee_angle_r_mean"])
+    rate = np.degrees(d["femur_r_gyro_z_mean"] - d["tibia_r_gyro_z_mean"])
+    dt = DORSCHKY_STRIDE_S / len(rate)
+    k_imu = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)]
+    drift = k_imu[-1] + 0.5 * (rate[-1] + rate[0]) * dt
+    k_imu = k_imu - drift * np.arange(len(rate)) / len(rate)
+    k_imu += knee.mean() - k_imu.mean()
+    grf_to = int(np.argmax(d["GRF_GRF_y_r_mean"][40:] < 0.005) + 40)
+
+    def feats(k):  # the heel-strike stride (0 % = right heel strike)
+        ts = k[85:].min()
+        return ts, k[:40].max(), k[:40].max() - ts, k[20:50].min(), k[grf_to], k.max()
+    out = [f"(1) The mocap knee against the IMUs' (heel-strike stride; right toe-off on the force plate at {grf_to} %): knee-rate r "
+           f"{np.corrcoef(np.gradient(knee, dt), rate)[0, 1]:.3f}, angle RMS difference {np.sqrt(np.mean((k_imu - knee) ** 2)):.1f}° "
+           f"(max {np.abs(k_imu - knee).max():.1f}°), drift of the gyro integral over the stride {drift:+.1f}°.", "",
+           "| knee (°) | terminal-swing minimum | loading-response peak | its flexion from that minimum | mid-stance minimum | "
+           "at force-plate toe-off | swing peak |", "|---|---|---|---|---|---|---|"]
+    for name, k in (("mocap", knee), ("IMU (∫ thigh − shank gyro)", k_imu)):
+        out.append(f"| {name} | " + " | ".join(f"{v:.1f}" for v in feats(k)) + " |")
+    subject, target, fit = _dorschky_fit()
+    from pipeline.run import run_recording
+    res = run_recording(str(DORSCHKY_MCAP))
+    toe = sorted(e.t_s for e in res.events.events if e.valid and e.side == "right" and e.name == "toe_off")
+    pct_to = 100.0 * ((toe[0] - res.kinematics["right"].time_s[0]) % DORSCHKY_STRIDE_S) / DORSCHKY_STRIDE_S
+    pct = np.linspace(0, 100, 101)
+    ref = mocap_angles(pct_to, pct)["knee"]
+    plate_shift = -(grf_to - pct_to) / 100.0 * DORSCHKY_STRIDE_S  # δ that puts the model's t0 at the plate's toe-off
+
+    def model_knee(f, p=pct):
+        cyc = f.cycle
+        keep = np.r_[True, np.diff(cyc.t) > 0]
+        tt = (p / 100.0 * cyc.cycle_time_s + f.toe_off_shift_s) % cyc.cycle_time_s
+        return np.interp(tt, cyc.t[keep], cyc.theta[keep, 4])
+    k_fit = model_knee(fit, (np.arange(len(knee)) - pct_to) % 100.0)  # on the heel-strike stride
+    out.append(f"| fitted cycle (`ppclmp run`'s fit) | " + " | ".join(f"{v:.1f}" for v in feats(k_fit)) + " |")
+    i_mid = int(round((30.0 - pct_to) % 100))  # 30 % of the heel-strike stride: mid-stance
+    out += ["", f"(2) The fitted θ22 at the detected right toe-off ({pct_to:.1f} % of the heel-strike stride; the force plate's "
+            f"{1e3 * -plate_shift:.0f} ms later). Fusion's estimate there: θ22 {target.ic_mean[2]:.1f} ± "
+            f"{np.sqrt(target.ic_cov[2, 2]):.1f}° (mocap {ref[0]:.1f}°). Fit seed 0:", "",
+            "| fit | cost | δ (ms) | θ22 at the detected toe-off | θ22 at the model's t0 | mid-stance knee (30 % of the HS stride) | "
+            "knee RMSE | mean error |", "|---|---|---|---|---|---|---|---|"]
+    W = FitWeights()
+    cases = [("as `ppclmp run`", target, W, fit)]
+    tg = copy.deepcopy(target)
+    tg.ic_mean = tg.ic_mean.copy()
+    tg.ic_mean[2] = ref[0]
+    cases.append((f"fusion's θ22 moved to the mocap's {ref[0]:.1f}°", tg, W, None))
+    tg = copy.deepcopy(target)
+    C = tg.ic_cov.copy()
+    C[2, :] *= 3.0
+    C[:, 2] *= 3.0
+    tg.ic_cov = C
+    cases.append(("fusion's θ22 SD ×3", tg, W, None))
+    cases.append(("no IC prior (weight 0)", target, replace_weights(W, ic_prior=0.0), None))
+    cases.append((f"δ held at the force plate's toe-off, N({1e3 * plate_shift:.0f} ms, 3 ms)", target,
+                  replace_weights(W, toe_off_shift_prior_s=plate_shift, toe_off_shift_prior_sd_s=0.003), None))
+    for label, tg, w, f in cases:
+        f = f if f is not None else fit_to_measurement(subject, tg, weights=w)
+        k = model_knee(f)
+        e = k - ref
+        out.append(f"| {label} | {f.cost:.2f} | {1e3 * f.toe_off_shift_s:+.0f} | {k[0]:.1f} | {f.ic_values[2]:.1f} | "
+                   f"{k[i_mid]:.1f} (mocap {ref[i_mid]:.1f}) | {np.sqrt(np.mean(e ** 2)):.1f}° | {e.mean():+.1f}° |")
+        print(out[-1], file=sys.stderr)
+    return "\n".join(out)
+
+
+def replace_weights(w, **kw):
+    from dataclasses import replace as _replace
+    return _replace(w, **kw)
 
 
 def knee_analysis() -> str:
@@ -463,15 +605,22 @@ def knee_analysis() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee"])
+    ap.add_argument("--only", choices=["self", "dorschky", "marpino", "speed", "knee", "knee_level", "spread"])
+    ap.add_argument("--fit-seeds", type=int, default=3, help="--only spread: fit seeds per recording")
     ap.add_argument("--repeat", type=int, default=3, help="--only speed: fits to time")
-    ap.add_argument("--before", action="store_true", help="--only speed: also time the s6 settings, interleaved")
+    ap.add_argument("--before", action="store_true", help="--only speed / spread: also the s7 settings, interleaved")
     ap.add_argument("--figure", default=None, help="write the Dorschky figure (PNG) here")
     a = ap.parse_args(argv)
     from model import WALKING_IC, simulate_lanes
     simulate_lanes(True, 1.70, 88.0, WALKING_IC.as_array8()[None])  # compile or load the engine
     if a.only == "knee":
         print("### Why the fitted stance knee does not yield (Dorschky P01)\n\n" + knee_analysis() + "\n")
+        return 0
+    if a.only == "spread":
+        print("### The fit's cost over fit seeds, six recordings\n\n" + spread(a.fit_seeds, a.before) + "\n")
+        return 0
+    if a.only == "knee_level":
+        print("### Why the fitted knee sits below the mocap knee (Dorschky P01)\n\n" + knee_level() + "\n")
         return 0
     if a.only == "speed":
         print("### Speed\n\n" + speed(a.repeat, a.before) + "\n")
