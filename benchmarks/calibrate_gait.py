@@ -39,10 +39,14 @@ at rtol 1e-9; lanes already simulated are cached) minimises the sum of squares o
     python benchmarks/calibrate_gait.py [--keys all|K1,K2,..] [--cases male,female,speed1.0,speed1.3]
                                         [--iterations 40] [--seconds 220] [--start RUN.json] [--out RUN.json]
                                         [--heel-off ANKLE,RATIO,RAMP] [--landing-knee J] [--open-start]
+                                        [--size-scaling] [--winter-weight W]
 
 --landing-knee J starts with the landing knee's impulse limit `MuscleParams.landing_knee_impulse_nms`
 = J (N·m·s) and calibrates it as the key ``knee_imp`` (unless --keys leaves it out: then J stays
-fixed); --open-start lets a case whose start has no periodic gait start from the solver's nearest
+fixed); --size-scaling states the values for the male 1.70 m 88 kg and scales them to each case's
+subject (`MuscleParams.size_reference`: the female then walks the male's gait at her size);
+--winter-weight W multiplies the Winter rows (the objective printed is then the weighted one;
+`--iterations 0 --seconds 0` on the result gives the plain one); --open-start lets a case whose start has no periodic gait start from the solver's nearest
 valid cycle (its periodicity rows then pull it onto a fixed point).
 
 Without --start it starts from `MuscleParams()` and finds each case's fixed point first. Prints the
