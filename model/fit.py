@@ -529,6 +529,13 @@ def _bin_means_kernel(theta, theta_end, ns, valid, T, shift, u_lo, u_hi, dt, ia,
     return pred, dpred
 
 
+def _c(a: np.ndarray) -> np.ndarray:
+    """`a` C-contiguous (a copy only where it is not): the engine's sampled trajectories are strided
+    views, `_take_lanes`'s are contiguous, and numba compiles its kernels once per array layout, so
+    both reach `_bin_means_kernel`/`_state_at_kernel` in the one layout `ppclmp warmup` compiles."""
+    return np.ascontiguousarray(a)
+
+
 def _take_lanes(res, idx):
     """The lanes ``idx`` of a `model.batch.BatchResult` (its per-lane arrays indexed, the rest as is)."""
     import dataclasses
@@ -678,7 +685,7 @@ class _Problem:
         T = np.where(res.valid, res.cycle_time_s, self.target.stride_s)
         T = np.where(np.isfinite(T) & (T > 0), T, self.target.stride_s)
         shift = X[:, -1].astype(float) if self.shift else np.zeros(len(X))
-        pred, dpred = _bin_means_kernel(res.sample_theta_deg, res.theta_end_deg,
+        pred, dpred = _bin_means_kernel(_c(res.sample_theta_deg), res.theta_end_deg,
                                         res.n_samples.astype(np.int64), res.valid, T, shift, self.bins[0], self.bins[1],
                                         float(res.sample_dt_s), ia, ib, bool(with_slope))
         return (pred, dpred) if with_slope else pred
@@ -726,7 +733,7 @@ class _Problem:
         o += 12
         if self.shift and w.ic_prior_at_shift:
             # fusion estimated the state at the *detected* toe-off, the model's time δ (wrapped round)
-            S, dS = _state_at_kernel(res.sample_theta_deg, res.sample_dtheta_deg_s, res.theta_end_deg, res.dtheta_end_deg_s,
+            S, dS = _state_at_kernel(_c(res.sample_theta_deg), _c(res.sample_dtheta_deg_s), res.theta_end_deg, res.dtheta_end_deg_s,
                                      res.n_samples.astype(np.int64), res.valid, np.where(res.valid, res.cycle_time_s, 1.0),
                                      X[:, -1].astype(float), float(dt))
             ok = res.valid & np.all(np.isfinite(S[:, _IC_COLS]), axis=1)

@@ -71,14 +71,14 @@ def _fit_kernels(ic) -> None:
     import numpy as np
 
     from model.engine import simulate_lanes
-    from model.fit import _bin_means_kernel, _state_at_kernel
+    from model.fit import _bin_means_kernel, _c, _state_at_kernel
 
     res = simulate_lanes(True, 1.70, 88.0, ic[:2], sample_dt_s=0.01)
     ns, n = res.n_samples.astype(np.int64), len(res)
     T, shift = np.where(res.valid, res.cycle_time_s, 1.0), np.zeros(n)
     lo, hi = np.array([0.0, 0.5]), np.array([0.5, 1.0])
     ia, ib = np.array([0], np.int64), np.array([-1], np.int64)
-    _bin_means_kernel(res.sample_theta_deg, res.theta_end_deg, ns, res.valid, T, shift, lo, hi, float(res.sample_dt_s),
+    _bin_means_kernel(_c(res.sample_theta_deg), res.theta_end_deg, ns, res.valid, T, shift, lo, hi, float(res.sample_dt_s),
                       ia, ib, False)
-    _state_at_kernel(res.sample_theta_deg, res.sample_dtheta_deg_s, res.theta_end_deg, res.dtheta_end_deg_s, ns, res.valid,
+    _state_at_kernel(_c(res.sample_theta_deg), _c(res.sample_dtheta_deg_s), res.theta_end_deg, res.dtheta_end_deg_s, ns, res.valid,
                      T, shift, float(res.sample_dt_s))

@@ -178,6 +178,23 @@ def test_the_shift_grid_starts_each_walking_lane_at_its_cheapest_offset():
     assert np.all(X[:, :-1] == np.vstack([x, bad])[:, :-1])
 
 
+def test_the_fit_kernels_see_one_array_layout():
+    """The engine's sampled trajectories are strided views, `_take_lanes`'s (the δ grid's lanes)
+    contiguous copies; numba compiles a kernel once per array layout, so both go through `_c`: the
+    plain and the grid path read out with the one specialisation `ppclmp warmup` compiles (a second
+    one was a second compile in every cold `run`; test_cli_compile_policy's warmup test found it)."""
+    from model.fit import _bin_means_kernel, _state_at_kernel
+
+    rng, ic, params, pv = _truth(0)
+    tg, _ = synthetic_target(SUBJECT, ic, params, rng=rng, n_strides=3)
+    prob = _Problem(SUBJECT, tg, FitWeights(), DEFAULT_PARAMETERS, MuscleParams(), 1e-6, 1)
+    x = prob.point(ic, [pv[n] for n in DEFAULT_PARAMETERS], 0.03)
+    prob.simulate(x[None])
+    prob.simulate(np.vstack([x, x]), shift_grid=np.array([-0.02, 0.0, 0.02]))
+    assert len(_bin_means_kernel.signatures) == 1, _bin_means_kernel.signatures
+    assert len(_state_at_kernel.signatures) <= 1, _state_at_kernel.signatures
+
+
 def test_a_parameter_that_is_off_in_the_base_set_is_a_clear_error():
     tg, _ = synthetic_target(SUBJECT, WALKING_IC_DEG + WALKING_KNEE_IC_DEG, rng=np.random.default_rng(0), n_strides=2)
     with pytest.raises(ModelInputError, match="heel_off_ankle_deg is off"):
