@@ -48,6 +48,8 @@ def pytest_ignore_collect(collection_path: Path, config) -> bool | None:
 # this 2-core machine at load ~5 (`pytest -m "not slow" --durations=80`, main 74fe461 + s6-house);
 # "engine": it compiles the many-lane engine (~2 min of CPU on a cold cache; the quick tier must not).
 SLOW_TESTS = {
+    "test_model_size_scaling.py::test_engine_agrees_with_the_readable_path_on_scaled_subjects": "compiles the many-lane engine (cold: tens of CPU-s)",
+    "test_ingest_stream.py::test_a_pass_holds_one_sensor_not_the_recording": "4 s: a 10-minute two-shank log decoded twice under tracemalloc",
     "test_cli_trust.py::test_every_command_starts_without_a_writable_cache": "235 s: every command in a subprocess with no compile cache",
     "test_cli_trust.py::test_run_outputs_all_or_none_on_an_error": "19 s: end-to-end `ppclmp run` (fit, engine)",
     "test_cli_trust.py::test_ctrl_c_at_any_moment_leaves_all_or_none": "15 s: CLI subprocesses interrupted",
