@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._params import ParamsMixin
+from .errors import FusionError
 
 POPULATION_EXTENSION_DEG = 0.54
 """Winter's normal-cadence knee flexion, minimum of the ensemble mean over the terminal-swing window
@@ -110,7 +111,7 @@ def _kin_at(kin, t: np.ndarray) -> np.ndarray:
     for i, ti in enumerate(t):
         try:
             out[i] = kin.at(float(ti))[0][0]
-        except Exception:  # outside the recording / the kept windows
+        except FusionError:  # outside the recording / the windows kept by fit_windows
             pass
     return out
 
