@@ -106,10 +106,11 @@ def test_fit_windows_with_a_gyro_gap_and_odd_blocks(monkeypatch, kernels):
     bit for bit with the sequential numba loops, to round-off (1e-12 of each quantity's scale) with
     the numpy scans, whose blocks of `fusion._kalman_np.BLOCK` then start at other samples."""
     monkeypatch.setattr(skf, "KERNELS", kernels)
-    imu = synthesize_walk(n_strides=12, rate_hz=200, seed=4, standing_s=1.0).recording.imu("left", "shank")
+    imu = synthesize_walk(n_strides=6, rate_hz=200, seed=4, standing_s=1.0).recording.imu("left", "shank")
     imu.gyro_rad_s[500:520] = np.nan
     ref = ShankKalman().fit(imu, keep_filtered=False).result_
     to = GyroEventDetector().detect(imu).events_.toe_offs
+    assert len(to) >= 5  # the windows compared below are there (6 strides: 7 toe-offs, the gap at 2.5 s among them)
     n = imu.n_samples
     tol = 0.0 if kernels == "numba" else 1e-12
     for chunk in (2, 3, n - 1, (n - 1) // 2, 510):
