@@ -216,9 +216,11 @@ def extension_centres(heel_strikes_s, params: KneeOffsetParams | None = None) ->
     return win.mean(axis=1), float(0.5 * np.max(win[:, 1] - win[:, 0])) + 0.02
 
 
-def calibrate_recording_knees(rec, kins: dict, params: KneeOffsetParams | None = None) -> tuple[dict, dict]:
+def calibrate_recording_knees(rec, kins: dict, params: KneeOffsetParams | None = None,
+                              events=None) -> tuple[dict, dict]:
     """`calibrate_knees` for a `Recording`'s IMU kinematics (`fusion.recording.segment_kinematics`):
-    each side's heel strikes from its shank IMU (`GyroEventDetector`, valid ones); where `kins` are
+    each side's heel strikes from its shank IMU (`GyroEventDetector`, valid ones; taken from
+    `events`, the recording's `fusion.recording.detect_events`, when the caller has them); where `kins` are
     windows around other times (`ShankKalman.fit_windows`), the thigh and shank are filtered again
     on the extension windows for the measurement only. Keypoint kinematics are left alone (no
     sensor on a segment: nothing to calibrate)."""
@@ -235,7 +237,8 @@ def calibrate_recording_knees(rec, kins: dict, params: KneeOffsetParams | None =
         if th.calibrated_from_standing and sh.calibrated_from_standing or not p.enabled:
             off = functional_knee_offset(side, th, sh, (), p)
         else:
-            hs = GyroEventDetector().detect(si).events_.heel_strikes
+            hs = _heel_strikes(events, side) if events is not None and events.source == "shank_gyro" else \
+                GyroEventDetector().detect(si).events_.heel_strikes
             mt, ms = th, sh
             if not isinstance(th, ShankKinematics) or not isinstance(sh, ShankKinematics):
                 centres, half = extension_centres(hs, p)
@@ -246,3 +249,9 @@ def calibrate_recording_knees(rec, kins: dict, params: KneeOffsetParams | None =
         out[f"{side}_thigh"], out[side] = apply_knee_offset(th, sh, off)
         offsets[side] = off
     return out, offsets
+
+
+def _heel_strikes(events, side: str) -> np.ndarray:
+    """The valid heel strikes (s) of `side` in a `RecordingEvents` (the same detector and parameters
+    as `GyroEventDetector().detect(shank).events_.heel_strikes`)."""
+    return np.array([e.t_s for e in events.events if e.valid and e.side == side and e.name == "heel_strike"])

@@ -179,7 +179,7 @@ def run_recording(path: str, *, sex: str | None = None, stature_m: float | None 
     events = detect_events(rec)
     say("segment kinematics")
     kins = segment_kinematics(rec)  # shank + thigh IMUs, or keypoint-derived segment inclinations
-    kins, knee_offsets = calibrate_recording_knees(rec, kins)  # no standing period: the functional knee offset
+    kins, knee_offsets = calibrate_recording_knees(rec, kins, events=events)  # no standing period: the functional knee offset
     if "right" not in kins:
         raise RunInputError(f"{path}: no right shank IMU and no keypoints with right knee/ankle; the initial conditions "
                             "at right toe-off need one (map a sensor to side 'right', segment 'shank')")
