@@ -239,7 +239,7 @@ class _Samples:
                 ent[3].extend(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az))
             elif ent[4] == 2:  # a reserved buffer
                 self.put_rows((ent[1], frame), np.array(((log_time - base_log) * 1e-9, st_rel, gx, gy, gz, ax, ay, az)))
-            else:  # a sensor not kept: its latency only (`keep`)
+            else:  # a sensor not kept: its latency only (`keep`), by `log_clock`'s own operations (× 1e-9 then × 1e9: bit for bit)
                 ent[3].append((log_time - base_log) * 1e-9 * 1e9 - st_rel)
         return st
 
